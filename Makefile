@@ -1,0 +1,56 @@
+# SeaFuse. Every target bootstraps what it needs: on a fresh machine `make test` or `make demo`
+# first runs the setup (venv, Debian libusb, colcon build), which is a no-op when up to date.
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+ENV := source ros_ws/env.sh &&
+# Benchmarks measure on the 2 CPU cores of the target computers.
+BENCH_ENV := OMP_NUM_THREADS=2 MKL_NUM_THREADS=2 SEAFUSE_THREADS=2
+PYTEST_ARGS ?=
+
+.PHONY: help setup test lint format demo clean bench-sim bench-recon bench-matcher bench-detector bench-icp bench-suite soak
+
+help:
+	@echo "make setup    create .venv, install pinned packages, build ros_ws (idempotent)"
+	@echo "make test     set up if needed, then run the test suite"
+	@echo "make demo     set up if needed, then run the end-to-end demo"
+	@echo "make lint     ruff check + format check"
+	@echo "make bench-{sim,recon,matcher,detector,icp,suite}, make soak: benchmarks (tables + JSON)"
+
+setup:
+	@bash ros_ws/setup.sh
+
+test: setup
+	@$(ENV) python -m pytest $(PYTEST_ARGS)
+
+lint: setup
+	@$(ENV) ruff check . && ruff format --check .
+
+format: setup
+	@$(ENV) ruff format . && ruff check --fix .
+
+demo: setup
+	@$(ENV) seafuse demo
+
+bench-sim: setup
+	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.bench
+
+bench-recon: setup
+	@$(ENV) $(BENCH_ENV) python -m seafuse_recon.bench
+
+bench-matcher: setup
+	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.matcher.bench
+
+bench-detector: setup
+	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.detector.bench
+
+bench-icp: setup
+	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.icp.bench
+
+bench-suite: setup
+	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.bench_suite
+
+soak: setup
+	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.soak
+
+clean:
+	rm -rf ros_ws/build ros_ws/install ros_ws/log

@@ -1,0 +1,1 @@
+"""ROS 2 plumbing shared by SeaFuse nodes: converters, diagnostics, parameters, node main."""

@@ -1,0 +1,147 @@
+"""Base class and Jazzy-safe main() for SeaFuse nodes.
+
+`SeaFuseNode` declares the node's config dataclass as ROS parameters (validated, logged),
+publishes /diagnostics at a fixed period, rejects bad input with a throttled warning and a
+counter, and acknowledges every input on /seafuse/ack for lockstep replay.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+
+from seafuse_bags.config import ConfigError, format_config, require
+from seafuse_bags.diagnostics import NodeDiagnostics, WarnThrottle
+from seafuse_bags.ros.convert import make_header
+from seafuse_bags.ros.params import declare_config
+
+ACK_TOPIC = "/seafuse/ack"
+# Acks must not be lost: reliable, deep enough for a burst of inputs.
+ACK_QOS = QoSProfile(
+    history=QoSHistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=QoSReliabilityPolicy.RELIABLE,
+    durability=QoSDurabilityPolicy.VOLATILE,
+)
+
+
+@dataclass
+class NodeCommonConfig:
+    """Parameters every SeaFuse node has, besides its algorithm config."""
+
+    diagnostics_period_s: float = 1.0
+    """Period of /diagnostics publications, seconds."""
+    warn_throttle_s: float = 5.0
+    """Minimum interval between two warnings for the same rejection reason, seconds."""
+
+    def validate(self) -> None:
+        require(self.diagnostics_period_s > 0, "node.diagnostics_period_s must be > 0")
+        require(self.warn_throttle_s >= 0, "node.warn_throttle_s must be >= 0")
+
+
+class SeaFuseNode(Node):
+    """A Node with a typed config, /diagnostics, throttled rejections and lockstep acks."""
+
+    def __init__(self, node_name: str, *, config_cls: type | None = None, **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self.common = declare_config(self, NodeCommonConfig, prefix="node.")
+        self.config = declare_config(self, config_cls) if config_cls is not None else None
+        if self.config is not None:
+            self.get_logger().info(f"effective config ({config_cls.__name__}):\n{format_config(self.config)}")
+        self.diag = NodeDiagnostics()
+        self._throttle = WarnThrottle(self.common.warn_throttle_s)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._ack_pub = self.create_publisher(_ack_type(), ACK_TOPIC, ACK_QOS)
+        self._diag_timer = self.create_timer(self.common.diagnostics_period_s, self.publish_diagnostics)
+        self._started = time.monotonic()
+
+    # -- input bookkeeping --------------------------------------------------------------------
+    def reject(self, topic: str, reason: str, detail: str = "", *, stamp_ns: int = 0) -> None:
+        """Count a rejected input under `reason`, warn (throttled per reason), and ack it."""
+        self.diag.rejected(topic, reason)
+        warn, suppressed = self._throttle.allow(reason)
+        if warn:
+            extra = f" ({suppressed} more since last warning)" if suppressed else ""
+            self.get_logger().warning(f"rejected message on {topic}: {reason}: {detail}{extra}")
+        self.ack(topic, stamp_ns, accepted=False)
+
+    def ack(self, topic: str, stamp_ns: int, *, accepted: bool = True) -> None:
+        """Tell a lockstep player that the input with this stamp has been handled."""
+        msg = _ack_type()(
+            header=make_header(stamp_ns, ""), node=self.get_fully_qualified_name(), topic=topic, accepted=accepted
+        )
+        self._ack_pub.publish(msg)
+
+    def publish_counted(self, publisher, msg) -> None:
+        """Publish and count the message under the publisher's topic."""
+        publisher.publish(msg)
+        self.diag.published(publisher.topic_name)
+
+    # -- diagnostics ---------------------------------------------------------------------------
+    def diagnostic_level(self) -> tuple[int, str]:
+        """Override to report WARN/ERROR states; default OK unless inputs were rejected."""
+        if self.diag.level_override is not None:
+            return self.diag.level_override
+        rejected = self.diag.total_rejected()
+        if rejected:
+            return int.from_bytes(DiagnosticStatus.WARN, "little"), f"{rejected} input(s) rejected"
+        return int.from_bytes(DiagnosticStatus.OK, "little"), "ok"
+
+    def publish_diagnostics(self) -> None:
+        level, message = self.diagnostic_level()
+        values = self.diag.snapshot()
+        values["uptime_s"] = f"{time.monotonic() - self._started:.1f}"
+        status = DiagnosticStatus(
+            level=bytes([level]),
+            name=f"seafuse: {self.get_fully_qualified_name()}",
+            message=message,
+            hardware_id=self.get_name(),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+        out = DiagnosticArray(status=[status])
+        out.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(out)
+
+
+def _ack_type():
+    from seafuse_msgs.msg import ProcessedAck
+
+    return ProcessedAck
+
+
+def run_node(node_cls, args=None, *, threads: int = 1) -> int:
+    """Jazzy-style main: rclpy.init(), spin, clean shutdown on SIGINT/SIGTERM.
+
+    Returns the process exit code: 0 on a clean shutdown, 2 when the parameters are invalid.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = node_cls()
+        if threads > 1:
+            executor = MultiThreadedExecutor(num_threads=threads)
+            executor.add_node(node)
+            executor.spin()
+        else:
+            rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as exc:
+        print(f"[{getattr(node_cls, 'NODE_NAME', node_cls.__name__)}] invalid parameters: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,24 @@
+# Homography mapping pixels of image 0 (camera) to image 1 (LiDAR ambient): p1 ~ H * p0.
+# header.stamp / frame_id : those of image 0. frame_id_1 names image 1's frame.
+std_msgs/Header header
+builtin_interfaces/Time stamp_1
+string frame_id_1
+
+uint8 STATUS_OK = 0
+# Fewer matches than the minimum needed for a reliable fit.
+uint8 STATUS_TOO_FEW_MATCHES = 1
+# A fit was found but is degenerate (near-singular, flipped, or extreme scale).
+uint8 STATUS_DEGENERATE = 2
+# No fit could be attempted (e.g. the input pair was rejected).
+uint8 STATUS_FAILED = 3
+uint8 status
+
+# 3x3 row-major homography, unitless (pixel to pixel), normalised so that h[8] = 1 when status is OK.
+float64[9] h
+# Number of matches given to the robust estimator and number of inliers among them.
+uint32 num_matches
+uint32 num_inliers
+# num_inliers / num_matches, in [0, 1] (0 when num_matches is 0).
+float32 inlier_ratio
+# RMS reprojection error of the inliers in image 1, pixels.
+float32 reprojection_rmse_px

@@ -1,0 +1,31 @@
+"""Helpers shared by the tests (paths, spinning, child processes)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+REAL_DATA = SHARED / "data" / "real"
+PYTHON = sys.executable
+
+
+def spin_until(executor, predicate, timeout_s: float) -> bool:
+    """Spin `executor` until predicate() is true or the timeout passes; returns predicate()."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=0.05)
+    return bool(predicate())
+
+
+def start_process(args: list[str], **kwargs) -> subprocess.Popen:
+    """Start a child process with this environment (same ROS_DOMAIN_ID), output captured."""
+    return subprocess.Popen(
+        args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy(), **kwargs
+    )

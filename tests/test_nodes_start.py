@@ -1,0 +1,63 @@
+"""Each node executable starts, declares parameters, publishes /diagnostics and exits cleanly on
+SIGINT and SIGTERM; invalid parameters make it exit with code 2 and a clear message."""
+
+import os
+import shutil
+import signal
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+
+from tests.helpers import spin_until, start_process
+
+NODES = [
+    ("seafuse_recon", "recon_trainer", "recon_trainer"),
+    ("seafuse_fusion", "matcher_node", "cross_modal_matcher"),
+    ("seafuse_fusion", "detector_node", "bev_detector"),
+    ("seafuse_fusion", "icp_node", "icp_aligner"),
+]
+
+
+def executable(package, name):
+    path = shutil.which(name)
+    assert path and f"/{package}/lib/{package}/" in path, f"{name} not installed under lib/{package} (got {path})"
+    return path
+
+
+@pytest.mark.parametrize("package, exe, node_name", NODES)
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_node_starts_publishes_diagnostics_and_stops(ros_node, package, exe, node_name, sig):
+    node, executor = ros_node
+    seen = []
+
+    def on_diag(msg):
+        seen.extend(s for s in msg.status if node_name in s.name)
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    proc = start_process([executable(package, exe), "--ros-args", "-p", "node.diagnostics_period_s:=0.2"])
+    try:
+        assert spin_until(executor, lambda: bool(seen), timeout_s=30.0), "no /diagnostics from the node"
+        keys = {kv.key for kv in seen[0].values}
+        assert "uptime_s" in keys
+    finally:
+        proc.send_signal(sig)
+        out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    assert "Traceback" not in out, out
+
+
+@pytest.mark.parametrize("package, exe, node_name", NODES[:1] + NODES[3:])
+def test_invalid_parameter_is_a_clear_error(package, exe, node_name):
+    proc = start_process([executable(package, exe), "--ros-args", "-p", "node.diagnostics_period_s:=-1.0"])
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 2, out
+    assert "node.diagnostics_period_s must be > 0" in out
+    assert "Traceback" not in out
+
+
+def test_wrong_parameter_type_is_a_clear_error():
+    proc = start_process([executable("seafuse_fusion", "icp_node"), "--ros-args", "-p", "node.warn_throttle_s:=fast"])
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 2, out
+    assert "node.warn_throttle_s" in out
+    assert os.environ.get("ROS_DOMAIN_ID")
