@@ -97,7 +97,9 @@ class BagWriter:
         store = typestore()
         if msgtype not in store.fielddefs:
             raise BagError(f"unknown message type {msgtype!r} for topic {topic}")
-        self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=store, offered_qos_profiles=qos)
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=store, offered_qos_profiles=qos
+        )
 
     def write(self, topic: str, msgtype: str, log_time_ns: int, data: bytes) -> None:
         """Append one CDR-serialised message received at log_time_ns."""

@@ -7,7 +7,7 @@ import importlib
 from rclpy.serialization import deserialize_message, serialize_message
 
 
-class UnknownMessageType(LookupError):
+class UnknownMessageTypeError(LookupError):
     """The message type's Python package is not installed (e.g. 'vision_msgs/msg/Detection2D')."""
 
 
@@ -24,12 +24,12 @@ def message_class(name: str):
     if len(parts) == 2:
         parts = [parts[0], "msg", parts[1]]
     if len(parts) != 3:
-        raise UnknownMessageType(f"malformed message type name {name!r}")
+        raise UnknownMessageTypeError(f"malformed message type name {name!r}")
     try:
         module = importlib.import_module(f"{parts[0]}.{parts[1]}")
         return getattr(module, parts[2])
     except (ImportError, AttributeError) as exc:
-        raise UnknownMessageType(f"message type {name!r} is not available: {exc}") from exc
+        raise UnknownMessageTypeError(f"message type {name!r} is not available: {exc}") from exc
 
 
 def serialize(msg) -> bytes:
