@@ -3,6 +3,17 @@
 `SeaFuseNode` declares the node's config dataclass as ROS parameters (validated, logged),
 publishes /diagnostics at a fixed period, rejects bad input with a throttled warning and a
 counter, and acknowledges every input on /seafuse/ack for lockstep replay.
+
+Every subscription made through `create_subscription` is guarded, so each node gets the same
+input hygiene without repeating it in its callbacks:
+- stamps (messages with a std_msgs/Header) are checked per topic by `seafuse_bags.stamps`:
+  duplicates, small backward steps and stamps far in the future are rejected before the callback
+  runs; a large backward jump (looped replay) calls `on_time_jump(topic, stamp_ns)` — override it
+  to reset maps, buffers and pairing queues — and then delivers the message;
+- an exception escaping a callback is caught, logged (throttled) and counted as
+  "internal_error" instead of killing the node.
+Set `node.stamp_guard:=false` to disable the stamp checks (e.g. for a source that legitimately
+re-sends a stamp).
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ from seafuse_bags.config import ConfigError, format_config, require
 from seafuse_bags.diagnostics import NodeDiagnostics, WarnThrottle
 from seafuse_bags.ros.convert import make_header
 from seafuse_bags.ros.params import declare_config
+from seafuse_bags.stamps import StampGuard, StampVerdict
 
 ACK_TOPIC = "/seafuse/ack"
 # Acks must not be lost: reliable, deep enough for a burst of inputs.
@@ -40,10 +52,18 @@ class NodeCommonConfig:
     """Period of /diagnostics publications, seconds."""
     warn_throttle_s: float = 5.0
     """Minimum interval between two warnings for the same rejection reason, seconds."""
+    stamp_guard: bool = True
+    """Reject duplicate, out-of-order and far-future header stamps on every subscription."""
+    time_jump_reset_s: float = 1.0
+    """A stamp this much (s) or more before the previous one is a replay loop: reset, not reject."""
+    max_future_s: float = 120.0
+    """Stamps more than this (s) ahead of the node clock are rejected."""
 
     def validate(self) -> None:
         require(self.diagnostics_period_s > 0, "node.diagnostics_period_s must be > 0")
         require(self.warn_throttle_s >= 0, "node.warn_throttle_s must be >= 0")
+        require(self.time_jump_reset_s > 0, "node.time_jump_reset_s must be > 0")
+        require(self.max_future_s > 0, "node.max_future_s must be > 0")
 
 
 class SeaFuseNode(Node):
@@ -61,6 +81,44 @@ class SeaFuseNode(Node):
         self._ack_pub = self.create_publisher(_ack_type(), ACK_TOPIC, ACK_QOS)
         self._diag_timer = self.create_timer(self.common.diagnostics_period_s, self.publish_diagnostics)
         self._started = time.monotonic()
+        self._stamp_guards: dict[str, StampGuard] = {}
+
+    # -- guarded subscriptions ----------------------------------------------------------------
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        """rclpy's create_subscription with the stamp guard and exception guard (module doc)."""
+        if kwargs.get("raw"):
+            return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+
+        def guarded(msg):
+            stamp_ns = _header_stamp_ns(msg)
+            if stamp_ns is not None and self.common.stamp_guard and not self._stamp_ok(topic, stamp_ns):
+                return
+            try:
+                callback(msg)
+            except Exception as exc:  # the node must survive any single bad message
+                self.reject(topic, "internal_error", f"{type(exc).__name__}: {exc}", stamp_ns=stamp_ns or 0)
+
+        return super().create_subscription(msg_type, topic, guarded, qos_profile, **kwargs)
+
+    def _stamp_ok(self, topic: str, stamp_ns: int) -> bool:
+        guard = self._stamp_guards.setdefault(
+            topic, StampGuard(time_jump_reset_s=self.common.time_jump_reset_s, max_future_s=self.common.max_future_s)
+        )
+        last_ns = guard.last_ns
+        verdict = guard.check(stamp_ns, self.get_clock().now().nanoseconds)
+        if verdict is StampVerdict.RESET:
+            self.get_logger().info(f"{topic}: stamp jumped back {(last_ns - stamp_ns) / 1e9:.3f} s: resetting state")
+            self.on_time_jump(topic, stamp_ns)
+            return True
+        if verdict is not StampVerdict.OK:
+            self.diag.received(topic)
+            detail = f"stamp {stamp_ns / 1e9:.6f} s vs previous {(last_ns or 0) / 1e9:.6f} s (SeaFuseNode stamp guard)"
+            self.reject(topic, verdict.value, detail, stamp_ns=stamp_ns)
+            return False
+        return True
+
+    def on_time_jump(self, topic: str, stamp_ns: int) -> None:
+        """Called when `topic`'s stamps jump backwards (looped replay): override to reset state."""
 
     # -- input bookkeeping --------------------------------------------------------------------
     def reject(self, topic: str, reason: str, detail: str = "", *, stamp_ns: int = 0) -> None:
@@ -108,6 +166,14 @@ class SeaFuseNode(Node):
         out = DiagnosticArray(status=[status])
         out.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(out)
+
+
+def _header_stamp_ns(msg) -> int | None:
+    header = getattr(msg, "header", None)
+    stamp = getattr(header, "stamp", None)
+    if stamp is None:
+        return None
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def _ack_type():
