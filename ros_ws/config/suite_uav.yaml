@@ -1,0 +1,28 @@
+# UAV (aerial): camera + LiDAR, no radar (so no BEV detector).  `seafuse launch suite_uav.yaml`
+# Schema: docs/launch.md.
+suite: uav
+description: aerial platform - LiDAR odometry, camera/LiDAR matching, reconstruction
+shutdown_timeout_s: 10.0
+defaults:
+  respawn: true
+  respawn_delay: 1.0
+  max_respawns: 5
+  parameters:
+    node.diagnostics_period_s: 1.0
+nodes:
+  icp:
+    executable: icp_node
+    class: seafuse_fusion.nodes.icp_node:IcpNode
+    params_files: [{path: icp.yaml, optional: true}]
+    required: true                  # odometry is what the flight stack consumes: no point without it
+  matcher:
+    executable: matcher_node
+    class: seafuse_fusion.nodes.matcher_node:MatcherNode
+    params_files: [{path: matcher.yaml, optional: true}]
+  recon:
+    executable: recon_trainer
+    class: seafuse_recon.nodes.trainer_node:ReconTrainerNode
+    params_files: [{path: recon.yaml, optional: true}]
+    env: {OMP_NUM_THREADS: "1"}
+    respawn_delay: 5.0
+    max_respawns: 3

@@ -1,0 +1,33 @@
+# USV (surface vessel): camera + radar + LiDAR.  `seafuse launch suite_usv.yaml`
+# Schema: docs/launch.md. Node parameter files (icp.yaml, ...) are the per-node ROS 2 params files
+# in this folder; they are optional here so the suite also starts before a node ships its file.
+suite: usv
+description: surface vessel - radar-camera BEV detection, LiDAR odometry, camera/LiDAR matching, reconstruction
+shutdown_timeout_s: 10.0
+defaults:
+  respawn: true
+  respawn_delay: 1.0
+  max_respawns: 5
+  parameters:
+    node.diagnostics_period_s: 1.0
+nodes:
+  detector:                         # /radar/points + /camera/* -> /detector/boxes, markers, bev_image
+    executable: detector_node
+    class: seafuse_fusion.nodes.detector_node:DetectorNode
+    params_files: [{path: detector.yaml, optional: true}]
+  icp:                              # /lidar/points (+ /nav/odom prior) -> /icp/odom, registered_scan, local_map
+    executable: icp_node
+    class: seafuse_fusion.nodes.icp_node:IcpNode
+    params_files: [{path: icp.yaml, optional: true}]
+  matcher:                          # /camera/image_raw vs /lidar/ambient -> /matcher/correspondences, homography
+    executable: matcher_node
+    class: seafuse_fusion.nodes.matcher_node:MatcherNode
+    params_files: [{path: matcher.yaml, optional: true}]
+  recon:                            # camera + LiDAR depth + poses -> /recon/status, preview, cloud, mesh
+    executable: recon_trainer
+    class: seafuse_recon.nodes.trainer_node:ReconTrainerNode
+    params_files: [{path: recon.yaml, optional: true}]
+    # Training is the heaviest job: give the real-time nodes the CPU first, restart less eagerly.
+    env: {OMP_NUM_THREADS: "1"}
+    respawn_delay: 5.0
+    max_respawns: 3

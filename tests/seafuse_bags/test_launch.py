@@ -1,0 +1,189 @@
+"""`seafuse launch` in process mode: real node executables over DDS, respawn, ordered shutdown,
+log prefixes and exit codes. The helpers here are shared by the other test_launch*.py files."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+
+from tests.helpers import PYTHON, spin_until, start_process
+
+
+def write_suite(tmp_path: Path, nodes: dict, **top) -> Path:
+    path = tmp_path / "suite.yaml"
+    path.write_text(yaml.safe_dump({"suite": "test", "shutdown_timeout_s": 5.0, **top, "nodes": nodes}))
+    return path
+
+
+def python_node(code: str, **extra) -> dict:
+    """A suite entry running a tiny Python program (no DDS) to exercise the process manager."""
+    return {"executable": PYTHON, "arguments": ["-c", code], **extra}
+
+
+class LaunchProcess:
+    """`seafuse launch ...` as a child process; its output lines are collected in a thread."""
+
+    def __init__(self, *args: str) -> None:
+        self.proc: subprocess.Popen = start_process([PYTHON, "-m", "seafuse_bags.cli", "launch", *args])
+        self.lines: list[str] = []
+        self._lock = threading.Lock()
+        self._reader = threading.Thread(target=self._pump, daemon=True)
+        self._reader.start()
+
+    def _pump(self) -> None:
+        for line in self.proc.stdout:
+            with self._lock:
+                self.lines.append(line.rstrip("\n"))
+
+    @property
+    def output(self) -> str:
+        with self._lock:
+            return "\n".join(self.lines)
+
+    def wait_for(self, pattern: str, timeout_s: float = 30.0, *, count: int = 1) -> list[re.Match]:
+        """Wait until `pattern` matched `count` lines; returns the matches (AssertionError on timeout)."""
+        regex = re.compile(pattern)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self._lock:
+                found = [m for m in map(regex.search, self.lines) if m]
+            if len(found) >= count:
+                return found
+            if time.monotonic() > deadline or (self.proc.poll() is not None and not self._reader.is_alive()):
+                raise AssertionError(f"no {count} line(s) matching {pattern!r} in launcher output:\n{self.output}")
+            time.sleep(0.05)
+
+    def pid_of(self, label: str, *, nth: int = 1) -> int:
+        pattern = rf"\[launch\] {label} (started|respawned \(\d+\)), pid (\d+)"
+        return int(self.wait_for(pattern, count=nth)[nth - 1].group(2))
+
+    def stop(self, sig: int | None = signal.SIGINT, timeout_s: float = 40.0) -> int:
+        """Signal the launcher (sig=None: don't) and wait for it to end; returns its exit code."""
+        if sig is not None and self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            code = self.proc.wait(timeout=timeout_s)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+        self._reader.join(timeout=5.0)
+        return code
+
+
+def process_gone(pid: int) -> bool:
+    return not Path(f"/proc/{pid}").exists()
+
+
+# -- real nodes over DDS ---------------------------------------------------------------------------
+def test_launcher_runs_nodes_respawns_killed_one_and_stops_all_on_ctrl_c(ros_node, tmp_path):
+    node, executor = ros_node
+    arrivals: list[tuple[float, str]] = []
+    node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: arrivals.extend((time.monotonic(), s.hardware_id) for s in m.status),
+        10,
+    )
+    fast = {"node.diagnostics_period_s": 0.2}
+    suite = write_suite(
+        tmp_path,
+        {
+            "icp": {"executable": "icp_node", "parameters": fast, "respawn": True, "respawn_delay": 0.5},
+            "matcher": {"executable": "matcher_node", "parameters": fast},
+        },
+    )
+    launch = LaunchProcess(str(suite))
+    try:
+        seen = lambda name, after=0.0: any(n == name and t > after for t, n in arrivals)  # noqa: E731
+        assert spin_until(executor, lambda: seen("icp_aligner") and seen("cross_modal_matcher"), 40.0), launch.output
+        icp_pid, matcher_pid = launch.pid_of("icp"), launch.pid_of("matcher")
+
+        os.kill(icp_pid, signal.SIGKILL)
+        killed_at = time.monotonic()
+        new_pid = launch.pid_of("icp", nth=2)
+        respawned_at = time.monotonic()
+        assert new_pid != icp_pid
+        assert "icp ended unexpectedly (killed by SIGKILL); respawn 1/5" in launch.output
+        # The respawned icp publishes again; the matcher never stopped publishing meanwhile.
+        assert spin_until(executor, lambda: seen("icp_aligner", after=respawned_at), 40.0), launch.output
+        assert seen("cross_modal_matcher", after=killed_at)
+        assert launch.pid_of("matcher") == matcher_pid and not process_gone(matcher_pid)
+        assert "matcher ended" not in launch.output
+    finally:
+        code = launch.stop(signal.SIGINT)
+    out = launch.output
+    assert code == 0, out
+    assert re.search(r"icp +ok +respawns=1 stopped, exit code 0", out), out
+    assert re.search(r"matcher +ok +respawns=0 stopped, exit code 0", out), out
+    assert "Traceback" not in out
+    assert process_gone(new_pid) and process_gone(matcher_pid)
+
+
+def test_invalid_node_parameters_are_prefixed_not_respawned_and_fail_the_run(tmp_path):
+    suite = write_suite(
+        tmp_path,
+        {
+            "good": {"executable": "icp_node"},
+            "bad": {"executable": "recon_trainer", "parameters": {"node.diagnostics_period_s": -1.0}, "respawn": True},
+        },
+    )
+    launch = LaunchProcess(str(suite))
+    try:
+        launch.wait_for(r"^\[bad\] \[recon_trainer\] invalid parameters: node.diagnostics_period_s must be > 0")
+        launch.wait_for(r"bad ended: exit code 2 \(invalid parameters: not respawned\)")
+        assert launch.proc.poll() is None, "the launcher must keep the other node running"
+    finally:
+        code = launch.stop(signal.SIGTERM)
+    assert code == 1, launch.output
+    assert re.search(r"good +ok .*stopped, exit code 0", launch.output), launch.output
+    assert "exit 1: failed node(s) bad" in launch.output
+
+
+# -- process manager behaviour with tiny programs (no DDS) -----------------------------------------
+def test_crash_loop_stops_after_max_respawns_and_exits_1(tmp_path):
+    crash = "print('hello', flush=True); raise SystemExit(3)"
+    suite = write_suite(tmp_path, {"crasher": python_node(crash, respawn=True, respawn_delay=0.1, max_respawns=2)})
+    launch = LaunchProcess(str(suite), "--log-dir", str(tmp_path / "logs"))
+    code = launch.stop(None, timeout_s=30.0)  # it ends by itself once no node is left
+    out = launch.output
+    assert code == 1, out
+    assert out.count("[crasher] hello") == 3, out  # first start + 2 respawns
+    assert "crasher ended: exit code 3 (no respawn left)" in out
+    assert (tmp_path / "logs" / "crasher.log").read_text().count("hello") == 3
+
+
+def test_node_ignoring_sigint_is_escalated_to_sigterm(tmp_path):
+    stubborn = (
+        "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); print('ready', flush=True); time.sleep(60)"
+    )
+    suite = write_suite(tmp_path, {"stubborn": python_node(stubborn)}, shutdown_timeout_s=0.5)
+    launch = LaunchProcess(str(suite))
+    launch.wait_for(r"^\[stubborn\] ready")
+    code = launch.stop(signal.SIGINT)
+    assert code == 1, launch.output
+    assert "stubborn still running: sending SIGTERM" in launch.output
+    assert re.search(r"stubborn +FAILED .*killed by SIGTERM", launch.output)
+
+
+def test_required_node_ending_shuts_the_suite_down(tmp_path):
+    sleeper = (
+        "import time\ntry:\n    print('up', flush=True); time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')"
+    )
+    quitter = "import time; time.sleep(0.5); raise SystemExit(0)"
+    suite = write_suite(tmp_path, {"sleeper": python_node(sleeper), "main": python_node(quitter, required=True)})
+    launch = LaunchProcess(str(suite))
+    code = launch.stop(None, timeout_s=30.0)
+    out = launch.output
+    assert code == 0, out  # main exited 0 and sleeper stopped cleanly on SIGINT
+    assert "shutting down (required node main ended)" in out
+    assert "[sleeper] bye" in out
+    assert re.search(r"sleeper +ok .*stopped, exit code 0", out), out
