@@ -62,7 +62,7 @@ def playback_qos(recorded: Sequence[Qos], *, default_depth: int = 10) -> QoSProf
     first = recorded[0]
     return QoSProfile(
         history=QoSHistoryPolicy.KEEP_LAST,
-        depth=max(depth, default_depth if latched else 1),
+        depth=max(depth, default_depth),  # graph-discovered QoS has depth 0 (unknown)
         reliability=QoSReliabilityPolicy.RELIABLE if reliable else QoSReliabilityPolicy.BEST_EFFORT,
         durability=QoSDurabilityPolicy.TRANSIENT_LOCAL if latched else QoSDurabilityPolicy.VOLATILE,
         deadline=_duration(first.deadline),

@@ -267,6 +267,7 @@ class BagPlayer:
                 self._discover()
             if self.wait_for_subscribers:
                 self._wait(lambda: all(p.get_subscription_count() > 0 for p in self._pubs.values()), 10.0)
+                self._spin_for(0.2)  # the subscriber side may match a moment after the publisher side
             while not self._stop.is_set():
                 self._play_once()
                 self._stats.loops += 1
