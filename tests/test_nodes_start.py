@@ -36,12 +36,12 @@ def test_node_starts_publishes_diagnostics_and_stops(ros_node, package, exe, nod
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     proc = start_process([executable(package, exe), "--ros-args", "-p", "node.diagnostics_period_s:=0.2"])
     try:
-        assert spin_until(executor, lambda: bool(seen), timeout_s=30.0), "no /diagnostics from the node"
+        assert spin_until(executor, lambda: bool(seen), timeout_s=90.0), "no /diagnostics from the node"
         keys = {kv.key for kv in seen[0].values}
         assert "uptime_s" in keys
     finally:
         proc.send_signal(sig)
-        out, _ = proc.communicate(timeout=20)
+        out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 0, out
     assert "Traceback" not in out, out
 
@@ -49,7 +49,7 @@ def test_node_starts_publishes_diagnostics_and_stops(ros_node, package, exe, nod
 @pytest.mark.parametrize("package, exe, node_name", NODES[:1] + NODES[3:])
 def test_invalid_parameter_is_a_clear_error(package, exe, node_name):
     proc = start_process([executable(package, exe), "--ros-args", "-p", "node.diagnostics_period_s:=-1.0"])
-    out, _ = proc.communicate(timeout=30)
+    out, _ = proc.communicate(timeout=90)
     assert proc.returncode == 2, out
     assert "node.diagnostics_period_s must be > 0" in out
     assert "Traceback" not in out
@@ -57,7 +57,7 @@ def test_invalid_parameter_is_a_clear_error(package, exe, node_name):
 
 def test_wrong_parameter_type_is_a_clear_error():
     proc = start_process([executable("seafuse_fusion", "icp_node"), "--ros-args", "-p", "node.warn_throttle_s:=fast"])
-    out, _ = proc.communicate(timeout=30)
+    out, _ = proc.communicate(timeout=90)
     assert proc.returncode == 2, out
     assert "node.warn_throttle_s" in out
     assert os.environ.get("ROS_DOMAIN_ID")

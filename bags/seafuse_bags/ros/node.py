@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -200,6 +201,11 @@ def run_node(node_cls, args=None, *, threads: int = 1) -> int:
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # A signal can shut the context down while spin() builds its wait set; rclpy then raises
+        # RCLError("context is not valid") instead of ExternalShutdownException.
+        if rclpy.ok():
+            raise
     except ConfigError as exc:
         print(f"[{getattr(node_cls, 'NODE_NAME', node_cls.__name__)}] invalid parameters: {exc}", file=sys.stderr)
         code = 2
