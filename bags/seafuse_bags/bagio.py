@@ -390,13 +390,19 @@ class BagReader:
             yield from self._recovered_messages(topics)
             return
         conns = [c for c in self._reader.connections if topics is None or c.topic in topics]
+        count = 0
         try:
             for conn, log_time, data in self._reader.messages(connections=conns):
                 yield BagMessage(conn.topic, conn.msgtype, int(log_time), bytes(data))
+                count += 1
         except Exception as exc:  # rosbags raises several types for damaged chunks
+            damage = f"damaged data in {self.path} after {count} readable messages: {type(exc).__name__}: {exc}"
+            if self.recover:
+                self.recovered = True
+                self.problems.append(damage + "; the rest of the bag was skipped")
+                return
             raise BagError(
-                f"error reading {self.path}: {type(exc).__name__}: {exc}; "
-                "open it with recover=True (seafuse bag info/play --recover) to read the intact part"
+                f"{damage}; open it with recover=True (seafuse bag info/play --recover) to use the readable part"
             ) from exc
 
     def _recovered_messages(self, topics: Sequence[str] | None) -> Iterator[BagMessage]:
