@@ -1,0 +1,86 @@
+"""BEV-Point radar encoder, rasterisation part (paper 003 Sec. 3.2).
+
+Points (x, y, z, v) are projected onto an S x S grid over [-R, R]^2 (forward up, left on the
+left: row = S/2 - x/r, col = S/2 - y/r with r = 2R/S), each point diffuses its density (1),
+height (z) and value (|doppler| or rcs) into a 5 x 5 neighbourhood with weights
+w = exp(-(du^2 + dv^2) / (2 sigma^2)) (sigma = 1.5), and every channel is normalised with
+Clip((G - p2) / (p98 - p2), 0, 1). The CNN that follows lives in model.py (RadarBranch).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import correlate
+
+from seafuse_fusion.detector.config import BevPointConfig
+
+
+def gaussian_kernel(size: int, sigma: float) -> np.ndarray:
+    """[size x size] unnormalised diffusion weights (1 at the centre)."""
+    half = size // 2
+    d = np.arange(-half, half + 1, dtype=np.float64)
+    return np.exp(-(d[:, None] ** 2 + d[None, :] ** 2) / (2.0 * sigma**2))
+
+
+def grid_indices(xy: np.ndarray, cfg: BevPointConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Map [N x 2] metric (x, y) to integer (row, col) cells; returns rows, cols, inside-mask."""
+    r = 2.0 * cfg.range_m / cfg.size
+    rows = np.floor(cfg.size / 2 - xy[:, 0] / r).astype(np.int64)
+    cols = np.floor(cfg.size / 2 - xy[:, 1] / r).astype(np.int64)
+    inside = (rows >= 0) & (rows < cfg.size) & (cols >= 0) & (cols < cfg.size)
+    return rows, cols, inside
+
+
+def rasterize(points: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
+    """Diffused, unnormalised grids G = [height, density, value] of shape [3 x S x S] (float64).
+
+    points: [N x >=4] (x, y, z, doppler[, rcs]); non-finite rows are ignored.
+    """
+    grids = np.zeros((3, cfg.size, cfg.size), np.float64)
+    if points.size == 0:
+        return grids
+    pts = points[np.isfinite(points[:, :4]).all(axis=1)]
+    if cfg.value_channel == "rcs" and pts.shape[1] > 4:
+        value = pts[:, 4]
+    else:
+        value = np.abs(pts[:, 3])
+    rows, cols, inside = grid_indices(pts[:, :2], cfg)
+    rows, cols = rows[inside], cols[inside]
+    for ch, alpha in enumerate((pts[inside, 2], np.ones(len(rows)), value[inside])):
+        np.add.at(grids[ch], (rows, cols), alpha)
+    kernel = gaussian_kernel(cfg.kernel, cfg.sigma)
+    for ch in range(3):
+        # Symmetric kernel: correlation == convolution; cells outside the grid contribute nothing.
+        grids[ch] = correlate(grids[ch], kernel, mode="constant", cval=0.0)
+    return grids
+
+
+def normalize(grids: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
+    """Per-channel Clip((G - p_low) / (p_high - p_low), 0, 1) -> [3 x S x S] float32.
+
+    Percentiles are taken over the cells the diffusion reached (density > 0): with sparse radar
+    most cells are empty and would collapse p2 and p98 to 0. Empty cells stay 0.
+    """
+    out = np.zeros_like(grids, dtype=np.float32)
+    occupied = grids[1] > 0
+    if not occupied.any():
+        return out
+    for ch in range(3):
+        vals = grids[ch][occupied]
+        lo, hi = np.percentile(vals, [cfg.clip_low_pct, cfg.clip_high_pct])
+        span = hi - lo
+        if span <= 1e-9:
+            # Degenerate range (e.g. one point, constant value): occupied cells get 1.
+            norm = np.where(occupied, 1.0, 0.0)
+        else:
+            norm = np.clip((grids[ch] - lo) / span, 0.0, 1.0)
+        out[ch] = np.where(occupied, norm, 0.0)
+    return out
+
+
+def encode(points: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
+    """BEV-Point raster I_BEV = [F_z, F_c, F_v] in [0, 1], shape [3 x S x S] float32."""
+    pts = np.asarray(points, np.float64)
+    if pts.ndim != 2:
+        pts = pts.reshape(-1, 5) if pts.size else np.zeros((0, 5))
+    return normalize(rasterize(pts, cfg), cfg)

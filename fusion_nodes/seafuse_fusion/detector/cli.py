@@ -1,0 +1,98 @@
+"""`seafuse detect`: train the RCF-Free detector, evaluate it on a bag with /gt/boxes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def add_parser(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="detect_command", metavar="ACTION")
+    ev = sub.add_parser("eval", help="mAP_BEV@0.5 / mIoU_BEV / ms_per_frame on a bag with /gt/boxes")
+    ev.add_argument("bag", help="rosbag2 directory with /camera/image_raw, /radar/points, /gt/boxes")
+    ev.add_argument("--checkpoint", default="", help="default: the shipped checkpoint")
+    ev.add_argument("--report", default="", help="write the JSON report here")
+    ev.add_argument("--empty-radar", action="store_true", help="ignore the radar (camera-only run)")
+    ev.add_argument("--threads", type=int, default=2)
+    ev.set_defaults(func=run_eval)
+    tr = sub.add_parser("train", help="generate/reuse the harbor dataset and train a checkpoint")
+    tr.add_argument("--out", required=True, help="checkpoint path (.pt); curves .png and .history.json beside it")
+    tr.add_argument("--data-root", default="", help="dataset cache (default out/detector_data)")
+    tr.add_argument("--epochs", type=int, default=30)
+    tr.add_argument("--batch-size", type=int, default=16)
+    tr.add_argument("--lr", type=float, default=2e-3)
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--threads", type=int, default=2)
+    tr.add_argument("--max-minutes", type=float, default=90.0)
+    tr.add_argument("--max-iters", type=int, default=0)
+    tr.add_argument("--train-scenes", type=int, default=0, help="override the recipe's scene count")
+    tr.add_argument("--val-scenes", type=int, default=0)
+    tr.add_argument("--frames-per-scene", type=int, default=0)
+    tr.add_argument("--no-mam", action="store_true", help="ablation: without MAM")
+    tr.add_argument("--fusion", choices=("triple", "concat"), default="triple", help="concat = without fusion module")
+    tr.add_argument("--camera-only", action="store_true", help="ablation: no radar branch")
+    tr.set_defaults(func=run_train)
+    parser.set_defaults(func=lambda _a: parser.print_help() or 2)
+
+
+def run_eval(args) -> int:
+    import torch
+
+    from seafuse_fusion.detector.bagdata import read_bag_frames
+    from seafuse_fusion.detector.infer import DEFAULT_CHECKPOINT, Detector
+    from seafuse_fusion.detector.metrics import BevEvaluator
+
+    torch.set_num_threads(args.threads)
+    det = Detector.from_checkpoint(args.checkpoint or DEFAULT_CHECKPOINT, post={"score_threshold": 0.05})
+    frames = read_bag_frames(args.bag)
+    if not frames:
+        print(f"seafuse detect eval: no camera frames with /gt/boxes in {args.bag}")
+        return 1
+    ev = BevEvaluator(det.cfg.classes, det.cfg.grid, det.cfg.model.nominal_hfov_deg, miou_score=0.3)
+    times = []
+    for f in frames:
+        t0 = time.perf_counter()
+        out = det.detect(f["rgb"], None if args.empty_radar else f["radar"])
+        times.append(1000 * (time.perf_counter() - t0))
+        ev.add(out.boxes, f["gt"])
+    report = {**ev.result(), "ms_per_frame": float(np.median(times)), "bag": str(args.bag),
+              "checkpoint": str(args.checkpoint or DEFAULT_CHECKPOINT), "empty_radar": bool(args.empty_radar)}  # fmt: skip
+    print(f"mAP_BEV@0.5 {report['map_bev50']:.1f} %  mIoU_BEV {report['miou_bev']:.1f} %  "
+          f"{report['ms_per_frame']:.1f} ms/frame  ({report['frames']} frames)  AP {report['ap_per_class']}")  # fmt: skip
+    if args.report:
+        Path(args.report).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.report).write_text(json.dumps(report, indent=2))
+    return 0
+
+
+def run_train(args) -> int:
+    import dataclasses
+
+    from seafuse_fusion.detector.config import DetectorConfig, TrainConfig
+    from seafuse_fusion.detector.dataset import DEFAULT_ROOT, generate_split, load_frames
+    from seafuse_fusion.detector.gen_data import RECIPE
+    from seafuse_fusion.detector.train import train
+
+    cfg = DetectorConfig()
+    cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_mam=not args.no_mam, fusion=args.fusion,
+                                                             use_radar=not args.camera_only))  # fmt: skip
+    cfg.validate()
+    tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=args.threads,
+                       max_minutes=args.max_minutes, max_iters=args.max_iters)  # fmt: skip
+    tcfg.validate()
+    root = Path(args.data_root) if args.data_root else DEFAULT_ROOT
+    splits = {}
+    for split, scenes_arg in (("train", args.train_scenes), ("val", args.val_scenes)):
+        scenes, frames = RECIPE[split]
+        paths = generate_split(split, scenes_arg or scenes, args.frames_per_scene or frames, cfg=cfg, root=root)
+        splits[split] = load_frames(paths)
+    print(f"training on {len(splits['train'])} frames, validating on {len(splits['val'])}")
+    _, hist = train(splits["train"], splits["val"], cfg=cfg, tcfg=tcfg, out=Path(args.out))
+    print(
+        f"done: {hist['minutes']:.1f} min, last val mAP_BEV@0.5 {hist['val_map'][-1] if hist['val_map'] else float('nan'):.1f}"
+    )
+    return 0

@@ -1,0 +1,160 @@
+"""Typed configuration of the RCF-Free detector (one dataclass per part, docstring per field)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from seafuse_bags.config import require
+
+CLASSES: tuple[str, ...] = ("boat", "buoy", "debris")
+
+
+@dataclass
+class BevPointConfig:
+    """BEV-Point radar encoder (paper 003 Sec. 3.2)."""
+
+    range_m: float = 64.0
+    """Half side R of the square rasterised area [-R, R]^2 around the radar, metres."""
+    size: int = 128
+    """Raster resolution S (S x S cells, cell side 2R/S)."""
+    sigma: float = 1.5
+    """Standard deviation of the Gaussian diffusion kernel, cells."""
+    kernel: int = 5
+    """Side of the diffusion window, cells (odd)."""
+    clip_low_pct: float = 2.0
+    """Lower percentile of the per-channel clip normalisation."""
+    clip_high_pct: float = 98.0
+    """Upper percentile of the per-channel clip normalisation."""
+    value_channel: Literal["doppler", "rcs"] = "doppler"
+    """Third raster channel: radial velocity (doppler, abs) or reflectivity (rcs)."""
+
+    def validate(self) -> None:
+        require(self.range_m > 0, "encoder.range_m must be > 0")
+        require(self.size >= 8 and self.size % 8 == 0, "encoder.size must be a multiple of 8, >= 8")
+        require(self.sigma > 0, "encoder.sigma must be > 0")
+        require(self.kernel >= 1 and self.kernel % 2 == 1, "encoder.kernel must be odd and >= 1")
+        require(0 <= self.clip_low_pct < self.clip_high_pct <= 100, "encoder.clip_low_pct < clip_high_pct in [0, 100]")
+
+
+@dataclass
+class GridConfig:
+    """The output BEV grid in base_link: x forward in [0, x_max], y left in [-y_half, y_half]."""
+
+    x_max: float = 64.0
+    """Forward extent of the detection area, metres."""
+    y_half: float = 32.0
+    """Half lateral extent of the detection area, metres."""
+    cells_x: int = 32
+    """Grid rows (along x)."""
+    cells_y: int = 32
+    """Grid columns (along y)."""
+
+    @property
+    def cell(self) -> float:
+        return self.x_max / self.cells_x
+
+    def validate(self) -> None:
+        require(self.x_max > 0 and self.y_half > 0, "grid.x_max and grid.y_half must be > 0")
+        require(self.cells_x >= 2 and self.cells_y >= 2, "grid.cells_x and grid.cells_y must be >= 2")
+        require(
+            math.isclose(self.x_max / self.cells_x, 2 * self.y_half / self.cells_y, rel_tol=1e-6),
+            "grid cells must be square (x_max / cells_x == 2 y_half / cells_y)",
+        )
+
+
+@dataclass
+class ModelConfig:
+    """Network sizes and the ablation switches of paper 003 Table 6."""
+
+    image_width: int = 160
+    """Network input image width, pixels (the camera image is resized)."""
+    image_height: int = 120
+    """Network input image height, pixels."""
+    channels: int = 48
+    """Feature channels of both branches."""
+    fv_rows: int = 8
+    """Rows of the decoupled front-view (FV) feature map."""
+    depth_bins: int = 32
+    """Range bins of the image-BEV polar map before resampling to the grid."""
+    nominal_hfov_deg: float = 70.0
+    """Nominal camera horizontal field of view (co-located mounting assumption, no calibration)."""
+    attn_dim: int = 32
+    """Query/key width of the BEV cross-attention."""
+    use_mam: bool = True
+    """Mobile Self-Attention Module on the FV features (False = ablation 'without MAM')."""
+    fusion: Literal["triple", "concat"] = "triple"
+    """'triple' = cross-attention + SCF (paper); 'concat' = ablation 'without fusion module'."""
+    use_radar: bool = True
+    """False = camera-only ablation (radar branch removed)."""
+
+    def validate(self) -> None:
+        require(self.image_width % 8 == 0 and self.image_height % 8 == 0, "model.image_* must be multiples of 8")
+        require(self.channels >= 8, "model.channels must be >= 8")
+        require(self.fv_rows >= 1 and self.depth_bins >= 2, "model.fv_rows >= 1 and model.depth_bins >= 2")
+        require(10.0 <= self.nominal_hfov_deg < 170.0, "model.nominal_hfov_deg must be in [10, 170)")
+        require(self.fusion in ("triple", "concat"), "model.fusion must be 'triple' or 'concat'")
+
+
+@dataclass
+class PostConfig:
+    """Decoding and rotated NMS."""
+
+    score_threshold: float = 0.3
+    """Minimum score (objectness x class probability) of a published box."""
+    nms_iou: float = 0.1
+    """Rotated-IoU threshold of the non-maximum suppression."""
+    max_boxes: int = 64
+    """Maximum boxes per frame after NMS."""
+
+    def validate(self) -> None:
+        require(0.0 <= self.score_threshold <= 1.0, "post.score_threshold must be in [0, 1]")
+        require(0.0 < self.nms_iou <= 1.0, "post.nms_iou must be in (0, 1]")
+        require(self.max_boxes >= 1, "post.max_boxes must be >= 1")
+
+
+@dataclass
+class DetectorConfig:
+    """Everything the network and its decoding need (stored in the checkpoint)."""
+
+    encoder: BevPointConfig = field(default_factory=BevPointConfig)
+    grid: GridConfig = field(default_factory=GridConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    post: PostConfig = field(default_factory=PostConfig)
+    classes: tuple[str, ...] = CLASSES
+    """Class labels; class_id indexes this list."""
+
+    def validate(self) -> None:
+        require(len(self.classes) >= 1, "classes must not be empty")
+        require(self.grid.x_max <= self.encoder.range_m, "grid.x_max must be <= encoder.range_m")
+        require(self.grid.y_half <= self.encoder.range_m, "grid.y_half must be <= encoder.range_m")
+
+
+@dataclass
+class TrainConfig:
+    """Training run (seafuse detect train)."""
+
+    epochs: int = 30
+    """Passes over the training split."""
+    batch_size: int = 16
+    """Frames per optimisation step."""
+    lr: float = 2e-3
+    """AdamW learning rate (cosine decay to 5 %)."""
+    weight_decay: float = 1e-4
+    """AdamW weight decay."""
+    seed: int = 0
+    """Seed of weights, shuffling and augmentation."""
+    threads: int = 2
+    """torch intra-op threads."""
+    max_minutes: float = 90.0
+    """Wall-clock budget; training stops after the epoch that crosses it."""
+    max_iters: int = 0
+    """Stop after this many steps (0 = no limit); the smoke test uses 2."""
+    mask_weight: float = 1.0
+    """Weight of the FV/BEV mask supervision of the view-decoupling MLPs."""
+
+    def validate(self) -> None:
+        require(self.epochs >= 1 and self.batch_size >= 1, "train.epochs and train.batch_size must be >= 1")
+        require(self.lr > 0 and self.weight_decay >= 0, "train.lr > 0 and train.weight_decay >= 0")
+        require(self.threads >= 1 and self.max_minutes > 0, "train.threads >= 1 and train.max_minutes > 0")

@@ -1,0 +1,101 @@
+"""Evaluation on cached frames: model / baselines, calibration noise, empty radar, latency."""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+import torch
+
+from seafuse_fusion.detector.baselines import ProjectionLateFusion, RadarClusterBaseline
+from seafuse_fusion.detector.bev_point import encode
+from seafuse_fusion.detector.config import DetectorConfig
+from seafuse_fusion.detector.dataset import gt_boxes
+from seafuse_fusion.detector.infer import postprocess, to_tensors
+from seafuse_fusion.detector.metrics import BevEvaluator
+from seafuse_fusion.detector.model import RCFFree
+
+
+def rotation_noise(sigma_deg: float, rng: np.random.Generator) -> np.ndarray:
+    """[3 x 3] rotation with Gaussian roll/pitch/yaw errors of std sigma_deg (paper 003 Sec. 4.3.3)."""
+    rx, ry, rz = np.radians(rng.normal(0.0, sigma_deg, 3))
+    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
+    mx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    my = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    mz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return mz @ my @ mx
+
+
+def rotate_camera(image: np.ndarray, camera_k: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """The image a camera rotated by `rot` about its centre would see: warp by H = K R^T K^-1 (exact for a pure rotation)."""
+    h = camera_k @ rot.T @ np.linalg.inv(camera_k)
+    return cv2.warpPerspective(image, h, (image.shape[1], image.shape[0]), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+
+
+def perturbed_frames(frames: list[dict], sigma_deg: float, seed: int) -> list[dict]:
+    """Frames whose real camera mounting is rotated by noise (the extrinsics stay nominal)."""
+    if sigma_deg <= 0:
+        return frames
+    rng = np.random.default_rng(seed)
+    out = []
+    for f in frames:
+        rot = rotation_noise(sigma_deg, rng)
+        out.append({**f, "image": rotate_camera(f["image"], f["camera_k"], rot)})
+    return out
+
+
+@torch.no_grad()
+def evaluate_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, empty_radar: bool = False,
+                   batch_size: int = 16, rasters: list | None = None, score_threshold: float = 0.05) -> dict:  # fmt: skip
+    """mAP_BEV@0.5 / mIoU_BEV of the model on frames; also ms_per_frame (batch 1 timing on the first 20)."""
+    model.eval()
+    ev = BevEvaluator(cfg.classes, cfg.grid, cfg.model.nominal_hfov_deg, miou_score=cfg.post.score_threshold)
+    for start in range(0, len(frames), batch_size):
+        chunk = frames[start : start + batch_size]
+        if empty_radar:
+            ras = np.stack([encode(np.zeros((0, 5)), cfg.encoder) for _ in chunk])
+        elif rasters is not None:
+            ras = np.stack(rasters[start : start + batch_size])
+        else:
+            ras = np.stack([encode(f["radar"], cfg.encoder) for f in chunk])
+        img, ras_t = to_tensors(np.stack([f["image"] for f in chunk]), ras)
+        head = model(img, ras_t if model.radar is not None else None)["head"]
+        for f, pred in zip(chunk, postprocess(head, cfg, score_threshold=score_threshold)):
+            ev.add(pred, gt_boxes(f["boxes"]))
+    res = ev.result()
+    res["ms_per_frame"] = time_model(model, cfg, frames[:20], empty_radar=empty_radar)
+    return res
+
+
+@torch.no_grad()
+def time_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, empty_radar: bool = False) -> float:
+    """Median end-to-end ms per frame at batch 1: BEV-Point encoding + network + decoding/NMS."""
+    times = []
+    for f in frames:
+        t0 = time.perf_counter()
+        ras = encode(np.zeros((0, 5)) if empty_radar else f["radar"], cfg.encoder)
+        img, ras_t = to_tensors(f["image"][None], ras[None])
+        postprocess(model(img, ras_t if model.radar is not None else None)["head"], cfg)
+        times.append(1000 * (time.perf_counter() - t0))
+    return float(np.median(times)) if times else 0.0
+
+
+def evaluate_baseline(name: str, cfg: DetectorConfig, frames: list[dict]) -> dict:
+    """'radar_dbscan' or 'late_fusion_projection' on frames (using the frames' nominal extrinsics)."""
+    radar = RadarClusterBaseline()
+    late = ProjectionLateFusion(radar)
+    ev = BevEvaluator(cfg.classes, cfg.grid, cfg.model.nominal_hfov_deg, miou_score=0.3)
+    times = []
+    for f in frames:
+        t0 = time.perf_counter()
+        if name == "radar_dbscan":
+            pred = radar.detect(f["radar"], f["ext_radar"])
+        else:
+            pred = late.detect(f["radar"], f["image"], f["camera_k"], f["ext_camera"], f["ext_radar"])
+        times.append(1000 * (time.perf_counter() - t0))
+        ev.add(pred, gt_boxes(f["boxes"]))
+    res = ev.result()
+    res["ms_per_frame"] = float(np.median(times)) if times else 0.0
+    return res

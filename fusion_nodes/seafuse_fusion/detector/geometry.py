@@ -1,0 +1,114 @@
+"""Rotated ground-plane boxes: corners, exact polygon IoU, rotated NMS, BEV rasterisation.
+
+A BEV box is (x, y, l, w, yaw): centre, length along the heading, width, heading about +z.
+IoU is exact (convex polygon clipping, Sutherland-Hodgman), not an axis-aligned approximation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def corners(boxes: np.ndarray) -> np.ndarray:
+    """[N x 5] (x, y, l, w, yaw) -> [N x 4 x 2] corners, counter-clockwise."""
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 5)
+    c, s = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
+    hl, hw = boxes[:, 2] / 2, boxes[:, 3] / 2
+    local = np.stack([np.stack([hl, hw], -1), np.stack([-hl, hw], -1), np.stack([-hl, -hw], -1),
+                      np.stack([hl, -hw], -1)], axis=1)  # fmt: skip
+    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], axis=1)  # [N x 2 x 2]
+    return np.einsum("nij,nkj->nki", rot, local) + boxes[:, None, :2]
+
+
+def _clip(subject: list, a: np.ndarray, b: np.ndarray) -> list:
+    """Keep the part of polygon `subject` left of the directed edge a -> b."""
+    out = []
+    if not subject:
+        return out
+    edge = b - a
+
+    def side(p):
+        return edge[0] * (p[1] - a[1]) - edge[1] * (p[0] - a[0])
+
+    prev = subject[-1]
+    for cur in subject:
+        sc, sp = side(cur), side(prev)
+        if sc >= 0:
+            if sp < 0:
+                out.append(prev + (cur - prev) * (sp / (sp - sc)))
+            out.append(cur)
+        elif sp >= 0:
+            out.append(prev + (cur - prev) * (sp / (sp - sc)))
+        prev = cur
+    return out
+
+
+def polygon_area(poly) -> float:
+    if len(poly) < 3:
+        return 0.0
+    p = np.asarray(poly)
+    return 0.5 * abs(float(np.dot(p[:, 0], np.roll(p[:, 1], -1)) - np.dot(p[:, 1], np.roll(p[:, 0], -1))))
+
+
+def intersection_area(ca: np.ndarray, cb: np.ndarray) -> float:
+    """Area of the intersection of two convex CCW quadrilaterals [4 x 2]."""
+    poly = list(ca)
+    for i in range(4):
+        poly = _clip(poly, cb[i], cb[(i + 1) % 4])
+    return polygon_area(poly)
+
+
+def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """[N x M] rotated BEV IoU between [N x 5] and [M x 5] boxes."""
+    a, b = np.asarray(a, np.float64).reshape(-1, 5), np.asarray(b, np.float64).reshape(-1, 5)
+    out = np.zeros((len(a), len(b)))
+    if not len(a) or not len(b):
+        return out
+    ca, cb = corners(a), corners(b)
+    area_a, area_b = a[:, 2] * a[:, 3], b[:, 2] * b[:, 3]
+    ra, rb = np.hypot(a[:, 2], a[:, 3]) / 2, np.hypot(b[:, 2], b[:, 3]) / 2
+    dist = np.linalg.norm(a[:, None, :2] - b[None, :, :2], axis=-1)
+    for i, j in zip(*np.nonzero(dist < ra[:, None] + rb[None, :])):  # only pairs whose circles touch
+        inter = intersection_area(ca[i], cb[j])
+        union = area_a[i] + area_b[j] - inter
+        out[i, j] = inter / union if union > 0 else 0.0
+    return out
+
+
+def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, *, max_keep: int = 1000) -> np.ndarray:
+    """Indices of boxes kept by greedy rotated NMS, by descending score."""
+    order = np.argsort(-np.asarray(scores), kind="stable")
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 5)
+    iou = iou_matrix(boxes[order], boxes[order])
+    keep: list[int] = []
+    suppressed = np.zeros(len(order), bool)
+    for k in range(len(order)):
+        if suppressed[k]:
+            continue
+        keep.append(int(order[k]))
+        if len(keep) >= max_keep:
+            break
+        suppressed |= iou[k] > iou_threshold
+    return np.asarray(keep, np.int64)
+
+
+def rasterize_boxes(boxes: np.ndarray, labels: np.ndarray, *, x_max: float, y_half: float, rows: int, cols: int,
+                    fill: int = 0) -> np.ndarray:  # fmt: skip
+    """[rows x cols] int map: label+1 of the box covering each cell centre (fill where none).
+
+    Grid convention of the detector: row i at x = x_max - (i + 0.5) cell, col j at
+    y = y_half - (j + 0.5) cell (forward up, left on the left).
+    """
+    cell_x, cell_y = x_max / rows, 2 * y_half / cols
+    xs = x_max - (np.arange(rows) + 0.5) * cell_x
+    ys = y_half - (np.arange(cols) + 0.5) * cell_y
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    out = np.full((rows, cols), fill, np.int64)
+    for box, label in zip(np.asarray(boxes, np.float64).reshape(-1, 5), labels):
+        dx, dy = gx - box[0], gy - box[1]
+        c, s = np.cos(box[4]), np.sin(box[4])
+        u, v = c * dx + s * dy, -s * dx + c * dy
+        # Enlarge tiny boxes to half a cell so that every object marks at least its own cell.
+        hl, hw = max(box[2], cell_x) / 2, max(box[3], cell_y) / 2
+        out[(np.abs(u) <= hl) & (np.abs(v) <= hw)] = int(label) + 1
+    return out

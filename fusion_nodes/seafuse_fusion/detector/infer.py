@@ -1,0 +1,109 @@
+"""Inference: preprocessing, decoding + rotated NMS, and the `Detector` (checkpoint -> boxes)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from seafuse_bags.config import flatten as flatten_config
+from seafuse_bags.config import from_flat
+from seafuse_fusion.detector.bev_point import encode
+from seafuse_fusion.detector.config import DetectorConfig
+from seafuse_fusion.detector.geometry import rotated_nms
+from seafuse_fusion.detector.model import RCFFree, decode
+from seafuse_fusion.detector.types import Boxes, Detections
+
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "rcf_free.pt"
+
+
+def prepare_image(rgb: np.ndarray, cfg: DetectorConfig) -> np.ndarray:
+    """[H x W x 3] uint8 -> [H' x W' x 3] uint8 at the network resolution."""
+    size = (cfg.model.image_width, cfg.model.image_height)
+    if rgb.shape[1::-1] == size:
+        return np.ascontiguousarray(rgb)
+    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+
+
+def to_tensors(images: np.ndarray, rasters: np.ndarray | None) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """[B x H x W x 3] uint8 and [B x 3 x S x S] float -> network inputs."""
+    img = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float() / 255.0
+    ras = None if rasters is None else torch.from_numpy(np.asarray(rasters, np.float32))
+    return img, ras
+
+
+def postprocess(head: torch.Tensor, cfg: DetectorConfig, *, score_threshold: float | None = None) -> list[Boxes]:
+    """Raw head [B x ch x Gx x Gy] -> one Boxes per frame (score threshold, rotated NMS per class)."""
+    thr = cfg.post.score_threshold if score_threshold is None else score_threshold
+    dec = {k: v.detach().cpu().numpy() for k, v in decode(head, cfg).items()}
+    out = []
+    for b in range(head.shape[0]):
+        cls = dec["cls"][b].argmax(-1)
+        score = dec["obj"][b] * dec["cls"][b].max(-1)
+        keep = np.nonzero(score >= thr)[0]
+        keep = keep[np.argsort(-score[keep])][: 4 * cfg.post.max_boxes]
+        kept = []
+        for c in np.unique(cls[keep]):
+            idx = keep[cls[keep] == c]
+            kept.append(idx[rotated_nms(dec["boxes"][b, idx], score[idx], cfg.post.nms_iou)])
+        sel = np.concatenate(kept) if kept else np.zeros(0, np.int64)
+        sel = sel[np.argsort(-score[sel])][: cfg.post.max_boxes]
+        bx = dec["boxes"][b, sel]
+        out.append(
+            Boxes(
+                centers=np.stack([bx[:, 0], bx[:, 1], dec["z"][b, sel]], 1).astype(np.float32),
+                sizes=np.stack([bx[:, 2], bx[:, 3], dec["h"][b, sel]], 1).astype(np.float32),
+                yaw=bx[:, 4].astype(np.float32),
+                class_id=cls[sel].astype(np.int64),
+                score=score[sel].astype(np.float32),
+                velocity=np.zeros((len(sel), 3), np.float32),
+            )
+        )
+    return out
+
+
+def save_checkpoint(path: str | Path, model: RCFFree, cfg: DetectorConfig, **meta) -> None:
+    """torch.save of {'state_dict', 'config' (flat dict), 'meta'}."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    torch.save({"state_dict": model.state_dict(), "config": flatten_config(cfg), "meta": meta}, path)
+
+
+def load_checkpoint(path: str | Path) -> tuple[RCFFree, DetectorConfig, dict]:
+    """Load with weights_only=True; returns the model in eval mode, its config and metadata."""
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    flat = {k: tuple(v) if isinstance(v, list) else v for k, v in ckpt["config"].items()}
+    cfg = from_flat(DetectorConfig, flat)
+    model = RCFFree(cfg)
+    model.load_state_dict(ckpt["state_dict"])
+    return model.eval(), cfg, ckpt.get("meta", {})
+
+
+class Detector:
+    """numpy in, Detections out: `Detector.from_checkpoint(path).detect(rgb, radar_points)`."""
+
+    def __init__(self, model: RCFFree, cfg: DetectorConfig) -> None:
+        self.model = model.eval()
+        self.cfg = cfg
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path = DEFAULT_CHECKPOINT, *, post: dict | None = None) -> Detector:
+        model, cfg, _ = load_checkpoint(path)
+        if post:
+            cfg = dataclasses.replace(cfg, post=dataclasses.replace(cfg.post, **post))
+        return cls(model, cfg)
+
+    @torch.no_grad()
+    def detect(self, rgb: np.ndarray, radar_points: np.ndarray | None, *, keep_raster: bool = False) -> Detections:
+        """rgb [H x W x 3] uint8; radar_points [N x 5] (x, y, z, doppler, rcs) in the radar frame or None."""
+        camera_only = radar_points is None or len(radar_points) == 0
+        pts = np.zeros((0, 5)) if camera_only else radar_points
+        raster = encode(pts, self.cfg.encoder)
+        img, ras = to_tensors(prepare_image(rgb, self.cfg)[None], raster[None])
+        head = self.model(img, ras if self.model.radar is not None else None)["head"]
+        boxes = postprocess(head, self.cfg)[0]
+        return Detections(
+            boxes=boxes, camera_only=camera_only, bev_raster=raster.transpose(1, 2, 0) if keep_raster else None
+        )

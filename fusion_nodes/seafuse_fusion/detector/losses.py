@@ -1,0 +1,98 @@
+"""Targets and losses: L = L_box (CIoU) + L_cls (BCE) + L_obj (BCE), weights 1/1/1 (Sec. 3.4),
+plus the FV/BEV mask supervision of the view-decoupling MLPs (cross-entropy, `mask_weight`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+import torch.nn.functional as F  # noqa: N812 (PyTorch convention)
+
+from seafuse_fusion.detector.config import DetectorConfig
+from seafuse_fusion.detector.model import decode
+
+
+def assign_targets(boxes: np.ndarray, cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Centre-cell assignment: boxes [M x 8] (x, y, z, l, w, h, yaw, class).
+
+    Returns index [Gx x Gy] (box index per positive cell, -1 elsewhere) and the boxes kept inside
+    the grid. Where two centres share a cell the larger box wins.
+    """
+    g = cfg.grid
+    index = np.full((g.cells_x, g.cells_y), -1, np.int64)
+    rows = np.floor((g.x_max - boxes[:, 0]) / g.cell).astype(np.int64)
+    cols = np.floor((g.y_half - boxes[:, 1]) / g.cell).astype(np.int64)
+    inside = (rows >= 0) & (rows < g.cells_x) & (cols >= 0) & (cols < g.cells_y)
+    for i in np.argsort(boxes[:, 3] * boxes[:, 4]):  # small first, larger overwrite
+        if inside[i]:
+            index[rows[i], cols[i]] = i
+    return index, boxes
+
+
+def ciou_loss(pred: torch.Tensor, target: torch.Tensor, eps: float = 1e-7) -> torch.Tensor:
+    """1 - CIoU of axis-aligned boxes [N x 4] (cx, cy, l, w) -> [N].
+
+    Called in the target box frame (prediction rotated into it), so the orientation error is
+    left to the separate yaw term.
+    """
+    p1, p2 = pred[:, :2] - pred[:, 2:] / 2, pred[:, :2] + pred[:, 2:] / 2
+    t1, t2 = target[:, :2] - target[:, 2:] / 2, target[:, :2] + target[:, 2:] / 2
+    wh = (torch.min(p2, t2) - torch.max(p1, t1)).clamp(min=0)
+    inter = wh[:, 0] * wh[:, 1]
+    union = pred[:, 2] * pred[:, 3] + target[:, 2] * target[:, 3] - inter + eps
+    iou = inter / union
+    enclose = torch.max(p2, t2) - torch.min(p1, t1)
+    c2 = (enclose**2).sum(1) + eps
+    rho2 = ((pred[:, :2] - target[:, :2]) ** 2).sum(1)
+    v = (4 / math.pi**2) * (
+        torch.atan(target[:, 2] / (target[:, 3] + eps)) - torch.atan(pred[:, 2] / (pred[:, 3] + eps))
+    ) ** 2
+    with torch.no_grad():
+        alpha = v / (1 - iou + v + eps)
+    return 1 - (iou - rho2 / c2 - alpha * v)
+
+
+def box_loss(pred: torch.Tensor, z: torch.Tensor, h: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """pred [N x 5] (x, y, l, w, yaw), z/h [N], target [N x 8] -> mean box loss (CIoU + yaw + z/h)."""
+    yaw_t = target[:, 6]
+    c, s = torch.cos(yaw_t), torch.sin(yaw_t)
+    d = pred[:, :2] - target[:, :2]
+    local = torch.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], 1)
+    zeros = torch.zeros_like(local)
+    ciou = ciou_loss(torch.cat([local, pred[:, 2:4]], 1), torch.cat([zeros, target[:, 3:5]], 1))
+    # Box IoU is invariant to yaw + pi: compare doubled angles.
+    yaw = 1 - torch.cos(2 * (pred[:, 4] - yaw_t))
+    zh = (z - target[:, 2]).abs() + (torch.log(h) - torch.log(target[:, 5].clamp(min=1e-3))).abs()
+    return (ciou + yaw + 0.5 * zh).mean()
+
+
+def detection_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], cfg: DetectorConfig,
+                   *, mask_weight: float = 1.0) -> dict[str, torch.Tensor]:  # fmt: skip
+    """Loss terms of one batch.
+
+    batch: index [B x Gx x Gy] (target box per cell or -1), boxes [B x M x 8] (padded),
+    fv_label [B x Zf x Wf], bev_label [B x Gx x Gy] (0 = background, class + 1).
+    """
+    k = len(cfg.classes)
+    dec = decode(out["head"], cfg)
+    index = batch["index"].flatten(1)  # [B x G]
+    pos = index >= 0
+    raw_obj = out["head"].flatten(2)[:, 0]
+    obj_t = pos.float()
+    bce = F.binary_cross_entropy_with_logits(raw_obj, obj_t, reduction="none")
+    # Balanced BCE: positives and negatives averaged separately (a few objects in ~1000 cells).
+    l_obj = (bce * obj_t).sum() / obj_t.sum().clamp(min=1) + (bce * (1 - obj_t)).sum() / (1 - obj_t).sum().clamp(min=1)
+    zero = raw_obj.sum() * 0
+    l_box, l_cls = zero, zero
+    if pos.any():
+        b_idx, g_idx = torch.nonzero(pos, as_tuple=True)
+        tgt = batch["boxes"][b_idx, index[b_idx, g_idx]]  # [P x 8]
+        l_box = box_loss(dec["boxes"][b_idx, g_idx], dec["z"][b_idx, g_idx], dec["h"][b_idx, g_idx], tgt)
+        raw_cls = out["head"].flatten(2).transpose(1, 2)[b_idx, g_idx, 1 : 1 + k]
+        l_cls = F.binary_cross_entropy_with_logits(raw_cls, F.one_hot(tgt[:, 7].long(), k).float())
+    l_fv = F.cross_entropy(out["fv_mask"], batch["fv_label"])
+    l_bev = F.cross_entropy(out["bev_mask"], batch["bev_label"])
+    total = l_box + l_cls + l_obj + mask_weight * (l_fv + l_bev)
+    return {"total": total, "box": l_box, "cls": l_cls, "obj": l_obj, "fv_mask": l_fv, "bev_mask": l_bev}

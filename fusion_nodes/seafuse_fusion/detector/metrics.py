@@ -1,0 +1,110 @@
+"""mAP_BEV@0.5 (rotated IoU on the ground plane), per-class AP and mIoU_BEV."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from seafuse_fusion.detector.config import GridConfig
+from seafuse_fusion.detector.geometry import iou_matrix, rasterize_boxes
+from seafuse_fusion.detector.types import Boxes
+
+
+def in_area(boxes: Boxes, grid: GridConfig, hfov_deg: float) -> Boxes:
+    """The boxes whose centre lies in the detection area: the BEV grid within the nominal camera FOV."""
+    c = boxes.centers
+    in_fov = np.abs(np.arctan2(c[:, 1], c[:, 0])) <= np.radians(hfov_deg) / 2
+    keep = (c[:, 0] >= 0) & (c[:, 0] < grid.x_max) & (np.abs(c[:, 1]) < grid.y_half) & in_fov
+    return boxes.select(keep)
+
+
+def average_precision(scores: np.ndarray, matched: np.ndarray, n_gt: int) -> float:
+    """All-point interpolated AP (VOC 2010+) from detection scores and true-positive flags."""
+    if n_gt == 0:
+        return float("nan")
+    if len(scores) == 0:
+        return 0.0
+    order = np.argsort(-scores, kind="stable")
+    tp = matched[order].astype(np.float64)
+    ctp, cfp = np.cumsum(tp), np.cumsum(1 - tp)
+    recall, precision = ctp / n_gt, ctp / np.maximum(ctp + cfp, 1e-9)
+    mrec = np.concatenate([[0.0], recall, [1.0]])
+    mpre = np.concatenate([[1.0], precision, [0.0]])
+    mpre = np.maximum.accumulate(mpre[::-1])[::-1]
+    step = np.nonzero(mrec[1:] != mrec[:-1])[0]
+    return float(np.sum((mrec[step + 1] - mrec[step]) * mpre[step + 1]))
+
+
+@dataclass
+class BevEvaluator:
+    """Accumulate frames with `add(pred, gt)`, then `result()`."""
+
+    classes: tuple[str, ...]
+    grid: GridConfig
+    hfov_deg: float = 70.0
+    """Nominal camera FOV bounding the evaluated area."""
+    iou_threshold: float = 0.5
+    miou_score: float = 0.3
+    """Score above which predicted boxes count for mIoU_BEV."""
+    miou_cell: float = 0.25
+    """Raster cell of the mIoU_BEV occupancy maps, metres."""
+    _dets: list = field(default_factory=list)
+    _n_gt: np.ndarray | None = None
+    _inter: np.ndarray | None = None
+    _union: np.ndarray | None = None
+    frames: int = 0
+
+    def __post_init__(self) -> None:
+        k = len(self.classes)
+        self._n_gt, self._inter, self._union = np.zeros(k, np.int64), np.zeros(k), np.zeros(k)
+
+    def add(self, pred: Boxes, gt: Boxes) -> None:
+        pred, gt = in_area(pred, self.grid, self.hfov_deg), in_area(gt, self.grid, self.hfov_deg)
+        self.frames += 1
+        for c in range(len(self.classes)):
+            p, g = pred.select(pred.class_id == c), gt.select(gt.class_id == c)
+            self._n_gt[c] += len(g)
+            matched = np.zeros(len(p), bool)
+            if len(p) and len(g):
+                iou = iou_matrix(p.bev, g.bev)
+                taken = np.zeros(len(g), bool)
+                for i in np.argsort(-p.score, kind="stable"):
+                    j = int(np.argmax(np.where(taken, -1.0, iou[i])))
+                    if iou[i, j] >= self.iou_threshold and not taken[j]:
+                        matched[i], taken[j] = True, True
+            self._dets.append((c, p.score.astype(np.float64), matched))
+        self._add_occupancy(pred.select(pred.score >= self.miou_score), gt)
+
+    def _add_occupancy(self, pred: Boxes, gt: Boxes) -> None:
+        rows = round(self.grid.x_max / self.miou_cell)
+        cols = round(2 * self.grid.y_half / self.miou_cell)
+        kw = dict(x_max=self.grid.x_max, y_half=self.grid.y_half, rows=rows, cols=cols)
+        p = rasterize_boxes(pred.bev, pred.class_id, **kw)
+        g = rasterize_boxes(gt.bev, gt.class_id, **kw)
+        for c in range(len(self.classes)):
+            self._inter[c] += np.sum((p == c + 1) & (g == c + 1))
+            self._union[c] += np.sum((p == c + 1) | (g == c + 1))
+
+    def result(self) -> dict:
+        """{'map_bev50', 'miou_bev' (percent), 'ap_per_class', 'iou_per_class', 'gt_per_class', 'frames'}."""
+        ap = {}
+        for c, name in enumerate(self.classes):
+            parts = [(s, m) for cc, s, m in self._dets if cc == c]
+            scores = np.concatenate([s for s, _ in parts]) if parts else np.zeros(0)
+            matched = np.concatenate([m for _, m in parts]) if parts else np.zeros(0, bool)
+            ap[name] = average_precision(scores, matched, int(self._n_gt[c]))
+        valid = [v for v in ap.values() if np.isfinite(v)]
+        ious = {
+            n: float(self._inter[c] / self._union[c]) if self._union[c] else float("nan")
+            for c, n in enumerate(self.classes)
+        }
+        valid_iou = [v for c, v in enumerate(ious.values()) if self._n_gt[c] > 0 and np.isfinite(v)]
+        return {
+            "map_bev50": 100.0 * float(np.mean(valid)) if valid else 0.0,
+            "miou_bev": 100.0 * float(np.mean(valid_iou)) if valid_iou else 0.0,
+            "ap_per_class": {k: 100.0 * v for k, v in ap.items()},
+            "iou_per_class": {k: 100.0 * v for k, v in ious.items()},
+            "gt_per_class": {n: int(self._n_gt[c]) for c, n in enumerate(self.classes)},
+            "frames": self.frames,
+        }

@@ -1,0 +1,104 @@
+"""Training loop: `python -m seafuse_fusion.detector.train` or `seafuse detect train`."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from seafuse_fusion.detector.config import DetectorConfig, TrainConfig
+from seafuse_fusion.detector.dataset import DetectionDataset
+from seafuse_fusion.detector.evaluate import evaluate_model
+from seafuse_fusion.detector.infer import save_checkpoint
+from seafuse_fusion.detector.losses import detection_loss
+from seafuse_fusion.detector.model import RCFFree
+
+
+def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConfig, tcfg: TrainConfig,
+          out: Path | None = None, log=print) -> tuple[RCFFree, dict]:  # fmt: skip
+    """Train RCF-Free on frames; returns (model, history). Saves `out` (checkpoint) + curves beside it."""
+    torch.manual_seed(tcfg.seed)
+    np.random.seed(tcfg.seed)
+    torch.set_num_threads(tcfg.threads)
+    model = RCFFree(cfg)
+    data = DetectionDataset(train_frames, cfg, flip=True, seed=tcfg.seed)
+    gen = torch.Generator().manual_seed(tcfg.seed)
+    loader = torch.utils.data.DataLoader(
+        data, batch_size=tcfg.batch_size, shuffle=True, generator=gen, drop_last=len(data) > tcfg.batch_size
+    )
+    steps_total = tcfg.epochs * max(len(loader), 1)
+    if tcfg.max_iters:
+        steps_total = min(steps_total, tcfg.max_iters)
+    opt = torch.optim.AdamW(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(s / steps_total, 1.0)))
+    )
+    hist: dict = {"step": [], "loss": {}, "val_epoch": [], "val_map": [], "val_miou": [], "minutes": 0.0}
+    t0, step = time.monotonic(), 0
+    for epoch in range(tcfg.epochs):
+        model.train()
+        for batch in loader:
+            losses = detection_loss(model(batch["image"], batch["raster"]), batch, cfg, mask_weight=tcfg.mask_weight)
+            opt.zero_grad(set_to_none=True)
+            losses["total"].backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            opt.step()
+            sched.step()
+            step += 1
+            hist["step"].append(step)
+            for k, v in losses.items():
+                hist["loss"].setdefault(k, []).append(float(v.detach()))
+            if step % 20 == 0:
+                log(
+                    f"epoch {epoch} step {step}/{steps_total} "
+                    + " ".join(f"{k}={float(v):.3f}" for k, v in losses.items())
+                )
+            if step >= steps_total:
+                break
+        if val_frames:
+            res = evaluate_model(model, cfg, val_frames)
+            hist["val_epoch"].append(epoch)
+            hist["val_map"].append(res["map_bev50"])
+            hist["val_miou"].append(res["miou_bev"])
+            log(
+                f"epoch {epoch} val mAP_BEV@0.5={res['map_bev50']:.1f} mIoU_BEV={res['miou_bev']:.1f} {res['ap_per_class']}"
+            )
+        hist["minutes"] = (time.monotonic() - t0) / 60
+        if out is not None:
+            save_checkpoint(out, model, cfg, epoch=epoch, steps=step, minutes=hist["minutes"], seed=tcfg.seed)
+        if step >= steps_total or hist["minutes"] >= tcfg.max_minutes:
+            break
+    if out is not None:
+        save_curves(hist, Path(out).with_suffix(".png"))
+        Path(out).with_suffix(".history.json").write_text(json.dumps(hist))
+    return model.eval(), hist
+
+
+def save_curves(hist: dict, path: Path) -> None:
+    """Loss terms (moving average) and validation mAP/mIoU per epoch as one PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    for k, v in hist["loss"].items():
+        v = np.asarray(v)
+        w = max(1, min(25, len(v) // 5))
+        a.plot(np.convolve(v, np.ones(w) / w, mode="valid"), label=k)
+    a.set_xlabel("step")
+    a.set_ylabel("loss")
+    a.set_yscale("log")
+    a.legend()
+    b.plot(hist["val_epoch"], hist["val_map"], "o-", label="val mAP_BEV@0.5")
+    b.plot(hist["val_epoch"], hist["val_miou"], "s-", label="val mIoU_BEV")
+    b.set_xlabel("epoch")
+    b.set_ylabel("%")
+    b.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)

@@ -1,0 +1,11 @@
+# Parameters of the RCF-Free BEV detector node (seafuse_fusion.nodes.detector_node.DetectorNodeConfig).
+bev_detector:
+  ros__parameters:
+    node.diagnostics_period_s: 1.0
+    checkpoint: ""            # empty = shipped seafuse_fusion/detector/checkpoints/rcf_free.pt
+    score_threshold: 0.3
+    pair_max_dt_s: 0.05       # camera/radar stamps further apart than this do not pair
+    radar_wait_s: 0.3         # an image without radar after this is processed camera-only
+    publish_bev_image: false
+    frame_id: base_link
+    threads: 2

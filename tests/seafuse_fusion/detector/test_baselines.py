@@ -1,0 +1,41 @@
+"""Radar-only DBSCAN baseline and the calibration-dependent late fusion."""
+
+import numpy as np
+
+from seafuse_fusion.detector.baselines import ProjectionLateFusion, RadarClusterBaseline, dbscan
+from seafuse_fusion.detector.config import DetectorConfig
+from seafuse_fusion.detector.evaluate import perturbed_frames, rotate_camera
+from seafuse_fusion.detector.geometry import iou_matrix
+from tests.seafuse_fusion.detector.synthetic import synthetic_frames
+
+
+def test_dbscan_two_clusters_and_noise():
+    xy = np.array([[0, 0], [0.5, 0], [0, 0.5], [10, 10], [10.4, 10], [50, 50]], float)
+    labels = dbscan(xy, eps=1.0, min_samples=2)
+    assert labels[0] == labels[1] == labels[2] != labels[3] == labels[4]
+    assert labels[5] == -1
+
+
+def test_radar_baseline_finds_the_boat():
+    frame = synthetic_frames(1, DetectorConfig(), seed=2)[0]
+    pred = RadarClusterBaseline().detect(frame["radar"], frame["ext_radar"])
+    boat = frame["boxes"][:1, [0, 1, 3, 4, 6]]
+    assert len(pred) >= 1
+    assert iou_matrix(pred.bev, boat).max() > 0.2
+
+
+def test_late_fusion_needs_image_support():
+    frame = synthetic_frames(1, DetectorConfig(), seed=2)[0]
+    late = ProjectionLateFusion(RadarClusterBaseline())
+    blank = np.full_like(frame["image"], 120)
+    assert len(late.detect(frame["radar"], blank, frame["camera_k"], frame["ext_camera"], frame["ext_radar"])) == 0
+
+
+def test_rotation_noise_warps_the_image():
+    cfg = DetectorConfig()
+    frame = synthetic_frames(1, cfg)[0]
+    same = rotate_camera(frame["image"], frame["camera_k"], np.eye(3))
+    np.testing.assert_array_equal(same, frame["image"])
+    noisy = perturbed_frames([frame], 5.0, seed=0)[0]
+    assert not np.array_equal(noisy["image"], frame["image"])
+    np.testing.assert_array_equal(noisy["radar"], frame["radar"])

@@ -1,0 +1,94 @@
+"""2-iteration CPU training smoke test of every configuration (full and the Table 6 ablations),
+checkpoint round trip, determinism and the losses."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from seafuse_fusion.detector.config import DetectorConfig, TrainConfig
+from seafuse_fusion.detector.dataset import DetectionDataset
+from seafuse_fusion.detector.infer import Detector, load_checkpoint
+from seafuse_fusion.detector.losses import ciou_loss
+from seafuse_fusion.detector.model import MobileSelfAttention, RCFFree
+from seafuse_fusion.detector.train import train
+from tests.seafuse_fusion.detector.synthetic import synthetic_frames
+
+VARIANTS = {
+    "full": {},
+    "no_mam": {"use_mam": False},
+    "concat_fusion": {"fusion": "concat"},
+    "camera_only": {"use_radar": False},
+}
+
+
+def variant(name: str) -> DetectorConfig:
+    cfg = DetectorConfig()
+    return dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, **VARIANTS[name]))
+
+
+@pytest.mark.parametrize("name", sorted(VARIANTS))
+def test_two_iteration_training(name, tmp_path):
+    torch.set_num_threads(1)
+    cfg = variant(name)
+    frames = synthetic_frames(6, cfg)
+    out = tmp_path / "ck.pt"
+    before = {k: v.clone() for k, v in RCFFree(cfg).state_dict().items()}
+    model, hist = train(frames[:4], frames[4:], cfg=cfg, tcfg=TrainConfig(epochs=1, batch_size=2, max_iters=2, threads=1),
+                        out=out, log=lambda _m: None)  # fmt: skip
+    assert hist["step"] == [1, 2]
+    assert all(np.isfinite(v).all() for v in hist["loss"].values())
+    assert hist["loss"]["box"][0] > 0 and hist["loss"]["fv_mask"][0] > 0
+    changed = [k for k, v in model.state_dict().items() if v.dtype.is_floating_point and not torch.equal(v, before[k])]
+    assert changed
+    assert out.exists() and out.with_suffix(".png").stat().st_size > 1000
+    loaded, cfg2, meta = load_checkpoint(out)
+    assert cfg2 == cfg and meta["steps"] == 2
+    det = Detector(loaded, cfg2)
+    res = det.detect(np.zeros((240, 320, 3), np.uint8), frames[0]["radar"])
+    assert res.camera_only is False
+    if cfg.model.use_radar:
+        assert Detector(loaded, cfg2).detect(np.zeros((240, 320, 3), np.uint8), None).camera_only
+
+
+def test_training_is_deterministic(tmp_path):
+    torch.set_num_threads(1)
+    cfg = variant("full")
+    frames = synthetic_frames(4, cfg)
+    tcfg = TrainConfig(epochs=1, batch_size=2, max_iters=2, threads=1, seed=3)
+    a, _ = train(frames, [], cfg=cfg, tcfg=tcfg, log=lambda _m: None)
+    b, _ = train(frames, [], cfg=cfg, tcfg=tcfg, log=lambda _m: None)
+    for (ka, va), (_, vb) in zip(a.state_dict().items(), b.state_dict().items()):
+        assert torch.equal(va, vb), ka
+
+
+def test_dataset_targets_and_flip():
+    cfg = variant("full")
+    frame = synthetic_frames(1, cfg)[0]
+    item = DetectionDataset([frame], cfg)[0]
+    assert int((item["index"] >= 0).sum()) == 2
+    assert set(item["bev_label"].unique().tolist()) == {0, 1, 2}
+    assert item["fv_label"].max() >= 1
+    assert item["raster"].shape == (3, cfg.encoder.size, cfg.encoder.size)
+    flipped = DetectionDataset([frame], cfg, flip=True, seed=1)
+    items = [flipped[0] for _ in range(8)]
+    assert any(torch.equal(i["raster"], item["raster"].flip(-1)) for i in items)
+
+
+def test_ciou_loss_properties():
+    t = torch.tensor([[0.0, 0.0, 4.0, 2.0]])
+    assert ciou_loss(t, t).item() == pytest.approx(0.0, abs=1e-6)
+    near, far = torch.tensor([[0.5, 0.0, 4.0, 2.0]]), torch.tensor([[6.0, 0.0, 4.0, 2.0]])
+    assert 0 < ciou_loss(near, t).item() < 1 < ciou_loss(far, t).item()
+
+
+def test_mobile_self_attention_is_linear_in_tokens():
+    mam = MobileSelfAttention(8)
+    x = torch.randn(2, 8, 3, 5)
+    y = mam(x)
+    assert y.shape == x.shape
+    # Context is a single softmax-weighted vector: permuting tokens permutes outputs.
+    perm = torch.randperm(15)
+    xp = x.flatten(2)[:, :, perm].reshape(2, 8, 3, 5)
+    torch.testing.assert_close(mam(xp).flatten(2), y.flatten(2)[:, :, perm])
