@@ -47,9 +47,14 @@ def sensor_extrinsic(
     return t
 
 
+def rotate(rotation: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Rotate vectors [N x 3] by a 3x3 rotation (einsum: a BLAS matmul with K = 3 is slow under load)."""
+    return np.einsum("ij,nj->ni", rotation, vectors)
+
+
 def transform_points(t: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Apply 4x4 t to points [N x 3]."""
-    return points @ t[:3, :3].T + t[:3, 3]
+    return rotate(t[:3, :3], points) + t[:3, 3]
 
 
 def invert(t: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from seafuse_bags.sim import materials as mats
-from seafuse_bags.sim.geometry import invert, transform_points
+from seafuse_bags.sim.geometry import invert, rotate, transform_points
 from seafuse_bags.sim.raycast import Raycaster
 from seafuse_bags.sim.sensors import RADAR_DTYPE, RadarConfig
 
@@ -59,7 +59,7 @@ def render_radar(
     the radial component of the hit's velocity relative to the sensor (positive = receding).
     """
     dirs_r = _fan(cfg)
-    dirs_w = dirs_r @ t_w_r[:3, :3].T
+    dirs_w = rotate(t_w_r[:3, :3], dirs_r)
     hits = caster.cast(t_w_r[:3, 3][None], dirs_w)
     mat = np.where(hits.hit, hits.material, 0)
     det = hits.hit & (hits.t <= cfg.max_range) & (rng.random(len(dirs_r)) < mats.table("radar_detect_prob")[mat])

@@ -12,7 +12,7 @@ import numpy as np
 
 from seafuse_bags.config import require
 from seafuse_bags.sim import materials as mats
-from seafuse_bags.sim.geometry import sensor_extrinsic, transform_points
+from seafuse_bags.sim.geometry import rotate, sensor_extrinsic, transform_points
 from seafuse_bags.sim.noise import value_noise
 from seafuse_bags.sim.raycast import Hits, Raycaster
 
@@ -191,11 +191,10 @@ class Lighting:
 def _shade(hits: Hits, base: np.ndarray, texture: np.ndarray, lighting: Lighting, seed_offset: int) -> np.ndarray:
     """Lambertian radiance of hits: base [N x C] modulated by procedural texture, sun + sky light."""
     p = np.nan_to_num(hits.points)
-    tex = value_noise(p[:, 0], p[:, 1] + 0.37 * p[:, 2], scale=4.0, seed=lighting.texture_seed + seed_offset)
-    fine = value_noise(p[:, 0], p[:, 1] + 0.37 * p[:, 2], scale=0.6, seed=lighting.texture_seed + 7 + seed_offset)
-    mod = 1.0 + texture * (0.7 * tex + 0.5 * fine)
+    tex = value_noise(p[:, 0], p[:, 1] + 0.37 * p[:, 2], scale=4.0, seed=lighting.texture_seed + seed_offset, octaves=4)
+    mod = 1.0 + texture * tex
     sun = np.asarray(lighting.sun_dir) / np.linalg.norm(lighting.sun_dir)
-    lambert = np.clip(hits.normals @ sun, 0.0, 1.0)
+    lambert = np.clip(np.einsum("nj,j->n", hits.normals, sun), 0.0, 1.0)
     light = lighting.ambient + (1.0 - lighting.ambient) * lambert
     return base * (mod * light)[:, None]
 
@@ -216,7 +215,7 @@ def pinhole_rays(k: np.ndarray, width: int, height: int, t_w_c: np.ndarray) -> t
     """World origin [3] and directions [H*W x 3] with unit z in the optical frame (t = z-depth)."""
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
     d = np.stack([(u - k[0, 2]) / k[0, 0], (v - k[1, 2]) / k[1, 1], np.ones_like(u)], -1).reshape(-1, 3)
-    return t_w_c[:3, 3], d @ t_w_c[:3, :3].T
+    return t_w_c[:3, 3], rotate(t_w_c[:3, :3], d)
 
 
 def render_camera(
@@ -228,6 +227,11 @@ def render_camera(
     hit = hits.hit
     mat = np.where(hit, hits.material, 0)
     radiance = _shade(hits, mats.table("albedo")[mat], mats.table("texture")[mat], lighting, 0)
+    # Water mirrors the sky (Schlick's Fresnel): bright at grazing angles, wave normals give texture.
+    water = np.isin(mat, mats.WATER_IDS) & hit
+    cos_i = np.abs(np.sum(hits.normals[water] * dirs[water], axis=1)) / np.linalg.norm(dirs[water], axis=1)
+    fresnel = 0.02 + 0.98 * (1.0 - cos_i) ** 5
+    radiance[water] = radiance[water] * (1.0 - fresnel[:, None]) + fresnel[:, None] * np.asarray(lighting.sky_rgb)
     radiance = np.where(hit[:, None], radiance, np.asarray(lighting.sky_rgb)[None])
     beta = np.asarray(lighting.attenuation)
     if beta.any():
@@ -289,9 +293,10 @@ def render_lidar(
     """Spin the LiDAR once at world pose t_w_l (motion during the sweep is ignored)."""
     dirs_l, _ = lidar_directions(cfg)
     dirs_l = dirs_l.reshape(-1, 3)
-    hits = caster.cast(t_w_l[:3, 3][None], dirs_l @ t_w_l[:3, :3].T)
+    dirs_w = rotate(t_w_l[:3, :3], dirs_l)
+    hits = caster.cast(t_w_l[:3, 3][None], dirs_w)
     mat = np.where(hits.hit, hits.material, 0)
-    cos_inc = np.abs(np.sum(hits.normals * (dirs_l @ t_w_l[:3, :3].T), axis=1))
+    cos_inc = np.abs(np.sum(hits.normals * dirs_w, axis=1))
     # Water returns only near normal incidence (specular): dropout rises with the grazing angle.
     drop = mats.table("lidar_dropout")[mat] * (1.0 - 0.5 * cos_inc**4)
     rng_ = hits.t + rng.normal(0.0, cfg.range_noise_std, hits.t.shape)
@@ -305,10 +310,6 @@ def render_lidar(
     pts["t"] = (col[keep] / cfg.columns * cfg.scan_period_s).astype(np.float32)
     ambient = to_mono16(nir_radiance(hits, lighting), cfg.ambient_noise_std, rng).reshape(cfg.rings, cfg.columns)
     return LidarScan(pts, hits.object_id[keep].astype(np.int32), ambient)
-
-
-def transform_dirs(t: np.ndarray, d: np.ndarray) -> np.ndarray:
-    return d @ t[:3, :3].T
 
 
 __all__ = [
