@@ -1,0 +1,120 @@
+"""`make bench-matcher`: PCK@1/3/5 % on SRIF Optical-Depth / Optical-Infrared pairs 41-60 and on
+simulated tidal_flat pairs (viewpoint gaps 0-30 deg, illumination changes), SIFT+MAGSAC and
+ORB+MAGSAC measured in the same run, ms per pair at 256/512/1024 px, and the semantic-backbone
+ablation (paper 000 Table 4). Ratios are against SIFT+MAGSAC of the same run.
+
+    python -m seafuse_fusion.matcher.bench [--out out/bench_matcher.json] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from .baselines import ClassicalMatcher
+from .data import load_pair, pair_indices
+from .evaluate import evaluate_samples
+from .pipeline import CrossModalPipeline, MatchingConfig, load_net
+from .sim_pairs import tidal_flat_pairs
+from .train import SRIF_ROOT
+
+OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
+
+
+def _methods(net, base: MatchingConfig) -> dict:
+    return {
+        "ours (trained semantic)": CrossModalPipeline(base, net=net),
+        "ablation: no semantic": CrossModalPipeline(dataclasses.replace(base, semantic="none"), net=net),
+        "ablation: plain CNN": CrossModalPipeline(dataclasses.replace(base, semantic="plain_cnn"), net=net),
+        "SIFT+MAGSAC": ClassicalMatcher("sift"),
+        "ORB+MAGSAC": ClassicalMatcher("orb"),
+    }
+
+
+def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
+    rows = []
+    variants = [
+        ("ours, 4 rotations", dataclasses.replace(base, max_side=384)),
+        ("ours, 1 rotation", dataclasses.replace(base, max_side=384, rotations=(0,))),
+    ]
+    for side in (256, 512, 1024):
+        im0 = cv2.resize(sample.image0, (side, side), interpolation=cv2.INTER_LINEAR)
+        im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
+        for name, cfg in [
+            *variants,
+            ("ours native res, 1 rotation", dataclasses.replace(base, max_side=min(side, 768), rotations=(0,))),
+        ]:
+            pipe = CrossModalPipeline(cfg, net=net)
+            pipe.match(im0, im1)  # warm-up
+            ms = [pipe.match(im0, im1).ms for _ in range(repeats)]
+            rows.append({"px": side, "method": name, "processed_side": cfg.max_side, "ms_median": float(np.median(ms))})
+        sift = ClassicalMatcher("sift")
+        ms = [sift.match(im0, im1).ms for _ in range(repeats)]
+        rows.append({"px": side, "method": "SIFT+MAGSAC", "processed_side": side, "ms_median": float(np.median(ms))})
+    return rows
+
+
+def run(args) -> dict:
+    torch.set_num_threads(2)
+    net = load_net(args.checkpoint) if args.checkpoint else load_net()
+    base = MatchingConfig(checkpoint=args.checkpoint or "")
+    methods = _methods(net, base)
+    datasets = {}
+    test_pairs = list(range(41, 61)) if not args.quick else list(range(41, 46))
+    for folder in ("Optical-Depth", "Optical-Infrared"):
+        idx = [i for i in test_pairs if i in set(pair_indices(SRIF_ROOT / folder))]
+        datasets[f"SRIF {folder} 41-60"] = [load_pair(SRIF_ROOT / folder, i) for i in idx]
+    datasets["sim tidal_flat (gaps 0-30 deg)"] = tidal_flat_pairs(16 if not args.quick else 4, seed=100)
+    results = []
+    for dname, samples in datasets.items():
+        for mname, matcher in methods.items():
+            rep = evaluate_samples(matcher, samples)
+            results.append({"dataset": dname, "method": mname, "pck1": rep.pck1, "pck3": rep.pck3, "pck5": rep.pck5,
+                            "ms_per_pair": rep.ms_per_pair, "pairs": rep.num_pairs,
+                            "ok_fits": sum(p.status == "ok" for p in rep.pairs)})  # fmt: skip
+            print(f"  {dname:32s} {mname:26s} PCK5 {rep.pck5:5.1f}", flush=True)
+    for r in results:
+        base_row = next(b for b in results if b["dataset"] == r["dataset"] and b["method"] == "SIFT+MAGSAC")
+        r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
+    timing = _timing(net, base, datasets["SRIF Optical-Depth 41-60"][0], 3 if args.quick else 5)
+    return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": 2,
+            "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
+            "unix_time": time.time()}  # fmt: skip
+
+
+def print_table(report: dict) -> None:
+    print(
+        f"\n{'dataset':34s} {'method':26s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'x SIFT':>7s} {'ok':>6s} {'ms/pair':>8s}"
+    )
+    for r in report["results"]:
+        ratio = f"{r['pck5_vs_sift']:.1f}" if r["pck5_vs_sift"] is not None else "n/a"
+        print(f"{r['dataset']:34s} {r['method']:26s} {r['pck1']:6.1f} {r['pck3']:6.1f} {r['pck5']:6.1f} {ratio:>7s} "
+              f"{r['ok_fits']:>3d}/{r['pairs']:<2d} {r['ms_per_pair']:8.0f}")  # fmt: skip
+    print(f"\n{'input px':>8s} {'method':30s} {'processed side':>14s} {'ms (median)':>12s}")
+    for t in report["timing"]:
+        print(f"{t['px']:8d} {t['method']:30s} {t['processed_side']:14d} {t['ms_median']:12.1f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, default=OUT_DEFAULT)
+    p.add_argument("--checkpoint", default="")
+    p.add_argument("--quick", action="store_true", help="5 SRIF pairs per folder, 4 sim pairs")
+    args = p.parse_args(argv)
+    report = run(args)
+    print_table(report)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=1))
+    print(f"\nwrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

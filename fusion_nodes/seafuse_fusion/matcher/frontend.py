@@ -1,0 +1,145 @@
+"""Stream-side helpers of the matcher (no ROS): input checks, stamp pairing with a tolerance and
+stale-drop, panoramic ambient crop to the camera field of view, overlay drawing."""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from seafuse_bags.config import require
+
+
+@dataclass
+class PairingConfig:
+    """Pairing of camera and ambient images by header stamp."""
+
+    tolerance_s: float = 0.05
+    """Max |stamp difference| for a camera and an ambient image to form a pair, seconds."""
+    stale_s: float = 1.0
+    """Buffered images older than this (vs the newest stamp seen) are dropped and counted, seconds."""
+    queue: int = 8
+    """Max buffered images per stream (oldest dropped and counted beyond)."""
+
+    def validate(self) -> None:
+        require(self.tolerance_s >= 0, "pairing.tolerance_s must be >= 0")
+        require(self.stale_s > 0, "pairing.stale_s must be > 0")
+        require(self.queue >= 1, "pairing.queue must be >= 1")
+
+
+@dataclass
+class PanoramaConfig:
+    """Crop of a panoramic (rings x columns) ambient image to the camera's field of view."""
+
+    enabled: bool = True
+    """Crop panoramic ambient images (width >= min_aspect * height) to the camera's azimuth sector."""
+    min_aspect: float = 4.0
+    """Width / height ratio from which an ambient image is treated as panoramic."""
+    camera_azimuth_deg: float = 0.0
+    """Extrinsic guess: azimuth of the camera's optical axis in the LiDAR frame (0 = column centre), deg."""
+    camera_hfov_deg: float = 90.0
+    """Extrinsic guess: horizontal field of view of the camera, degrees (sector width cropped)."""
+
+    def validate(self) -> None:
+        require(self.min_aspect > 1, "panorama.min_aspect must be > 1")
+        require(0 < self.camera_hfov_deg <= 360, "panorama.camera_hfov_deg must be in (0, 360]")
+
+
+@dataclass
+class StampedImage:
+    stamp_ns: int
+    topic: str
+    image: np.ndarray
+    frame_id: str = ""
+
+
+class PairBuffer:
+    """Pairs stream 0 (camera) and stream 1 (ambient) by nearest stamp within the tolerance.
+
+    `push(i, item)` returns (pair or None, dropped items). A pair is (item0, item1); items older
+    than `stale_s` behind the newest stamp, or beyond `queue`, are dropped (returned) so latency
+    stays bounded.
+    """
+
+    def __init__(self, config: PairingConfig) -> None:
+        self.config = config
+        self.queues: tuple[collections.deque, collections.deque] = (collections.deque(), collections.deque())
+        self.newest_ns = 0
+
+    def reset(self) -> None:
+        self.queues[0].clear()
+        self.queues[1].clear()
+        self.newest_ns = 0
+
+    def push(self, stream: int, item: StampedImage) -> tuple[tuple[StampedImage, StampedImage] | None, list]:
+        self.newest_ns = max(self.newest_ns, item.stamp_ns)
+        dropped = self._drop_stale()
+        other = self.queues[1 - stream]
+        tol = int(self.config.tolerance_s * 1e9)
+        best = min(other, key=lambda o: abs(o.stamp_ns - item.stamp_ns), default=None)
+        if best is not None and abs(best.stamp_ns - item.stamp_ns) <= tol:
+            # Older entries of the other stream can no longer pair with anything newer: drop them.
+            while other and other[0] is not best:
+                dropped.append(other.popleft())
+            other.popleft()
+            return ((item, best) if stream == 0 else (best, item)), dropped
+        own = self.queues[stream]
+        own.append(item)
+        while len(own) > self.config.queue:
+            dropped.append(own.popleft())
+        return None, dropped
+
+    def _drop_stale(self) -> list[StampedImage]:
+        limit = self.newest_ns - int(self.config.stale_s * 1e9)
+        dropped = []
+        for q in self.queues:
+            while q and q[0].stamp_ns < limit:
+                dropped.append(q.popleft())
+        return dropped
+
+
+def check_image(image: np.ndarray, *, saturated_fraction: float = 0.5) -> str | None:
+    """Reason to reject an image array, or None: 'empty' (no pixels / constant), 'saturated'
+    (more than `saturated_fraction` of the pixels at the dtype's maximum), 'not_finite'."""
+    if image.size == 0:
+        return "empty"
+    if image.dtype.kind == "f" and not np.all(np.isfinite(image)):
+        return "not_finite"
+    if image.dtype.kind in "ui":
+        top = np.iinfo(image.dtype).max
+        if np.mean(image >= top) > saturated_fraction:
+            return "saturated"
+    if float(image.max()) == float(image.min()):
+        return "empty"
+    return None
+
+
+def crop_panorama(image: np.ndarray, config: PanoramaConfig) -> tuple[np.ndarray, int]:
+    """Crop a panoramic image [rings x columns] to the camera's azimuth sector (wrapping around);
+    returns (crop, column offset of crop column 0 in the panorama). Non-panoramic input: unchanged."""
+    h, w = image.shape[:2]
+    if not config.enabled or w < config.min_aspect * h:
+        return image, 0
+    cols = max(8, min(w, round(config.camera_hfov_deg / 360.0 * w)))
+    centre = w / 2 + config.camera_azimuth_deg / 360.0 * w  # azimuth 0 at the column centre
+    start = round(centre - cols / 2) % w
+    idx = (np.arange(cols) + start) % w
+    return np.ascontiguousarray(image[:, idx]), int(start)
+
+
+def draw_overlay(image0: np.ndarray, image1: np.ndarray, kpts0, kpts1, inliers) -> np.ndarray:
+    """Side-by-side RGB [max(h) x (w0 + w1) x 3] with matches: inliers green, outliers red."""
+    from .data import to_gray
+
+    panels = [(np.repeat(to_gray(im)[..., None], 3, 2) * 255).astype(np.uint8) for im in (image0, image1)]
+    h = max(p.shape[0] for p in panels)
+    canvas = np.zeros((h, panels[0].shape[1] + panels[1].shape[1], 3), np.uint8)
+    canvas[: panels[0].shape[0], : panels[0].shape[1]] = panels[0]
+    canvas[: panels[1].shape[0], panels[0].shape[1] :] = panels[1]
+    off = panels[0].shape[1]
+    for (u0, v0), (u1, v1), ok in zip(np.asarray(kpts0), np.asarray(kpts1), np.asarray(inliers, bool)):
+        colour = (0, 220, 0) if ok else (220, 0, 0)
+        cv2.line(canvas, (round(u0), round(v0)), (round(u1) + off, round(v1)), colour, 1, cv2.LINE_AA)
+    return canvas

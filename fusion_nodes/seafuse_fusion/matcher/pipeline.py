@@ -1,0 +1,219 @@
+"""Inference: two images in, matches + robust homography out (`CrossModalPipeline.match`).
+
+Handles any image sizes (resized so the longer side is `max_side`, coordinates mapped back to the
+input pixels), in-plane rotations up to 180 deg by testing image 1 at 0/90/180/270 deg and keeping
+the fit with the most inliers (the network itself is trained for +-45 deg), and the semantic
+backbone ablation of paper 000 Table 4.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import cv2
+import numpy as np
+import torch
+
+from seafuse_bags.config import require
+
+from .data import normalize, to_gray
+from .geometry import FitStatus, HomographyResult, estimate_homography
+from .model import MatcherNet, ModelConfig, SemanticNet, keypoint_set
+
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "matcher.pt"
+
+
+@dataclass
+class HomographyConfig:
+    """Robust homography fit (cv2.USAC_MAGSAC)."""
+
+    threshold_px: float = 4.0
+    """MAGSAC inlier threshold in pixels of image 1 (as received)."""
+    min_matches: int = 12
+    """Fewer matches than this -> status TOO_FEW_MATCHES."""
+    min_inliers: int = 10
+    """Fewer inliers than this -> status TOO_FEW_MATCHES."""
+    confidence: float = 0.999
+    """RANSAC confidence."""
+    max_iters: int = 2000
+    """Maximum MAGSAC iterations."""
+
+    def validate(self) -> None:
+        require(self.threshold_px > 0, "homography.threshold_px must be > 0")
+        require(self.min_matches >= 4, "homography.min_matches must be >= 4")
+        require(self.min_inliers >= 4, "homography.min_inliers must be >= 4")
+        require(0 < self.confidence < 1, "homography.confidence must be in (0, 1)")
+        require(self.max_iters >= 1, "homography.max_iters must be >= 1")
+
+
+@dataclass
+class MatchingConfig:
+    """Cross-modal matching pipeline (network inference + robust fit)."""
+
+    checkpoint: str = ""
+    """Path of the trained checkpoint; empty = the shipped matcher/checkpoints/matcher.pt."""
+    max_side: int = 384
+    """Images are resized so that their longer side is this many pixels (multiple of 16)."""
+    max_keypoints: int = 768
+    """Keypoints kept per image (highest reliability scores)."""
+    rotations: tuple[int, ...] = (0, 90, 180, 270)
+    """In-plane rotations of image 1 tried, degrees (multiples of 90); the best fit wins."""
+    rotation_candidates: int = 2
+    """The attention matcher and fit run only on this many rotations, those with the most mutual
+    nearest neighbours of the raw local descriptors (cheap pre-selection); 0 = all rotations."""
+    match_threshold: float = 0.02
+    """Minimum dual-softmax probability of a mutual-nearest match."""
+    semantic: Literal["trained", "none", "plain_cnn"] = "trained"
+    """Candidate source: trained semantic net, none (local descriptors), or an untrained plain CNN."""
+    threads: int = 2
+    """torch intra-op threads."""
+    seed: int = 0
+    """Seed of the robust estimator (and of the plain-CNN ablation weights)."""
+    homography: HomographyConfig = field(default_factory=HomographyConfig)
+
+    def validate(self) -> None:
+        require(self.max_side >= 64 and self.max_side % 16 == 0, "max_side must be >= 64 and a multiple of 16")
+        require(self.max_keypoints >= 8, "max_keypoints must be >= 8")
+        require(len(self.rotations) >= 1, "rotations must not be empty")
+        require(all(r % 90 == 0 for r in self.rotations), "rotations must be multiples of 90")
+        require(self.rotation_candidates >= 0, "rotation_candidates must be >= 0")
+        require(0 <= self.match_threshold < 1, "match_threshold must be in [0, 1)")
+        require(self.semantic in ("trained", "none", "plain_cnn"), "semantic must be trained, none or plain_cnn")
+        require(self.threads >= 1, "threads must be >= 1")
+
+
+@dataclass
+class MatchResult:
+    """Matches in input pixel coordinates (image 0 -> image 1) and the fitted homography."""
+
+    kpts0: np.ndarray
+    """[N x 2] pixels of image 0."""
+    kpts1: np.ndarray
+    """[N x 2] pixels of image 1."""
+    scores: np.ndarray
+    """[N] assignment probabilities in [0, 1]."""
+    homography: HomographyResult
+    rotation_deg: int = 0
+    """Rotation of image 1 under which the best fit was found."""
+    ms: float = 0.0
+    """Wall time of `match`, milliseconds."""
+
+
+def rot90_matrix(k: int, width: int, height: int) -> np.ndarray:
+    """[3 x 3] mapping pixels of np.rot90(img, k) (img is height x width) back to pixels of img."""
+    k %= 4
+    if k == 0:
+        return np.eye(3)
+    if k == 1:  # new(x, y) = old(W-1-y, x)
+        return np.array([[0, -1, width - 1], [1, 0, 0], [0, 0, 1.0]])
+    if k == 2:
+        return np.array([[-1, 0, width - 1], [0, -1, height - 1], [0, 0, 1.0]])
+    return np.array([[0, 1, 0], [-1, 0, height - 1], [0, 0, 1.0]])
+
+
+def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
+    """Rebuild the network from a checkpoint {model, config, train} (weights_only load)."""
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    net = MatcherNet(ModelConfig(**ckpt["config"]))
+    net.load_state_dict(ckpt["model"])
+    return net.eval()
+
+
+class CrossModalPipeline:
+    """Stateless per call; holds the network. `match(image0, image1)` -> MatchResult."""
+
+    def __init__(self, config: MatchingConfig | None = None, *, net: MatcherNet | None = None) -> None:
+        self.config = config or MatchingConfig()
+        self.config.validate()
+        self.net = (net or load_net(self.config.checkpoint or DEFAULT_CHECKPOINT)).eval()
+        self._plain = None
+        if self.config.semantic == "plain_cnn":
+            torch.manual_seed(self.config.seed)
+            self._plain = SemanticNet(self.net.cfg.semantic_dim, self.net.cfg.width).eval()
+
+    def _prepare(self, image: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """Image -> standardised grey [h x w] (multiples of 16, longer side <= max_side), x/y scales."""
+        gray = to_gray(image)
+        h, w = gray.shape
+        s = self.config.max_side / max(h, w)
+        nw, nh = max(16, round(w * s / 16) * 16), max(16, round(h * s / 16) * 16)
+        resized = cv2.resize(gray, (nw, nh), interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
+        return normalize(resized), nw / w, nh / h
+
+    @torch.inference_mode()
+    def _keypoints(self, gray: np.ndarray) -> dict[str, torch.Tensor]:
+        image = torch.from_numpy(np.ascontiguousarray(gray))[None, None]
+        feats = self.net.features(image)
+        if self._plain is not None:
+            feats["sem"] = self._plain(image)
+        n = min(self.config.max_keypoints, feats["score"].numel())
+        index = feats["score"].flatten(1).topk(n, dim=1).indices
+        kp = keypoint_set(feats, (gray.shape[1], gray.shape[0]), index)
+        if self.config.semantic == "none":
+            kp["sem"] = kp["desc"]  # no semantic descriptors: candidates from the local descriptors
+        return kp
+
+    @torch.inference_mode()
+    def _assign(self, k0, k1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Mutual-nearest matches above the threshold -> (idx0 [N], idx1 [N], prob [N])."""
+        prob = self.net.matcher(k0, k1)[0].exp()
+        best1, best0 = prob.argmax(1), prob.argmax(0)
+        idx0 = torch.arange(prob.shape[0])
+        keep = (best0[best1] == idx0) & (prob[idx0, best1] > self.config.match_threshold)
+        return idx0[keep].numpy(), best1[keep].numpy(), prob[idx0, best1][keep].numpy()
+
+    def _rotated_keypoints(self, k0, g1: np.ndarray) -> list[tuple[int, dict]]:
+        """Keypoints of image 1 under each tried rotation, best `rotation_candidates` first."""
+        rotated = [
+            (deg, self._keypoints(np.ascontiguousarray(np.rot90(g1, (deg // 90) % 4)))) for deg in self.config.rotations
+        ]
+        keep = self.config.rotation_candidates
+        if keep <= 0 or keep >= len(rotated):
+            return rotated
+        votes = [_mutual_nn(k0["desc"][0], k1["desc"][0]) for _, k1 in rotated]
+        order = np.argsort(votes)[::-1][:keep]
+        return [rotated[i] for i in order]
+
+    def match(self, image0: np.ndarray, image1: np.ndarray) -> MatchResult:
+        """Match image 0 (camera / optical) to image 1 (LiDAR ambient / other modality)."""
+        start = time.perf_counter()
+        torch.set_num_threads(self.config.threads)
+        g0, sx0, sy0 = self._prepare(image0)
+        g1, sx1, sy1 = self._prepare(image1)
+        k0 = self._keypoints(g0)
+        p0 = (k0["xy_px"][0].numpy() + 0.5) / [sx0, sy0] - 0.5  # resized -> input pixels of image 0
+        size0 = (int(image0.shape[1]), int(image0.shape[0]))
+        best: MatchResult | None = None
+        for deg, k1 in self._rotated_keypoints(k0, g1):
+            k = (deg // 90) % 4
+            i0, i1, prob = self._assign(k0, k1)
+            back = rot90_matrix(k, g1.shape[1], g1.shape[0])  # rotated -> resized image 1
+            q = k1["xy_px"][0].numpy()[i1] @ back[:2, :2].T + back[:2, 2]
+            p1 = (q + 0.5) / [sx1, sy1] - 0.5
+            fit = estimate_homography(p0[i0], p1, size0=size0, seed=self.config.seed, **vars(self.config.homography))
+            result = MatchResult(
+                p0[i0].astype(np.float32), p1.astype(np.float32), prob.astype(np.float32), fit, int(deg)
+            )
+            if best is None or _better(result, best):
+                best = result
+        best.ms = (time.perf_counter() - start) * 1e3
+        return best
+
+
+@torch.inference_mode()
+def _mutual_nn(d0: torch.Tensor, d1: torch.Tensor) -> int:
+    """Number of mutual nearest neighbours between descriptor sets [N x D] and [M x D]."""
+    sim = d0 @ d1.T
+    nn01, nn10 = sim.argmax(1), sim.argmax(0)
+    return int((nn10[nn01] == torch.arange(len(d0))).sum())
+
+
+def _better(a: MatchResult, b: MatchResult) -> bool:
+    """An OK fit beats any other status; then more inliers wins."""
+    a_ok, b_ok = a.homography.status == FitStatus.OK, b.homography.status == FitStatus.OK
+    if a_ok != b_ok:
+        return a_ok
+    return a.homography.num_inliers > b.homography.num_inliers

@@ -1,0 +1,46 @@
+"""Simulated tidal_flat camera / LiDAR-ambient pairs with exact plane-induced homographies
+(seafuse_bags.sim): viewpoint gaps between the two views and illumination changes."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .data import PairSample
+
+
+def tidal_flat_pairs(
+    count: int,
+    *,
+    seed: int = 100,
+    gaps_deg: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0),
+    times_s: tuple[float, ...] = (2.0, 9.0, 17.0, 25.0),
+) -> list[PairSample]:
+    """`count` pairs: RGB camera image (image 0) and uint16 ambient view (image 1), H camera -> ambient.
+
+    Pair i tilts the ambient view by gaps_deg[i % len] (a rotation of its mount about the body
+    roll axis, i.e. a viewpoint gap) and draws a new sun direction and diffuse fraction.
+    """
+    from seafuse_bags.sim import make_config, make_scene
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(count):
+        base = make_config("tidal_flat", lidar=None)
+        gap = np.radians(gaps_deg[i % len(gaps_deg)]) * (1 if rng.random() < 0.5 else -1)
+        r, p, y = base.ambient.mount.rpy
+        mount = dataclasses.replace(base.ambient.mount, rpy=(r + gap, p, y))
+        elev = rng.uniform(0.35, 1.3)
+        az = rng.uniform(0, 2 * np.pi)
+        sun = (np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev))
+        lighting = dataclasses.replace(
+            base.lighting, sun_dir=tuple(float(v) for v in sun), ambient=rng.uniform(0.15, 0.6)
+        )
+        cfg = dataclasses.replace(base, ambient=dataclasses.replace(base.ambient, mount=mount), lighting=lighting)
+        scene = make_scene("tidal_flat", seed=seed + i, config=cfg)
+        frame = scene.render(times_s[(i // len(gaps_deg)) % len(times_s)], index=i)
+        if frame.homography is None or frame.rgb is None or frame.lidar_ambient is None:
+            continue
+        out.append(PairSample(i, frame.rgb, frame.lidar_ambient, np.asarray(frame.homography, np.float64)))
+    return out

@@ -1,0 +1,24 @@
+# Parameters of the cross-modal matcher node (seafuse_fusion.nodes.matcher_node.MatcherNodeConfig).
+cross_modal_matcher:
+  ros__parameters:
+    node.diagnostics_period_s: 1.0
+    camera_topic: /camera/image_raw
+    ambient_topic: /lidar/ambient
+    publish_overlay: false          # /matcher/overlay: side-by-side matches, inliers green
+    saturated_fraction: 0.5         # reject images with more pixels than this at the dtype maximum
+    matching.checkpoint: ""         # empty = shipped seafuse_fusion/matcher/checkpoints/matcher.pt
+    matching.max_side: 384          # images resized so the longer side is this (px, multiple of 16)
+    matching.max_keypoints: 768
+    matching.rotations: [0, 90, 180, 270]   # in-plane rotations of the ambient image tried
+    matching.match_threshold: 0.02
+    matching.semantic: trained      # trained | none | plain_cnn (ablation)
+    matching.threads: 2
+    matching.homography.threshold_px: 4.0
+    matching.homography.min_matches: 12
+    matching.homography.min_inliers: 10
+    pairing.tolerance_s: 0.05       # camera/ambient stamps further apart do not pair
+    pairing.stale_s: 1.0            # unpaired images older than this are dropped and counted
+    pairing.queue: 8
+    panorama.enabled: true          # crop a panoramic (rings x columns) ambient image to the camera sector
+    panorama.camera_azimuth_deg: 0.0  # extrinsic guess: camera axis azimuth in the LiDAR frame
+    panorama.camera_hfov_deg: 90.0
