@@ -56,16 +56,19 @@ def guarded_node():
     rclpy.try_shutdown(context=context)
 
 
-def test_node_rejects_bad_stamps_resets_on_loop_and_survives_exceptions(guarded_node):
+def test_node_rejects_bad_stamps_and_frames_resets_on_loop_and_survives_exceptions(guarded_node):
     node, sender, executor = guarded_node
     pub = sender.create_publisher(Image, "/probe/image", 10)
     assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 10.0)
-    for sec, width in [(100, 1), (100, 1), (99.5, 1), (101, 13), (102, 1), (50, 1), (51, 1)]:
+    sends = [(100, 1, "cam"), (100, 1, "cam"), (99.5, 1, "cam"), (101, 13, "cam"), (101.5, 1, "bogus")]
+    sends += [(102, 1, "cam"), (50, 1, "cam"), (51, 1, "")]
+    for sec, width, frame in sends:
         msg = Image(width=width)
         msg.header.stamp = ns_to_time(int(sec * NS))
+        msg.header.frame_id = frame
         pub.publish(msg)
-    assert spin_until(executor, lambda: len(node.seen) >= 4 and node.diag.total_rejected() >= 3, 10.0)
+    assert spin_until(executor, lambda: len(node.seen) >= 4 and node.diag.total_rejected() >= 4, 10.0)
     assert node.seen == [100, 102, 50, 51]
     assert node.jumps == [("/probe/image", 50 * NS)]
     rejected = node.diag.inputs["/probe/image"].rejected
-    assert rejected == {"duplicate_stamp": 1, "stamp_backwards": 1, "internal_error": 1}
+    assert rejected == {"duplicate_stamp": 1, "stamp_backwards": 1, "internal_error": 1, "unexpected_frame_id": 1}

@@ -10,6 +10,8 @@ input hygiene without repeating it in its callbacks:
   duplicates, small backward steps and stamps far in the future are rejected before the callback
   runs; a large backward jump (looped replay) calls `on_time_jump(topic, stamp_ns)` — override it
   to reset maps, buffers and pairing queues — and then delivers the message;
+- a frame_id other than the topic's expected one (`node.expected_frames`, else the first one
+  seen on the topic) is rejected as "unexpected_frame_id";
 - an exception escaping a callback is caught, logged (throttled) and counted as
   "internal_error" instead of killing the node.
 Set `node.stamp_guard:=false` to disable the stamp checks (e.g. for a source that legitimately
@@ -20,7 +22,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -59,12 +61,20 @@ class NodeCommonConfig:
     """A stamp this much (s) or more before the previous one is a replay loop: reset, not reject."""
     max_future_s: float = 120.0
     """Stamps more than this (s) ahead of the node clock are rejected."""
+    expected_frames: list[str] = field(default_factory=list)
+    """'topic=frame_id' pairs; a message on such a topic with another frame_id is rejected. A topic
+    not listed locks onto the first non-empty frame_id it receives."""
 
     def validate(self) -> None:
         require(self.diagnostics_period_s > 0, "node.diagnostics_period_s must be > 0")
         require(self.warn_throttle_s >= 0, "node.warn_throttle_s must be >= 0")
         require(self.time_jump_reset_s > 0, "node.time_jump_reset_s must be > 0")
         require(self.max_future_s > 0, "node.max_future_s must be > 0")
+        for entry in self.expected_frames:
+            require(
+                entry.count("=") == 1 and all(entry.split("=")),
+                f"node.expected_frames: {entry!r} is not 'topic=frame_id'",
+            )
 
 
 class SeaFuseNode(Node):
@@ -83,6 +93,7 @@ class SeaFuseNode(Node):
         self._diag_timer = self.create_timer(self.common.diagnostics_period_s, self.publish_diagnostics)
         self._started = time.monotonic()
         self._stamp_guards: dict[str, StampGuard] = {}
+        self._frames: dict[str, str] = dict(e.split("=") for e in self.common.expected_frames)
 
     # -- guarded subscriptions ----------------------------------------------------------------
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
@@ -92,7 +103,7 @@ class SeaFuseNode(Node):
 
         def guarded(msg):
             stamp_ns = _header_stamp_ns(msg)
-            if stamp_ns is not None and self.common.stamp_guard and not self._stamp_ok(topic, stamp_ns):
+            if stamp_ns is not None and self.common.stamp_guard and not self._header_ok(topic, msg.header, stamp_ns):
                 return
             try:
                 callback(msg)
@@ -100,6 +111,17 @@ class SeaFuseNode(Node):
                 self.reject(topic, "internal_error", f"{type(exc).__name__}: {exc}", stamp_ns=stamp_ns or 0)
 
         return super().create_subscription(msg_type, topic, guarded, qos_profile, **kwargs)
+
+    def _header_ok(self, topic: str, header, stamp_ns: int) -> bool:
+        return self._frame_ok(topic, header.frame_id, stamp_ns) and self._stamp_ok(topic, stamp_ns)
+
+    def _frame_ok(self, topic: str, frame_id: str, stamp_ns: int) -> bool:
+        expected = self._frames.setdefault(topic, frame_id) if frame_id else self._frames.get(topic)
+        if not frame_id or frame_id == expected:
+            return True
+        self.diag.received(topic)
+        self.reject(topic, "unexpected_frame_id", f"frame_id {frame_id!r}, expected {expected!r}", stamp_ns=stamp_ns)
+        return False
 
     def _stamp_ok(self, topic: str, stamp_ns: int) -> bool:
         guard = self._stamp_guards.setdefault(

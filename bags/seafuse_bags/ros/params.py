@@ -5,16 +5,18 @@ from __future__ import annotations
 import dataclasses
 import typing
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rclpy.parameter import Parameter
 
 from seafuse_bags.config import ConfigError, describe, flatten, from_flat
 
+# An empty list default carries no type: declare such parameters with an explicit array type.
 _LIST_TYPES = {
-    float: ParameterType.PARAMETER_DOUBLE_ARRAY,
-    int: ParameterType.PARAMETER_INTEGER_ARRAY,
-    str: ParameterType.PARAMETER_STRING_ARRAY,
-    bool: ParameterType.PARAMETER_BOOL_ARRAY,
+    float: Parameter.Type.DOUBLE_ARRAY,
+    int: Parameter.Type.INTEGER_ARRAY,
+    str: Parameter.Type.STRING_ARRAY,
+    bool: Parameter.Type.BOOL_ARRAY,
 }
 
 
@@ -46,8 +48,9 @@ def declare_config(node, config_cls: type, *, prefix: str = ""):
         try:
             if isinstance(default, list) and not default:
                 item = (typing.get_args(types[name]) or (float,))[0]
-                descriptor.type = _LIST_TYPES.get(item, ParameterType.PARAMETER_DOUBLE_ARRAY)
-                param = node.declare_parameter(prefix + name, descriptor.type, descriptor)
+                param_type = _LIST_TYPES.get(item, Parameter.Type.DOUBLE_ARRAY)
+                descriptor.type = param_type.value
+                param = node.declare_parameter(prefix + name, param_type, descriptor)
             else:
                 param = node.declare_parameter(prefix + name, default, descriptor)
         except (InvalidParameterTypeException, ParameterException, TypeError) as exc:
