@@ -40,8 +40,8 @@ class HarborConfig:
     """Number of small floating debris items."""
     platform_speed: float = 2.0
     """USV speed over ground, m/s."""
-    platform_turn_rate: float = 0.02
-    """USV yaw rate, rad/s (a gentle arc)."""
+    platform_turn_rate: float = -0.03
+    """USV yaw rate, rad/s: a circle of radius speed / |rate| (negative turns away from the shore)."""
     area: float = 160.0
     """Half-size of the water area, metres."""
     water_cell: float = 4.0
@@ -90,6 +90,14 @@ class _Mover:
     start: np.ndarray
     velocity: np.ndarray
     bob: float
+
+
+def _bounce(p0: np.ndarray, v: np.ndarray, t: float, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Straight-line motion reflected at the box [lo, hi] (per axis): position and velocity sign."""
+    length = hi - lo
+    s = np.mod(np.clip(p0, lo, hi) - lo + v * t, 2 * length)
+    back = s > length
+    return lo + np.where(back, 2 * length - s, s), np.where(back, -1.0, 1.0)
 
 
 class HarborScene(SimScene):
@@ -141,11 +149,11 @@ class HarborScene(SimScene):
                 (length * 0.4, width * 0.8, height * 0.5), material_id("hull"), center=(-0.1 * length, 0, height * 0.75)
             )
             heading, speed = rng.uniform(-np.pi, np.pi), rng.uniform(1.0, 5.0)
-            start = np.array([rng.uniform(15, 0.8 * a), rng.uniform(-0.6 * a, 0.3 * a), 0.0])
+            start = np.array([rng.uniform(15, 0.8 * a), rng.uniform(-0.6 * a, 0.15 * a), 0.0])
             vel = speed * np.array([np.cos(heading), np.sin(heading), 0.0])
             out.append(_Mover("boat", Mesh.concat([hull, cabin]), np.array([length, width, height]), start, vel, 0.3))
         for _ in range(cfg.buoys):
-            start = np.array([rng.uniform(10, 0.8 * a), rng.uniform(-0.5 * a, 0.35 * a), 0.0])
+            start = np.array([rng.uniform(10, 0.8 * a), rng.uniform(-0.6 * a, 0.15 * a), 0.0])
             m = cylinder_mesh(0.5, 1.6, material_id("buoy"), segments=12, center=(0, 0, 0.5))
             out.append(_Mover("buoy", m, np.array([1.0, 1.0, 1.6]), start, np.zeros(3), 1.0))
         for _ in range(cfg.debris):
@@ -164,16 +172,24 @@ class HarborScene(SimScene):
         mat = np.full((n - 1, n - 1), material_id("water"))
         return grid_mesh(self.waves.height(gx, gy, t), -a, -a, cell, mat)
 
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """x/y box the movers stay in: inside the water area, clear of the shore and the pier."""
+        a = self.config.area
+        return np.array([-0.9 * a, -0.9 * a]), np.array([0.9 * a, self.shore_y - 45.0])
+
     def object_states(self, t: float) -> list[ObjectState]:
+        lo, hi = self._bounds()
         out = []
         for i, m in enumerate(self.movers):
-            p = m.start + m.velocity * t
+            xy, sign = _bounce(m.start[:2], m.velocity[:2], t, lo, hi)
+            vel = np.append(m.velocity[:2] * sign, 0.0)
+            p = np.append(xy, 0.0)
             z = m.bob * float(self.waves.height(p[0], p[1], t))
-            yaw = float(np.arctan2(m.velocity[1], m.velocity[0])) if np.linalg.norm(m.velocity) > 1e-6 else 0.3 * i
+            yaw = float(np.arctan2(vel[1], vel[0])) if np.linalg.norm(vel) > 1e-6 else 0.3 * i
             zc = z + m.size[2] / 2 if m.label != "debris" else z + m.size[2] * 0.2
             if m.label == "buoy":
                 zc = z + 0.5
-            out.append(ObjectState(i, m.label, np.array([p[0], p[1], zc]), m.size, yaw, m.velocity.copy()))
+            out.append(ObjectState(i, m.label, np.array([p[0], p[1], zc]), m.size, yaw, vel))
         return out
 
     def mesh_at(self, t: float) -> tuple[Mesh, list[ObjectState]]:

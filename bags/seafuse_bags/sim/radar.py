@@ -33,6 +33,19 @@ def _fan(cfg: RadarConfig) -> np.ndarray:
     return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
 
 
+def _one_per_cell(det: np.ndarray, ranges: np.ndarray, azimuth: np.ndarray, cfg: RadarConfig) -> np.ndarray:
+    """Keep one ray hit per (range, azimuth) resolution cell, as a radar's detector does."""
+    idx = np.flatnonzero(det)
+    cells = np.stack(
+        [np.floor(ranges[idx] / cfg.range_resolution), np.floor(azimuth[idx] / np.radians(cfg.azimuth_resolution_deg))],
+        -1,
+    )
+    _, first = np.unique(cells, axis=0, return_index=True)
+    out = np.zeros_like(det)
+    out[idx[first]] = True
+    return out
+
+
 def _to_spherical(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r = np.linalg.norm(p, axis=1)
     return r, np.arctan2(p[:, 1], p[:, 0]), np.arcsin(np.clip(p[:, 2] / np.maximum(r, 1e-9), -1, 1))
@@ -63,6 +76,7 @@ def render_radar(
     hits = caster.cast(t_w_r[:3, 3][None], dirs_w)
     mat = np.where(hits.hit, hits.material, 0)
     det = hits.hit & (hits.t <= cfg.max_range) & (rng.random(len(dirs_r)) < mats.table("radar_detect_prob")[mat])
+    det = _one_per_cell(det, hits.t, np.arctan2(dirs_r[:, 1], dirs_r[:, 0]), cfg)
     oid = hits.object_id[det]
     p_w = hits.points[det]
     v_obj = np.zeros((len(oid), 3))

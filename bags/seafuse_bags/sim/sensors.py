@@ -126,6 +126,10 @@ class RadarConfig:
     """Rays cast across the elevation FOV."""
     max_range: float = 150.0
     """Maximum range, metres."""
+    range_resolution: float = 0.5
+    """Range cell size, metres: ray hits falling into one (range, azimuth) cell give one detection."""
+    azimuth_resolution_deg: float = 1.5
+    """Azimuth cell size, degrees."""
     range_noise_std: float = 0.15
     """Gaussian range noise, metres."""
     azimuth_noise_deg: float = 0.5
@@ -148,6 +152,7 @@ class RadarConfig:
         require(0 < self.elevation_fov_deg < 180, "radar.elevation_fov_deg must be in (0, 180)")
         require(self.azimuth_rays > 0 and self.elevation_rays > 0, "radar ray counts must be > 0")
         require(self.max_range > 0, "radar.max_range must be > 0")
+        require(self.range_resolution > 0 and self.azimuth_resolution_deg > 0, "radar resolutions must be > 0")
         require(min(self.range_noise_std, self.azimuth_noise_deg, self.doppler_noise_std) >= 0, "radar noise >= 0")
         require(0.0 <= self.ghost_prob <= 1.0, "radar.ghost_prob must be in [0, 1]")
         require(self.max_points > 0, "radar.max_points must be > 0")

@@ -67,20 +67,20 @@ def test_radar_fov_ghosts_and_clutter(harbor_frames):
     assert (ghosts["z"] < 0).all()  # mirrored below the water (sensor at 1.2 m over the surface)
 
 
-def test_radar_doppler_of_moving_boat(harbor_frames):
-    f = harbor_frames[0]
-    t_w_r = f.radar_pose
-    for box in f.boxes:
-        sel = f.radar_object_id == box.object_id
-        if box.label != "boat" or sel.sum() < 2:
-            continue
-        p = np.stack([f.radar_points[k] for k in "xyz"], -1)[sel].astype(float)
-        u = p / np.linalg.norm(p, axis=1, keepdims=True)
-        v_rel_r = t_w_r[:3, :3].T @ (f.base_pose[:3, :3] @ box.velocity - f.base_velocity)
-        expected = u @ v_rel_r
-        assert np.allclose(f.radar_points["doppler"][sel], expected, atol=0.6)
-        return
-    pytest.skip("no boat seen by the radar in this frame")
+def test_radar_doppler_of_moving_objects(harbor_frames):
+    checked = 0
+    for f in harbor_frames:
+        rot = f.radar_pose[:3, :3]
+        for box in f.boxes:
+            sel = f.radar_object_id == box.object_id
+            if not sel.any():
+                continue
+            p = np.stack([f.radar_points[k] for k in "xyz"], -1)[sel].astype(float)
+            u = p / np.linalg.norm(p, axis=1, keepdims=True)
+            v_rel_r = rot.T @ (f.base_pose[:3, :3] @ box.velocity - f.base_velocity)
+            assert np.allclose(f.radar_points["doppler"][sel], u @ v_rel_r, atol=0.6), box.label
+            checked += 1
+    assert checked >= 2
 
 
 def test_camera_exposure_changes_brightness():
