@@ -78,7 +78,10 @@ class Frame:
     ambient_pose: np.ndarray | None = None
     """[4 x 4] true map -> ambient view pose (optical axes) for a pinhole ambient view."""
     lidar_pose: np.ndarray | None = None
-    """[4 x 4] true map -> lidar pose."""
+    """[4 x 4] true map -> lidar pose at the scan start (the stamp); points are in the lidar frame at
+    their own time t (motion-distorted like a real spinning LiDAR, see lidar_pose_end)."""
+    lidar_pose_end: np.ndarray | None = None
+    """[4 x 4] true map -> lidar pose one scan period after the stamp (pose at time t is interpolated)."""
     radar_points: np.ndarray | None = None
     """[N] structured (x, y, z, doppler, rcs) float32 in the radar frame."""
     radar_object_id: np.ndarray | None = None

@@ -65,6 +65,35 @@ def invert(t: np.ndarray) -> np.ndarray:
     return out
 
 
+def rotation_log(rotation: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis * angle) of a 3x3 rotation with angle < pi."""
+    cos = np.clip((np.trace(rotation) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    w = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0], rotation[1, 0] - rotation[0, 1]])
+    return w / 2.0 if angle < 1e-9 else w * angle / (2.0 * np.sin(angle))
+
+
+def rotation_exp(rotvecs: np.ndarray) -> np.ndarray:
+    """Rodrigues: rotation vectors [K x 3] -> rotations [K x 3 x 3]."""
+    angle = np.linalg.norm(rotvecs, axis=1)
+    axis = rotvecs / np.maximum(angle, 1e-12)[:, None]
+    k = np.zeros((len(rotvecs), 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    k = k - k.transpose(0, 2, 1)
+    s, c = np.sin(angle)[:, None, None], (1 - np.cos(angle))[:, None, None]
+    return np.eye(3)[None] + s * k + c * np.einsum("kij,kjl->kil", k, k)
+
+
+def interpolate_poses(t0: np.ndarray, t1: np.ndarray, fractions: np.ndarray) -> np.ndarray:
+    """Poses [K x 4 x 4] between 4x4 t0 (fraction 0) and t1 (fraction 1): linear position, geodesic rotation."""
+    fractions = np.asarray(fractions, dtype=np.float64)
+    out = np.tile(np.eye(4), (len(fractions), 1, 1))
+    delta = rotation_exp(fractions[:, None] * rotation_log(t0[:3, :3].T @ t1[:3, :3])[None])
+    out[:, :3, :3] = np.einsum("ij,kjl->kil", t0[:3, :3], delta)
+    out[:, :3, 3] = t0[:3, 3] + fractions[:, None] * (t1[:3, 3] - t0[:3, 3])
+    return out
+
+
 def yaw_of(rotation: np.ndarray) -> float:
     """Heading (about +z) of a rotation's x axis, radians in (-pi, pi]."""
     return float(np.arctan2(rotation[1, 0], rotation[0, 0]))

@@ -120,7 +120,10 @@ class SimScene:
             frame.rgb, frame.depth, frame.camera_object_id = img.rgb, img.depth, img.object_id
         if "lidar" in sensors:
             frame.lidar_pose = t_w_b @ ext["lidar"]
-            scan = render_lidar(caster, self.config.lidar, frame.lidar_pose, lighting, rng)
+            frame.lidar_pose_end = self.platform(t + self.config.lidar.scan_period_s)[0] @ ext["lidar"]
+            scan = render_lidar(
+                caster, self.config.lidar, frame.lidar_pose, lighting, rng, t_w_l_end=frame.lidar_pose_end
+            )
             frame.lidar_points, frame.lidar_object_id, frame.lidar_ambient = scan.points, scan.object_id, scan.ambient
         if "radar" in sensors:
             frame.radar_pose = t_w_b @ ext["radar"]

@@ -12,7 +12,7 @@ import numpy as np
 
 from seafuse_bags.config import require
 from seafuse_bags.sim import materials as mats
-from seafuse_bags.sim.geometry import rotate, sensor_extrinsic, transform_points
+from seafuse_bags.sim.geometry import interpolate_poses, rotate, sensor_extrinsic, transform_points
 from seafuse_bags.sim.noise import value_noise
 from seafuse_bags.sim.raycast import Hits, Raycaster
 
@@ -293,13 +293,29 @@ class LidarScan:
 
 
 def render_lidar(
-    caster: Raycaster, cfg: LidarConfig, t_w_l: np.ndarray, lighting: Lighting, rng: np.random.Generator
+    caster: Raycaster,
+    cfg: LidarConfig,
+    t_w_l: np.ndarray,
+    lighting: Lighting,
+    rng: np.random.Generator,
+    *,
+    t_w_l_end: np.ndarray | None = None,
 ) -> LidarScan:
-    """Spin the LiDAR once at world pose t_w_l (motion during the sweep is ignored)."""
-    dirs_l, _ = lidar_directions(cfg)
-    dirs_l = dirs_l.reshape(-1, 3)
-    dirs_w = rotate(t_w_l[:3, :3], dirs_l)
-    hits = caster.cast(t_w_l[:3, 3][None], dirs_w)
+    """Spin the LiDAR once, starting at world pose t_w_l.
+
+    With t_w_l_end (the pose one scan period later) every column fires from the pose interpolated
+    at its time, so the points (in the sensor frame at their own time t, not deskewed) carry the
+    motion distortion of a real spinning LiDAR; the scene itself is frozen during the sweep.
+    """
+    dirs_grid, _ = lidar_directions(cfg)
+    dirs_l = dirs_grid.reshape(-1, 3)
+    if t_w_l_end is None:
+        origins, dirs_w = t_w_l[:3, 3][None], rotate(t_w_l[:3, :3], dirs_l)
+    else:
+        poses = interpolate_poses(t_w_l, t_w_l_end, np.arange(cfg.columns) / cfg.columns)  # [C x 4 x 4]
+        dirs_w = np.einsum("cij,rcj->rci", poses[:, :3, :3], dirs_grid).reshape(-1, 3)
+        origins = np.broadcast_to(poses[None, :, :3, 3], (cfg.rings, cfg.columns, 3)).reshape(-1, 3)
+    hits = caster.cast(origins, dirs_w)
     mat = np.where(hits.hit, hits.material, 0)
     cos_inc = np.abs(np.sum(hits.normals * dirs_w, axis=1))
     # Water returns only near normal incidence (specular): dropout rises with the grazing angle.

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import open3d as o3d
 
-from seafuse_bags.sim.geometry import invert, transform_points
+from seafuse_bags.sim.geometry import interpolate_poses, invert, transform_points
 from seafuse_bags.sim.sensors import pinhole_rays
 from tests.seafuse_bags.sim.conftest import small_scene
 
@@ -45,8 +45,14 @@ def test_lidar_points_lie_on_the_mesh():
     )
     f = scene.render(0.5, sensors=("lidar",))
     xyz = np.stack([f.lidar_points[k] for k in "xyz"], -1).astype(float)
-    dist = _mesh_distance(scene.mesh_at(0.5)[0], transform_points(f.lidar_pose, xyz))
+    mesh = scene.mesh_at(0.5)[0]
+    # Each point was measured from the pose at its own time t: deskew with the interpolated poses.
+    poses = interpolate_poses(f.lidar_pose, f.lidar_pose_end, f.lidar_points["t"] / scene.config.lidar.scan_period_s)
+    world = np.einsum("nij,nj->ni", poses[:, :3, :3], xyz) + poses[:, :3, 3]
+    dist = _mesh_distance(mesh, world)
     assert len(xyz) > 500 and np.percentile(dist, 99) < 0.05
+    # Ignoring the motion (one pose for the whole sweep) leaves visible distortion.
+    assert np.percentile(_mesh_distance(mesh, transform_points(f.lidar_pose, xyz)), 90) > 0.05
 
 
 def test_homography_maps_ground_points_camera_to_ambient():
