@@ -60,6 +60,8 @@ frames:
       azimuth_rays: 241
       elevation_rays: 9
       max_range: 150.0
+      range_resolution: 0.5
+      azimuth_resolution_deg: 1.5
       range_noise_std: 0.15
       azimuth_noise_deg: 0.5
       doppler_noise_std: 0.1

@@ -30,7 +30,7 @@ def preset_config(scene: str, preset: str = "default", **overrides):
             changes.update(
                 lidar=_small_lidar(cfg, 16, 256),
                 ambient=dataclasses.replace(cfg.ambient, width=128, height=96),
-                cell=3.0,
+                cell=2.5,
             )
         elif scene == "underwater":
             changes["seabed_cell"] = 0.4

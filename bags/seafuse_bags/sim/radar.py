@@ -84,14 +84,7 @@ def render_radar(
     v_obj[moving] = object_velocities[oid[moving]]
     rcs = mats.table("rcs_dbsm")[mat[det]]
 
-    # Multipath: a mirrored copy of some object returns below the water surface (longer path).
-    ghost = moving & (rng.random(len(oid)) < cfg.ghost_prob)
-    g_w = p_w[ghost].copy()
-    g_w[:, 2] = 2 * water_level - g_w[:, 2]
-    p_w = np.concatenate([p_w, g_w])
-    v_obj = np.concatenate([v_obj, v_obj[ghost]])
-    rcs = np.concatenate([rcs, rcs[ghost] - 6.0])
-    oid = np.concatenate([oid, np.full(int(ghost.sum()), GHOST_ID)])
+    p_w, v_obj, rcs, oid = _add_ghosts(p_w, v_obj, rcs, oid, cfg.ghost_prob, rng, water_level)
 
     t_r_w = invert(t_w_r)
     p_r = transform_points(t_r_w, p_w)
@@ -117,6 +110,19 @@ def render_radar(
     out["doppler"] = doppler[idx] + rng.normal(0.0, cfg.doppler_noise_std, len(idx))
     out["rcs"] = rcs[idx] + rng.normal(0.0, cfg.rcs_noise_db, len(idx))
     return RadarScan(out, oid[idx].astype(np.int32))
+
+
+def _add_ghosts(p_w, v_obj, rcs, oid, prob: float, rng, water_level: float):
+    """Multipath: a mirrored copy of some object returns below the water surface (longer path, weaker)."""
+    ghost = (oid >= 0) & (rng.random(len(oid)) < prob)
+    g_w = p_w[ghost].copy()
+    g_w[:, 2] = 2 * water_level - g_w[:, 2]
+    return (
+        np.concatenate([p_w, g_w]),
+        np.concatenate([v_obj, v_obj[ghost]]),
+        np.concatenate([rcs, rcs[ghost] - 6.0]),
+        np.concatenate([oid, np.full(int(ghost.sum()), GHOST_ID)]),
+    )
 
 
 def _clutter(cfg: RadarConfig, t_w_r, sensor_velocity, rng, sea_state: float, water_level: float):

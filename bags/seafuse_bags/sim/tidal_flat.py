@@ -87,8 +87,8 @@ class TidalFlatConfig:
     """Number of meandering tidal creeks."""
     size: float = 300.0
     """Side of the square terrain, metres."""
-    cell: float = 2.0
-    """Terrain mesh resolution, metres."""
+    cell: float = 1.5
+    """Terrain mesh resolution, metres (materials are per triangle, so this is also their edge detail)."""
 
     def validate(self) -> None:
         require(5.0 <= self.altitude <= 300.0, "tidal_flat.altitude must be in [5, 300] m")

@@ -99,3 +99,19 @@ def test_shipped_bag_decodes_in_mcap_library(scene):
                 assert len(decoded.h) == 9 and decoded.status == 0
     assert set(counts) == TOPICS[scene]
     assert len(set(counts.values())) == 1 and min(counts.values()) >= 20
+
+
+def test_same_seed_writes_identical_messages(tmp_path):
+    from seafuse_bags.ros.sim_writer import write_scene_bag
+    from tests.seafuse_bags.sim.conftest import small_scene
+
+    # Compare decoded messages: rclpy's CDR serialiser leaves alignment padding bytes uninitialised,
+    # so equal messages may differ in a few padding bytes.
+    def messages(path, seed=9):
+        write_scene_bag(small_scene("harbor", seed=seed), path, seconds=1.0, rate_hz=2.0)
+        with BagReader(path) as bag:
+            return [(m.topic, m.log_time_ns, deserialize(m.data, m.msgtype)) for m in bag.messages()]
+
+    first, second = messages(tmp_path / "a"), messages(tmp_path / "b")
+    assert len(first) == 22 and first == second
+    assert messages(tmp_path / "c", seed=10) != first
