@@ -1,0 +1,35 @@
+"""Output-path confinement for services and CLIs."""
+
+import argparse
+
+import pytest
+
+from seafuse_bags.paths import OUTPUT_ROOT_ENV, PathEscapeError, cli_output_path, confined_path
+
+
+def test_paths_inside_are_accepted(tmp_path):
+    assert confined_path(tmp_path, "mesh.ply") == tmp_path.resolve() / "mesh.ply"
+    assert confined_path(tmp_path, tmp_path / "sub" / "a.ply") == tmp_path.resolve() / "sub" / "a.ply"
+
+
+@pytest.mark.parametrize("bad", ["../x.ply", "sub/../../x.ply", "/etc/passwd", "/tmp/../etc/x"])
+def test_escaping_paths_are_refused(tmp_path, bad):
+    with pytest.raises(PathEscapeError):
+        confined_path(tmp_path / "out", bad)
+
+
+def test_symlink_out_is_refused(tmp_path):
+    root = tmp_path / "out"
+    root.mkdir()
+    (root / "link").symlink_to(tmp_path)
+    with pytest.raises(PathEscapeError, match="outside"):
+        confined_path(root, "link/x.ply")
+
+
+def test_cli_type_confines_only_when_root_set(tmp_path, monkeypatch):
+    monkeypatch.delenv(OUTPUT_ROOT_ENV, raising=False)
+    assert str(cli_output_path("/anywhere/r.json")) == "/anywhere/r.json"
+    monkeypatch.setenv(OUTPUT_ROOT_ENV, str(tmp_path))
+    assert cli_output_path("r.json") == tmp_path.resolve() / "r.json"
+    with pytest.raises(argparse.ArgumentTypeError):
+        cli_output_path("/anywhere/r.json")
