@@ -102,8 +102,9 @@ class GlobalInitConfig:
 class DegeneracyConfig:
     """Degeneracy test on the eigenvalues of the point-to-plane Hessian J^T J (registration and odometry)."""
 
-    eigen_ratio_threshold: float = 0.02
-    """A direction is unconstrained when its eigenvalue / largest eigenvalue is below this."""
+    eigen_ratio_threshold: float = 0.1
+    """A direction is unconstrained when its eigenvalue / largest eigenvalue is below this (real
+    structured scans measured here: >= 0.15; simulated harbor / tidal flat: 0.007-0.06)."""
     length_scale: float = 0.0
     """Length that makes rotations comparable to translations (rad -> m); 0 = RMS radius of the cloud."""
 
@@ -132,6 +133,9 @@ class OdometryConfig:
     """Points closer than this are dropped (the platform itself), metres."""
     deskew: bool = True
     """Motion-compensate each scan from the per-point time field t (constant velocity)."""
+    crop_below_z: float = -1000.0
+    """Drop points below this height in the sensor frame, metres (water-surface returns on a USV:
+    about 0.5 m minus the mount height); -1000 = keep all."""
     voxel_size: float = 0.0
     """Voxel size of the local map, metres; 0 = max_range / 100 (KISS-ICP default)."""
     max_points_per_voxel: int = 20
@@ -150,6 +154,11 @@ class OdometryConfig:
     """Replace the unconstrained directions of a degenerate estimate by the pose prior."""
     degeneracy_max_points: int = 4000
     """Points (random, seeded) used to build the degeneracy Hessian of a scan."""
+    normal_radius_voxels: float = 10.0
+    """Normal search radius of the degeneracy Hessian, in map voxels (wide: sparse scans are lines
+    of points whose small neighbourhoods give meaningless normals)."""
+    normal_max_nn: int = 30
+    """Maximum neighbours of that normal estimation."""
     prior_max_age_s: float = 0.2
     """A pose prior older than this relative to the scan is not used, seconds."""
 
@@ -162,6 +171,8 @@ class OdometryConfig:
         require(self.convergence_criterion > 0, "odometry.convergence_criterion must be > 0")
         require(self.max_num_threads >= 0, "odometry.max_num_threads must be >= 0")
         require(self.degeneracy_max_points >= 50, "odometry.degeneracy_max_points must be >= 50")
+        require(self.normal_radius_voxels > 0, "odometry.normal_radius_voxels must be > 0")
+        require(self.normal_max_nn >= 3, "odometry.normal_max_nn must be >= 3")
         require(self.prior_max_age_s > 0, "odometry.prior_max_age_s must be > 0")
 
 

@@ -1,0 +1,183 @@
+"""icp_node as a separate process over real DDS: bad input rejected and counted in /diagnostics,
+odometry published for good scans (lockstep via /seafuse/ack), a cloud registered to the map,
+and a lockstep replay of the shipped harbor bag compared with /gt/odom."""
+
+from __future__ import annotations
+
+import signal
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from sensor_msgs.msg import PointCloud2, PointField
+
+from seafuse_bags.ros.convert import array_to_pointcloud2, make_header, pose_to_matrix, time_to_ns, xyz_to_cloud_array
+from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
+from seafuse_msgs.msg import ProcessedAck, Registration
+from tests.helpers import ROOT, spin_until, start_process
+
+HARBOR = ROOT / "bags" / "data" / "harbor"
+
+
+def _room_scan(rng, x: float, n: int = 6000) -> np.ndarray:
+    """Points on the inside of a 40 x 24 x 8 m box with pillars, seen from (x, 0, 0)."""
+    lo, hi = np.array([-20.0, -12.0, -2.0]), np.array([20.0, 12.0, 6.0])
+    pts = rng.uniform(lo, hi, size=(n, 3))
+    face = rng.integers(0, 6, n)
+    for axis in range(3):
+        pts[face == 2 * axis, axis] = lo[axis]
+        pts[face == 2 * axis + 1, axis] = hi[axis]
+    pillars = np.column_stack(
+        [rng.choice([-8.0, 0.5, 9.0], 900), rng.choice([-5.0, 6.0], 900), rng.uniform(-2, 6, 900)]
+    )
+    pillars[:, :2] += rng.normal(scale=0.3, size=(900, 2))
+    return np.vstack([pts, pillars]) - np.array([x, 0.0, 0.0])
+
+
+def _scan_msg(xyz: np.ndarray, stamp_ns: int, *, with_t: bool = True) -> PointCloud2:
+    extra = {"t": np.linspace(0.0, 0.1, len(xyz), dtype=np.float32)} if with_t else {}
+    return array_to_pointcloud2(xyz_to_cloud_array(xyz, **extra), header=make_header(stamp_ns, "lidar"))
+
+
+class Harness:
+    """Test-side publishers and collectors around a running icp_node process."""
+
+    def __init__(self, node, executor):
+        self.node, self.executor = node, executor
+        self.acks, self.odom, self.regs, self.diag = [], [], [], {}
+        qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
+        self.pubs = {t: node.create_publisher(PointCloud2, t, qos) for t in ("/lidar/points", "/icp/cloud_in")}
+        self.ack_sub = node.create_subscription(ProcessedAck, ACK_TOPIC, lambda m: self.acks.append(m), ACK_QOS)
+        node.create_subscription(Odometry, "/icp/odom", lambda m: self.odom.append(m), 50)
+        node.create_subscription(Registration, "/icp/registration", lambda m: self.regs.append(m), 50)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        # The node's diagnostics reaching us means its participant has discovered ours; the extra
+        # second lets its ack writer match our reader too (acks are volatile).
+        assert spin_until(executor, lambda: bool(self.diag), 30.0), "icp_node not up"
+        spin_until(executor, lambda: False, 1.0)
+
+    def _on_diag(self, msg):
+        for status in msg.status:
+            if "icp_aligner" in status.name:
+                self.diag = {kv.key: kv.value for kv in status.values}
+
+    def send(self, topic: str, msg, timeout_s: float = 30.0) -> ProcessedAck:
+        pub = self.pubs[topic]
+        # Both directions must be matched, or the message or its (volatile) ack is lost.
+        matched = lambda: pub.get_subscription_count() > 0 and self.ack_sub.get_publisher_count() > 0  # noqa: E731
+        assert spin_until(self.executor, matched, 30.0), "node not discovered"
+        before = len(self.acks)
+        pub.publish(msg)
+        stamp = time_to_ns(msg.header.stamp)
+        done = lambda: any(time_to_ns(a.header.stamp) == stamp and a.topic == topic for a in self.acks[before:])  # noqa: E731
+        assert spin_until(self.executor, done, timeout_s), f"no ack for {topic} @ {stamp}"
+        return next(a for a in self.acks[before:] if time_to_ns(a.header.stamp) == stamp and a.topic == topic)
+
+
+@pytest.fixture
+def icp_process():
+    procs = []
+
+    def start(*params: str):
+        args = ["icp_node", "--ros-args", "-p", "node.diagnostics_period_s:=0.2"]
+        for p in params:
+            args += ["-p", p]
+        procs.append(start_process(args))
+        return procs[-1]
+
+    yield start
+    for proc in procs:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+        assert proc.returncode == 0, out
+        assert "Traceback" not in out, out
+
+
+def test_bad_input_rejected_and_odometry_published(ros_node, icp_process):
+    node, executor = ros_node
+    icp_process("prior_type:=none")
+    h = Harness(node, executor)
+    empty = _scan_msg(np.zeros((0, 3)), 1_000_000_000)
+    nan = _scan_msg(np.full((100, 3), np.nan), 1_100_000_000)
+    no_z = PointCloud2(header=make_header(1_200_000_000, "lidar"), height=1, width=2, point_step=8, row_step=16)
+    no_z.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, n in enumerate("xy")]
+    no_z.data = np.zeros(4, np.float32).tobytes()
+    for msg in (empty, nan, no_z):
+        assert h.send("/lidar/points", msg).accepted is False
+    rng = np.random.default_rng(0)
+    for k in range(6):
+        # No t field: the synthetic scans have no motion distortion to undo.
+        scan = _scan_msg(_room_scan(rng, 0.4 * k), 2_000_000_000 + k * 100_000_000, with_t=False)
+        assert h.send("/lidar/points", scan).accepted
+    cloud = _scan_msg(_room_scan(rng, 0.0, n=3000) + np.array([0.3, -0.2, 0.0]), 2_700_000_000, with_t=False)
+    assert h.send("/icp/cloud_in", cloud, timeout_s=60.0).accepted
+    assert spin_until(executor, lambda: len(h.odom) >= 6 and len(h.regs) >= 7, 10.0)
+    x = [m.pose.pose.position.x for m in h.odom]
+    assert x[-1] == pytest.approx(2.0, abs=0.15), x  # moved 5 x 0.4 m along x
+    assert h.odom[-1].header.frame_id == "map" and h.odom[-1].child_frame_id == "base_link"
+    reg = h.regs[-1]
+    transform = np.array(reg.transform).reshape(4, 4)
+    # The cloud was offset by (+0.3, -0.2) in the map: the registration undoes it.
+    assert np.allclose(transform[:2, 3], [-0.3, 0.2], atol=0.1), transform
+    assert reg.fitness > 0.8 and reg.converged
+    keys = lambda: h.diag.get("in /lidar/points accepted") == "6"  # noqa: E731
+    assert spin_until(executor, keys, 10.0), h.diag
+    assert h.diag["in /lidar/points rejected.empty_cloud"] == "1"
+    assert h.diag["in /lidar/points rejected.missing_fields"] == "1"
+    assert h.diag["in /lidar/points rejected.nan_points"] == "1"
+    assert int(h.diag["out /icp/odom published"]) == 6
+
+
+def _base_to_lidar(bag: Path) -> list[float]:
+    info = yaml.safe_load((bag / "sensors.yaml").read_text())
+    return [float(v) for row in info["frames"]["lidar"]["base_link_to_sensor"] for v in row]
+
+
+def test_replay_harbor_bag_against_ground_truth(ros_node, icp_process):
+    if not (HARBOR / "metadata.yaml").is_file():
+        pytest.skip("shipped harbor bag missing")
+    from seafuse_bags.bagio import BagReader
+    from seafuse_bags.ros.messages import deserialize
+    from seafuse_bags.ros.player import BagPlayer
+
+    node, executor = ros_node
+    extrinsic = ",".join(repr(v) for v in _base_to_lidar(HARBOR))  # doubles only: "1.0", not "1"
+    proc = icp_process(f"base_to_lidar:=[{extrinsic}]")
+    h = Harness(node, executor)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+    spinner.start()
+    try:
+        player = BagPlayer(
+            str(HARBOR),
+            lockstep=True,
+            lockstep_nodes=("/icp_aligner",),
+            topics=["/lidar/points", "/nav/odom"],
+            context=node.context,
+        )
+        stats = player.run()
+    finally:
+        stop.set()
+        spinner.join()
+    assert stats.acks_missing == 0, stats
+    assert spin_until(executor, lambda: len(h.odom) >= 40, 10.0), len(h.odom)
+    gt = {}
+    with BagReader(HARBOR) as reader:
+        for m in reader.messages(["/gt/odom"]):
+            msg = deserialize(m.data, m.msgtype)
+            gt[time_to_ns(msg.header.stamp)] = pose_to_matrix(msg.pose.pose)
+    est = {time_to_ns(m.header.stamp): pose_to_matrix(m.pose.pose) for m in h.odom}
+    stamps = sorted(set(gt) & set(est))
+    assert len(stamps) == 40
+    err = np.array([np.linalg.norm(est[s][:3, 3] - gt[s][:3, 3]) for s in stamps])
+    travelled = np.linalg.norm(np.diff([gt[s][:3, 3] for s in stamps], axis=0), axis=1).sum()
+    assert travelled > 5.0
+    # The 16-ring harbor scans are degenerate: the GNSS prior carries the unconstrained axes
+    # (prior RMSE 0.53 m), ICP the rest; without that fusion the error grows to ~12 m RMSE.
+    assert err.max() < 2.0 and np.sqrt(np.mean(err**2)) < 1.0, (err, travelled)
+    del proc
