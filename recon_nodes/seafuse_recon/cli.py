@@ -1,0 +1,133 @@
+"""`seafuse recon`: train the reconstruction offline on a dataset folder or a bag, report, export.
+
+seafuse recon fit DATA_DIR --seconds 120 --report out.json [--export DIR] [--preset full]
+seafuse recon fit BAG_DIR --seconds 60 --report out.json
+seafuse recon render CHECKPOINT --pose-json pose.json --out image.png
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from seafuse_bags.config import ConfigError, flatten, from_flat
+
+
+def _overrides(pairs: list[str]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for pair in pairs:
+        name, sep, raw = pair.partition("=")
+        if not sep:
+            raise ConfigError(f"--set expects name=value, got {pair!r}")
+        out[name.strip()] = json.loads(raw) if raw[:1] in "[{0123456789-.tfn" and raw not in ("nan",) else raw
+    return out
+
+
+def load_any(path: Path, *, downscale: int = 1, pose_topic: str | None = None, lidar: bool = True):
+    """(train, test) frames of a transforms.json folder or a rosbag2 directory."""
+    from seafuse_recon.data import load_transforms
+
+    if (path / "metadata.yaml").is_file():
+        from seafuse_recon.ros.bag_data import load_bag
+
+        return load_bag(path, pose_topic=pose_topic, lidar=lidar)
+    return load_transforms(path, downscale=downscale)
+
+
+def build_config(preset: str | None, sets: list[str]):
+    from seafuse_recon.config import PRESETS, ReconConfig
+
+    values = dict(PRESETS[preset]) if preset else {}
+    values.update(_overrides(sets))
+    return from_flat(ReconConfig, values)
+
+
+def fit(args) -> int:
+    import torch
+
+    from seafuse_recon.data import DatasetError
+    from seafuse_recon.trainer import Trainer
+
+    try:
+        config = build_config(args.preset, args.set)
+        train, test = load_any(Path(args.data), downscale=args.downscale, pose_topic=args.pose_topic)
+    except (ConfigError, DatasetError, OSError) as exc:
+        print(f"seafuse recon fit: {exc}", file=sys.stderr)
+        return 2
+    torch.set_num_threads(config.threads)
+    trainer = Trainer.from_frames(config, train, model=args.model)
+    trainer.fit(seconds=args.seconds, max_steps=args.max_steps)
+    result = trainer.evaluate(test) if test else None
+    report = {
+        "data": str(args.data),
+        "model": args.model,
+        "preset": args.preset,
+        "psnr": result.psnr if result else float("nan"),
+        "ssim": result.ssim if result else float("nan"),
+        "depth_error_m": result.depth_error_m if result else float("nan"),
+        "train_seconds": trainer.train_seconds,
+        "rays_per_second": trainer.rays_per_second,
+        "steps": trainer.step_count,
+        "train_frames": len(train),
+        "test_frames": len(test),
+        "config": flatten(config),
+    }
+    if args.export:
+        from seafuse_recon.exporter import export_all
+
+        report["export"] = export_all(trainer, Path(args.export))
+    if args.checkpoint:
+        trainer.save(args.checkpoint)
+        report["checkpoint"] = str(args.checkpoint)
+    text = json.dumps(report, indent=2, default=float)
+    if args.report:
+        Path(args.report).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.report).write_text(text)
+    print(
+        json.dumps(
+            {k: report[k] for k in ("psnr", "ssim", "depth_error_m", "train_seconds", "rays_per_second", "steps")}
+        )
+    )
+    return 0
+
+
+def render(args) -> int:
+    import cv2
+
+    from seafuse_recon.trainer import Trainer
+
+    trainer = Trainer.load(args.checkpoint)
+    pose = json.loads(Path(args.pose_json).read_text())
+    c2w = np.asarray(pose["c2w"], dtype=np.float64)
+    out = trainer.render_image(np.asarray(pose["intrinsics"]), c2w, int(pose["width"]), int(pose["height"]))
+    cv2.imwrite(args.out, (out["rgb"][:, :, ::-1] * 255).astype(np.uint8))
+    np.save(Path(args.out).with_suffix(".depth.npy"), out["depth"])
+    return 0
+
+
+def add_parser(parser) -> None:
+    sub = parser.add_subparsers(dest="recon_command", metavar="ACTION")
+    p = sub.add_parser("fit", help="train on a transforms.json folder or a bag directory, report held-out metrics")
+    p.add_argument("data", help="dataset folder (transforms.json / transforms_train.json) or rosbag2 directory")
+    p.add_argument("--seconds", type=float, default=60.0, help="training time budget (optimisation only)")
+    p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
+    p.add_argument("--report", help="write the JSON report here")
+    p.add_argument("--export", help="write mesh.ply and cloud.ply into this folder")
+    p.add_argument("--checkpoint", help="save a checkpoint here")
+    p.add_argument("--preset", choices=["density", "sdf", "sdf_lidar", "full"], default=None)
+    p.add_argument("--model", choices=["hash", "vanilla"], default="hash", help="vanilla = PE NeRF baseline")
+    p.add_argument("--set", action="append", default=[], help="config override name=value (dotted)")
+    p.add_argument("--downscale", type=int, default=1, help="integer image downscale (dataset folders)")
+    p.add_argument("--pose-topic", default=None, help="bag pose topic (default /gt/camera/pose if present)")
+    p.set_defaults(func=fit)
+    r = sub.add_parser("render", help="render a view from a checkpoint")
+    r.add_argument("checkpoint")
+    r.add_argument(
+        "--pose-json", required=True, help="JSON with c2w (4x4 optical), intrinsics [fx,fy,cx,cy], width, height"
+    )
+    r.add_argument("--out", required=True)
+    r.set_defaults(func=render)
+    parser.set_defaults(func=lambda _a: (parser.print_help(), 2)[1])

@@ -1,0 +1,242 @@
+"""Frames, the pixel store the trainer samples rays from, and the transforms.json loader.
+
+`load_transforms` reads nerfstudio / instant-ngp dataset folders: `transforms.json` (every 8th frame
+held out) or `transforms_train.json` + `transforms_test.json`; intrinsics `fl_x fl_y cx cy w h` or
+`camera_angle_x`; OpenGL camera-to-world `transform_matrix`; optional `depth_file_path` (.npy
+metres, or 16-bit PNG times `depth_unit_scale_factor`, default 1e-3).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from seafuse_recon.cameras import GL_TO_CV
+
+
+class DatasetError(ValueError):
+    """A dataset folder or file is missing or malformed; the message names it."""
+
+
+@dataclass
+class Frame:
+    """One posed image (camera RGB or LiDAR ambient)."""
+
+    image: np.ndarray
+    """[H x W x 3] uint8 RGB, or [H x W] float32 in [0, 1] for an ambient image."""
+    intrinsics: np.ndarray
+    """[4] fx, fy, cx, cy in pixels."""
+    c2w: np.ndarray
+    """[4 x 4] camera-to-world, optical convention (x right, y down, z forward)."""
+    depth: np.ndarray | None = None
+    """[H x W] z-depth in metres, 0 where unknown (depth map or projected LiDAR)."""
+    gt_c2w: np.ndarray | None = None
+    """[4 x 4] ground-truth pose when known (pose-refinement metrics)."""
+    stamp_ns: int = 0
+    """Capture time."""
+
+    @property
+    def modality(self) -> str:
+        return "ambient" if self.image.ndim == 2 else "rgb"
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(height, width)."""
+        return int(self.image.shape[0]), int(self.image.shape[1])
+
+
+class PixelStore:
+    """All pixels of a list of frames, flattened so that rays of any frame sizes sample in one go."""
+
+    def __init__(self, frames: list[Frame], slots: list[int] | None = None) -> None:
+        if not frames:
+            raise DatasetError("no frames to train on")
+        self.frames = frames
+        self.slots = torch.tensor(slots if slots is not None else list(range(len(frames))), dtype=torch.long)
+        sizes = [f.size for f in frames]
+        counts = torch.tensor([h * w for h, w in sizes])
+        self.offsets = torch.cat([torch.zeros(1, dtype=torch.long), counts.cumsum(0)[:-1]])
+        self.counts = counts
+        self.widths = torch.tensor([w for _, w in sizes])
+        self.intrinsics = torch.tensor(np.stack([f.intrinsics for f in frames]), dtype=torch.float32)
+        self.c2w = torch.tensor(np.stack([f.c2w for f in frames]), dtype=torch.float32)
+        self.is_ambient = torch.tensor([f.modality == "ambient" for f in frames])
+        colors = [f.image.reshape(-1, 3) if f.modality == "rgb" else _ambient_as_rgb(f.image) for f in frames]
+        self.colors = torch.from_numpy(np.concatenate(colors))  # [P x 3] uint8
+        depth = [
+            np.zeros(h * w, np.float32) if f.depth is None else f.depth.reshape(-1) for f, (h, w) in zip(frames, sizes)
+        ]
+        self.depth = torch.from_numpy(np.concatenate(depth).astype(np.float32))  # [P] z-depth, 0 = none
+        self.depth_pixels = (self.depth > 0).nonzero()[:, 0]
+        self.rgb_frames = (~self.is_ambient).nonzero()[:, 0]
+        self.ambient_frames = self.is_ambient.nonzero()[:, 0]
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.colors.numel() * self.colors.element_size() + self.depth.numel() * 4)
+
+    def sample(self, num: int, *, frames: torch.Tensor, generator: torch.Generator | None = None):
+        """Random pixels of the given frame indices -> (frame idx [R], uv [R x 2], pixel idx [R])."""
+        pick = frames[torch.randint(len(frames), (num,), generator=generator)]
+        pix = (torch.rand(num, generator=generator) * self.counts[pick]).long().clamp(max=self.counts[pick] - 1)
+        return pick, self.pixel_uv(pick, pix), self.offsets[pick] + pix
+
+    def sample_depth(self, num: int, *, generator: torch.Generator | None = None):
+        """Random pixels that carry depth (LiDAR / depth map) -> as `sample`, or None without depth."""
+        pool = self.depth_pixels
+        if pool.numel() == 0:
+            return None
+        gidx = pool[torch.randint(pool.numel(), (num,), generator=generator)]
+        pick = torch.searchsorted(self.offsets, gidx, right=True) - 1
+        return pick, self.pixel_uv(pick, gidx - self.offsets[pick]), gidx
+
+    def pixel_uv(self, frame_idx: torch.Tensor, pix: torch.Tensor) -> torch.Tensor:
+        w = self.widths[frame_idx]
+        return torch.stack([(pix % w).float() + 0.5, (pix // w).float() + 0.5], dim=-1)
+
+
+def _ambient_as_rgb(image: np.ndarray) -> np.ndarray:
+    grey = np.clip(image.reshape(-1) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    return np.repeat(grey[:, None], 3, axis=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# transforms.json
+# ---------------------------------------------------------------------------------------------
+def _read_image(path: Path) -> np.ndarray:
+    candidates = [path] if path.suffix else [path.with_suffix(s) for s in (".png", ".jpg", ".jpeg")]
+    for p in candidates:
+        if p.is_file():
+            img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+            if img is None:
+                raise DatasetError(f"cannot decode image {p}")
+            if img.ndim == 2:
+                img = np.repeat(img[:, :, None], 3, axis=2)
+            if img.dtype != np.uint8:
+                img = (img / 257).astype(np.uint8)
+            if img.shape[2] == 4:  # RGBA on white, as the Blender synthetic scenes
+                a = img[:, :, 3:4].astype(np.float32) / 255.0
+                img = (img[:, :, :3] * a + 255.0 * (1 - a)).astype(np.uint8)
+            return np.ascontiguousarray(img[:, :, ::-1])
+    raise DatasetError(f"image {path} not found")
+
+
+def _read_depth(path: Path, scale: float) -> np.ndarray:
+    if not path.is_file():
+        raise DatasetError(f"depth file {path} not found")
+    if path.suffix == ".npy":
+        return np.load(path).astype(np.float32)
+    if path.suffix == ".npz":
+        with np.load(path) as data:
+            return data[data.files[0]].astype(np.float32)
+    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if raw is None:
+        raise DatasetError(f"cannot decode depth image {path}")
+    return raw.astype(np.float32) * scale
+
+
+def _intrinsics(meta: dict, frame: dict, width: int, height: int) -> np.ndarray:
+    get = lambda key: frame.get(key, meta.get(key))  # noqa: E731 - per-frame values override
+    if get("fl_x") is not None:
+        fx = float(get("fl_x"))
+        fy = float(get("fl_y") if get("fl_y") is not None else fx)
+    elif get("camera_angle_x") is not None:
+        fx = 0.5 * width / math.tan(0.5 * float(get("camera_angle_x")))
+        fy = 0.5 * height / math.tan(0.5 * float(get("camera_angle_y"))) if get("camera_angle_y") else fx
+    else:
+        raise DatasetError("transforms has neither fl_x nor camera_angle_x")
+    cx = float(get("cx")) if get("cx") is not None else width / 2
+    cy = float(get("cy")) if get("cy") is not None else height / 2
+    return np.array([fx, fy, cx, cy], dtype=np.float64)
+
+
+def load_transforms_file(path: Path, *, downscale: int = 1) -> list[Frame]:
+    """Frames of one transforms JSON file, images optionally downscaled by an integer factor."""
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"cannot read {path}: {exc}") from exc
+    if not isinstance(meta.get("frames"), list) or not meta["frames"]:
+        raise DatasetError(f"{path} has no frames")
+    scale = float(meta.get("depth_unit_scale_factor", 1e-3))
+    frames = []
+    for i, fr in enumerate(meta["frames"]):
+        if "file_path" not in fr or "transform_matrix" not in fr:
+            raise DatasetError(f"{path}: frame {i} lacks file_path or transform_matrix")
+        image = _read_image(path.parent / fr["file_path"])
+        h0, w0 = image.shape[:2]
+        k = _intrinsics(meta, fr, int(fr.get("w", meta.get("w", w0))), int(fr.get("h", meta.get("h", h0))))
+        k = (
+            k
+            * np.array([w0, h0, w0, h0])
+            / np.array([fr.get("w", meta.get("w", w0)), fr.get("h", meta.get("h", h0))] * 2)
+        )
+        depth = _read_depth(path.parent / fr["depth_file_path"], scale) if fr.get("depth_file_path") else None
+        if downscale > 1:
+            size = (w0 // downscale, h0 // downscale)
+            image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+            if depth is not None:
+                depth = cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST)
+            k = k / downscale
+        c2w = np.asarray(fr["transform_matrix"], dtype=np.float64)
+        if c2w.shape == (3, 4):
+            c2w = np.vstack([c2w, [0, 0, 0, 1]])
+        if c2w.shape != (4, 4) or not np.isfinite(c2w).all():
+            raise DatasetError(f"{path}: frame {i} has an invalid transform_matrix")
+        frames.append(Frame(image=image, intrinsics=k, c2w=c2w @ GL_TO_CV, depth=depth, gt_c2w=c2w @ GL_TO_CV))
+    return frames
+
+
+def load_transforms(
+    folder: str | Path, *, downscale: int = 1, holdout_every: int = 8
+) -> tuple[list[Frame], list[Frame]]:
+    """(train, test) frames of a nerfstudio / instant-ngp dataset folder."""
+    folder = Path(folder)
+    train_file, test_file = folder / "transforms_train.json", folder / "transforms_test.json"
+    if train_file.is_file():
+        train = load_transforms_file(train_file, downscale=downscale)
+        test = load_transforms_file(test_file, downscale=downscale) if test_file.is_file() else []
+        return train, test
+    single = folder / "transforms.json"
+    if not single.is_file():
+        raise DatasetError(f"{folder} has neither transforms.json nor transforms_train.json")
+    frames = load_transforms_file(single, downscale=downscale)
+    if holdout_every <= 0 or len(frames) < 2:
+        return frames, []
+    test = [f for i, f in enumerate(frames) if i % holdout_every == holdout_every // 2]
+    train = [f for i, f in enumerate(frames) if i % holdout_every != holdout_every // 2]
+    return train, test
+
+
+def scene_box(frames: list[Frame], *, margin: float = 0.1, max_points: int = 200000) -> np.ndarray:
+    """Axis-aligned box [2 x 3] around the cameras and the points their depth maps see."""
+    pts = [f.c2w[:3, 3][None] for f in frames]
+    for f in frames:
+        if f.depth is None:
+            continue
+        v, u = np.nonzero(f.depth > 0)
+        if u.size == 0:
+            continue
+        step = max(1, u.size * len(frames) // max_points)
+        u, v = u[::step], v[::step]
+        z = f.depth[v, u]
+        fx, fy, cx, cy = f.intrinsics
+        cam = np.stack([(u + 0.5 - cx) / fx * z, (v + 0.5 - cy) / fy * z, z], axis=-1)
+        pts.append(cam @ f.c2w[:3, :3].T + f.c2w[:3, 3])
+    allp = np.concatenate(pts)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    if not any(f.depth is not None for f in frames):
+        # Without depth, assume the scene is around the cameras' look-at region: grow the box.
+        pad = np.maximum(hi - lo, 1.0)
+        lo, hi = lo - pad, hi + pad
+    ext = np.maximum(hi - lo, 1e-3)
+    return np.stack([lo - margin * ext, hi + margin * ext])

@@ -1,0 +1,153 @@
+"""Exports: marching-tetrahedra mesh from a scalar grid, surface cloud clean-up (paper 002), PLY.
+
+scikit-image is not a dependency, so the iso-surface is extracted by a vectorised marching
+tetrahedra over the Kuhn split of each cube (6 tetrahedra around the main diagonal, conforming
+across neighbouring cubes); vertices on shared grid edges are merged.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+
+# Cube corner c has offset (c & 1, c >> 1 & 1, c >> 2 & 1); the 6 tetrahedra share the 0-7 diagonal.
+_CORNER_OFFSETS = np.array([[c & 1, c >> 1 & 1, c >> 2 & 1] for c in range(8)])
+_TETS = np.array([[0, 1, 3, 7], [0, 3, 2, 7], [0, 2, 6, 7], [0, 6, 4, 7], [0, 4, 5, 7], [0, 5, 1, 7]])
+
+
+def _case_table() -> np.ndarray:
+    """[16 x 2 x 3 x 2] tet-vertex pairs (edges) of up to two triangles per inside/outside case;
+    -1 marks an absent triangle."""
+    table = -np.ones((16, 2, 3, 2), dtype=np.int64)
+    for case in range(16):
+        inside = [v for v in range(4) if case >> v & 1]
+        outside = [v for v in range(4) if not case >> v & 1]
+        if len(inside) in (1, 3):
+            lone = inside if len(inside) == 1 else outside
+            a = lone[0]
+            b, c, d = [v for v in range(4) if v != a]
+            table[case, 0] = [[a, b], [a, c], [a, d]]
+        elif len(inside) == 2:
+            (a, b), (c, d) = inside, outside
+            table[case, 0] = [[a, c], [a, d], [b, d]]
+            table[case, 1] = [[a, c], [b, d], [b, c]]
+    return table
+
+
+_TABLE = _case_table()
+
+
+def marching_tetrahedra(values: np.ndarray, *, level: float, origin: np.ndarray, spacing: np.ndarray):
+    """Iso-surface of a grid [X x Y x Z] at `level` -> (vertices [V x 3], faces [F x 3]).
+
+    Grid point (i, j, k) sits at origin + (i, j, k) * spacing. Faces are oriented so that their
+    normals point towards increasing values (outside of an SDF).
+    """
+    values = np.asarray(values, dtype=np.float64)
+    nx, ny, nz = values.shape
+    flat = values.reshape(-1)
+    ci = np.stack(np.meshgrid(np.arange(nx - 1), np.arange(ny - 1), np.arange(nz - 1), indexing="ij"), -1)
+    ci = ci.reshape(-1, 3)
+    corner = ci[:, None, :] + _CORNER_OFFSETS[None]  # [C x 8 x 3]
+    cid = (corner[..., 0] * ny + corner[..., 1]) * nz + corner[..., 2]  # [C x 8]
+    cv = flat[cid]
+    # Only cubes that straddle the level can hold triangles.
+    keep = (cv.min(axis=1) < level) & (cv.max(axis=1) >= level)
+    cid = cid[keep]
+    tet_ids = cid[:, _TETS].reshape(-1, 4)  # [T x 4] grid point ids
+    tv = flat[tet_ids]
+    case = ((tv < level) * (1 << np.arange(4))).sum(axis=1)
+    tris = _TABLE[case]  # [T x 2 x 3 x 2]
+    valid = tris[:, :, 0, 0] >= 0
+    t_idx, slot = np.nonzero(valid)
+    edges = tris[t_idx, slot]  # [F x 3 x 2] tet vertex pairs
+    p = np.take_along_axis(tet_ids[t_idx][:, None, :].repeat(3, 1), edges, axis=2)  # [F x 3 x 2] grid ids
+    p = np.sort(p, axis=2)
+    keys = p[..., 0] * flat.size + p[..., 1]
+    uniq, inverse = np.unique(keys.reshape(-1), return_inverse=True)
+    a, b = uniq // flat.size, uniq % flat.size
+    va, vb = flat[a], flat[b]
+    w = np.clip((level - va) / np.where(np.abs(vb - va) < 1e-12, 1e-12, vb - va), 0.0, 1.0)
+
+    def coords(ids: np.ndarray) -> np.ndarray:
+        return np.stack([ids // (ny * nz), ids // nz % ny, ids % nz], axis=-1).astype(np.float64)
+
+    grid_pts = coords(a) + w[:, None] * (coords(b) - coords(a))
+    vertices = origin + grid_pts * spacing
+    faces = inverse.reshape(-1, 3)
+    faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
+    return vertices, _orient(vertices, faces, values, origin, spacing)
+
+
+def _orient(vertices, faces, values, origin, spacing) -> np.ndarray:
+    """Flip faces whose normal disagrees with the value gradient at their centroid."""
+    if len(faces) == 0:
+        return faces
+    grads = np.stack(np.gradient(values), axis=-1)
+    tri = vertices[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    cell = np.round((tri.mean(axis=1) - origin) / spacing).astype(np.int64)
+    cell = np.clip(cell, 0, np.array(values.shape) - 1)
+    g = grads[cell[:, 0], cell[:, 1], cell[:, 2]] / spacing
+    flip = (normal * g).sum(axis=1) < 0
+    faces = faces.copy()
+    faces[flip] = faces[flip][:, ::-1]
+    return faces
+
+
+def clean_cloud(points: np.ndarray, colors: np.ndarray | None, *, voxel: float, nb_neighbors: int = 20,
+                std_ratio: float = 2.0) -> tuple[np.ndarray, np.ndarray | None]:  # fmt: skip
+    """Statistical outlier removal then voxel down-sampling (paper 002's export)."""
+    import open3d as o3d
+
+    if len(points) == 0:
+        return points, colors
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
+    if colors is not None:
+        pcd.colors = o3d.utility.Vector3dVector(colors.astype(np.float64))
+    if len(points) > nb_neighbors:
+        pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=nb_neighbors, std_ratio=std_ratio)
+    pcd = pcd.voxel_down_sample(voxel)
+    out_colors = np.asarray(pcd.colors) if colors is not None else None
+    return np.asarray(pcd.points), out_colors
+
+
+def _write_ply(path: Path, vertices: np.ndarray, colors: np.ndarray | None, faces: np.ndarray | None) -> None:
+    """Binary little-endian PLY (works for empty clouds too, unlike Open3D's writer)."""
+    vertices = np.asarray(vertices, dtype=np.float32).reshape(-1, 3)
+    dtype = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(vertices)}"]
+    header += ["property float x", "property float y", "property float z"]
+    if colors is not None:
+        dtype += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+        header += ["property uchar red", "property uchar green", "property uchar blue"]
+    if faces is not None:
+        header += [f"element face {len(faces)}", "property list uchar int vertex_indices"]
+    header.append("end_header")
+    data = np.empty(len(vertices), dtype=dtype)
+    data["x"], data["y"], data["z"] = vertices.T
+    if colors is not None:
+        rgb = np.clip(np.asarray(colors, dtype=np.float64).reshape(-1, 3) * 255 + 0.5, 0, 255).astype(np.uint8)
+        data["red"], data["green"], data["blue"] = rgb.T
+    with open(path, "wb") as fh:
+        fh.write(("\n".join(header) + "\n").encode("ascii"))
+        fh.write(data.tobytes())
+        if faces is not None:
+            f = np.empty(len(faces), dtype=[("n", "u1"), ("v", "<i4", (3,))])
+            f["n"], f["v"] = 3, np.asarray(faces, dtype=np.int32).reshape(-1, 3)
+            fh.write(f.tobytes())
+
+
+def write_cloud_ply(path: Path, points: np.ndarray, colors: np.ndarray | None = None) -> None:
+    _write_ply(Path(path), points, colors, None)
+
+
+def write_mesh_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    _write_ply(Path(path), vertices, None, faces)
+
+
+def tet_edges() -> list[tuple[int, int]]:
+    """The 6 edges of a tetrahedron (for tests)."""
+    return list(combinations(range(4), 2))

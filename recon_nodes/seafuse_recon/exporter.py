@@ -1,0 +1,87 @@
+"""Surface cloud and mesh export from a trained model (PLY), used by the CLI and the node."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from seafuse_recon.export import clean_cloud, marching_tetrahedra, write_cloud_ply, write_mesh_ply
+
+
+def surface_cloud(trainer, *, stride: int = 2, max_frames: int = 30) -> tuple[np.ndarray, np.ndarray]:
+    """Back-project rendered depth of the training views (opacity > 0.5), then SOR + voxel grid."""
+    pts, cols = [], []
+    slots = [s for s in sorted(trainer.frames) if trainer.frames[s].modality == "rgb"][:max_frames]
+    for slot in slots:
+        f = trainer.frames[slot]
+        h, w = f.size
+        k = np.array(f.intrinsics, dtype=np.float64) / stride
+        out = trainer.render_image(k, trainer.frame_pose(slot), w // stride, h // stride, slot=slot)
+        v, u = np.nonzero(out["acc"] > 0.5)
+        z = out["depth"][v, u]
+        cam = np.stack([(u + 0.5 - k[2]) / k[0] * z, (v + 0.5 - k[3]) / k[1] * z, z], axis=-1)
+        c2w = trainer.frame_pose(slot)
+        pts.append(cam @ c2w[:3, :3].T + c2w[:3, 3])
+        cols.append(out["rgb"][v, u])
+    if not pts:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    return clean_cloud(np.concatenate(pts), np.concatenate(cols), voxel=trainer.config.export_voxel_m)
+
+
+@torch.no_grad()
+def extract_mesh(trainer, *, resolution: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Marching tetrahedra on the SDF zero level (or the density at alpha 0.5 over one cell),
+    restricted to cells the occupancy grid marks and to space some training camera sees."""
+    model = trainer.model
+    field = model.field
+    res = resolution or trainer.config.mesh_resolution
+    lo, hi = field.aabb[0].double().numpy(), field.aabb[1].double().numpy()
+    axes = [np.linspace(lo[i], hi[i], res + 1) for i in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    vals = []
+    for chunk in torch.from_numpy(grid.astype(np.float32)).split(65536):
+        geo, _ = field.geometry(chunk)
+        vals.append(geo)
+    values = torch.cat(vals).reshape(res + 1, res + 1, res + 1).double().numpy()
+    spacing = (hi - lo) / res
+    if model.is_sdf:
+        level = 0.0
+    else:  # iso-surface on -sigma so that "inside" is below the level like an SDF
+        values, level = -values, -np.log(2.0) / float(spacing.max())
+    verts, faces = marching_tetrahedra(values, level=level, origin=lo, spacing=spacing)
+    if len(faces):
+        centroids = torch.from_numpy(verts[faces].mean(axis=1).astype(np.float32))
+        keep = model.occupancy.occupied(centroids).numpy() & _seen(trainer, verts[faces].mean(axis=1))
+        faces = faces[keep]
+    used, inverse = np.unique(faces.reshape(-1), return_inverse=True)
+    return verts[used], inverse.reshape(-1, 3)
+
+
+def _seen(trainer, points: np.ndarray) -> np.ndarray:
+    """[N] bool: the point projects inside at least one training image, in front of the camera."""
+    seen = np.zeros(len(points), dtype=bool)
+    for slot, f in trainer.frames.items():
+        c2w = trainer.frame_pose(slot)
+        cam = (points - c2w[:3, 3]) @ c2w[:3, :3]
+        z = cam[:, 2]
+        fx, fy, cx, cy = f.intrinsics
+        h, w = f.size
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u, v = cam[:, 0] / z * fx + cx, cam[:, 1] / z * fy + cy
+        seen |= (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    return seen
+
+
+def export_all(trainer, folder: Path) -> dict[str, object]:
+    """Write cloud.ply and mesh.ply (hash models) into folder; returns paths and sizes."""
+    folder.mkdir(parents=True, exist_ok=True)
+    pts, cols = surface_cloud(trainer)
+    write_cloud_ply(folder / "cloud.ply", pts, cols)
+    out: dict[str, object] = {"cloud": str(folder / "cloud.ply"), "cloud_points": len(pts)}
+    if hasattr(trainer.model, "field"):
+        verts, faces = extract_mesh(trainer)
+        write_mesh_ply(folder / "mesh.ply", verts, faces)
+        out.update(mesh=str(folder / "mesh.ply"), mesh_vertices=len(verts), mesh_faces=len(faces))
+    return out

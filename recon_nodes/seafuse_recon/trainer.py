@@ -1,0 +1,318 @@
+"""The reconstruction trainer: samples rays from posed frames, optimises the field (and optionally
+the per-frame poses), evaluates held-out views, renders at any pose and exports cloud / mesh.
+
+Frames live in slots (stable indices for the appearance embedding and pose corrections), so that
+the incremental node can add and drop keyframes while training continues.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from seafuse_bags.config import flatten, from_flat
+from seafuse_recon.cameras import generate_rays, se3_exp
+from seafuse_recon.config import ReconConfig
+from seafuse_recon.data import Frame, PixelStore, scene_box
+from seafuse_recon.losses import chamfer_loss, depth_loss, eikonal_loss
+from seafuse_recon.metrics import psnr, ssim
+from seafuse_recon.models import HashModel, VanillaModel
+
+
+@dataclass
+class StepResult:
+    """Losses and throughput of one optimisation step."""
+
+    losses: dict[str, float]
+    psnr: float
+    rays: int
+    seconds: float
+
+
+@dataclass
+class EvalResult:
+    """Held-out metrics (means over the evaluated frames)."""
+
+    psnr: float
+    ssim: float
+    depth_error_m: float
+    per_frame: list[dict[str, float]] = field(default_factory=list)
+
+
+class Trainer:
+    """Owns the model, the optimiser and the training frames."""
+
+    def __init__(
+        self,
+        config: ReconConfig,
+        *,
+        aabb: np.ndarray,
+        capacity: int,
+        model: str = "hash",
+        device: str | None = None,
+    ) -> None:
+        self.config = config
+        self.kind = model
+        torch.manual_seed(config.seed)
+        self.generator = torch.Generator().manual_seed(config.seed)
+        self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        self.capacity = capacity
+        box = torch.tensor(np.asarray(aabb, dtype=np.float32)).reshape(2, 3)
+        if model == "vanilla":
+            self.model: HashModel | VanillaModel = VanillaModel(aabb=box)
+        else:
+            self.model = HashModel(config.field, config.sampler, aabb=box, num_images=capacity)
+        self.pose_xi = torch.nn.Parameter(torch.zeros(capacity, 6))
+        groups = [{"params": list(self.model.parameters()), "lr": config.lr if model == "hash" else 5e-4}]
+        if config.pose.refine:
+            groups.append({"params": [self.pose_xi], "lr": config.pose.lr})
+        self.optimizer = torch.optim.Adam(groups, eps=1e-15)
+        self.frames: dict[int, Frame] = {}
+        self._store: PixelStore | None = None
+        self.step_count = 0
+        self.train_seconds = 0.0
+        self.rays_trained = 0
+        self.last: StepResult | None = None
+
+    # -- frames ------------------------------------------------------------------------------
+    @classmethod
+    def from_frames(cls, config: ReconConfig, frames: list[Frame], **kwargs) -> Trainer:
+        trainer = cls(config, aabb=scene_box(frames), capacity=max(len(frames), 1), **kwargs)
+        for f in frames:
+            trainer.add_frame(f)
+        return trainer
+
+    def add_frame(self, frame: Frame) -> int:
+        """Put a frame into a free slot (resetting that slot's pose and appearance); returns the slot."""
+        free = [s for s in range(self.capacity) if s not in self.frames]
+        if not free:
+            raise RuntimeError("no free frame slot; remove a frame first")
+        slot = free[0]
+        with torch.no_grad():
+            self.pose_xi[slot].zero_()
+            app = getattr(getattr(self.model, "field", None), "appearance", None)
+            if app is not None:
+                app.weight[slot].zero_()
+        self.frames[slot] = frame
+        self._store = None
+        return slot
+
+    def remove_frame(self, slot: int) -> None:
+        self.frames.pop(slot, None)
+        self._store = None
+
+    @property
+    def store(self) -> PixelStore:
+        if self._store is None:
+            slots = sorted(self.frames)
+            self._store = PixelStore([self.frames[s] for s in slots], slots)
+        return self._store
+
+    def refined_c2w(self, slots: torch.Tensor, c2w: torch.Tensor) -> torch.Tensor:
+        """Apply the per-frame corrections [N x 6] (right-multiplied, in the camera frame)."""
+        if not self.config.pose.refine:
+            return c2w
+        return c2w @ se3_exp(self.pose_xi[slots])
+
+    def frame_pose(self, slot: int) -> np.ndarray:
+        """Current (refined) camera-to-world of a slot."""
+        c2w = torch.tensor(self.frames[slot].c2w, dtype=torch.float32)[None]
+        with torch.no_grad():
+            return self.refined_c2w(torch.tensor([slot]), c2w)[0].double().numpy()
+
+    # -- optimisation ------------------------------------------------------------------------
+    def _rays(self, pick: torch.Tensor, uv: torch.Tensor):
+        store = self.store
+        slots = store.slots[pick]
+        c2w = self.refined_c2w(slots, store.c2w[pick])
+        return generate_rays(store.intrinsics[pick], c2w, uv, slots)
+
+    def step(self) -> StepResult:
+        """One optimisation step over a random batch of rays."""
+        t0 = time.perf_counter()
+        cfg, store = self.config, self.store
+        self.model.train()
+        if cfg.pose.refine and cfg.pose.coarse_to_fine_steps and isinstance(self.model, HashModel):
+            self.model.field.encoding.set_progress(self.step_count / cfg.pose.coarse_to_fine_steps)
+        losses: dict[str, torch.Tensor] = {}
+        rays_used = 0
+        frames = store.rgb_frames if len(store.rgb_frames) else store.ambient_frames
+        pick, uv, gidx = store.sample(cfg.batch_rays, frames=frames, generator=self.generator)
+        rays = self._rays(pick, uv)
+        out = self.model.render(rays, train=True)
+        target = store.colors[gidx].float() / 255.0
+        losses["rgb"] = torch.mean((out.rgb - target) ** 2)
+        if out.aux_rgb is not None:
+            losses["rgb_coarse"] = torch.mean((out.aux_rgb - target) ** 2)
+        rays_used += len(rays)
+        extent = float((self.model_aabb[1] - self.model_aabb[0]).max())
+        if cfg.loss.depth_weight > 0 and store.depth_pixels.numel():
+            losses["depth"] = cfg.loss.depth_weight * self._depth_term(out, rays, pick, uv, gidx, extent)
+            rays_used += 0 if store.depth_pixels.numel() > 0.3 * store.depth.numel() else cfg.batch_rays // 4
+        if cfg.loss.ambient_weight > 0 and len(store.ambient_frames) and self._has_ambient_head:
+            losses["ambient"] = cfg.loss.ambient_weight * self._ambient_term()
+            rays_used += cfg.batch_rays // 4
+        if self.model.is_sdf and cfg.loss.eikonal_weight > 0:
+            surf = (rays.origins + out.depth.detach()[:, None] * rays.directions)[:256]
+            losses["eikonal"] = cfg.loss.eikonal_weight * eikonal_loss(self.model.field, surf, self.generator)
+        if cfg.loss.chamfer_weight > 0 and len(store.rgb_frames) >= 2:
+            losses["chamfer"] = cfg.loss.chamfer_weight * self._chamfer_term(extent)
+            rays_used += 2 * cfg.loss.chamfer_rays
+        total = sum(losses.values())
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        self.optimizer.step()
+        self.step_count += 1
+        sc = cfg.sampler
+        if self.step_count >= sc.occupancy_warmup and self.step_count % sc.occupancy_update_every == 0:
+            self.model.update_occupancy(self.generator)
+        dt = time.perf_counter() - t0
+        self.train_seconds += dt
+        self.rays_trained += rays_used
+        result = StepResult(
+            {k: float(v.detach()) for k, v in losses.items()}, psnr(out.rgb.detach(), target), rays_used, dt
+        )
+        self.last = result
+        return result
+
+    @property
+    def model_aabb(self) -> torch.Tensor:
+        return self.model.field.aabb if isinstance(self.model, HashModel) else self.model.nerf.aabb
+
+    @property
+    def _has_ambient_head(self) -> bool:
+        return isinstance(self.model, HashModel) and self.model.field.ambient_mlp is not None
+
+    def _ambient_term(self) -> torch.Tensor:
+        """LiDAR ambient image through its own head on the shared geometry (paper 000)."""
+        store = self.store
+        pick, uv, gidx = store.sample(
+            self.config.batch_rays // 4, frames=store.ambient_frames, generator=self.generator
+        )
+        out = self.model.render(self._rays(pick, uv), train=True, want_ambient=True)
+        return torch.mean((out.ambient - store.colors[gidx, 0].float() / 255.0) ** 2)
+
+    def _depth_term(self, out, rays, pick, uv, gidx, extent: float) -> torch.Tensor:
+        store = self.store
+        if store.depth_pixels.numel() > 0.3 * store.depth.numel():
+            z = store.depth[gidx]
+            pred = out.depth
+        else:  # sparse LiDAR depth: a batch of its own
+            pick, uv, gidx = store.sample_depth(self.config.batch_rays // 4, generator=self.generator)
+            rays = self._rays(pick, uv)
+            pred = self.model.render(rays, train=True).depth
+            z = store.depth[gidx]
+        k = store.intrinsics[pick]
+        ray_len = torch.sqrt(((uv[:, 0] - k[:, 2]) / k[:, 0]) ** 2 + ((uv[:, 1] - k[:, 3]) / k[:, 1]) ** 2 + 1)
+        return depth_loss(pred, z * ray_len, z > 0) / extent
+
+    def _chamfer_term(self, extent: float) -> torch.Tensor:
+        """Paper 004 eq. 11 between two consecutive training frames' back-projected depth."""
+        store = self.store
+        rgb = store.rgb_frames
+        i = int(torch.randint(len(rgb) - 1, (1,), generator=self.generator))
+        clouds = []
+        for f in (rgb[i : i + 1], rgb[i + 1 : i + 2]):
+            pick, uv, _ = store.sample(self.config.loss.chamfer_rays, frames=f, generator=self.generator)
+            rays = self._rays(pick, uv)
+            out = self.model.render(rays, train=True)
+            ok = out.acc.detach() > 0.5
+            clouds.append((rays.origins + out.depth[:, None] * rays.directions)[ok])
+        return chamfer_loss(clouds[0], clouds[1]) / extent
+
+    def fit(self, *, seconds: float, max_steps: int | None = None, checkpoints=(), on_checkpoint=None) -> None:
+        """Train for `seconds` of optimisation time (evaluation excluded); call on_checkpoint(t) as
+        the training time passes each value of `checkpoints`."""
+        pending = sorted(c for c in checkpoints if c <= seconds)
+        while self.train_seconds < seconds and (max_steps is None or self.step_count < max_steps):
+            self.step()
+            while pending and self.train_seconds >= pending[0]:
+                if on_checkpoint is not None:
+                    on_checkpoint(pending.pop(0))
+                else:
+                    pending.pop(0)
+        for c in pending:
+            if on_checkpoint is not None:
+                on_checkpoint(c)
+
+    @property
+    def rays_per_second(self) -> float:
+        return self.rays_trained / self.train_seconds if self.train_seconds > 0 else 0.0
+
+    # -- rendering and evaluation ------------------------------------------------------------
+    @torch.no_grad()
+    def render_image(self, intrinsics: np.ndarray, c2w: np.ndarray, width: int, height: int, *, slot: int = -1,
+                     ambient: bool = False) -> dict[str, np.ndarray]:  # fmt: skip
+        """Render colour [H x W x 3] (or ambient [H x W]), z-depth [H x W] and opacity at any pose."""
+        self.model.eval()
+        v, u = torch.meshgrid(torch.arange(height) + 0.5, torch.arange(width) + 0.5, indexing="ij")
+        uv = torch.stack([u.reshape(-1), v.reshape(-1)], dim=-1)
+        k = torch.tensor(np.asarray(intrinsics, np.float32))[None].expand(len(uv), 4)
+        c = torch.tensor(np.asarray(c2w, np.float32))[None].expand(len(uv), 4, 4)
+        idx = torch.full((len(uv),), max(slot, 0) if slot >= 0 else self.capacity, dtype=torch.long)
+        rgb, depth, acc = [], [], []
+        for sl in torch.arange(len(uv)).split(self.config.eval_chunk):
+            rays = generate_rays(k[sl], c[sl], uv[sl], idx[sl])
+            out = self.model.render(rays, train=False, want_ambient=ambient)
+            rgb.append(out.ambient[:, None] if ambient else out.rgb)
+            ray_len = torch.sqrt(
+                ((uv[sl, 0] - k[sl, 2]) / k[sl, 0]) ** 2 + ((uv[sl, 1] - k[sl, 3]) / k[sl, 1]) ** 2 + 1
+            )
+            depth.append(out.depth / ray_len)
+            acc.append(out.acc)
+        img = torch.cat(rgb).reshape(height, width, -1).clamp(0, 1).numpy()
+        return {
+            "rgb": img[:, :, 0] if ambient else img,
+            "depth": torch.cat(depth).reshape(height, width).numpy(),
+            "acc": torch.cat(acc).reshape(height, width).numpy(),
+        }
+
+    def evaluate(self, frames: list[Frame], *, max_frames: int | None = None) -> EvalResult:
+        """Held-out PSNR / SSIM (colour) and mean absolute z-depth error where depth is known."""
+        rows = []
+        for f in frames[:max_frames]:
+            h, w = f.size
+            pose = f.gt_c2w if f.gt_c2w is not None else f.c2w
+            out = self.render_image(f.intrinsics, pose, w, h, ambient=f.modality == "ambient")
+            pred = torch.from_numpy(out["rgb"]).reshape(h, w, -1)
+            gt = torch.from_numpy(f.image.astype(np.float32) / (255.0 if f.image.dtype == np.uint8 else 1.0))
+            gt = gt.reshape(h, w, -1)
+            row = {"psnr": psnr(pred, gt), "ssim": ssim(pred, gt)}
+            if f.depth is not None and (f.depth > 0).any():
+                m = f.depth > 0
+                row["depth_error_m"] = float(np.abs(out["depth"][m] - f.depth[m]).mean())
+            rows.append(row)
+        mean = lambda k: float(np.mean([r[k] for r in rows if k in r])) if any(k in r for r in rows) else float("nan")  # noqa: E731
+        return EvalResult(psnr=mean("psnr"), ssim=mean("ssim"), depth_error_m=mean("depth_error_m"), per_frame=rows)
+
+    # -- checkpoints -------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "model": self.model.state_dict(),
+            "pose_xi": self.pose_xi.detach().clone(),
+            "config": flatten(self.config),
+            "kind": self.kind,
+            "capacity": self.capacity,
+            "aabb": self.model_aabb.tolist(),
+            "step": self.step_count,
+        }
+
+    def save(self, path) -> None:
+        torch.save(self.state_dict(), path)
+
+    @classmethod
+    def load(cls, path) -> Trainer:
+        """Rebuild a trainer (without frames) from a checkpoint written by `save`."""
+        state = torch.load(path, weights_only=True, map_location="cpu")
+        config = from_flat(ReconConfig, state["config"])
+        trainer = cls(config, aabb=np.asarray(state["aabb"]), capacity=int(state["capacity"]), model=state["kind"])
+        trainer.model.load_state_dict(state["model"])
+        with torch.no_grad():
+            trainer.pose_xi.copy_(state["pose_xi"])
+        trainer.step_count = int(state["step"])
+        if isinstance(trainer.model, HashModel):
+            trainer.model.update_occupancy()
+        return trainer
