@@ -6,7 +6,7 @@ import json
 import signal
 import subprocess
 
-from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy, qos_profile_sensor_data
 from std_msgs.msg import String
 
 from seafuse_bags.ros.player import BagPlayer
@@ -64,3 +64,36 @@ def test_lockstep_replay_twice_gives_identical_output(tmp_path, ros_node):
     second = _replay(bag, node, executor, node.context)
     assert [o["count"] for o in first] == list(range(1, 13))
     assert first == second
+
+
+def test_cli_lockstep_auto_discovers_the_consumer(tmp_path):
+    bag = write_camera_bag(tmp_path / "cam", frames=5, period_s=0.01)
+    proc = _start_consumer()
+    try:
+        res = subprocess.run(
+            ["seafuse", "bag", "play", str(bag), "--lockstep", "--discovery-timeout", "30"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    finally:
+        _stop(proc)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert f"lockstep ['/{NODE_NAME}']: 5 acks, 0 missing" in res.stdout
+
+
+def test_missing_acks_are_counted_and_playback_continues(tmp_path, ros_node):
+    node, _ = ros_node
+    from sensor_msgs.msg import Image
+
+    from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
+    from seafuse_msgs.msg import ProcessedAck
+
+    # A node that looks like a lockstep consumer (ack publisher + image subscriber) but never acks.
+    node.create_publisher(ProcessedAck, ACK_TOPIC, ACK_QOS)
+    node.create_subscription(Image, IMAGE, lambda _m: None, qos_profile_sensor_data)
+    bag = write_camera_bag(tmp_path / "cam", frames=3, period_s=0.01)
+    player = BagPlayer(
+        bag, lockstep=True, lockstep_nodes=(node.get_fully_qualified_name(),), ack_timeout_s=0.2, context=node.context
+    )
+    stats = player.run()
+    assert stats.sent == 9 and stats.acks_missing == 3
+    assert len(stats.missing) == 3 and stats.missing[0].startswith(f"{node.get_fully_qualified_name()} {IMAGE} ")

@@ -23,11 +23,15 @@ to its topic has acknowledged the previous message on that topic, i.e. has publi
 seafuse_msgs/ProcessedAck on /seafuse/ack with node = its fully qualified name, topic = the topic
 and header.stamp = the message's header stamp (messages without a header: any stamp). A missing
 ack after `ack_timeout_s` is warned about, counted in `PlayStats.acks_missing` and playback goes
-on. `lockstep_nodes=()` means auto: every node that publishes on /seafuse/ack. Before the first
+on. A node must ack every input once it is done with it, where buffering it for later pairing
+(e.g. an image waiting for its camera_info) counts as done: the player sends nothing else until
+the ack arrives. `lockstep_nodes=()` means auto: every node that publishes on /seafuse/ack. Before the first
 message the player waits (`discovery_timeout_s`) until the lockstep nodes are discovered and
 every publisher is matched with the lockstep nodes' subscriptions on its topic.
 
-QoS: publishers use the QoS recorded in the bag (sensor topics best-effort as offered). `--clock`
+QoS: publishers use the QoS recorded in the bag (sensor topics best-effort as offered); in
+lockstep mode they offer RELIABLE instead, which still matches best-effort subscribers and also
+reaches nodes that subscribe reliably. `--clock`
 publishes rosgraph_msgs/Clock on /clock with each message's log time, for use_sim_time nodes.
 A bag whose message types are not installed raises BagError naming the missing types.
 """
@@ -42,7 +46,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 
 from seafuse_bags.bagio import BagError, BagMessage, BagReader, header_stamp_ns
 from seafuse_bags.ros.bag_qos import playback_qos
@@ -185,6 +189,10 @@ class BagPlayer:
         self._pubs = {}
         for topic in self.topics:
             qos = playback_qos(self._reader.topic_info[topic].qos)
+            if self.lockstep:
+                # Reliable offers match best-effort and reliable subscribers alike; a message
+                # lost on the way would cost a missing ack and the replay's determinism.
+                qos.reliability = QoSReliabilityPolicy.RELIABLE
             self._pubs[topic] = self._node.create_publisher(self._classes[topic], topic, qos)
         self._clock_pub = None
         if self.publish_clock:
@@ -243,7 +251,12 @@ class BagPlayer:
             self._spin_for(0.5)  # let the remaining nodes of a suite show up too
             nodes = self._ack_publishers()
         self._wait(lambda: self._ack_sub.get_publisher_count() >= len(nodes), self.discovery_timeout_s)
-        self._wait(self._publishers_matched(self._lockstep_subscribers(nodes)), self.discovery_timeout_s)
+        if not self._wait(self._publishers_matched(self._lockstep_subscribers(nodes)), self.discovery_timeout_s):
+            unmatched = [t for t, p in self._pubs.items() if p.get_subscription_count() == 0]
+            self._log.warning(
+                f"publishers not matched with all lockstep subscriptions within {self.discovery_timeout_s}s "
+                f"(QoS incompatible? a reliable subscriber cannot take a best-effort recording); unmatched: {unmatched}"
+            )
         self._subscribers = self._lockstep_subscribers(nodes)
         self._stats.lockstep_nodes = sorted(nodes)
         idle = sorted(n for n in nodes if not any(n in s for s in self._subscribers.values()))
