@@ -1,0 +1,160 @@
+"""Interoperability: a subscriber that imports nothing from SeaFuse (plain rclpy + standard message
+packages, run with the SeaFuse packages removed from its PYTHONPATH) receives the suite's standard
+outputs. The suite is started with `seafuse launch` (all four nodes, process mode).
+
+STANDARD_OUTPUTS lists every standard-typed output of docs/topics.md. Entries whose node does not
+publish them yet (stubs, or outputs that need sensor input from a bag player) are marked skip with
+the reason; when a node starts publishing one, drop the mark (and give the feeder if it needs one).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from tests.helpers import PYTHON
+from tests.seafuse_bags.test_launch import LaunchProcess
+
+NODE_NAMES = ["recon_trainer", "cross_modal_matcher", "bev_detector", "icp_aligner"]
+
+
+def _pending(topic: str, msg_type: str, why: str):
+    return pytest.param(topic, msg_type, marks=pytest.mark.skip(reason=f"not published yet: {why}"), id=topic)
+
+
+NEEDS_INPUT = "needs sensor input (lockstep bag replay); the node stub publishes only /diagnostics"
+STANDARD_OUTPUTS = [
+    pytest.param("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", id="/diagnostics"),
+    _pending("/icp/odom", "nav_msgs/msg/Odometry", NEEDS_INPUT),
+    _pending("/icp/registered_scan", "sensor_msgs/msg/PointCloud2", NEEDS_INPUT),
+    _pending("/icp/local_map", "sensor_msgs/msg/PointCloud2", NEEDS_INPUT),
+    _pending("/detector/markers", "visualization_msgs/msg/MarkerArray", NEEDS_INPUT),
+    _pending("/detector/bev_image", "sensor_msgs/msg/Image", NEEDS_INPUT),
+    _pending("/matcher/overlay", "sensor_msgs/msg/Image", NEEDS_INPUT),
+    _pending("/recon/preview/image", "sensor_msgs/msg/Image", NEEDS_INPUT),
+    _pending("/recon/preview/depth", "sensor_msgs/msg/Image", NEEDS_INPUT),
+    _pending("/recon/cloud", "sensor_msgs/msg/PointCloud2", NEEDS_INPUT),
+    _pending("/recon/mesh", "visualization_msgs/msg/Marker", NEEDS_INPUT),
+]
+
+# The third-party subscriber: only rclpy and standard interface packages.
+SUBSCRIBER = r"""
+import argparse, importlib, json, sys, time
+import rclpy
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy, QoSDurabilityPolicy, QoSHistoryPolicy
+
+def summary(msg):
+    out = {}
+    header = getattr(msg, "header", None)
+    if header is not None:
+        out["frame_id"] = header.frame_id
+    if hasattr(msg, "status"):
+        out["names"] = sorted({s.hardware_id for s in msg.status})
+    for key in ("width", "height", "encoding", "point_step"):
+        if hasattr(msg, key):
+            out[key] = getattr(msg, key)
+    if hasattr(msg, "markers"):
+        out["markers"] = len(msg.markers)
+    return out
+
+parser = argparse.ArgumentParser()
+parser.add_argument("--topic", nargs=2, action="append", metavar=("NAME", "TYPE"), required=True)
+parser.add_argument("--diag-names", default="")
+parser.add_argument("--timeout", type=float, default=30.0)
+args = parser.parse_args()
+try:
+    import seafuse_msgs  # noqa: F401
+    sys.exit("seafuse_msgs is importable: this is not a third-party subscriber")
+except ModuleNotFoundError:
+    pass
+rclpy.init()
+node = rclpy.create_node("third_party_subscriber")
+# Best effort + volatile matches both reliable and sensor-data publishers.
+qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT,
+                 durability=QoSDurabilityPolicy.VOLATILE)
+got = {}
+for name, type_name in args.topic:
+    package, kind, cls = type_name.split("/")
+    msg_type = getattr(importlib.import_module(f"{package}.{kind}"), cls)
+    def callback(msg, name=name, type_name=type_name):
+        entry = got.setdefault(name, {"type": type_name, "count": 0, "names": []})
+        entry["count"] += 1
+        info = summary(msg)
+        entry["names"] = sorted(set(entry["names"]) | set(info.pop("names", [])))
+        entry.update(info)
+    node.create_subscription(msg_type, name, callback, qos)
+wanted_names = set(filter(None, args.diag_names.split(",")))
+def done():
+    if len(got) < len(args.topic):
+        return False
+    return not wanted_names or wanted_names <= set(got.get("/diagnostics", {}).get("names", []))
+deadline = time.monotonic() + args.timeout
+while time.monotonic() < deadline and not done():
+    rclpy.spin_once(node, timeout_sec=0.1)
+leaked = sorted(m for m in sys.modules if m.startswith("seafuse"))
+print(json.dumps({"received": got, "complete": done(), "seafuse_modules": leaked}))
+node.destroy_node()
+rclpy.shutdown()
+sys.exit(0 if done() and not leaked else 1)
+"""
+
+
+def third_party_env(extra: dict[str, str] | None = None) -> dict[str, str]:
+    """This environment minus every SeaFuse path: the subscriber cannot import SeaFuse at all."""
+    env = dict(os.environ, **(extra or {}))
+    keep = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p and "/ros_ws/" not in p]
+    env["PYTHONPATH"] = os.pathsep.join(keep)
+    return env
+
+
+def run_subscriber(tmp_path, topics, *, diag_names=(), timeout_s=40.0, prefix=(), env=None) -> dict:
+    """Run SUBSCRIBER (outside the repo, SeaFuse-free env); returns its JSON report (asserts exit 0)."""
+    script = tmp_path / "third_party_subscriber.py"
+    script.write_text(SUBSCRIBER)
+    command = [*prefix, PYTHON, str(script), "--timeout", str(timeout_s), "--diag-names", ",".join(diag_names)]
+    for topic, msg_type in topics:
+        command += ["--topic", topic, msg_type]
+    proc = subprocess.run(
+        command, capture_output=True, text=True, timeout=timeout_s + 60, cwd=tmp_path, env=env or third_party_env()
+    )
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert proc.returncode == 0 and lines, f"subscriber failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+    return json.loads(lines[-1])
+
+
+@pytest.fixture(scope="module")
+def suite(tmp_path_factory):
+    """All four nodes, started by `seafuse launch`, for the whole module."""
+    path = tmp_path_factory.mktemp("interop") / "suite.yaml"
+    fast = {"node.diagnostics_period_s": 0.2}
+    executables = {"recon": "recon_trainer", "matcher": "matcher_node", "detector": "detector_node", "icp": "icp_node"}
+    nodes = {label: {"executable": exe, "parameters": fast} for label, exe in executables.items()}
+    path.write_text(yaml.safe_dump({"suite": "interop", "nodes": nodes}))
+    launch = LaunchProcess(str(path))
+    launch.wait_for(r"\[launch\] icp started")
+    yield launch
+    code = launch.stop()
+    assert code == 0, launch.output
+
+
+@pytest.mark.parametrize("topic, msg_type", STANDARD_OUTPUTS)
+def test_third_party_subscriber_receives_standard_output(suite, tmp_path, topic, msg_type):
+    names = NODE_NAMES if topic == "/diagnostics" else ()
+    report = run_subscriber(tmp_path, [(topic, msg_type)], diag_names=names)
+    entry = report["received"][topic]
+    assert entry["type"] == msg_type and entry["count"] >= 1
+    if names:
+        assert set(NODE_NAMES) <= set(entry["names"]), entry
+    assert report["seafuse_modules"] == []
+
+
+def test_subscriber_environment_really_excludes_seafuse(tmp_path):
+    code = "import importlib.util, sys; sys.exit(int(importlib.util.find_spec('seafuse_bags') is not None))"
+    proc = subprocess.run([PYTHON, "-c", code], cwd=tmp_path, env=third_party_env(), timeout=60)
+    assert proc.returncode == 0, "seafuse_bags is importable in the third-party environment"
+    assert sys.executable == PYTHON
