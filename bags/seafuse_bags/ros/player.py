@@ -251,6 +251,16 @@ class BagPlayer:
             self._spin_for(0.5)  # let the remaining nodes of a suite show up too
             nodes = self._ack_publishers()
         self._wait(lambda: self._ack_sub.get_publisher_count() >= len(nodes), self.discovery_timeout_s)
+
+        # A SeaFuseNode creates its ack publisher before its subscriptions (and may load a model
+        # in between): wait until every lockstep node subscribes to a played topic, then a moment
+        # more for the rest of its subscriptions.
+        def all_subscribed() -> bool:
+            subs = self._lockstep_subscribers(nodes)
+            return all(any(n in s for s in subs.values()) for n in nodes)
+
+        if self._wait(all_subscribed, self.discovery_timeout_s):
+            self._spin_for(0.3)
         if not self._wait(self._publishers_matched(self._lockstep_subscribers(nodes)), self.discovery_timeout_s):
             unmatched = [t for t, p in self._pubs.items() if p.get_subscription_count() == 0]
             self._log.warning(
