@@ -1,0 +1,39 @@
+"""`seafuse recon fit` on a dataset folder and on a shipped bag."""
+
+import json
+import subprocess
+
+from tests.helpers import PYTHON, ROOT
+
+SMALL = ["--set", "batch_rays=64", "--set", "sampler.num_samples=12", "--set", "field.num_levels=4",
+         "--set", "mesh_resolution=12", "--set", "threads=1"]  # fmt: skip
+
+
+def run_fit(data, tmp_path, *extra):
+    report = tmp_path / "report.json"
+    cmd = [PYTHON, "-m", "seafuse_bags.cli", "recon", "fit", str(data), "--seconds", "60", "--max-steps", "2",
+           "--report", str(report), *SMALL, *extra]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(report.read_text())
+
+
+def test_fit_dataset_folder_reports_and_exports(tiny_dataset, tmp_path):
+    rep = run_fit(tiny_dataset, tmp_path, "--export", str(tmp_path / "exp"), "--checkpoint", str(tmp_path / "c.pt"))
+    for key in ("psnr", "ssim", "train_seconds", "rays_per_second"):
+        assert key in rep
+    assert rep["steps"] == 2 and rep["psnr"] > 5 and rep["rays_per_second"] > 0
+    assert (tmp_path / "exp" / "mesh.ply").is_file() and (tmp_path / "exp" / "cloud.ply").is_file()
+    assert (tmp_path / "c.pt").is_file()
+
+
+def test_fit_bag(tmp_path):
+    rep = run_fit(ROOT / "bags" / "data" / "tidal_flat", tmp_path, "--preset", "full")
+    assert rep["train_frames"] > 10 and rep["test_frames"] >= 2
+    assert rep["psnr"] > 5 and rep["depth_error_m"] == rep["depth_error_m"]
+
+
+def test_bad_data_dir_is_exit_2(tmp_path):
+    cmd = [PYTHON, "-m", "seafuse_bags.cli", "recon", "fit", str(tmp_path), "--max-steps", "1"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "transforms" in proc.stderr

@@ -1,0 +1,35 @@
+"""Marching tetrahedra and PLY export."""
+
+import numpy as np
+import open3d as o3d
+
+from seafuse_recon.export import clean_cloud, marching_tetrahedra, write_cloud_ply, write_mesh_ply
+
+
+def test_marching_tetrahedra_sphere(tmp_path):
+    n = 30
+    g = np.linspace(-1, 1, n)
+    x, y, z = np.meshgrid(g, g, g, indexing="ij")
+    values = np.sqrt(x**2 + y**2 + z**2) - 0.6
+    verts, faces = marching_tetrahedra(values, level=0.0, origin=np.full(3, -1.0), spacing=np.full(3, 2 / (n - 1)))
+    r = np.linalg.norm(verts, axis=1)
+    assert np.abs(r - 0.6).max() < 0.01
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(verts), o3d.utility.Vector3iVector(faces))
+    assert mesh.is_edge_manifold()
+    assert abs(mesh.get_surface_area() - 4 * np.pi * 0.36) < 0.05
+    mesh.compute_triangle_normals()
+    outward = (np.asarray(mesh.triangle_normals) * verts[faces].mean(axis=1)).sum(axis=1) > 0
+    assert outward.all()
+    write_mesh_ply(tmp_path / "m.ply", verts, faces)
+    back = o3d.io.read_triangle_mesh(str(tmp_path / "m.ply"))
+    assert len(back.triangles) == len(faces)
+
+
+def test_clean_cloud_removes_outliers_and_downsamples(tmp_path):
+    rng = np.random.default_rng(0)
+    plane = np.c_[rng.random((4000, 2)), np.zeros(4000)]
+    outliers = rng.random((20, 3)) * 5 + 3
+    pts, _ = clean_cloud(np.vstack([plane, outliers]), None, voxel=0.05)
+    assert len(pts) < 1000 and np.abs(pts[:, 2]).max() < 0.01
+    write_cloud_ply(tmp_path / "c.ply", pts, np.ones_like(pts) * 0.5)
+    assert len(o3d.io.read_point_cloud(str(tmp_path / "c.ply")).points) == len(pts)

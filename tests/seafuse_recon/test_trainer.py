@@ -1,0 +1,112 @@
+"""Two-iteration CPU smoke test of every trainer configuration, checkpoints, rendering, export."""
+
+import numpy as np
+import pytest
+import torch
+
+from seafuse_bags.config import from_flat
+from seafuse_recon.cli import build_config
+from seafuse_recon.config import PRESETS, ReconConfig
+from seafuse_recon.data import load_transforms
+from seafuse_recon.exporter import export_all
+from seafuse_recon.trainer import Trainer
+
+SMALL = {"batch_rays": 64, "sampler.num_samples": 16, "field.num_levels": 4, "field.log2_hashmap_size": 12,
+         "sampler.occupancy_resolution": 16, "sampler.occupancy_warmup": 1, "sampler.occupancy_update_every": 1,
+         "mesh_resolution": 16, "threads": 1}  # fmt: skip
+
+CONFIGS = {
+    **{name: dict(values) for name, values in PRESETS.items()},
+    "water": {"field.water": True},
+    "cone": {"sampler.cone": True},
+    "pose_refine": {"pose.refine": True, "pose.coarse_to_fine_steps": 2},
+}
+
+
+def small_config(**extra) -> ReconConfig:
+    return from_flat(ReconConfig, {**SMALL, **extra})
+
+
+@pytest.fixture(scope="module")
+def frames(tiny_dataset):
+    return load_transforms(tiny_dataset, holdout_every=4)
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_two_iterations(frames, name):
+    train, test = frames
+    trainer = Trainer.from_frames(small_config(**CONFIGS[name]), train)
+    before = [p.detach().clone() for p in trainer.model.parameters()]
+    for _ in range(2):
+        result = trainer.step()
+        assert np.isfinite(list(result.losses.values())).all() and result.rays > 0
+    assert any(not torch.equal(a, b) for a, b in zip(before, trainer.model.parameters()))
+    assert "rgb" in result.losses
+    if CONFIGS[name].get("field.mode") == "sdf":
+        assert "eikonal" in result.losses
+    ev = trainer.evaluate(test[:1])
+    assert 0 < ev.psnr < 60 and -1 <= ev.ssim <= 1 and np.isfinite(ev.depth_error_m)
+
+
+def test_vanilla_baseline_two_iterations(frames):
+    train, _ = frames
+    trainer = Trainer.from_frames(small_config(), train, model="vanilla")
+    for _ in range(2):
+        result = trainer.step()
+    assert {"rgb", "rgb_coarse"} <= set(result.losses)
+    out = trainer.render_image(train[0].intrinsics, train[0].c2w, 8, 6)
+    assert out["rgb"].shape == (6, 8, 3)
+
+
+def test_ambient_frames_train_their_own_head(frames):
+    from seafuse_recon.data import Frame
+
+    train, _ = frames
+    amb = [
+        Frame(image=f.image.mean(axis=2).astype(np.float32) / 255.0, intrinsics=f.intrinsics, c2w=f.c2w)
+        for f in train[:2]
+    ]
+    trainer = Trainer.from_frames(small_config(**{"loss.ambient_weight": 1.0}), train + amb)
+    assert "ambient" in trainer.step().losses
+
+
+def test_training_improves_and_checkpoint_round_trip(frames, tmp_path):
+    train, _ = frames
+    config = small_config(**{"batch_rays": 256, "sampler.num_samples": 24})
+    trainer = Trainer.from_frames(config, train)
+    first = trainer.evaluate(train[:2]).psnr
+    trainer.fit(seconds=1e9, max_steps=30)
+    after = trainer.evaluate(train[:2]).psnr
+    assert after > first + 1.0, (first, after)
+    path = tmp_path / "ckpt.pt"
+    trainer.save(path)
+    loaded = Trainer.load(path)
+    a = trainer.render_image(train[0].intrinsics, train[0].c2w, 24, 18)
+    b = loaded.render_image(train[0].intrinsics, train[0].c2w, 24, 18)
+    assert np.allclose(a["rgb"], b["rgb"], atol=1e-4)
+    # weights_only loading works on the raw file too
+    state = torch.load(path, weights_only=True)
+    assert state["kind"] == "hash" and "model" in state
+
+
+def test_export_writes_cloud_and_mesh(frames, tmp_path):
+    train, _ = frames
+    trainer = Trainer.from_frames(small_config(**{"field.mode": "sdf", "batch_rays": 128}), train)
+    trainer.fit(seconds=1e9, max_steps=5)
+    info = export_all(trainer, tmp_path)
+    assert (tmp_path / "cloud.ply").is_file() and (tmp_path / "mesh.ply").is_file()
+    assert info["mesh_faces"] >= 0 and info["cloud_points"] >= 0
+
+
+def test_pose_refinement_changes_poses(frames):
+    train, _ = frames
+    trainer = Trainer.from_frames(small_config(**{"pose.refine": True, "pose.lr": 1e-2}), train)
+    for _ in range(3):
+        trainer.step()
+    assert trainer.pose_xi.abs().sum() > 0
+    assert not np.allclose(trainer.frame_pose(0), train[0].c2w)
+
+
+def test_build_config_presets_and_overrides():
+    cfg = build_config("full", ["batch_rays=128", "field.mode=density"])
+    assert cfg.batch_rays == 128 and cfg.field.mode == "density" and cfg.pose.refine
