@@ -130,6 +130,7 @@ def _play(args) -> int:
     rclpy.init()
     try:
         signal.signal(signal.SIGTERM, lambda *_: player.stop())
+        signal.signal(signal.SIGINT, lambda *_: player.stop())
         stats = player.run()
     finally:
         rclpy.try_shutdown()

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 
 from seafuse_bags.bagio import BagError, BagMessage, BagReader, header_stamp_ns
@@ -297,7 +297,7 @@ class BagPlayer:
                 if not self.loop or (self.max_loops is not None and self._stats.loops >= self.max_loops):
                     break
             self._spin_for(0.1)  # let the last messages leave before the publishers go away
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, ExternalShutdownException):
             self._stats.stopped = True
         finally:
             self._stats.stopped = self._stats.stopped or self._stop.is_set()
