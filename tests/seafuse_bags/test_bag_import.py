@@ -57,3 +57,21 @@ def test_stamps_come_from_the_scans(imported):
     assert np.diff(stamps) == pytest.approx([1e8, 1e8], rel=0.01)  # 10 Hz
     summary = bag_summary(out)
     assert summary["topics"]["/lidar/points"]["rate_hz"] == pytest.approx(10.0, rel=0.01)
+
+
+def test_cli_import_one_scan(tmp_path):
+    import subprocess
+
+    out = tmp_path / "one"
+    res = subprocess.run(
+        ["seafuse", "bag", "import", str(OSF), "-o", str(out), "--max-scans", "1", "--no-reflectivity"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "imported 1 scans" in res.stdout
+    with BagReader(out) as reader:
+        assert reader.topics == {
+            "/lidar/points": "sensor_msgs/msg/PointCloud2",
+            "/lidar/ambient": "sensor_msgs/msg/Image",
+        }
+        assert reader.message_count == 2

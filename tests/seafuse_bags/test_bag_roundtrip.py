@@ -12,7 +12,7 @@ from seafuse_bags.bagio import BagError, BagReader, BagWriter
 from seafuse_bags.ros.messages import deserialize
 from seafuse_bags.ros.player import BagPlayer
 from seafuse_bags.ros.recorder import BagRecorder
-from tests.helpers import start_process
+from tests.helpers import spin_until, start_process
 from tests.seafuse_bags.bag_fixtures import CHATTER, IMAGE, INFO, write_camera_bag
 
 
@@ -82,12 +82,22 @@ def test_topics_exclude_and_start_offset(tmp_path, ros_node):
         BagPlayer(bag, topics=["/nope"])
 
 
-def test_loop_plays_the_bag_again(tmp_path, ros_node):
-    node, _ = ros_node
+def test_loop_plays_the_bag_again_and_publishes_clock(tmp_path, ros_node):
+    from rosgraph_msgs.msg import Clock
+
+    node, executor = ros_node
+    clocks: list[int] = []
+    node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), 100)
     bag = write_camera_bag(tmp_path / "bag", frames=3, period_s=0.01)
-    stats = BagPlayer(bag, rate=5.0, loop=True, max_loops=3, publish_clock=True, context=node.context).run()
+    player = BagPlayer(bag, rate=5.0, loop=True, max_loops=3, publish_clock=True, context=node.context)
+    stats = player.run()
     assert stats.loops == 3
     assert stats.sent == 27
+    with BagReader(bag) as reader:
+        log_times = [m.log_time_ns for m in reader.messages()]
+    spin_until(executor, lambda: len(clocks) >= 9, 5.0)
+    # /clock carries the bag's log times (the subscription may have matched after the first few).
+    assert clocks and set(clocks) <= set(log_times) and clocks[-1] == log_times[-1]
 
 
 def test_play_names_missing_types(tmp_path, monkeypatch):
