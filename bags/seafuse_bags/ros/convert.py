@@ -17,6 +17,8 @@ from geometry_msgs.msg import Point, Pose, Quaternion, Transform, Vector3
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointField
 from std_msgs.msg import Header
 
+from seafuse_bags.transforms import TransformError, matrix_to_quaternion, quaternion_to_matrix
+
 
 class ConversionError(ValueError):
     """A message cannot be converted: inconsistent sizes, unknown encoding, truncated data..."""
@@ -342,50 +344,18 @@ def intrinsics_to_camera_info(intr: CameraIntrinsics, *, header: Header):
 # ---------------------------------------------------------------------------------------------
 # Pose / Transform <-> 4x4
 # ---------------------------------------------------------------------------------------------
-def quaternion_to_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) -> 3x3 rotation; rejects zero or non-finite quaternions."""
-    q = np.array([w, x, y, z], dtype=np.float64)
-    norm = np.linalg.norm(q)
-    if not np.isfinite(norm) or norm < 1e-9:
-        raise ConversionError(f"quaternion ({x}, {y}, {z}, {w}) is not a valid rotation")
-    w, x, y, z = q / norm
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def matrix_to_quaternion(rot: np.ndarray) -> tuple[float, float, float, float]:
-    """3x3 rotation -> unit quaternion (x, y, z, w) with w >= 0 (Shepperd's method)."""
-    m = np.asarray(rot, dtype=np.float64)
-    trace = np.trace(m)
-    if trace > 0:
-        s = 2.0 * np.sqrt(trace + 1.0)
-        w, x, y, z = 0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        w, x, y, z = (m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        w, x, y, z = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s
-    q = np.array([x, y, z, w])
-    q /= np.linalg.norm(q)
-    if q[3] < 0:
-        q = -q
-    return float(q[0]), float(q[1]), float(q[2]), float(q[3])
+def _rotation(q) -> np.ndarray:
+    try:
+        return quaternion_to_matrix(q.x, q.y, q.z, q.w)
+    except TransformError as exc:
+        raise ConversionError(str(exc)) from exc
 
 
 def pose_to_matrix(pose) -> np.ndarray:
     """geometry_msgs/Pose -> 4x4 homogeneous transform."""
     t = np.eye(4)
     o = pose.orientation
-    t[:3, :3] = quaternion_to_matrix(o.x, o.y, o.z, o.w)
+    t[:3, :3] = _rotation(o)
     t[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
     if not np.isfinite(t).all():
         raise ConversionError("pose has non-finite position")
@@ -395,8 +365,7 @@ def pose_to_matrix(pose) -> np.ndarray:
 def transform_to_matrix(transform) -> np.ndarray:
     """geometry_msgs/Transform -> 4x4 homogeneous transform."""
     t = np.eye(4)
-    r = transform.rotation
-    t[:3, :3] = quaternion_to_matrix(r.x, r.y, r.z, r.w)
+    t[:3, :3] = _rotation(transform.rotation)
     t[:3, 3] = [transform.translation.x, transform.translation.y, transform.translation.z]
     if not np.isfinite(t).all():
         raise ConversionError("transform has non-finite translation")
