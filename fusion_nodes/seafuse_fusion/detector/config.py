@@ -148,7 +148,7 @@ class TrainConfig:
     threads: int = 2
     """torch intra-op threads."""
     max_minutes: float = 90.0
-    """Wall-clock budget; training stops after the epoch that crosses it."""
+    """Wall-clock budget, minutes: the cosine LR decay follows max(step, time) progress and training stops at the budget."""
     max_iters: int = 0
     """Stop after this many steps (0 = no limit); the smoke test uses 2."""
     mask_weight: float = 1.0

@@ -14,18 +14,30 @@ from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.model import decode
 
 
-def assign_targets(boxes: np.ndarray, cfg: DetectorConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Centre-cell assignment: boxes [M x 8] (x, y, z, l, w, h, yaw, class).
+def assign_targets(boxes: np.ndarray, cfg: DetectorConfig, *, interior: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
+    """Cell assignment: boxes [M x 8] (x, y, z, l, w, h, yaw, class).
 
-    Returns index [Gx x Gy] (box index per positive cell, -1 elsewhere) and the boxes kept inside
-    the grid. Where two centres share a cell the larger box wins.
+    Positive cells are the centre cell of every box plus the cells whose centre lies inside the box
+    shrunk to `interior` of its size (more supervision for boats; NMS removes the duplicates).
+    Returns index [Gx x Gy] (box index per positive cell, -1 elsewhere) and the boxes. Centre cells
+    always belong to their own box; elsewhere the smaller box wins.
     """
     g = cfg.grid
     index = np.full((g.cells_x, g.cells_y), -1, np.int64)
     rows = np.floor((g.x_max - boxes[:, 0]) / g.cell).astype(np.int64)
     cols = np.floor((g.y_half - boxes[:, 1]) / g.cell).astype(np.int64)
     inside = (rows >= 0) & (rows < g.cells_x) & (cols >= 0) & (cols < g.cells_y)
-    for i in np.argsort(boxes[:, 3] * boxes[:, 4]):  # small first, larger overwrite
+    order = np.argsort(-(boxes[:, 3] * boxes[:, 4]), kind="stable")  # large first, smaller overwrite
+    if interior > 0:
+        xs = g.x_max - (np.arange(g.cells_x) + 0.5) * g.cell
+        ys = g.y_half - (np.arange(g.cells_y) + 0.5) * g.cell
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        for i in order:
+            b = boxes[i]
+            c, s = np.cos(b[6]), np.sin(b[6])
+            u, v = c * (gx - b[0]) + s * (gy - b[1]), -s * (gx - b[0]) + c * (gy - b[1])
+            index[(np.abs(u) <= interior * b[3] / 2) & (np.abs(v) <= interior * b[4] / 2)] = i
+    for i in order:
         if inside[i]:
             index[rows[i], cols[i]] = i
     return index, boxes

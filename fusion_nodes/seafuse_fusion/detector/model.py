@@ -102,7 +102,13 @@ def polar_sampling_grid(cfg: DetectorConfig, *, with_range: bool = True) -> torc
 
 
 class RadarBranch(nn.Module):
-    """CNN on the BEV-Point raster: [B x 3 x S x S] over [-R, R]^2 -> [B x C x Gx x Gy] (forward area)."""
+    """CNN on the BEV-Point raster: [B x 3 x S x S] over [-R, R]^2 -> [B x C x Gx x Gy] (forward area).
+
+    Only the window of the raster under the detection grid (plus a margin for the receptive
+    field) goes through the CNN: the rear half of [-R, R]^2 is never detected from.
+    """
+
+    MARGIN = 8  # raster cells of context kept around the grid window
 
     def __init__(self, cfg: DetectorConfig) -> None:
         super().__init__()
@@ -112,21 +118,28 @@ class RadarBranch(nn.Module):
         n_down = round(math.log2(ratio))
         if n_down < 0 or not math.isclose(2**n_down, ratio, rel_tol=1e-6):
             raise ValueError(f"grid cell {cfg.grid.cell} m must be a power-of-two multiple of the raster cell")
-        layers, cin = [conv_bn(3, 16)], 16
+        layers, cin = [], 3
         for i in range(n_down):
-            cout = min(c, 32 * (i + 1))
+            cout = min(c, 24 * (i + 1))
             layers.append(conv_bn(cin, cout, 2))
             cin = cout
-        layers += [conv_bn(cin, c), conv_bn(c, c)]
+        layers += [conv_bn(cin, c), conv_bn(c, c), conv_bn(c, c)]
         self.layers = nn.Sequential(*layers)
-        size = cfg.encoder.size // 2**n_down
-        self.row0 = size // 2 - cfg.grid.cells_x  # rows from x = x_max down to x = 0
-        self.col0 = size // 2 - cfg.grid.cells_y // 2
+        half, m = cfg.encoder.size // 2, self.MARGIN
+        rows, cols = round(cfg.grid.x_max / raster_cell), round(2 * cfg.grid.y_half / raster_cell)
+        self.window = (half - rows - m, half + m, half - cols // 2 - m, half + cols // 2 + m)
+        self.crop = m // 2**n_down
         self.cells = (cfg.grid.cells_x, cfg.grid.cells_y)
 
     def forward(self, raster: torch.Tensor) -> torch.Tensor:
-        feat = self.layers(raster)
-        return feat[:, :, self.row0 : self.row0 + self.cells[0], self.col0 : self.col0 + self.cells[1]]
+        r0, r1, c0, c1 = self.window
+        # Zero-pad where the margin leaves the raster (grid edge == raster edge).
+        pad = (max(0, -c0), max(0, c1 - raster.shape[3]), max(0, -r0), max(0, r1 - raster.shape[2]))
+        raster = F.pad(raster, pad)
+        r0, r1, c0, c1 = r0 + pad[2], r1 + pad[2], c0 + pad[0], c1 + pad[0]
+        feat = self.layers(raster[:, :, r0:r1, c0:c1])
+        k = self.crop
+        return feat[:, :, k : k + self.cells[0], k : k + self.cells[1]]
 
 
 class BevCrossAttention(nn.Module):
@@ -259,9 +272,10 @@ def decode(head: torch.Tensor, cfg: DetectorConfig) -> dict[str, torch.Tensor]:
     ys = g.y_half - (torch.arange(g.cells_y, device=head.device) + 0.5) * g.cell
     cx, cy = (t.reshape(1, -1) for t in torch.meshgrid(xs, ys, indexing="ij"))
     t = flat[..., 1 + k :]
-    x = cx + torch.tanh(t[..., 0]) * g.cell
-    y = cy + torch.tanh(t[..., 1]) * g.cell
-    size = torch.exp(t[..., 2:4].clamp(-4, 4))
+    # Offsets in cells, unbounded: interior cells of a boat regress a centre several cells away.
+    x = cx + t[..., 0] * g.cell
+    y = cy + t[..., 1] * g.cell
+    size = 2.0 * torch.exp(t[..., 2:4].clamp(-5, 4))  # 2 m at init: between buoys and boats
     yaw = 0.5 * torch.atan2(t[..., 4], t[..., 5])
     boxes = torch.stack([x, y, size[..., 0], size[..., 1], yaw], -1)
     return {

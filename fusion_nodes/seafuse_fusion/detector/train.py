@@ -34,11 +34,8 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     if tcfg.max_iters:
         steps_total = min(steps_total, tcfg.max_iters)
     opt = torch.optim.AdamW(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(s / steps_total, 1.0)))
-    )
     hist: dict = {"step": [], "loss": {}, "val_epoch": [], "val_map": [], "val_miou": [], "minutes": 0.0}
-    t0, step = time.monotonic(), 0
+    t0, step, progress = time.monotonic(), 0, 0.0
     for epoch in range(tcfg.epochs):
         model.train()
         for batch in loader:
@@ -47,17 +44,20 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
             losses["total"].backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
-            sched.step()
             step += 1
+            # Progress = the larger of step and wall-clock fractions: the cosine decay ends when the budget does.
+            progress = max(step / steps_total, (time.monotonic() - t0) / 60 / tcfg.max_minutes)
+            for group in opt.param_groups:
+                group["lr"] = tcfg.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0))))
             hist["step"].append(step)
             for k, v in losses.items():
                 hist["loss"].setdefault(k, []).append(float(v.detach()))
             if step % 20 == 0:
                 log(
                     f"epoch {epoch} step {step}/{steps_total} "
-                    + " ".join(f"{k}={float(v):.3f}" for k, v in losses.items())
+                    + " ".join(f"{k}={float(v.detach()):.3f}" for k, v in losses.items())
                 )
-            if step >= steps_total:
+            if progress >= 1.0:
                 break
         if val_frames:
             res = evaluate_model(model, cfg, val_frames)
@@ -70,7 +70,7 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
         hist["minutes"] = (time.monotonic() - t0) / 60
         if out is not None:
             save_checkpoint(out, model, cfg, epoch=epoch, steps=step, minutes=hist["minutes"], seed=tcfg.seed)
-        if step >= steps_total or hist["minutes"] >= tcfg.max_minutes:
+        if progress >= 1.0:
             break
     if out is not None:
         save_curves(hist, Path(out).with_suffix(".png"))

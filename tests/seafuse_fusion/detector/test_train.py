@@ -67,7 +67,13 @@ def test_dataset_targets_and_flip():
     cfg = variant("full")
     frame = synthetic_frames(1, cfg)[0]
     item = DetectionDataset([frame], cfg)[0]
-    assert int((item["index"] >= 0).sum()) == 2
+    index = item["index"]
+    assert set(index.unique().tolist()) == {-1, 0, 1}
+    # Centre cells belong to their own box; the 8 x 3 m boat also owns interior cells.
+    g = cfg.grid
+    for i, b in enumerate(frame["boxes"]):
+        assert index[int((g.x_max - b[0]) // g.cell), int((g.y_half - b[1]) // g.cell)] == i
+    assert int((index == 0).sum()) > int((index == 1).sum()) >= 1
     assert set(item["bev_label"].unique().tolist()) == {0, 1, 2}
     assert item["fv_label"].max() >= 1
     assert item["raster"].shape == (3, cfg.encoder.size, cfg.encoder.size)

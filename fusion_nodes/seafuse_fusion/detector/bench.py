@@ -1,0 +1,94 @@
+"""`make bench-detector`: RCF-Free vs ablations and baselines on held-out harbor scenes.
+
+python -m seafuse_fusion.detector.bench [--out out/bench_detector.json] [--scenes N]
+
+Same run, same frames: the shipped checkpoint, the ablation checkpoints found in
+checkpoints/ablations/, the radar-only DBSCAN baseline and the calibration-dependent projection
+late fusion; the calibration-noise table (Gaussian rotation noise on the real camera mounting,
+the extrinsics the baseline uses stay nominal); an empty-radar run; latency; checkpoint size.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import torch
+
+from seafuse_fusion.detector.config import DetectorConfig
+from seafuse_fusion.detector.dataset import generate_split, load_frames
+from seafuse_fusion.detector.evaluate import evaluate_baseline, evaluate_model, perturbed_frames
+from seafuse_fusion.detector.gen_data import RECIPE
+from seafuse_fusion.detector.infer import DEFAULT_CHECKPOINT, load_checkpoint
+
+ABLATIONS = DEFAULT_CHECKPOINT.parent / "ablations"
+NOISE_DEG = (0.0, 0.1, 0.5, 1.0, 2.0, 5.0)
+DEFAULT_OUT = Path(__file__).resolve().parents[3] / "out" / "bench_detector.json"
+
+
+def row(name: str, res: dict, base: dict) -> str:
+    ratio = res["map_bev50"] / base["map_bev50"] if base["map_bev50"] > 0 else float("inf")
+    ap = " ".join(f"{k}={v:5.1f}" for k, v in res["ap_per_class"].items())
+    return f"{name:<34} {res['map_bev50']:6.1f} {ratio:7.2f}x {res['miou_bev']:7.1f} {res['ms_per_frame']:8.1f}   {ap}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", default=str(DEFAULT_OUT))
+    parser.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT))
+    parser.add_argument("--scenes", type=int, default=RECIPE["test"][0])
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    frames = load_frames(generate_split("test", args.scenes, RECIPE["test"][1], cfg=DetectorConfig()))
+    model, cfg, meta = load_checkpoint(args.checkpoint)
+    results: dict = {"frames": len(frames), "threads": args.threads, "checkpoint": args.checkpoint, "meta": meta}
+    base = evaluate_baseline("radar_dbscan", cfg, frames)
+    models = {"RCF-Free (full)": model}
+    for path in sorted(ABLATIONS.glob("*.pt")):
+        models[f"ablation: {path.stem}"] = load_checkpoint(path)[0]
+    lines = [f"{'method':<34} {'mAP50':>6} {'vs radar':>8} {'mIoU':>7} {'ms/frame':>8}   AP per class"]
+    results["methods"] = {"radar_dbscan": base}
+    lines.append(row("baseline: radar DBSCAN + box fit", base, base))
+    late = evaluate_baseline("late_fusion_projection", cfg, frames)
+    results["methods"]["late_fusion_projection"] = late
+    lines.append(row("baseline: projection late fusion", late, base))
+    for name, m in models.items():
+        res = evaluate_model(m, m.cfg, frames)
+        results["methods"][name] = res
+        lines.append(row(name, res, base))
+    empty = evaluate_model(model, cfg, frames, empty_radar=True)
+    results["methods"]["RCF-Free empty radar"] = empty
+    lines.append(row("RCF-Free, empty radar (camera only)", empty, base))
+    lines += ["", "calibration noise (Gaussian rotation std per axis on the real camera mounting)",
+              f"{'sigma deg':>9} {'RCF-Free mAP50':>15} {'delta':>7} {'late fusion mAP50':>18} {'delta':>7}"]  # fmt: skip
+    noise = {}
+    for sigma in NOISE_DEG:
+        noisy = perturbed_frames(frames, sigma, seed=123)
+        ours = (
+            evaluate_model(model, cfg, noisy)["map_bev50"]
+            if sigma
+            else results["methods"]["RCF-Free (full)"]["map_bev50"]
+        )
+        proj = evaluate_baseline("late_fusion_projection", cfg, noisy)["map_bev50"] if sigma else late["map_bev50"]
+        noise[str(sigma)] = {"rcf_free": ours, "late_fusion_projection": proj}
+        d0 = noise["0.0"]
+        lines.append(
+            f"{sigma:9.1f} {ours:15.1f} {ours - d0['rcf_free']:+7.1f} {proj:18.1f} {proj - d0['late_fusion_projection']:+7.1f}"
+        )
+    results["calibration_noise"] = noise
+    size_mb = os.path.getsize(args.checkpoint) / 2**20
+    results["checkpoint_mb"] = size_mb
+    lines += ["", f"checkpoint {size_mb:.2f} MB; latency {results['methods']['RCF-Free (full)']['ms_per_frame']:.1f} ms/frame "
+              f"(batch 1, {args.threads} threads, encoder + network + NMS); {len(frames)} test frames"]  # fmt: skip
+    print("\n".join(lines))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(results, indent=2))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
