@@ -167,7 +167,10 @@ def sensors_yaml(scene, first: Frame, *, seconds: float, rate_hz: float) -> dict
     if first.ambient_k is not None:
         h, w = first.lidar_ambient.shape
         doc["frames"]["ambient"]["intrinsics"] = {"width": w, "height": h, "k": _plain(first.ambient_k)}
-        doc["frames"]["ambient"]["note"] = "pinhole-like ambient view published on /lidar/ambient (frame_id lidar)"
+        doc["frames"]["ambient"]["note"] = (
+            "pinhole-like ambient view published on /lidar/ambient (frame_id lidar); base_link_to_sensor is its "
+            "optical frame (x right, y down, z forward), which is the lidar frame's axes re-ordered when the mounts agree"
+        )
     doc["nav_noise"] = {k: _plain(v) for k, v in flatten(scene.config.nav).items()}
     return doc
 

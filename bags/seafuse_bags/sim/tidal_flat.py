@@ -26,6 +26,8 @@ from seafuse_bags.sim.sensors import (
     to_mono16,
 )
 
+_LIDAR_MOUNT = ((0.25, 0.12, -0.25), (0.02, np.pi / 2 - 0.03, 0.05))
+
 
 @dataclass
 class AmbientViewConfig:
@@ -37,8 +39,9 @@ class AmbientViewConfig:
     """Image height, pixels."""
     hfov_deg: float = 60.0
     """Horizontal field of view, degrees."""
-    mount: Mount = field(default_factory=lambda: Mount((0.25, 0.12, -0.25), (0.02, np.pi / 2 - 0.03, 0.05)))
-    """Pose on base_link (optical axes appended); offset and slightly rotated from the camera."""
+    mount: Mount = field(default_factory=lambda: Mount(*_LIDAR_MOUNT))
+    """Pose on base_link (optical axes appended); offset and slightly rotated from the camera. The
+    default equals the LiDAR mount, so the ambient view is the lidar frame with optical axes."""
     noise_std: float = 150.0
     """Gaussian noise, counts."""
 
@@ -57,7 +60,7 @@ def _nadir_camera() -> CameraConfig:
 
 
 def _down_lidar() -> LidarConfig:
-    return LidarConfig(mount=Mount((0.25, 0.12, -0.25), (0.0, np.pi / 2, 0.0)), max_range=200.0)
+    return LidarConfig(mount=Mount(*_LIDAR_MOUNT), max_range=200.0)
 
 
 @dataclass
