@@ -48,13 +48,16 @@ def _intrinsics(k: np.ndarray, width: int, height: int) -> CameraIntrinsics:
     return CameraIntrinsics(width=width, height=height, fx=k[0, 0], fy=k[1, 1], cx=k[0, 2], cy=k[1, 2])
 
 
-def _odom(pose: np.ndarray, velocity_map: np.ndarray, stamp_ns: int) -> Odometry:
+def _odom(pose: np.ndarray, velocity_map: np.ndarray, omega_body: np.ndarray, stamp_ns: int) -> Odometry:
     msg = Odometry()
     msg.header = make_header(stamp_ns, FRAME_MAP)
     msg.child_frame_id = FRAME_BASE
     msg.pose.pose = matrix_to_pose(pose)
     v = pose[:3, :3].T @ velocity_map  # REP-105: twist in the child frame
-    msg.twist.twist = Twist(linear=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])))
+    w = np.asarray(omega_body, dtype=float)
+    msg.twist.twist = Twist(
+        linear=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])), angular=Vector3(x=w[0], y=w[1], z=w[2])
+    )
     return msg
 
 
@@ -91,8 +94,8 @@ def frame_messages(frame: Frame) -> list[tuple[str, object]]:
     """(topic, message) pairs of one simulator frame, per docs/topics.md."""
     ns = frame.stamp_ns
     out: list[tuple[str, object]] = [
-        ("/nav/odom", _odom(frame.nav_pose, frame.base_velocity, ns)),
-        ("/gt/odom", _odom(frame.base_pose, frame.base_velocity, ns)),
+        ("/nav/odom", _odom(frame.nav_pose, frame.base_velocity, frame.base_angular_velocity, ns)),
+        ("/gt/odom", _odom(frame.base_pose, frame.base_velocity, frame.base_angular_velocity, ns)),
     ]
     if frame.rgb is not None:
         h, w = frame.rgb.shape[:2]

@@ -51,6 +51,8 @@ class Frame:
     """[4 x 4] true map -> base_link pose."""
     base_velocity: np.ndarray
     """[3] true platform velocity in map, m/s."""
+    base_angular_velocity: np.ndarray
+    """[3] true body angular velocity in base_link, rad/s."""
     nav_pose: np.ndarray
     """[4 x 4] noisy GNSS/IMU map -> base_link pose (the pose prior)."""
     extrinsics: dict[str, np.ndarray] = field(default_factory=dict)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from seafuse_bags.sim.frame import CLASS_NAMES, Box, Frame
-from seafuse_bags.sim.geometry import Mesh, invert, rpy_matrix, transform_points, yaw_of
+from seafuse_bags.sim.geometry import Mesh, invert, rotation_log, rpy_matrix, transform_points, yaw_of
 from seafuse_bags.sim.radar import render_radar
 from seafuse_bags.sim.raycast import Raycaster
 from seafuse_bags.sim.sensors import PoseNoiseConfig, render_camera, render_lidar
@@ -100,6 +100,8 @@ class SimScene:
         mesh, objects = self.mesh_at(t)
         caster = Raycaster(mesh)
         t_w_b, v_w = self.platform(t)
+        dt = 1e-3  # body rates by finite differences of the trajectory (what an IMU gyro measures)
+        omega = rotation_log(t_w_b[:3, :3].T @ self.platform(t + dt)[0][:3, :3]) / dt
         ext = self.extrinsics()
         frame = Frame(
             scene=self.name,
@@ -107,6 +109,7 @@ class SimScene:
             stamp_ns=round(t * 1e9),
             base_pose=t_w_b,
             base_velocity=v_w,
+            base_angular_velocity=omega,
             nav_pose=self.nav_pose(t_w_b, t, rng),
             extrinsics=ext,
         )

@@ -125,3 +125,14 @@ def test_pinhole_rays_z_is_depth():
     k = np.array([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]])
     origin, dirs = pinhole_rays(k, 64, 48, np.eye(4))
     assert np.allclose(dirs[:, 2], 1.0) and np.allclose(origin, 0)
+
+
+def test_velocities_match_the_trajectory():
+    from seafuse_bags.sim.geometry import rotation_exp
+
+    for name in ("harbor", "tidal_flat", "underwater"):
+        a, b = list(small_scene(name, seed=2).frames(seconds=0.02, rate_hz=100.0, sensors=()))
+        dt = 0.01
+        assert np.allclose((b.base_pose[:3, 3] - a.base_pose[:3, 3]) / dt, a.base_velocity, atol=0.05), name
+        predicted = a.base_pose[:3, :3] @ rotation_exp(a.base_angular_velocity[None] * dt)[0]
+        assert np.allclose(predicted, b.base_pose[:3, :3], atol=1e-4), name
