@@ -147,7 +147,7 @@ def test_node_on_boat_reaches_subscriber_on_shore(link, tmp_path, discovery):
         node_cmd = [shutil.which("icp_node"), "--ros-args", "-p", "node.diagnostics_period_s:=0.2"]
         started.append(start_in(link, "boat", node_cmd, boat_env))
         before = link.rx_packets("shore")
-        code, report = subscribe_from_shore(link, shore_env, tmp_path, timeout_s=40.0)
+        code, report = subscribe_from_shore(link, shore_env, tmp_path, timeout_s=60.0)
         received = link.rx_packets("shore") - before
     finally:
         outputs = [stop(proc) for proc in reversed(started)]

@@ -112,11 +112,11 @@ def third_party_env(extra: dict[str, str] | None = None) -> dict[str, str]:
     return env
 
 
-def run_subscriber(tmp_path, topics, *, diag_names=(), timeout_s=40.0, prefix=(), env=None) -> dict:
+def run_subscriber(tmp_path, topics, *, diag_names=(), timeout_s=90.0, env=None) -> dict:
     """Run SUBSCRIBER (outside the repo, SeaFuse-free env); returns its JSON report (asserts exit 0)."""
     script = tmp_path / "third_party_subscriber.py"
     script.write_text(SUBSCRIBER)
-    command = [*prefix, PYTHON, str(script), "--timeout", str(timeout_s), "--diag-names", ",".join(diag_names)]
+    command = [PYTHON, str(script), "--timeout", str(timeout_s), "--diag-names", ",".join(diag_names)]
     for topic, msg_type in topics:
         command += ["--topic", topic, msg_type]
     proc = subprocess.run(

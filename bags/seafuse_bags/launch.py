@@ -21,6 +21,7 @@ from seafuse_bags.launcher.command import (
     import_node_class,
     process_command,
     scoped_ros_arguments,
+    shared_enclave,
 )
 from seafuse_bags.launcher.suite import Suite, SuiteError, load_suite
 
@@ -70,7 +71,7 @@ def single_process_arguments(suite: Suite) -> tuple[list[type], list[str]]:
         names.append(spec.node_name or original)
         ros_args += scoped_ros_arguments(spec, original)
     check_unique_names(suite.nodes, names)
-    return classes, ros_args
+    return classes, ros_args + shared_enclave(suite.nodes)
 
 
 def _single_process(suite: Suite, *, dry_run: bool, threads: int) -> int:

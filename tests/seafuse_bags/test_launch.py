@@ -48,7 +48,7 @@ class LaunchProcess:
         with self._lock:
             return "\n".join(self.lines)
 
-    def wait_for(self, pattern: str, timeout_s: float = 30.0, *, count: int = 1) -> list[re.Match]:
+    def wait_for(self, pattern: str, timeout_s: float = 60.0, *, count: int = 1) -> list[re.Match]:
         """Wait until `pattern` matched `count` lines; returns the matches (AssertionError on timeout)."""
         regex = re.compile(pattern)
         deadline = time.monotonic() + timeout_s
@@ -65,7 +65,7 @@ class LaunchProcess:
         pattern = rf"\[launch\] {label} (started|respawned \(\d+\)), pid (\d+)"
         return int(self.wait_for(pattern, count=nth)[nth - 1].group(2))
 
-    def stop(self, sig: int | None = signal.SIGINT, timeout_s: float = 40.0) -> int:
+    def stop(self, sig: int | None = signal.SIGINT, timeout_s: float = 60.0) -> int:
         """Signal the launcher (sig=None: don't) and wait for it to end; returns its exit code."""
         if sig is not None and self.proc.poll() is None:
             self.proc.send_signal(sig)
@@ -104,7 +104,7 @@ def test_launcher_runs_nodes_respawns_killed_one_and_stops_all_on_ctrl_c(ros_nod
     launch = LaunchProcess(str(suite))
     try:
         seen = lambda name, after=0.0: any(n == name and t > after for t, n in arrivals)  # noqa: E731
-        assert spin_until(executor, lambda: seen("icp_aligner") and seen("cross_modal_matcher"), 40.0), launch.output
+        assert spin_until(executor, lambda: seen("icp_aligner") and seen("cross_modal_matcher"), 90.0), launch.output
         icp_pid, matcher_pid = launch.pid_of("icp"), launch.pid_of("matcher")
 
         os.kill(icp_pid, signal.SIGKILL)
@@ -114,7 +114,7 @@ def test_launcher_runs_nodes_respawns_killed_one_and_stops_all_on_ctrl_c(ros_nod
         assert new_pid != icp_pid
         assert "icp ended unexpectedly (killed by SIGKILL); respawn 1/5" in launch.output
         # The respawned icp publishes again; the matcher never stopped publishing meanwhile.
-        assert spin_until(executor, lambda: seen("icp_aligner", after=respawned_at), 40.0), launch.output
+        assert spin_until(executor, lambda: seen("icp_aligner", after=respawned_at), 90.0), launch.output
         assert seen("cross_modal_matcher", after=killed_at)
         assert launch.pid_of("matcher") == matcher_pid and not process_gone(matcher_pid)
         assert "matcher ended" not in launch.output

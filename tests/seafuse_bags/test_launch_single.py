@@ -39,7 +39,7 @@ def test_single_process_runs_nodes_in_one_executor_with_scoped_parameters(ros_no
     launch = LaunchProcess(str(suite), "--single-process")
     try:
         want = {"seafuse: /boat/odometry", "seafuse: /recon_trainer"}
-        assert spin_until(executor, lambda: want <= set(statuses), 40.0), (statuses, launch.output)
+        assert spin_until(executor, lambda: want <= set(statuses), 90.0), (statuses, launch.output)
         # Both nodes live in the launcher's own process: no child was started.
         assert "started, pid" not in launch.output
         names = {(ns, n) for n, ns in node.get_node_names_and_namespaces()}

@@ -36,6 +36,7 @@ def suite_file(tmp_path, text: str):
         ("nodes: {a: {executable: icp_node, parameters: {x: }}}", "nodes.a.parameters.x: empty value"),
         ("nodes: {a: {executable: icp_node, params_files: [missing.yaml]}}", "parameter file not found"),
         ("nodes: {a: {executable: icp_node, params_files: [flat.yaml]}}", "section 'rate' has no `ros__parameters`"),
+        ("nodes: {a: {executable: icp_node, enclave: seafuse}}", "nodes.a.enclave must start with '/'"),
         ("nodes: {a: {executable: icp_node}}\nshutdown_timeout_s: 0", "shutdown_timeout_s must be > 0"),
         ("nodes: {a: {executable: icp_node}}\nextra: 1", "unknown key(s) extra"),
         ("nodes: {a: {executable: icp_node}\n", "cannot read suite file"),
@@ -72,6 +73,7 @@ nodes:
     params_files: [icp.yaml, {path: later.yaml, optional: true}]
     parameters: {label: "true", gains: [1.0, 2.0], node.warn_throttle_s: 2}
     remappings: {/lidar/points: /os1/points}
+    enclave: /seafuse/icp
   off: {executable: icp_node, enabled: false}
 """
     suite = load_suite(suite_file(tmp_path, text))
@@ -81,7 +83,7 @@ nodes:
         "--ros-args",
         *("-r", "__node:=odom", "-r", "__ns:=/boat", "--params-file", str(tmp_path / "icp.yaml")),
         *("-p", "node.diagnostics_period_s:=0.5", "-p", "label:='true'", "-p", "gains:=[1.0, 2.0]"),
-        *("-p", "node.warn_throttle_s:=2", "-r", "/lidar/points:=/os1/points"),
+        *("-p", "node.warn_throttle_s:=2", "-r", "/lidar/points:=/os1/points", "--enclave", "/seafuse/icp"),
     ]
     assert process_command(spec)[0].endswith("/seafuse_fusion/lib/seafuse_fusion/icp_node")
     assert format_param_value(1.0) == "1.0" and format_param_value("x y") == "x y"
@@ -97,3 +99,16 @@ def test_shipped_suites_load_and_resolve(name):
     assert len(classes) == len(suite.nodes)
     assert all(":" in a for a in ros_args if not a.startswith("-") and not a.endswith(".yaml"))
     assert suite.source.startswith(str(CONFIG))
+
+
+def test_single_process_nodes_must_share_one_enclave(tmp_path):
+    text = """
+nodes:
+  icp: {class: "seafuse_fusion.nodes.icp_node:IcpNode", enclave: /seafuse/icp}
+  recon: {class: "seafuse_recon.nodes.trainer_node:ReconTrainerNode", enclave: /seafuse/recon}
+"""
+    with pytest.raises(SuiteError, match="share one process and so one enclave"):
+        single_process_arguments(load_suite(suite_file(tmp_path, text)))
+    same = text.replace("/seafuse/recon", "/seafuse/icp")
+    _, ros_args = single_process_arguments(load_suite(suite_file(tmp_path, same)))
+    assert ros_args[-2:] == ["--enclave", "/seafuse/icp"]

@@ -46,6 +46,8 @@ def ros_arguments(spec: NodeSpec) -> list[str]:
         args += ["-p", f"{name}:={format_param_value(value)}"]
     for src, dst in spec.remappings.items():
         args += ["-r", f"{src}:={dst}"]
+    if spec.enclave:
+        args += ["--enclave", spec.enclave]
     return args
 
 
@@ -96,6 +98,14 @@ def scoped_ros_arguments(spec: NodeSpec, original_name: str) -> list[str]:
     for src, dst in spec.remappings.items():
         args += ["-r", f"{name}:{src}:={dst}"]
     return args
+
+
+def shared_enclave(specs: list[NodeSpec]) -> list[str]:
+    """Nodes in one process share one DDS participant, hence one enclave: they must agree."""
+    enclaves = sorted({spec.enclave for spec in specs})
+    if len(enclaves) > 1:
+        raise SuiteError(f"--single-process: all nodes share one process and so one enclave, got {enclaves}")
+    return ["--enclave", enclaves[0]] if enclaves and enclaves[0] else []
 
 
 def describe_command(command: list[str]) -> str:

@@ -88,6 +88,8 @@ class NodeSpec:
     """Inline parameter overrides (dotted names), applied after the files."""
     remappings: dict[str, str] = field(default_factory=dict)
     """Topic/service remaps `from: to` (`-r from:=to`)."""
+    enclave: str = ""
+    """SROS2 security enclave of the process (`--enclave /seafuse/icp`, docs/security.md); empty = none."""
     arguments: list[str] = field(default_factory=list)
     """Extra command-line arguments placed before `--ros-args`."""
     env: dict[str, str] = field(default_factory=dict)
@@ -109,6 +111,7 @@ class NodeSpec:
         require(
             not self.namespace or self.namespace.startswith("/"), f"nodes.{self.label}.namespace must start with '/'"
         )
+        require(not self.enclave or self.enclave.startswith("/"), f"nodes.{self.label}.enclave must start with '/'")
         self.policy.validate()
 
 
@@ -152,6 +155,7 @@ _NODE_KEYS = {
     "params_files",
     "parameters",
     "remappings",
+    "enclave",
     "arguments",
     "env",
     "respawn",
@@ -255,6 +259,7 @@ def _node(label: str, raw: dict, base_dir: Path, source: str) -> NodeSpec:
         params_files=[_params_file(f, base_dir, f"{where}.params_files[{i}]", source) for i, f in enumerate(files)],
         parameters=_flat_parameters(raw.get("parameters") or {}, f"{where}.parameters", source),
         remappings=_str_map(raw.get("remappings"), f"{where}.remappings", source),
+        enclave=_typed(raw, "enclave", str, "", where, source),
         arguments=[str(a) for a in arguments],
         env=_str_map(raw.get("env"), f"{where}.env", source),
         policy=policy,
