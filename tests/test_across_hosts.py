@@ -4,7 +4,8 @@ interface or route, so no traffic can reach any other address). Fast DDS is limi
 messages really cross the veth (no shared-memory shortcut), and the veth packet counters prove it.
 
 Discovery set-ups from docs/network.md: SUBNET multicast, static unicast peers, a Fast DDS
-discovery server; plus the negative control that LOCALHOST-only discovery does not cross.
+discovery server, a Fast DDS XML profile; plus the negative control that LOCALHOST-only discovery
+does not cross.
 """
 
 from __future__ import annotations
@@ -23,6 +24,32 @@ from tests.helpers import PYTHON
 from tests.test_interop import SUBSCRIBER, third_party_env
 
 BOAT_IP, SHORE_IP = "10.250.0.1", "10.250.0.2"
+# The Fast DDS profile of docs/network.md: UDPv4 only, datagrams below a radio MTU, unicast peer,
+# lease long enough to ride out short radio drop-outs.
+LINK_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>radio_udp</transport_id>
+      <type>UDPv4</type>
+      <maxMessageSize>1400</maxMessageSize>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="seafuse_link" is_default_profile="true">
+    <rtps>
+      <userTransports><transport_id>radio_udp</transport_id></userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+      <builtin>
+        <initialPeersList><locator><udpv4><address>{peer}</address></udpv4></locator></initialPeersList>
+        <discovery_config>
+          <leaseDuration><sec>30</sec></leaseDuration>
+          <leaseAnnouncement><sec>5</sec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
+"""
 _counter = itertools.count()
 
 
@@ -83,7 +110,7 @@ def link():
         veth.close()
 
 
-def dds_env(discovery: str, *, peer: str = "", shore: bool = False) -> dict[str, str]:
+def dds_env(discovery: str, *, peer: str = "", shore: bool = False, profile_dir=None) -> dict[str, str]:
     """The DDS environment of one side; the shore side also loses every SeaFuse path."""
     env = dict(os.environ, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
     env = third_party_env(env) if shore else env
@@ -95,6 +122,12 @@ def dds_env(discovery: str, *, peer: str = "", shore: bool = False) -> dict[str,
         env |= {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": peer}
     elif discovery == "discovery_server":
         env["ROS_DISCOVERY_SERVER"] = f"{BOAT_IP}:11811"
+    elif discovery == "xml_profile":
+        profile = profile_dir / f"link_{'shore' if shore else 'boat'}.xml"
+        profile.write_text(LINK_PROFILE.format(peer=peer))
+        del env["FASTDDS_BUILTIN_TRANSPORTS"]  # the profile chooses the transports itself
+        # SYSTEM_DEFAULT: rmw_fastrtps leaves discovery to the XML profile.
+        env |= {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT", "FASTDDS_DEFAULT_PROFILES_FILE": str(profile)}
     else:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return env
@@ -135,10 +168,11 @@ def subscribe_from_shore(link: VethLink, env: dict[str, str], tmp_path, timeout_
     return proc.returncode, json.loads(lines[-1])
 
 
-@pytest.mark.parametrize("discovery", ["subnet", "static_peers", "discovery_server"])
+@pytest.mark.parametrize("discovery", ["subnet", "static_peers", "discovery_server", "xml_profile"])
 def test_node_on_boat_reaches_subscriber_on_shore(link, tmp_path, discovery):
     link.create(multicast=discovery == "subnet")
-    boat_env, shore_env = dds_env(discovery, peer=SHORE_IP), dds_env(discovery, peer=BOAT_IP, shore=True)
+    boat_env = dds_env(discovery, peer=SHORE_IP, profile_dir=tmp_path)
+    shore_env = dds_env(discovery, peer=BOAT_IP, shore=True, profile_dir=tmp_path)
     started = []
     try:
         if discovery == "discovery_server":
