@@ -11,9 +11,9 @@ _PERIOD = 256  # lattice cells before the pattern repeats (256 x the octave's sc
 
 @functools.lru_cache(maxsize=64)
 def _lattice(seed: int) -> np.ndarray:
-    """Random lattice values in [0, 1), [PERIOD x PERIOD] float64, one per seed (a table lookup is
+    """Random lattice values in [0, 1), [PERIOD x PERIOD] float32, one per seed (a table lookup is
     several times faster than hashing the lattice coordinates)."""
-    return np.random.default_rng([seed & 0x7FFFFFFF, 99]).random((_PERIOD, _PERIOD))
+    return np.random.default_rng([seed & 0x7FFFFFFF, 99]).random((_PERIOD, _PERIOD), dtype=np.float32)
 
 
 def value_noise(x: np.ndarray, y: np.ndarray, *, scale: float, seed: int, octaves: int = 3) -> np.ndarray:
@@ -21,19 +21,24 @@ def value_noise(x: np.ndarray, y: np.ndarray, *, scale: float, seed: int, octave
 
     scale is the feature size of the first octave in metres; each octave halves it.
     """
-    total = np.zeros(np.broadcast(x, y).shape)
+    x = np.asarray(x, dtype=np.float32)
+    y = np.asarray(y, dtype=np.float32)
+    total = np.zeros(np.broadcast(x, y).shape, dtype=np.float32)
     amp, norm = 1.0, 0.0
     for o in range(octaves):
-        table = _lattice(seed + 1013 * o)
-        s = scale / (2**o)
-        u, v = np.asarray(x) / s, np.asarray(y) / s
+        table = _lattice(seed + 1013 * o).reshape(-1)
+        inv = np.float32(2**o / scale)
+        u, v = x * inv, y * inv
         fu, fv = np.floor(u), np.floor(v)
         iu, iv = fu.astype(np.int64) % _PERIOD, fv.astype(np.int64) % _PERIOD
         fu, fv = u - fu, v - fv
         fu, fv = fu * fu * (3 - 2 * fu), fv * fv * (3 - 2 * fv)  # smoothstep: no lattice creases
-        iu1, iv1 = (iu + 1) % _PERIOD, (iv + 1) % _PERIOD
-        a, b, c, d = table[iv, iu], table[iv, iu1], table[iv1, iu], table[iv1, iu1]
-        total += amp * ((a + (b - a) * fu) * (1 - fv) + (c + (d - c) * fu) * fv)
+        row0, row1 = iv * _PERIOD, ((iv + 1) % _PERIOD) * _PERIOD
+        iu1 = (iu + 1) % _PERIOD
+        a, b = table.take(row0 + iu), table.take(row0 + iu1)
+        c, d = table.take(row1 + iu), table.take(row1 + iu1)
+        top, bottom = a + (b - a) * fu, c + (d - c) * fu
+        total += np.float32(amp) * (top + (bottom - top) * fv)
         norm += amp
         amp *= 0.5
-    return 2.0 * total / norm - 1.0
+    return (2.0 / norm) * total.astype(np.float64) - 1.0

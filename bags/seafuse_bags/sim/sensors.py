@@ -204,6 +204,10 @@ def _shade(hits: Hits, base: np.ndarray, texture: np.ndarray, lighting: Lighting
     return base * (mod * light)[:, None]
 
 
+# Linear radiance (4096 levels) -> sRGB-like 8-bit (gamma 2.2), as a table: pow() per pixel is slow.
+_GAMMA_LUT = (np.linspace(0.0, 1.0, 4096) ** (1 / 2.2) * 255.0 + 0.5).astype(np.uint8)
+
+
 @dataclass
 class CameraImage:
     """One rendered camera frame."""
@@ -234,17 +238,18 @@ def render_camera(
     radiance = _shade(hits, mats.table("albedo")[mat], mats.table("texture")[mat], lighting, 0)
     # Water mirrors the sky (Schlick's Fresnel): bright at grazing angles, wave normals give texture.
     water = np.isin(mat, mats.WATER_IDS) & hit
-    cos_i = np.abs(np.sum(hits.normals[water] * dirs[water], axis=1)) / np.linalg.norm(dirs[water], axis=1)
-    fresnel = 0.02 + 0.98 * (1.0 - cos_i) ** 5
-    radiance[water] = radiance[water] * (1.0 - fresnel[:, None]) + fresnel[:, None] * np.asarray(lighting.sky_rgb)
-    radiance = np.where(hit[:, None], radiance, np.asarray(lighting.sky_rgb)[None])
+    cos_i = np.abs(np.einsum("nj,nj->n", hits.normals, dirs)) / np.linalg.norm(dirs, axis=1)
+    fresnel = np.where(water, 0.02 + 0.98 * (1.0 - cos_i) ** 5, 0.0)[:, None]
+    sky = np.asarray(lighting.sky_rgb)[None]
+    radiance = np.where(hit[:, None], radiance * (1.0 - fresnel) + fresnel * sky, sky)
     beta = np.asarray(lighting.attenuation)
     if beta.any():
         dist = np.where(hit, hits.t * np.linalg.norm(dirs, axis=1), np.inf)
         trans = np.exp(-beta[None] * dist[:, None])
         radiance = radiance * trans + np.asarray(lighting.backscatter)[None] * (1.0 - trans)
-    img = radiance * cfg.exposure_at(t) + rng.normal(0.0, cfg.noise_std, radiance.shape)
-    rgb = (np.clip(img, 0.0, 1.0) ** (1 / 2.2) * 255.0 + 0.5).astype(np.uint8)
+    noise = rng.standard_normal(radiance.shape, dtype=np.float32) * np.float32(cfg.noise_std)
+    img = radiance.astype(np.float32) * np.float32(cfg.exposure_at(t)) + noise
+    rgb = _GAMMA_LUT[(np.clip(img, 0.0, 1.0) * (len(_GAMMA_LUT) - 1)).astype(np.int32)]
     depth = np.where(hit, hits.t, 0.0).astype(np.float32)
     shape = (cfg.height, cfg.width)
     return CameraImage(rgb.reshape(*shape, 3), depth.reshape(shape), hits.object_id.reshape(shape).astype(np.int32))
