@@ -52,7 +52,7 @@ class HarborConfig:
         require(min(self.boats, self.buoys, self.debris) >= 0, "object counts must be >= 0")
         require(self.area >= 50.0, "harbor.area must be >= 50 m")
         require(0.5 <= self.water_cell <= 20.0, "harbor.water_cell must be in [0.5, 20] m")
-        for sub in (self.camera, self.lidar, self.radar, self.nav):
+        for sub in (self.camera, self.lidar, self.radar, self.nav, self.lighting):
             if sub is not None and hasattr(sub, "validate"):
                 sub.validate()
 

@@ -192,6 +192,12 @@ class Lighting:
     texture_seed: int = 0
     """Seed of the procedural surface texture."""
 
+    def validate(self) -> None:
+        require(float(np.linalg.norm(self.sun_dir)) > 1e-6, "lighting.sun_dir must be a non-zero vector")
+        require(0.0 <= self.ambient <= 1.0, "lighting.ambient must be in [0, 1]")
+        require(min(self.attenuation) >= 0.0, "lighting.attenuation must be >= 0")
+        require(all(0.0 <= b <= 1.0 for b in self.backscatter), "lighting.backscatter must be in [0, 1]")
+
 
 def _shade(hits: Hits, base: np.ndarray, texture: np.ndarray, lighting: Lighting, seed_offset: int) -> np.ndarray:
     """Lambertian radiance of hits: base [N x C] modulated by procedural texture, sun + sky light."""

@@ -73,7 +73,7 @@ class TidalFlatConfig:
     """Downward-looking spinning LiDAR (points); None to omit."""
     ambient: AmbientViewConfig = field(default_factory=AmbientViewConfig)
     """Pinhole-like ambient (near-IR) view published as /lidar/ambient."""
-    radar = None
+    radar = None  # no radar on the UAV (class attribute, not a config field)
     nav: PoseNoiseConfig = field(default_factory=lambda: PoseNoiseConfig(position_std=0.5))
     """GNSS/IMU noise."""
     lighting: Lighting = field(default_factory=lambda: Lighting(sun_dir=(0.5, 0.3, 0.81), ambient=0.3))
@@ -97,7 +97,7 @@ class TidalFlatConfig:
         require(5.0 <= self.altitude <= 300.0, "tidal_flat.altitude must be in [5, 300] m")
         require(self.speed > 0 and self.lane_length > 0 and self.lane_spacing > 0, "flight parameters must be > 0")
         require(self.creeks >= 0 and self.size >= 100.0 and 0.5 <= self.cell <= 10.0, "terrain parameters invalid")
-        for sub in (self.camera, self.lidar, self.ambient, self.nav):
+        for sub in (self.camera, self.lidar, self.ambient, self.nav, self.lighting):
             if sub is not None:
                 sub.validate()
 

@@ -37,7 +37,7 @@ class UnderwaterConfig:
         default_factory=lambda: CameraConfig(hfov_deg=75.0, mount=Mount((0.3, 0.0, 0.0), (0.0, 0.0, 0.0)))
     )
     """Forward RGB camera (the ROV body is pointed at the object)."""
-    lidar = None
+    lidar = None  # camera-only ROV (class attributes, not config fields)
     radar = None
     nav: PoseNoiseConfig = field(default_factory=lambda: PoseNoiseConfig(position_std=0.05, rotation_std_deg=0.5))
     """USBL/DVL-like navigation noise."""
@@ -63,6 +63,7 @@ class UnderwaterConfig:
         require(0.05 <= self.seabed_cell <= 2.0, "seabed_cell must be in [0.05, 2] m")
         self.camera.validate()
         self.nav.validate()
+        self.lighting.validate()
 
 
 def anchor_mesh(scale: float = 1.0) -> Mesh:
