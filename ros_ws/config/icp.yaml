@@ -50,7 +50,7 @@ icp_aligner:
     registration.global_init.feature_radius: 3.75
     registration.global_init.max_correspondence_distance: 1.1
     registration.global_init.ransac_iterations: 20000
-    registration.global_init.min_fitness: 0.6
+    registration.global_init.min_fitness: 0.85
     registration.global_init.seed: 0
     registration.degeneracy.eigen_ratio_threshold: 0.1
     registration.degeneracy.length_scale: 0.0

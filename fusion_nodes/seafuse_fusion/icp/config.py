@@ -83,8 +83,9 @@ class GlobalInitConfig:
     """Inlier distance of the global solver, metres."""
     ransac_iterations: int = 20000
     """Maximum RANSAC iterations (method ransac)."""
-    min_fitness: float = 0.6
-    """A local result with lower fitness counts as poor and triggers the global fallback."""
+    min_fitness: float = 0.85
+    """A local result with lower fitness counts as poor and triggers the global fallback (wrong local
+    minima on the real small_gicp pair reach 0.75, the right one 0.947)."""
     seed: int = 0
     """Seed of Open3D's random generator (RANSAC / FGR sampling) for deterministic results."""
 
