@@ -2,9 +2,10 @@
 packages, run with the SeaFuse packages removed from its PYTHONPATH) receives the suite's standard
 outputs. The suite is started with `seafuse launch` (all four nodes, process mode).
 
-STANDARD_OUTPUTS lists every standard-typed output of docs/topics.md. Entries whose node does not
-publish them yet (stubs, or outputs that need sensor input from a bag player) are marked skip with
-the reason; when a node starts publishing one, drop the mark (and give the feeder if it needs one).
+STANDARD_OUTPUTS lists the standard-typed outputs of docs/topics.md that need no input (checked
+with the suite idle) and, marked skip with the reason, those no test feeds yet; REPLAY_OUTPUTS
+are checked while the shipped harbor bag is replayed (lockstep) through the node that makes them.
+When a node starts publishing an output, move its entry from the skipped ones to REPLAY_OUTPUTS.
 """
 
 from __future__ import annotations
@@ -17,8 +18,10 @@ import sys
 import pytest
 import yaml
 
-from tests.helpers import PYTHON
+from tests.helpers import PYTHON, ROOT
 from tests.seafuse_bags.test_launch import LaunchProcess
+
+HARBOR = ROOT / "bags" / "data" / "harbor"
 
 NODE_NAMES = ["recon_trainer", "cross_modal_matcher", "bev_detector", "icp_aligner"]
 
@@ -27,12 +30,9 @@ def _pending(topic: str, msg_type: str, why: str):
     return pytest.param(topic, msg_type, marks=pytest.mark.skip(reason=f"not published yet: {why}"), id=topic)
 
 
-NEEDS_INPUT = "needs sensor input (lockstep bag replay); the node stub publishes only /diagnostics"
+NEEDS_INPUT = "needs sensor input: add the node and its input topics to REPLAY_OUTPUTS"
 STANDARD_OUTPUTS = [
     pytest.param("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", id="/diagnostics"),
-    _pending("/icp/odom", "nav_msgs/msg/Odometry", NEEDS_INPUT),
-    _pending("/icp/registered_scan", "sensor_msgs/msg/PointCloud2", NEEDS_INPUT),
-    _pending("/icp/local_map", "sensor_msgs/msg/PointCloud2", NEEDS_INPUT),
     _pending("/detector/markers", "visualization_msgs/msg/MarkerArray", NEEDS_INPUT),
     _pending("/detector/bev_image", "sensor_msgs/msg/Image", NEEDS_INPUT),
     _pending("/matcher/overlay", "sensor_msgs/msg/Image", NEEDS_INPUT),
@@ -40,6 +40,22 @@ STANDARD_OUTPUTS = [
     _pending("/recon/preview/depth", "sensor_msgs/msg/Image", NEEDS_INPUT),
     _pending("/recon/cloud", "sensor_msgs/msg/PointCloud2", NEEDS_INPUT),
     _pending("/recon/mesh", "visualization_msgs/msg/Marker", NEEDS_INPUT),
+]
+
+# (suite node label, executable, node name, input topics played from the bag, [(output, type, frame)])
+REPLAY_OUTPUTS = [
+    pytest.param(
+        "icp",
+        "icp_node",
+        "/icp_aligner",
+        ["/lidar/points", "/nav/odom"],
+        [
+            ("/icp/odom", "nav_msgs/msg/Odometry", "map"),
+            ("/icp/registered_scan", "sensor_msgs/msg/PointCloud2", None),
+            ("/icp/local_map", "sensor_msgs/msg/PointCloud2", None),
+        ],
+        id="icp",
+    ),
 ]
 
 # The third-party subscriber: only rclpy and standard interface packages.
@@ -112,19 +128,28 @@ def third_party_env(extra: dict[str, str] | None = None) -> dict[str, str]:
     return env
 
 
-def run_subscriber(tmp_path, topics, *, diag_names=(), timeout_s=90.0, env=None) -> dict:
-    """Run SUBSCRIBER (outside the repo, SeaFuse-free env); returns its JSON report (asserts exit 0)."""
+def start_subscriber(tmp_path, topics, *, diag_names=(), timeout_s=90.0) -> subprocess.Popen:
+    """Start SUBSCRIBER outside the repo in a SeaFuse-free environment."""
     script = tmp_path / "third_party_subscriber.py"
     script.write_text(SUBSCRIBER)
     command = [PYTHON, str(script), "--timeout", str(timeout_s), "--diag-names", ",".join(diag_names)]
     for topic, msg_type in topics:
         command += ["--topic", topic, msg_type]
-    proc = subprocess.run(
-        command, capture_output=True, text=True, timeout=timeout_s + 60, cwd=tmp_path, env=env or third_party_env()
+    return subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=third_party_env()
     )
-    lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert proc.returncode == 0 and lines, f"subscriber failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+
+
+def subscriber_report(proc: subprocess.Popen, timeout_s: float = 150.0) -> dict:
+    """Wait for the subscriber; its JSON report (asserts it received everything)."""
+    out, err = proc.communicate(timeout=timeout_s)
+    lines = [line for line in out.splitlines() if line.startswith("{")]
+    assert proc.returncode == 0 and lines, f"subscriber failed ({proc.returncode}):\n{out}\n{err}"
     return json.loads(lines[-1])
+
+
+def run_subscriber(tmp_path, topics, *, diag_names=(), timeout_s=90.0) -> dict:
+    return subscriber_report(start_subscriber(tmp_path, topics, diag_names=diag_names, timeout_s=timeout_s))
 
 
 @pytest.fixture(scope="module")
@@ -150,6 +175,45 @@ def test_third_party_subscriber_receives_standard_output(suite, tmp_path, topic,
     assert entry["type"] == msg_type and entry["count"] >= 1
     if names:
         assert set(NODE_NAMES) <= set(entry["names"]), entry
+    assert report["seafuse_modules"] == []
+
+
+@pytest.mark.parametrize("label, executable, node_name, inputs, outputs", REPLAY_OUTPUTS)
+def test_third_party_subscriber_receives_outputs_of_a_replay(
+    ros_node, tmp_path, label, executable, node_name, inputs, outputs
+):
+    if not (HARBOR / "metadata.yaml").is_file():
+        pytest.skip("shipped harbor bag missing")
+    from seafuse_bags.ros.player import BagPlayer
+
+    node, _ = ros_node
+    params = ROOT / "ros_ws" / "config" / f"{label}.yaml"
+    spec = {"executable": executable, "params_files": [{"path": str(params), "optional": True}]}
+    suite = tmp_path / "suite.yaml"
+    suite.write_text(yaml.safe_dump({"suite": "interop_replay", "nodes": {label: spec}}))
+    launch = LaunchProcess(str(suite))
+    subscriber = start_subscriber(tmp_path, [(topic, msg_type) for topic, msg_type, _ in outputs], timeout_s=120.0)
+    try:
+        player = BagPlayer(
+            str(HARBOR), lockstep=True, lockstep_nodes=(node_name,), topics=inputs, context=node.context,
+            discovery_timeout_s=90.0, ack_timeout_s=60.0,
+        )  # fmt: skip
+        stats = player.run()
+        report = subscriber_report(subscriber)
+    finally:
+        if subscriber.poll() is None:
+            subscriber.kill()
+            subscriber.communicate()
+        code = launch.stop()
+    assert stats.acks_missing == 0, stats
+    assert code == 0, launch.output
+    for topic, msg_type, frame in outputs:
+        entry = report["received"][topic]
+        assert entry["type"] == msg_type and entry["count"] >= 1, entry
+        if frame is not None:
+            assert entry["frame_id"] == frame, entry
+        if "PointCloud2" in msg_type:
+            assert entry["width"] * entry["height"] > 0 and entry["point_step"] > 0, entry
     assert report["seafuse_modules"] == []
 
 

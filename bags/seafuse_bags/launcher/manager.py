@@ -54,6 +54,7 @@ class Launcher:
     """Runs a suite's nodes as child processes until stopped (SIGINT/SIGTERM or request_stop())."""
 
     def __init__(self, suite: Suite, *, stream: TextIO | None = None, log_dir=None, poll_s: float = 0.05) -> None:
+        suite.validate()  # suites built in code (demo, replay) get the same checks as loaded files
         self.suite = suite
         self.sink = LineSink(stream or sys.stdout)
         self.poll_s = poll_s
