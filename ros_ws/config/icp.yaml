@@ -31,7 +31,7 @@ icp_aligner:
     # Cloud-to-map registration (/icp/cloud_in) and the degeneracy test (both)
     registration.preprocess.voxel_size: 0.25
     registration.preprocess.remove_outliers: true
-    registration.preprocess.outlier_neighbors: 16
+    registration.preprocess.outlier_neighbors: 8
     registration.preprocess.outlier_std_ratio: 2.5
     registration.preprocess.normal_radius: 0.75
     registration.preprocess.normal_max_nn: 20

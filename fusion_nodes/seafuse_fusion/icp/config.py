@@ -17,8 +17,8 @@ class PreprocessConfig:
     """Voxel size of the down-sampled clouds used by the local refinement, metres."""
     remove_outliers: bool = True
     """Apply statistical outlier removal after down-sampling."""
-    outlier_neighbors: int = 16
-    """Neighbours used by the statistical outlier removal."""
+    outlier_neighbors: int = 8
+    """Neighbours used by the statistical outlier removal (8: half the cost of 16, same results here)."""
     outlier_std_ratio: float = 2.5
     """Points farther than mean + ratio * std of the neighbour distance are dropped."""
     normal_radius: float = 0.75
