@@ -1,21 +1,365 @@
 """Incremental NeRF/SDF reconstruction trainer node.
 
-Foundation stub: starts, declares the common parameters, publishes /diagnostics and exits cleanly
-on SIGINT/SIGTERM. The algorithm is wired in by its own issue.
+Subscribes the camera image + CameraInfo, a pose (PoseStamped or Odometry), LiDAR points and
+(optionally) the ambient image; associates them by stamp, keeps keyframes in a bounded buffer and
+trains the hash-grid field either in a worker thread (continuous) or `steps_per_keyframe` steps in
+the callback (lockstep-deterministic). Publishes /recon/status, a held-out preview, the surface
+cloud and the mesh; services /recon/save_checkpoint and /recon/export write into output_dir.
 """
 
 from __future__ import annotations
 
+import resource
 import sys
+import threading
+import time
+from dataclasses import dataclass
+from dataclasses import field as dc_field
+from pathlib import Path
 
+import numpy as np
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker
+
+from seafuse_bags.config import require
+from seafuse_bags.ros.convert import (
+    ConversionError,
+    array_to_image,
+    array_to_pointcloud2,
+    camera_info_to_intrinsics,
+    image_to_array,
+    make_header,
+    pointcloud2_to_array,
+    pose_to_matrix,
+    time_to_ns,
+    to_rgb,
+    xyz_array,
+    xyz_to_cloud_array,
+)
 from seafuse_bags.ros.node import SeaFuseNode, run_node
+from seafuse_msgs.msg import ReconStatus
+from seafuse_recon.config import ReconConfig
+from seafuse_recon.export import write_cloud_ply, write_mesh_ply
+from seafuse_recon.exporter import extract_mesh, surface_cloud
+from seafuse_recon.session import ReconSession
+
+COLOR_ENCODINGS = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8", "8UC3", "8UC1")
+
+
+@dataclass
+class TrainerNodeConfig:
+    """Topics, timing and outputs of the trainer node (the algorithm is under `recon.`)."""
+
+    recon: ReconConfig = dc_field(default_factory=ReconConfig)
+    image_topic: str = "/camera/image_raw"
+    """Camera image (rgb8 / bgr8 / mono8)."""
+    camera_info_topic: str = "/camera/camera_info"
+    """CameraInfo of the image."""
+    pose_topic: str = "/camera/pose"
+    """Pose of camera_optical in map (PoseStamped), or an Odometry topic when pose_is_odometry."""
+    pose_is_odometry: bool = False
+    """Subscribe nav_msgs/Odometry on pose_topic instead of PoseStamped."""
+    lidar_topic: str = "/lidar/points"
+    """LiDAR PointCloud2 projected into the camera as depth (needs camera_T_lidar)."""
+    camera_t_lidar: list[float] = dc_field(default_factory=list)
+    """Row-major 4x4 transform lidar -> camera_optical (16 values); empty disables LiDAR depth."""
+    stamp_tolerance_s: float = 0.05
+    """Maximum stamp difference when associating image, CameraInfo, pose and LiDAR, seconds."""
+    steps_per_keyframe: int = 0
+    """> 0: train this many steps in the image callback per new keyframe (deterministic lockstep
+    replay, no worker thread); 0: train continuously in a worker thread."""
+    worker_pause_s: float = 0.02
+    """Pause of the worker thread between steps so the executor and other nodes are not starved."""
+    pending_timeout_s: float = 1.0
+    """An image still lacking CameraInfo or pose this long after a newer image is rejected."""
+    init_keyframes: int = 3
+    """Keyframes collected before the scene box is fixed and training starts."""
+    aabb: list[float] = dc_field(default_factory=list)
+    """Scene box [xmin, ymin, zmin, xmax, ymax, zmax] in map; empty = from the first keyframes."""
+    status_period_s: float = 1.0
+    """Period of /recon/status, seconds."""
+    preview_period_s: float = 5.0
+    """Period of the held-out preview render and PSNR evaluation, seconds."""
+    preview_scale: float = 0.5
+    """Preview / held-out evaluation resolution as a fraction of the camera image."""
+    export_period_s: float = 20.0
+    """Period of the surface cloud and mesh publications, seconds."""
+    max_marker_triangles: int = 20000
+    """Triangles sent in the mesh Marker at most (uniformly sub-sampled)."""
+    output_dir: str = "/tmp/seafuse_recon"
+    """Directory of checkpoints and PLY exports written by the services."""
+    frame_id: str = "map"
+    """Frame of the reconstruction outputs."""
+
+    def validate(self) -> None:
+        require(len(self.camera_t_lidar) in (0, 16), "camera_t_lidar must have 0 or 16 values")
+        require(len(self.aabb) in (0, 6), "aabb must have 0 or 6 values")
+        require(self.stamp_tolerance_s >= 0, "stamp_tolerance_s must be >= 0")
+        require(self.steps_per_keyframe >= 0, "steps_per_keyframe must be >= 0")
+        require(self.worker_pause_s >= 0, "worker_pause_s must be >= 0")
+        require(self.pending_timeout_s >= 0, "pending_timeout_s must be >= 0")
+        require(self.init_keyframes >= 1, "init_keyframes must be >= 1")
+        for name in ("status_period_s", "preview_period_s", "export_period_s"):
+            require(getattr(self, name) > 0, f"{name} must be > 0")
+        require(0 < self.preview_scale <= 1, "preview_scale must be in (0, 1]")
+        require(self.max_marker_triangles >= 1, "max_marker_triangles must be >= 1")
+        require(bool(self.output_dir), "output_dir must not be empty")
+
+
+def safe_output_path(output_dir: str, name: str) -> Path:
+    """output_dir / name, refusing anything that resolves outside output_dir."""
+    root = Path(output_dir).resolve()
+    path = (root / name).resolve()
+    if root != path and root not in path.parents:
+        raise ValueError(f"{name!r} escapes the output directory {root}")
+    return path
+
+
+def rss_bytes() -> int:
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * resource.getpagesize()
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 class ReconTrainerNode(SeaFuseNode):
     NODE_NAME = "recon_trainer"
 
     def __init__(self) -> None:
-        super().__init__(self.NODE_NAME)
+        super().__init__(self.NODE_NAME, config_cls=TrainerNodeConfig)
+        cfg: TrainerNodeConfig = self.config
+        import torch
+
+        torch.set_num_threads(cfg.recon.threads)
+        t_cl = np.asarray(cfg.camera_t_lidar, dtype=np.float64).reshape(4, 4) if cfg.camera_t_lidar else None
+        aabb = np.asarray(cfg.aabb, dtype=np.float64).reshape(2, 3) if cfg.aabb else None
+        self.session = ReconSession(cfg.recon, tolerance_s=cfg.stamp_tolerance_s, init_keyframes=cfg.init_keyframes,
+                                    t_cam_lidar=t_cl, aabb=aabb, pending_timeout_s=cfg.pending_timeout_s)  # fmt: skip
+        qos = qos_profile_sensor_data
+        self.create_subscription(Image, cfg.image_topic, self.on_image, qos)
+        self.create_subscription(CameraInfo, cfg.camera_info_topic, self.on_camera_info, qos)
+        pose_type = Odometry if cfg.pose_is_odometry else PoseStamped
+        self.create_subscription(pose_type, cfg.pose_topic, self.on_pose, qos)
+        if t_cl is not None:
+            self.create_subscription(PointCloud2, cfg.lidar_topic, self.on_lidar, qos)
+        self.status_pub = self.create_publisher(ReconStatus, "/recon/status", 10)
+        self.preview_pub = self.create_publisher(Image, "/recon/preview/image", 2)
+        self.depth_pub = self.create_publisher(Image, "/recon/preview/depth", 2)
+        self.cloud_pub = self.create_publisher(PointCloud2, "/recon/cloud", 2)
+        self.mesh_pub = self.create_publisher(Marker, "/recon/mesh", 2)
+        self.create_service(Trigger, "/recon/save_checkpoint", self.on_save_checkpoint)
+        self.create_service(Trigger, "/recon/export", self.on_export)
+        self.create_timer(cfg.status_period_s, self.publish_status)
+        self.create_timer(cfg.preview_period_s, self.publish_preview)
+        self.create_timer(cfg.export_period_s, self.publish_geometry)
+        self._last_rays = (time.monotonic(), 0)
+        self._running = True
+        self._worker = None
+        if cfg.steps_per_keyframe == 0:
+            self._worker = threading.Thread(target=self._train_loop, name="recon_worker", daemon=True)
+            self._worker.start()
+
+    # -- inputs ------------------------------------------------------------------------------
+    def on_pose(self, msg) -> None:
+        topic = self.config.pose_topic
+        stamp = time_to_ns(msg.header.stamp)
+        self.diag.received(topic)
+        try:
+            c2w = pose_to_matrix(msg.pose.pose if isinstance(msg, Odometry) else msg.pose)
+        except ConversionError as exc:
+            return self.reject(topic, "bad_pose", str(exc), stamp_ns=stamp)
+        self.session.add_pose(stamp, c2w)
+        self._resolve(self.session.process_pending())
+        self.diag.accepted(topic, 0.0)
+        self.ack(topic, stamp)
+
+    def on_camera_info(self, msg: CameraInfo) -> None:
+        topic = self.config.camera_info_topic
+        stamp = time_to_ns(msg.header.stamp)
+        self.diag.received(topic)
+        try:
+            intr = camera_info_to_intrinsics(msg)
+        except ConversionError as exc:
+            return self.reject(topic, "bad_camera_info", str(exc), stamp_ns=stamp)
+        self.session.add_camera_info(stamp, np.array([intr.fx, intr.fy, intr.cx, intr.cy]), (intr.width, intr.height))
+        self._resolve(self.session.process_pending())
+        self.diag.accepted(topic, 0.0)
+        self.ack(topic, stamp)
+
+    def on_lidar(self, msg: PointCloud2) -> None:
+        topic = self.config.lidar_topic
+        stamp = time_to_ns(msg.header.stamp)
+        self.diag.received(topic)
+        try:
+            xyz = xyz_array(pointcloud2_to_array(msg))
+        except ConversionError as exc:
+            return self.reject(topic, "bad_cloud", str(exc), stamp_ns=stamp)
+        if len(xyz) == 0:
+            return self.reject(topic, "empty_cloud", "no finite points", stamp_ns=stamp)
+        self.session.add_lidar(stamp, xyz)
+        self._resolve(self.session.process_pending())
+        self.diag.accepted(topic, 0.0)
+        self.ack(topic, stamp)
+
+    def on_image(self, msg: Image) -> None:
+        topic = self.config.image_topic
+        stamp = time_to_ns(msg.header.stamp)
+        start = time.perf_counter()
+        self.diag.received(topic)
+        if msg.encoding not in COLOR_ENCODINGS:
+            self.session.frames_received += 1
+            self.session.frames_rejected += 1
+            return self.reject(topic, "wrong_encoding", f"encoding {msg.encoding!r}", stamp_ns=stamp)
+        try:
+            rgb = np.ascontiguousarray(to_rgb(image_to_array(msg), msg.encoding))
+        except ConversionError as exc:
+            self.session.frames_received += 1
+            self.session.frames_rejected += 1
+            return self.reject(topic, "bad_image", str(exc), stamp_ns=stamp)
+        if not self.session.check_stamp(stamp):
+            self.get_logger().info("image stamps went backwards (looped replay): buffers reset")
+            self.diag.set_value("resets", self.session.resets)
+        self._resolve(self.session.add_image(stamp, rgb))
+        # Queued until its CameraInfo / pose / LiDAR arrive: done with the message as far as the
+        # player is concerned; a later rejection is counted in the diagnostics.
+        self.diag.accepted(topic, time.perf_counter() - start)
+        self.ack(topic, stamp)
+
+    def _resolve(self, resolved) -> None:
+        """Count rejected images (already acknowledged) and train on new keyframes in lockstep mode."""
+        topic = self.config.image_topic
+        for stamp, outcome in resolved:
+            if not outcome.accepted:
+                self.diag.rejected(topic, outcome.reason)
+                warn, suppressed = self._throttle.allow(outcome.reason)
+                if warn:
+                    more = f" ({suppressed} more since last warning)" if suppressed else ""
+                    self.get_logger().warning(f"rejected image at {stamp} ns: {outcome.reason}{more}")
+            elif outcome.keyframe and self.config.steps_per_keyframe:
+                self.session.train(self.config.steps_per_keyframe)
+
+    # -- training ----------------------------------------------------------------------------
+    def _train_loop(self) -> None:
+        while self._running:
+            if self.session.train(1) == 0:
+                time.sleep(0.1)
+            elif self.config.worker_pause_s:
+                time.sleep(self.config.worker_pause_s)
+
+    def close(self) -> None:
+        self._running = False
+        if self._worker is not None:
+            self._worker.join(timeout=30.0)
+
+    # -- outputs -----------------------------------------------------------------------------
+    def _stamp_header(self):
+        return make_header(self.get_clock().now().nanoseconds, self.config.frame_id)
+
+    def publish_status(self) -> None:
+        s = self.session
+        trainer = s.trainer
+        now = time.monotonic()
+        rays = trainer.rays_trained if trainer is not None else 0
+        t0, r0 = self._last_rays
+        self._last_rays = (now, rays)
+        msg = ReconStatus(header=self._stamp_header())
+        msg.iteration = trainer.step_count if trainer is not None else 0
+        msg.num_keyframes = s.num_keyframes
+        msg.frames_received = s.frames_received
+        msg.frames_rejected = s.frames_rejected
+        msg.rays_per_second = float(max(rays - r0, 0) / max(now - t0, 1e-6))
+        last = trainer.last if trainer is not None else None
+        msg.train_psnr = float(last.psnr) if last is not None else float("nan")
+        msg.heldout_psnr = float(s.last_eval.psnr) if s.last_eval is not None else float("nan")
+        msg.heldout_depth_error_m = float(s.last_eval.depth_error_m) if s.last_eval is not None else float("nan")
+        if last is not None:
+            msg.loss_names = list(last.losses)
+            msg.loss_values = [float(v) for v in last.losses.values()]
+        msg.rss_bytes = rss_bytes()
+        msg.buffer_bytes = s.buffer_bytes
+        self.publish_counted(self.status_pub, msg)
+        self.diag.set_value("keyframes", s.num_keyframes)
+        self.diag.set_value("rss_mb", f"{msg.rss_bytes / 2**20:.0f}")
+
+    def publish_preview(self) -> None:
+        if self.session.trainer is None:
+            return
+        out = self.session.preview(self.config.preview_scale)
+        if out is None:
+            return
+        header = self._stamp_header()
+        rgb = (np.clip(out["rgb"], 0, 1) * 255 + 0.5).astype(np.uint8)
+        self.publish_counted(self.preview_pub, array_to_image(rgb, encoding="rgb8", header=header))
+        self.publish_counted(
+            self.depth_pub, array_to_image(out["depth"].astype(np.float32), encoding="32FC1", header=header)
+        )
+
+    def _geometry(self):
+        with self.session.lock:
+            trainer = self.session.trainer
+            if trainer is None:
+                return None
+            pts, cols = surface_cloud(trainer, stride=4, max_frames=8)
+            verts, faces = extract_mesh(trainer)
+        return pts, cols, verts, faces
+
+    def publish_geometry(self) -> None:
+        geo = self._geometry()
+        if geo is None:
+            return
+        pts, cols, verts, faces = geo
+        header = self._stamp_header()
+        rgb = (np.clip(cols, 0, 1) * 255).astype(np.uint8) if len(pts) else np.zeros((0, 3), np.uint8)
+        cloud = xyz_to_cloud_array(pts, r=rgb[:, 0], g=rgb[:, 1], b=rgb[:, 2])
+        self.publish_counted(self.cloud_pub, array_to_pointcloud2(cloud, header=header))
+        self.publish_counted(self.mesh_pub, self._marker(verts, faces, header))
+
+    def _marker(self, verts: np.ndarray, faces: np.ndarray, header) -> Marker:
+        m = Marker(header=header, ns="recon", id=0, type=Marker.TRIANGLE_LIST, action=Marker.ADD)
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = 1.0
+        m.color.r, m.color.g, m.color.b, m.color.a = 0.7, 0.7, 0.75, 1.0
+        if len(faces) > self.config.max_marker_triangles:
+            faces = faces[np.linspace(0, len(faces) - 1, self.config.max_marker_triangles).astype(np.int64)]
+        tri = verts[faces].reshape(-1, 3)
+        m.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in tri]
+        return m
+
+    # -- services ----------------------------------------------------------------------------
+    def on_save_checkpoint(self, _request, response):
+        try:
+            path = safe_output_path(self.config.output_dir, "checkpoint.pt")
+            with self.session.lock:
+                if self.session.trainer is None:
+                    raise RuntimeError("no model yet (waiting for keyframes)")
+                path.parent.mkdir(parents=True, exist_ok=True)
+                self.session.trainer.save(path)
+            response.success, response.message = True, str(path)
+        except (OSError, RuntimeError, ValueError) as exc:
+            response.success, response.message = False, str(exc)
+        return response
+
+    def on_export(self, _request, response):
+        try:
+            mesh_path = safe_output_path(self.config.output_dir, "mesh.ply")
+            cloud_path = safe_output_path(self.config.output_dir, "cloud.ply")
+            geo = self._geometry()
+            if geo is None:
+                raise RuntimeError("no model yet (waiting for keyframes)")
+            pts, cols, verts, faces = geo
+            mesh_path.parent.mkdir(parents=True, exist_ok=True)
+            write_cloud_ply(cloud_path, pts, cols)
+            write_mesh_ply(mesh_path, verts, faces)
+            response.success = True
+            response.message = f"{cloud_path} ({len(pts)} points), {mesh_path} ({len(faces)} triangles)"
+        except (OSError, RuntimeError, ValueError) as exc:
+            response.success, response.message = False, str(exc)
+        return response
 
 
 def main(args=None) -> int:

@@ -26,6 +26,7 @@ from seafuse_bags.ros.convert import (
 )
 from seafuse_bags.ros.messages import deserialize
 from seafuse_recon.data import DatasetError, Frame
+from seafuse_recon.geometry import project_depth
 
 TOPICS = (
     "/camera/image_raw",
@@ -50,21 +51,6 @@ def extrinsic(sensors: dict, name: str) -> np.ndarray | None:
     """base_link -> sensor 4x4 from sensors.yaml, or None."""
     entry = sensors.get("frames", {}).get(name)
     return None if entry is None else np.asarray(entry["base_link_to_sensor"], dtype=np.float64)
-
-
-def project_depth(points_cam: np.ndarray, k: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Camera-frame points [N x 3] -> sparse z-depth image [H x W] (nearest point per pixel, 0 = none)."""
-    z = points_cam[:, 2]
-    ok = z > 0.1
-    fx, fy, cx, cy = k
-    u = np.floor(points_cam[ok, 0] / z[ok] * fx + cx).astype(np.int64)
-    v = np.floor(points_cam[ok, 1] / z[ok] * fy + cy).astype(np.int64)
-    zz = z[ok]
-    inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)
-    depth = np.full(height * width, np.inf)
-    np.minimum.at(depth, v[inside] * width + u[inside], zz[inside])
-    depth[~np.isfinite(depth)] = 0.0
-    return depth.reshape(height, width).astype(np.float32)
 
 
 def _group(bag_dir: Path) -> dict[int, dict[str, object]]:

@@ -1,0 +1,251 @@
+"""Incremental reconstruction session (no ROS): associates images, intrinsics, poses and LiDAR by
+stamp, selects keyframes into a bounded buffer, owns the trainer and answers status queries.
+
+The trainer node converts messages and calls this; a lockstep replay through it is deterministic
+because training steps can be tied to keyframes (`steps_per_keyframe`).
+"""
+
+from __future__ import annotations
+
+import bisect
+import threading
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from seafuse_recon.config import ReconConfig
+from seafuse_recon.data import Frame, scene_box
+from seafuse_recon.frames import FrameSelector
+from seafuse_recon.geometry import project_depth
+from seafuse_recon.trainer import EvalResult, Trainer
+
+
+@dataclass
+class Outcome:
+    """What happened to an input image."""
+
+    accepted: bool
+    reason: str
+    keyframe: bool = False
+
+
+class StampedBuffer:
+    """Bounded, stamp-sorted buffer with nearest-stamp lookup within a tolerance."""
+
+    def __init__(self, maxlen: int) -> None:
+        self.items: deque[tuple[int, object]] = deque(maxlen=maxlen)
+
+    def add(self, stamp_ns: int, value) -> None:
+        self.items.append((stamp_ns, value))
+
+    def nearest(self, stamp_ns: int, tolerance_ns: int):
+        if not self.items:
+            return None
+        stamps = [s for s, _ in self.items]
+        i = bisect.bisect_left(stamps, stamp_ns)
+        best = min((j for j in (i - 1, i) if 0 <= j < len(stamps)), key=lambda j: abs(stamps[j] - stamp_ns))
+        return self.items[best][1] if abs(stamps[best] - stamp_ns) <= tolerance_ns else None
+
+    def clear(self) -> None:
+        self.items.clear()
+
+
+class ReconSession:
+    """Keyframe buffer + trainer; thread-safe through `lock`."""
+
+    def __init__(self, config: ReconConfig, *, tolerance_s: float, init_keyframes: int = 3,
+                 t_cam_lidar: np.ndarray | None = None, aabb: np.ndarray | None = None,
+                 pending_timeout_s: float = 1.0) -> None:  # fmt: skip
+        self.config = config
+        self.tolerance_ns = int(tolerance_s * 1e9)
+        self.pending_timeout_ns = int(pending_timeout_s * 1e9)
+        self.pending_images: list[tuple[int, np.ndarray]] = []
+        self.init_keyframes = init_keyframes
+        self.t_cam_lidar = t_cam_lidar
+        self.fixed_aabb = aabb
+        self.lock = threading.RLock()
+        self.poses = StampedBuffer(256)
+        self.infos = StampedBuffer(32)
+        self.lidar = StampedBuffer(16)
+        self.selector = FrameSelector(config.frames)
+        self.pending: list[Frame] = []
+        self.heldout: deque[Frame] = deque(maxlen=4)
+        self.trainer: Trainer | None = None
+        self.slot_of_keyframe: list[int] = []
+        self.frames_received = 0
+        self.frames_rejected = 0
+        self.keyframes_seen = 0
+        self.resets = 0
+        self.last_image_stamp: int | None = None
+        self.last_eval: EvalResult | None = None
+
+    # -- inputs ------------------------------------------------------------------------------
+    def add_pose(self, stamp_ns: int, c2w: np.ndarray) -> None:
+        self.poses.add(stamp_ns, np.asarray(c2w, dtype=np.float64))
+
+    def add_camera_info(self, stamp_ns: int, intrinsics: np.ndarray, size: tuple[int, int]) -> None:
+        self.infos.add(stamp_ns, (np.asarray(intrinsics, dtype=np.float64), size))
+
+    def add_lidar(self, stamp_ns: int, xyz: np.ndarray) -> None:
+        self.lidar.add(stamp_ns, xyz)
+
+    def check_stamp(self, stamp_ns: int) -> bool:
+        """False (and everything reset) when image stamps go backwards: a looped replay."""
+        if self.last_image_stamp is not None and stamp_ns < self.last_image_stamp:
+            self.reset()
+            self.last_image_stamp = stamp_ns
+            return False
+        self.last_image_stamp = stamp_ns
+        return True
+
+    def reset(self) -> None:
+        with self.lock:
+            self.poses.clear()
+            self.infos.clear()
+            self.lidar.clear()
+            self.selector.reset()
+            self.pending.clear()
+            self.pending_images = []
+            self.heldout.clear()
+            self.trainer = None
+            self.slot_of_keyframe.clear()
+            self.keyframes_seen = 0
+            self.last_eval = None
+            self.resets += 1
+
+    def add_image(self, stamp_ns: int, rgb: np.ndarray) -> list[tuple[int, Outcome]]:
+        """Queue an RGB image [H x W x 3] until its CameraInfo, pose (and LiDAR) arrive; returns the
+        images resolved by this call as (stamp, Outcome)."""
+        self.frames_received += 1
+        resolved = self._expire(stamp_ns)
+        self.pending_images.append((stamp_ns, rgb))
+        return resolved + self.process_pending()
+
+    def process_pending(self) -> list[tuple[int, Outcome]]:
+        """Process every queued image whose inputs are complete (call after each new input)."""
+        resolved, keep = [], []
+        for stamp, rgb in self.pending_images:
+            info = self.infos.nearest(stamp, self.tolerance_ns)
+            pose = self.poses.nearest(stamp, self.tolerance_ns)
+            lidar_ok = self.t_cam_lidar is None or self.lidar.nearest(stamp, self.tolerance_ns) is not None
+            if info is not None and pose is not None and lidar_ok:
+                resolved.append((stamp, self._associate(stamp, rgb, info, pose)))
+            else:
+                keep.append((stamp, rgb))
+        self.pending_images = keep
+        return resolved
+
+    def _expire(self, newest_ns: int) -> list[tuple[int, Outcome]]:
+        """Images older than the newest one by more than pending_timeout: process them without
+        LiDAR if intrinsics and pose are there, reject them otherwise."""
+        resolved, keep = [], []
+        for stamp, rgb in self.pending_images:
+            if newest_ns - stamp <= self.pending_timeout_ns and len(keep) < 4:
+                keep.append((stamp, rgb))
+                continue
+            info = self.infos.nearest(stamp, self.tolerance_ns)
+            pose = self.poses.nearest(stamp, self.tolerance_ns)
+            if info is None:
+                resolved.append((stamp, self._rejected("missing_camera_info")))
+            elif pose is None:
+                resolved.append((stamp, self._rejected("no_pose")))
+            else:
+                resolved.append((stamp, self._associate(stamp, rgb, info, pose)))
+        self.pending_images = keep
+        return resolved
+
+    def _associate(self, stamp_ns: int, rgb: np.ndarray, info, c2w: np.ndarray) -> Outcome:
+        k, (w, h) = info
+        if rgb.shape[:2] != (h, w):
+            return self._rejected("size_mismatch")
+        depth = None
+        xyz = self.lidar.nearest(stamp_ns, self.tolerance_ns) if self.t_cam_lidar is not None else None
+        if xyz is not None:
+            pts = xyz @ self.t_cam_lidar[:3, :3].T + self.t_cam_lidar[:3, 3]
+            depth = project_depth(pts, k, w, h)
+        decision = self.selector.decide(rgb, c2w)
+        if not decision.accepted:
+            return self._rejected(decision.reason)
+        if not decision.keyframe:
+            return Outcome(True, decision.reason)
+        frame = Frame(image=rgb, intrinsics=k, c2w=c2w, depth=depth, stamp_ns=stamp_ns)
+        with self.lock:
+            self._add_keyframe(frame, decision.drop_index)
+        return Outcome(True, "keyframe", keyframe=True)
+
+    def _rejected(self, reason: str) -> Outcome:
+        self.frames_rejected += 1
+        return Outcome(False, reason)
+
+    def _add_keyframe(self, frame: Frame, drop_index: int | None) -> None:
+        self.keyframes_seen += 1
+        every = self.config.frames.holdout_every
+        if every and self.keyframes_seen % every == every // 2:
+            self.heldout.append(frame)
+            if drop_index is None:
+                # The selector counted it as a keyframe; it is held out, so forget its pose there.
+                self.selector.poses.pop()
+            return
+        if self.trainer is None:
+            self.pending.append(frame)
+            if len(self.pending) >= self.init_keyframes:
+                box = self.fixed_aabb if self.fixed_aabb is not None else scene_box(self.pending, margin=0.5)
+                self.trainer = Trainer(self.config, aabb=box, capacity=self.config.frames.max_keyframes + 1)
+                for f in self.pending:
+                    self.slot_of_keyframe.append(self.trainer.add_frame(f))
+                self.pending.clear()
+            return
+        if drop_index is not None and drop_index < len(self.slot_of_keyframe):
+            self.trainer.remove_frame(self.slot_of_keyframe.pop(drop_index))
+        self.slot_of_keyframe.append(self.trainer.add_frame(frame))
+
+    # -- training and queries ----------------------------------------------------------------
+    def train(self, steps: int) -> int:
+        """Run up to `steps` optimisation steps (0 before the trainer exists); returns steps done."""
+        done = 0
+        with self.lock:
+            if self.trainer is None:
+                return 0
+            for _ in range(steps):
+                self.trainer.step()
+                done += 1
+        return done
+
+    @property
+    def num_keyframes(self) -> int:
+        return len(self.pending) if self.trainer is None else len(self.trainer.frames)
+
+    @property
+    def buffer_bytes(self) -> int:
+        with self.lock:
+            if self.trainer is None or not self.trainer.frames:
+                return int(sum(f.image.nbytes for f in self.pending))
+            return self.trainer.store.nbytes
+
+    def preview(self, scale: float = 0.5) -> dict[str, np.ndarray] | None:
+        """Render the latest held-out view (or the latest keyframe) at `scale` of its size: rgb,
+        depth, acc; a held-out render also updates `last_eval` (PSNR/SSIM/depth error at that size)."""
+        import cv2
+        import torch
+
+        from seafuse_recon.metrics import psnr, ssim
+
+        with self.lock:
+            if self.trainer is None:
+                return None
+            held = bool(self.heldout)
+            f = self.heldout[-1] if held else self.trainer.frames[self.slot_of_keyframe[-1]]
+            h, w = f.size
+            sw, sh = max(int(w * scale), 8), max(int(h * scale), 8)
+            k = np.asarray(f.intrinsics) * np.array([sw / w, sh / h, sw / w, sh / h])
+            out = self.trainer.render_image(k, f.gt_c2w if f.gt_c2w is not None else f.c2w, sw, sh)
+        if held:
+            gt = cv2.resize(f.image, (sw, sh), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
+            pred, ref = torch.from_numpy(out["rgb"]), torch.from_numpy(gt)
+            err = float("nan")
+            if f.depth is not None and (f.depth > 0).any():
+                d = cv2.resize(f.depth, (sw, sh), interpolation=cv2.INTER_NEAREST)
+                err = float(np.abs(out["depth"][d > 0] - d[d > 0]).mean()) if (d > 0).any() else err
+            self.last_eval = EvalResult(psnr=psnr(pred, ref), ssim=ssim(pred, ref), depth_error_m=err)
+        return out
