@@ -131,6 +131,10 @@ def test_bad_input_rejected_and_odometry_published(ros_node, icp_process):
     assert h.diag["in /lidar/points rejected.missing_fields"] == "1"
     assert h.diag["in /lidar/points rejected.nan_points"] == "1"
     assert int(h.diag["out /icp/odom published"]) == 6
+    # A looped replay: stamps jump back by > 1 s -> the map is reset and odometry restarts.
+    assert h.send("/lidar/points", _scan_msg(_room_scan(rng, 1.2), 500_000_000, with_t=False)).accepted
+    assert spin_until(executor, lambda: h.diag.get("resets") == "1", 10.0), h.diag
+    assert h.odom[-1].pose.pose.position.x == pytest.approx(0.0, abs=1e-6)  # new map, new origin
 
 
 def _base_to_lidar(bag: Path) -> list[float]:
