@@ -154,6 +154,16 @@ def bench_odometry_sim() -> dict:
             continue
         records, extrinsic = load_bag(bag)
         out[scene] = odometry_variants(records, extrinsic, OdometryConfig())
+    # Denser and faster than the shipped bags: the simulator API at its default LiDAR, 10 Hz.
+    from seafuse_fusion.icp.bench_odometry import load_scene
+
+    for scene in ("harbor", "tidal_flat"):
+        try:
+            records, extrinsic = load_scene(scene, seconds=6.0, rate_hz=10.0)
+        except (ImportError, KeyError, ValueError) as exc:
+            out[f"{scene} (sim API)"] = {"skipped": str(exc)}
+            continue
+        out[f"{scene} (sim API)"] = odometry_variants(records, extrinsic, OdometryConfig())
     return out
 
 
@@ -187,13 +197,13 @@ def print_tables(report: dict) -> None:
                   f"{s['error_m']:>8.3f}{s['error_deg']:>9.2f}{s['c2c_mean_m']:>8.3f}{s['success_rate']:>9.0%}{s['degenerate_rate']:>7.0%}")  # fmt: skip
     if "odometry" in report:
         print("\n== odometry drift (shipped sim bags); ATE in the map frame, prior = /nav/odom ==")
-        print(f"{'scene':<12}{'variant':<17}{'drift %':>8}{'ATE m':>8}{'max m':>8}{'prior m':>9}{'degen':>7}{'ms':>7}")
+        print(f"{'scene':<22}{'variant':<17}{'drift %':>8}{'ATE m':>8}{'max m':>8}{'prior m':>9}{'degen':>7}{'ms':>7}")
         for scene, variants in report["odometry"].items():
             for variant, s in variants.items():
                 if isinstance(s, str):
-                    print(f"{scene:<12}{s}")
+                    print(f"{scene:<22}{s}")
                     continue
-                print(f"{scene:<12}{variant:<17}{s['drift_pct']:>8.2f}{s['ate_rmse_m']:>8.2f}{s['max_error_m']:>8.2f}"
+                print(f"{scene:<22}{variant:<17}{s['drift_pct']:>8.2f}{s['ate_rmse_m']:>8.2f}{s['max_error_m']:>8.2f}"
                       f"{s['prior_rmse_m']:>9.2f}{s['degenerate_frames']:>7}{s['median_ms']:>7.1f}")  # fmt: skip
 
 
