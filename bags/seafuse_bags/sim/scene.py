@@ -40,6 +40,7 @@ class SimScene:
     """
 
     name = "scene"
+    panoramic_ambient = True  # False where the ambient image is a pinhole view rendered in extra()
 
     def __init__(self, config, seed: int) -> None:
         config.validate() if hasattr(config, "validate") else None
@@ -125,7 +126,13 @@ class SimScene:
             frame.lidar_pose = t_w_b @ ext["lidar"]
             frame.lidar_pose_end = self.platform(t + self.config.lidar.scan_period_s)[0] @ ext["lidar"]
             scan = render_lidar(
-                caster, self.config.lidar, frame.lidar_pose, lighting, rng, t_w_l_end=frame.lidar_pose_end
+                caster,
+                self.config.lidar,
+                frame.lidar_pose,
+                lighting,
+                rng,
+                t_w_l_end=frame.lidar_pose_end,
+                ambient=self.panoramic_ambient,
             )
             frame.lidar_points, frame.lidar_object_id, frame.lidar_ambient = scan.points, scan.object_id, scan.ambient
         if "radar" in sensors:

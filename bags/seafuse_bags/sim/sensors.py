@@ -299,8 +299,8 @@ class LidarScan:
     """[N] structured LIDAR_DTYPE (lidar frame), valid returns only."""
     object_id: np.ndarray
     """[N] object id per point (-1 background)."""
-    ambient: np.ndarray
-    """[rings x columns] uint16 panoramic ambient (near-IR) image."""
+    ambient: np.ndarray | None
+    """[rings x columns] uint16 panoramic ambient (near-IR) image (None when not requested)."""
 
 
 def render_lidar(
@@ -311,12 +311,14 @@ def render_lidar(
     rng: np.random.Generator,
     *,
     t_w_l_end: np.ndarray | None = None,
+    ambient: bool = True,
 ) -> LidarScan:
     """Spin the LiDAR once, starting at world pose t_w_l.
 
     With t_w_l_end (the pose one scan period later) every column fires from the pose interpolated
     at its time, so the points (in the sensor frame at their own time t, not deskewed) carry the
     motion distortion of a real spinning LiDAR; the scene itself is frozen during the sweep.
+    ambient=False skips the panoramic ambient image (scenes with a pinhole ambient view).
     """
     dirs_grid, _ = lidar_directions(cfg)
     dirs_l = dirs_grid.reshape(-1, 3)
@@ -340,8 +342,10 @@ def render_lidar(
     pts["intensity"] = (1000.0 * mats.table("nir")[mat] * cos_inc)[keep]
     pts["ring"] = ring[keep]
     pts["t"] = (col[keep] / cfg.columns * cfg.scan_period_s).astype(np.float32)
-    ambient = to_mono16(nir_radiance(hits, lighting), cfg.ambient_noise_std, rng).reshape(cfg.rings, cfg.columns)
-    return LidarScan(pts, hits.object_id[keep].astype(np.int32), ambient)
+    image = None
+    if ambient:
+        image = to_mono16(nir_radiance(hits, lighting), cfg.ambient_noise_std, rng).reshape(cfg.rings, cfg.columns)
+    return LidarScan(pts, hits.object_id[keep].astype(np.int32), image)
 
 
 __all__ = [

@@ -106,6 +106,7 @@ class TidalFlatScene(SimScene):
     """UAV over a tidal flat; the terrain is centred on the map origin."""
 
     name = "tidal_flat"
+    panoramic_ambient = False
 
     def __init__(self, config: TidalFlatConfig | None = None, seed: int = 0) -> None:
         super().__init__(config or TidalFlatConfig(), seed)
