@@ -11,10 +11,11 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 
-from tests.helpers import PYTHON, spin_until, start_process
+from tests.helpers import PYTHON, ROOT, spin_until, start_process
 
 
 def write_suite(tmp_path: Path, nodes: dict, **top) -> Path:
@@ -187,3 +188,32 @@ def test_required_node_ending_shuts_the_suite_down(tmp_path):
     assert "shutting down (required node main ended)" in out
     assert "[sleeper] bye" in out
     assert re.search(r"sleeper +ok .*stopped, exit code 0", out), out
+
+
+# -- a shipped suite with the real nodes -----------------------------------------------------------
+# Process mode with all four real nodes is covered by tests/test_interop.py's suite fixture; here the
+# UAV suite's three nodes (icp, matcher, torch-heavy recon) share one process and one executor.
+# (suite_usv.yaml also needs the detector checkpoint, not in the tree yet: add it here once it is.)
+@pytest.mark.parametrize("mode", [["--single-process"]], ids=["single_process"])
+@pytest.mark.parametrize("name", ["suite_uav.yaml"])
+def test_shipped_suite_starts_all_nodes_and_stops_cleanly(ros_node, name, mode):
+    from seafuse_bags.launcher.command import import_node_class
+    from seafuse_bags.launcher.suite import load_suite
+
+    node, executor = ros_node
+    suite = load_suite(ROOT / "ros_ws" / "config" / name)
+    expected = {import_node_class(spec.node_class).NODE_NAME for spec in suite.nodes}
+    seen: set[str] = set()
+    node.create_subscription(
+        DiagnosticArray, "/diagnostics", lambda m: seen.update(s.hardware_id for s in m.status), 10
+    )
+    launch = LaunchProcess(suite.source, *mode)
+    try:
+        # Stop waiting as soon as a node (or the single process) has ended: that is the failure.
+        trouble = lambda: launch.proc.poll() is not None or "ended unexpectedly" in launch.output  # noqa: E731
+        spin_until(executor, lambda: expected <= seen or trouble(), 120.0)
+        assert expected <= seen and not trouble(), (sorted(seen), launch.output)
+    finally:
+        code = launch.stop(signal.SIGINT, timeout_s=90.0)
+    assert code == 0, launch.output
+    assert "Traceback" not in launch.output

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -44,9 +45,11 @@ def run_classes(classes: list[type], *, ros_args: list[str], threads: int = 0) -
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as exc:
-        name = getattr(cls, "NODE_NAME", getattr(cls, "__name__", "?"))
-        print(f"[{name}] invalid parameters: {exc}", file=sys.stderr)
+        print(f"[{_name(cls)}] invalid parameters: {exc}", file=sys.stderr)
         code = 2
+    except Exception:  # plugin boundary: any node failing to start must stop them all cleanly
+        print(f"[{_name(cls)}] failed:\n{traceback.format_exc()}", file=sys.stderr)
+        code = 1
     finally:
         for node in reversed(nodes):
             close = getattr(node, "close", None)
@@ -55,6 +58,10 @@ def run_classes(classes: list[type], *, ros_args: list[str], threads: int = 0) -
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def _name(cls) -> str:
+    return getattr(cls, "NODE_NAME", getattr(cls, "__name__", "?"))
 
 
 def main(argv: list[str] | None = None) -> int:
