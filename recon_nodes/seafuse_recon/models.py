@@ -73,7 +73,8 @@ class HashModel(nn.Module):
         )
         geo = torch.zeros(flat.shape[0], dtype=x.dtype).index_put((sel,), out.geometry).reshape(t.shape)
         if self.is_sdf:
-            alpha = sdf_alpha(geo, self.field.log_s.exp())
+            # s is in units of 1 / box size, so the same init works for a 5 m and a 150 m scene.
+            alpha = sdf_alpha(geo / self.field.extent, self.field.log_s.exp())
         else:
             alpha = density_alpha(geo, t)
         alpha = alpha * (mask[:, :-1] & mask[:, 1:])

@@ -1,0 +1,196 @@
+"""`make bench-recon`: held-out PSNR/SSIM vs training time, rays/s, depth error, mesh Chamfer-L1,
+ablation (density / +SDF / +LiDAR / full), pose recovery from injected noise, peak RSS; baseline:
+vanilla PE NeRF (8 x 256, coarse + fine) in the same harness and budget.
+
+    python -m seafuse_recon.bench [--budgets 30,120,600] [--ablation-budget 30] [--quick] [--out F]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from seafuse_bags.config import from_flat
+from seafuse_recon.cameras import relative_pose_error, se3_exp
+from seafuse_recon.config import PRESETS, ReconConfig
+from seafuse_recon.data import Frame
+from seafuse_recon.metrics import chamfer_l1, sample_mesh
+from seafuse_recon.trainer import Trainer
+
+ROOT = Path(__file__).resolve().parents[2]
+BAGS = ROOT / "bags" / "data"
+MAIN = {"field.mode": "density", "loss.depth_weight": 0.1, "field.ambient_head": False}
+
+
+def config(values: dict, threads: int) -> ReconConfig:
+    return from_flat(ReconConfig, {**values, "threads": threads})
+
+
+def load_scene(name: str, tmp: Path):
+    if name == "synthetic":
+        from seafuse_recon.data import load_transforms
+        from seafuse_recon.synthetic import write_dataset
+
+        folder = write_dataset(tmp / "synthetic", num_frames=32, width=160, height=120)
+        train, test = load_transforms(folder)
+        return train, test, folder / "scene_mesh.ply"
+    from seafuse_recon.ros.bag_data import load_bag
+
+    train, test = load_bag(BAGS / name, ambient=name == "tidal_flat")
+    return train, test, BAGS / name / "scene_mesh.ply"
+
+
+def run(train, test, values, *, budgets, threads, model="hash", eval_frames=2) -> tuple[Trainer, list[dict]]:
+    """Train for max(budgets) seconds, evaluating held-out views as each budget passes."""
+    trainer = Trainer.from_frames(config(values, threads), train, model=model)
+    rows = []
+
+    def evaluate(t):
+        ev = trainer.evaluate(test, max_frames=eval_frames)
+        rows.append({"budget_s": t, "psnr": ev.psnr, "ssim": ev.ssim, "depth_error_m": ev.depth_error_m,
+                     "steps": trainer.step_count, "rays_per_second": trainer.rays_per_second})  # fmt: skip
+        print(f"    {model:7s} t={t:5.0f}s steps={trainer.step_count:5d} PSNR={ev.psnr:6.2f} SSIM={ev.ssim:.3f} "
+              f"depth={ev.depth_error_m:6.2f} m rays/s={trainer.rays_per_second:7.0f}", flush=True)  # fmt: skip
+
+    trainer.fit(seconds=max(budgets), checkpoints=budgets, on_checkpoint=evaluate)
+    return trainer, rows
+
+
+def mesh_chamfer(trainer, mesh_path: Path) -> dict:
+    """Chamfer-L1 of the extracted mesh vs the GT mesh, both restricted to space the cameras see."""
+    import open3d as o3d
+
+    from seafuse_recon.exporter import _seen, extract_mesh
+
+    verts, faces = extract_mesh(trainer)
+    gt = o3d.io.read_triangle_mesh(str(mesh_path))
+    gt_pts = sample_mesh(np.asarray(gt.vertices), np.asarray(gt.triangles), 60000)
+    gt_pts = gt_pts[_seen(trainer, gt_pts)]
+    box = trainer.model_aabb.double().numpy()
+    gt_pts = gt_pts[((gt_pts >= box[0]) & (gt_pts <= box[1])).all(axis=1)]
+    pred = sample_mesh(verts, faces, 30000) if len(faces) else np.zeros((0, 3))
+    extent = float(np.ptp(gt_pts, axis=0).max()) if len(gt_pts) else float("nan")
+    cd = chamfer_l1(pred, gt_pts)
+    return {"chamfer_l1_m": cd, "extent_m": extent, "chamfer_pct_extent": 100 * cd / extent, "faces": len(faces)}
+
+
+def perturb(frames: list[Frame], *, rot_deg: float, trans_frac: float, seed: int) -> list[Frame]:
+    """Copy of the frames with poses perturbed by rot_deg (random axis) and trans_frac of the
+    mean viewing distance; the clean pose stays in gt_c2w."""
+    rng = np.random.default_rng(seed)
+    depths = [float(np.median(f.depth[f.depth > 0])) for f in frames if f.depth is not None and (f.depth > 0).any()]
+    scale = trans_frac * (np.mean(depths) if depths else 1.0)
+    out = []
+    for f in frames:
+        if f.modality != "rgb":
+            continue
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        t = rng.normal(size=3)
+        t = t / np.linalg.norm(t) * scale
+        xi = torch.tensor(np.r_[t, axis * np.radians(rot_deg)][None])
+        noisy = f.c2w @ se3_exp(xi)[0].numpy()
+        out.append(
+            Frame(image=f.image, intrinsics=f.intrinsics, c2w=noisy, depth=f.depth, gt_c2w=f.c2w, stamp_ns=f.stamp_ns)
+        )
+    return out
+
+
+def pose_recovery(train, *, budget, threads) -> dict:
+    noisy = perturb(train, rot_deg=1.0, trans_frac=0.02, seed=0)
+    gt = np.stack([f.gt_c2w for f in noisy])
+    before = relative_pose_error(np.stack([f.c2w for f in noisy]), gt)
+    values = {**MAIN, "pose.refine": True, "loss.chamfer_weight": 0.05}
+    trainer = Trainer.from_frames(config(values, threads), noisy)
+    trainer.fit(seconds=budget)
+    after = relative_pose_error(np.stack([trainer.frame_pose(s) for s in sorted(trainer.frames)]), gt)
+    return {"rpe_rot_deg_before": before[0], "rpe_trans_m_before": before[1], "rpe_rot_deg_after": after[0],
+            "rpe_trans_m_after": after[1], "budget_s": budget, "steps": trainer.step_count}  # fmt: skip
+
+
+def keyframe_memory(train) -> dict:
+    """Bytes of 200 keyframes of this scene's size in the pixel store (measured, not estimated)."""
+    from seafuse_recon.data import PixelStore
+
+    rgb = [f for f in train if f.modality == "rgb"]
+    frames = [rgb[i % len(rgb)] for i in range(200)]
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    store = PixelStore(frames)
+    return {"keyframes": 200, "buffer_bytes": store.nbytes, "peak_rss_growth_bytes": 1024 * max(
+        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0, 0)}  # fmt: skip
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--budgets", default="30,120", help="comma-separated training budgets, seconds")
+    parser.add_argument("--ablation-budget", type=float, default=30.0)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--scenes", default="tidal_flat,underwater,synthetic")
+    parser.add_argument("--quick", action="store_true", help="tiny budgets (smoke run of the harness)")
+    parser.add_argument("--out", default=str(ROOT / "out" / "bench_recon.json"))
+    args = parser.parse_args(argv)
+    budgets = [5.0] if args.quick else [float(b) for b in args.budgets.split(",")]
+    ab_budget = 5.0 if args.quick else args.ablation_budget
+    torch.set_num_threads(args.threads)
+    report: dict = {"threads": args.threads, "budgets_s": budgets, "device": "cpu", "scenes": {}}
+    t_start = time.time()
+    with tempfile.TemporaryDirectory() as tmp:
+        for scene in args.scenes.split(","):
+            train, test, mesh = load_scene(scene, Path(tmp))
+            h, w = test[0].size
+            print(f"== {scene}: {len([f for f in train if f.modality == 'rgb'])} train / {len(test)} test views "
+                  f"at {w} x {h}", flush=True)  # fmt: skip
+            entry: dict = {"resolution": f"{w}x{h}", "train_views": len(train), "test_views": len(test)}
+            main_values = {**MAIN, "field.water": scene == "underwater"}
+            scene_budgets = budgets if scene == "tidal_flat" else [min(budgets)]
+            _, entry["hash"] = run(train, test, main_values, budgets=scene_budgets, threads=args.threads)
+            if scene == "tidal_flat":
+                _, entry["vanilla"] = run(train, test, {}, budgets=scene_budgets, threads=args.threads, model="vanilla")
+                entry["ablation"] = {}
+                for name in ("density", "sdf", "sdf_lidar", "full"):
+                    print(f"  ablation {name}", flush=True)
+                    values = {**PRESETS[name]}
+                    abl, rows = run(train, test, values, budgets=[ab_budget], threads=args.threads)
+                    entry["ablation"][name] = rows[-1]
+                    if name == "sdf_lidar":
+                        entry["mesh"] = mesh_chamfer(abl, mesh)
+                        print(f"    mesh {entry['mesh']}", flush=True)
+                print("  pose recovery", flush=True)
+                entry["pose"] = pose_recovery(train, budget=ab_budget, threads=args.threads)
+                print(f"    {entry['pose']}", flush=True)
+                entry["memory_200_keyframes"] = keyframe_memory(train)
+            report["scenes"][scene] = entry
+    report["peak_rss_bytes"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    report["wall_s"] = time.time() - t_start
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(report, indent=2, default=float))
+    print_table(report)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def print_table(report: dict) -> None:
+    print("\nscene        model    budget  PSNR   SSIM   depth_err  rays/s   (ratio PSNR vs vanilla)")
+    for scene, e in report["scenes"].items():
+        van = {r["budget_s"]: r for r in e.get("vanilla", [])}
+        for model in ("hash", "vanilla"):
+            for r in e.get(model, []):
+                ratio = r["psnr"] / van[r["budget_s"]]["psnr"] if r["budget_s"] in van else float("nan")
+                print(f"{scene:12s} {model:8s} {r['budget_s']:6.0f} {r['psnr']:6.2f} {r['ssim']:6.3f} "
+                      f"{r['depth_error_m']:9.2f} {r['rays_per_second']:8.0f}   {ratio:.2f}")  # fmt: skip
+        for name, r in e.get("ablation", {}).items():
+            print(
+                f"{scene:12s} abl:{name:9s} {r['budget_s']:3.0f} {r['psnr']:6.2f} {r['ssim']:6.3f} {r['depth_error_m']:9.2f}"
+            )
+    print(f"peak RSS {report['peak_rss_bytes'] / 2**20:.0f} MiB")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
