@@ -18,6 +18,8 @@ def ssim(pred: torch.Tensor, gt: torch.Tensor, *, window: int = 11, sigma: float
     x = pred.float().permute(2, 0, 1)[None]
     y = gt.float().permute(2, 0, 1)[None]
     c = x.shape[1]
+    # Small previews: shrink the window to fit (odd size).
+    window = min(window, (min(x.shape[2], x.shape[3]) - 1) // 2 * 2 + 1)
     g = torch.exp(-((torch.arange(window) - window // 2) ** 2) / (2 * sigma**2))
     g = g / g.sum()
     kernel = (g[:, None] * g[None, :]).expand(c, 1, window, window).contiguous()

@@ -1,0 +1,75 @@
+"""Incremental session: association by stamp, queued images, keyframe cap, reset, determinism."""
+
+import numpy as np
+import pytest
+
+from seafuse_bags.config import from_flat
+from seafuse_recon.config import ReconConfig
+from seafuse_recon.data import load_transforms
+from seafuse_recon.nodes.trainer_node import safe_output_path
+from seafuse_recon.session import ReconSession
+
+SMALL = {"batch_rays": 64, "sampler.num_samples": 12, "field.num_levels": 4, "field.log2_hashmap_size": 12,
+         "sampler.occupancy_resolution": 16, "frames.min_translation_m": 0.1, "frames.holdout_every": 4,
+         "frames.max_keyframes": 5, "frames.max_noise": 40.0, "threads": 1}  # fmt: skip
+
+
+def feed(session, frames, steps=2):
+    outcomes = []
+    for i, f in enumerate(frames):
+        stamp = (i + 1) * 500_000_000
+        h, w = f.size
+        # The image first: it waits for its CameraInfo and pose.
+        outcomes += session.add_image(stamp, f.image)
+        session.add_camera_info(stamp, f.intrinsics, (w, h))
+        session.add_pose(stamp, f.c2w)
+        for _, o in session.process_pending():
+            outcomes.append((stamp, o))
+            if o.keyframe:
+                session.train(steps)
+    return outcomes
+
+
+@pytest.fixture(scope="module")
+def frames(tiny_dataset):
+    train, _ = load_transforms(tiny_dataset, holdout_every=0)
+    return train
+
+
+def test_queued_images_become_keyframes_and_buffer_is_bounded(frames):
+    session = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, init_keyframes=2)
+    outcomes = feed(session, frames)
+    assert all(o.accepted for _, o in outcomes)
+    assert sum(o.keyframe for _, o in outcomes) == len(frames)
+    assert session.trainer is not None and session.trainer.step_count > 0
+    assert session.num_keyframes <= 5 and len(session.heldout) >= 1
+    assert session.buffer_bytes > 0
+    out = session.preview(scale=0.5)
+    assert out["rgb"].shape == (9, 12, 3) and np.isfinite(session.last_eval.psnr)
+
+
+def test_missing_pose_is_rejected_and_backwards_stamp_resets(frames):
+    session = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, pending_timeout_s=0.5)
+    f = frames[0]
+    h, w = f.size
+    session.add_camera_info(1_000_000_000, f.intrinsics, (w, h))
+    assert session.add_image(1_000_000_000, f.image) == []
+    resolved = session.add_image(3_000_000_000, f.image)
+    assert [o.reason for _, o in resolved] == ["no_pose"] and session.frames_rejected == 1
+    assert session.check_stamp(3_000_000_000)
+    assert not session.check_stamp(1_000_000_000) and session.resets == 1 and not session.pending_images
+
+
+def test_lockstep_feeding_is_deterministic(frames):
+    renders = []
+    for _ in range(2):
+        session = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, init_keyframes=2)
+        feed(session, frames[:5], steps=3)
+        renders.append(session.preview(scale=1.0)["rgb"])
+    assert np.array_equal(renders[0], renders[1])
+
+
+def test_output_paths_cannot_escape(tmp_path):
+    assert safe_output_path(str(tmp_path), "mesh.ply") == (tmp_path / "mesh.ply").resolve()
+    with pytest.raises(ValueError, match="escapes"):
+        safe_output_path(str(tmp_path), "../outside.ply")
