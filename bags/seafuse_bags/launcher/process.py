@@ -34,8 +34,13 @@ class LineSink:
 
     def write(self, prefix: str, line: str) -> None:
         with self._lock:
-            self.stream.write(f"{prefix}{line.rstrip()}\n")
-            self.stream.flush()
+            try:
+                self.stream.write(f"{prefix}{line.rstrip()}\n")
+                self.stream.flush()
+            except (BrokenPipeError, ValueError):
+                # Reader gone (`| head`) or stream closed: keep draining the children's pipes so
+                # they never block on a full pipe, and drop the text.
+                pass
 
 
 def describe_exit(code: int | None) -> str:
