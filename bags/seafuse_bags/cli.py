@@ -20,7 +20,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "detect": ("seafuse_fusion.detector.cli", "RCF-Free BEV detection: evaluate, train"),
     "icp": ("seafuse_fusion.icp.cli", "point cloud registration and odometry"),
     "launch": ("seafuse_bags.launch", "start a suite of nodes from a YAML file"),
-    "demo": ("seafuse_bags.demo", "run the end-to-end demo and write a report"),
+    "demo": ("seafuse_fusion.suite.demo", "run the end-to-end demo and write a report"),
 }
 
 

@@ -1,0 +1,1 @@
+"""The whole suite: demo, end-to-end evaluation of recorded node outputs, visual report."""

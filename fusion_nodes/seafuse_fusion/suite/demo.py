@@ -1,0 +1,101 @@
+"""`seafuse demo` / `make demo`: the suite's main job, end to end.
+
+For each shipped bag (harbor, tidal_flat): start all four nodes as separate processes (the
+`seafuse launch` process manager, suite ros_ws/config/suite_demo.yaml), record every output topic
+to an MCAP bag, play the bag in lockstep, then evaluate the recorded outputs against the bag's
+ground truth and write out/demo/report.html with its PNGs. Ends with a summary table.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from seafuse_bags.paths import OUTPUT_ROOT_ENV
+
+ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
+LOCKSTEP_NODES = ("/recon_trainer", "/cross_modal_matcher", "/bev_detector", "/icp_aligner")
+OUTPUT_REGEX = r"^/(recon|matcher|detector|icp)/"
+SUMMARY = [
+    ("detector", "map_bev50", "mAP_BEV@0.5 %"),
+    ("detector", "miou_bev", "mIoU_BEV %"),
+    ("matcher", "pck5", "PCK@5 %"),
+    ("matcher", "ok_ratio", "homography ok ratio"),
+    ("icp", "ate_rmse_m", "ICP ATE RMSE m"),
+    ("icp", "drift_pct", "ICP drift % of path"),
+    ("recon", "heldout_psnr", "recon held-out PSNR dB"),
+    ("recon", "mesh_triangles", "recon mesh triangles"),
+]
+
+
+def add_parser(parser) -> None:
+    parser.add_argument("--out", default=str(ROOT / "out" / "demo"), help="report directory (default out/demo)")
+    parser.add_argument("--scenes", default="harbor,tidal_flat", help="comma-separated shipped bags to replay")
+    parser.add_argument("--suite", default=str(ROOT / "ros_ws" / "config" / "suite_demo.yaml"), help="suite file")
+    parser.set_defaults(func=run)
+
+
+def _replay(scene: str, suite, out_dir: Path):
+    from seafuse_bags.ros.replay import replay_through_suite
+
+    output_bag = out_dir / f"{scene}_outputs"
+    if output_bag.exists():
+        shutil.rmtree(output_bag)
+    print(f"demo: replaying bags/data/{scene} through {len(suite.nodes)} nodes in lockstep ...", flush=True)
+    return replay_through_suite(
+        ROOT / "bags" / "data" / scene,
+        suite,
+        output_bag,
+        record_regex=OUTPUT_REGEX,
+        lockstep=True,
+        lockstep_nodes=LOCKSTEP_NODES,
+        log_dir=out_dir / "logs" / scene,
+    )
+
+
+def _print_summary(results: dict, replays: dict) -> None:
+    scenes = list(results)
+    print()
+    print(f"{'metric':<26}" + "".join(f"{s:>14}" for s in scenes))
+    for node, key, label in SUMMARY:
+        cells = []
+        for s in scenes:
+            value = results[s][node]["metrics"].get(key)
+            cells.append("-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.3g}")
+        print(f"{label:<26}" + "".join(f"{c:>14}" for c in cells))
+    print(f"{'replay wall time s':<26}" + "".join(f"{replays[s].wall_s:>14.1f}" for s in scenes))
+    print(
+        f"{'inputs sent / acks missing':<26}"
+        + "".join(f"{f'{replays[s].play.sent}/{replays[s].play.acks_missing}':>14}" for s in scenes)
+    )
+
+
+def run(args) -> int:
+    from seafuse_bags.launcher import load_suite
+    from seafuse_fusion.suite.report import evaluate_scene, write_html
+
+    out_dir = Path(args.out).resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault(OUTPUT_ROOT_ENV, str(out_dir))
+    suite = load_suite(args.suite)
+    started = time.monotonic()
+    results, replays = {}, {}
+    for scene in [s for s in args.scenes.split(",") if s]:
+        replays[scene] = _replay(scene, suite, out_dir)
+        if replays[scene].launcher_exit != 0:
+            print(replays[scene].log[-4000:], file=sys.stderr)
+        results[scene] = evaluate_scene(scene, ROOT / "bags" / "data" / scene, replays[scene].output_bag, out_dir)
+    header = {
+        "scenes": ", ".join(results),
+        "wall time s": f"{time.monotonic() - started:.0f}",
+        "suite": Path(args.suite).name,
+    }
+    report = write_html(results, out_dir, header)
+    _print_summary(results, replays)
+    ok = all(r.launcher_exit == 0 and r.play.acks_missing == 0 for r in replays.values())
+    print(f"\ndemo: report {report} ({'all nodes ran cleanly' if ok else 'SOME NODES FAILED: see logs'})")
+    return 0 if ok else 1

@@ -1,0 +1,119 @@
+"""End-to-end metrics of recorded node outputs against a bag's ground truth (no ROS runtime).
+
+Each function takes decoded messages (see outputs.read_topics) and returns a flat dict of
+numbers plus the arrays the figures need. The metric definitions are the packages' own
+(detector BevEvaluator, matcher PCK), so the demo and the benchmarks agree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from seafuse_fusion.detector.config import CLASSES, GridConfig
+from seafuse_fusion.detector.metrics import BevEvaluator
+from seafuse_fusion.detector.types import Boxes
+from seafuse_fusion.matcher.geometry import pck
+from seafuse_fusion.suite.outputs import by_stamp, pose_matrix, stamp_ns
+
+
+def boxes_from_msg(msg, classes: tuple[str, ...] = CLASSES) -> Boxes:
+    """Decoded BevBoxArray -> Boxes (labels mapped onto the detector's class list)."""
+    keep = [b for b in msg.boxes if b.label in classes]
+    if not keep:
+        return Boxes()
+    return Boxes(
+        centers=np.array([[b.center.x, b.center.y, b.center.z] for b in keep], np.float32),
+        sizes=np.array([[b.size.x, b.size.y, b.size.z] for b in keep], np.float32),
+        yaw=np.array([b.yaw for b in keep], np.float32),
+        class_id=np.array([classes.index(b.label) for b in keep], np.int64),
+        score=np.array([b.score if b.score > 0 else 1.0 for b in keep], np.float32),
+        velocity=np.array([[b.velocity.x, b.velocity.y, b.velocity.z] for b in keep], np.float32),
+    )
+
+
+def detector_metrics(pred_msgs: list, gt_msgs: list) -> dict:
+    """mAP_BEV@0.5 / mIoU_BEV of the node's boxes against /gt/boxes, frames paired by stamp."""
+    evaluator = BevEvaluator(classes=CLASSES, grid=GridConfig())
+    gt = by_stamp(gt_msgs)
+    best = (None, None, -1)
+    for msg in pred_msgs:
+        gt_msg = gt.get(stamp_ns(msg))
+        if gt_msg is None:
+            continue
+        p, g = boxes_from_msg(msg), boxes_from_msg(gt_msg)
+        evaluator.add(p, g)
+        if len(g) > best[2]:
+            best = (p, g, len(g))
+    res = evaluator.result()
+    return {
+        "map_bev50": res["map_bev50"],
+        "miou_bev": res["miou_bev"],
+        "frames": res["frames"],
+        "camera_only_frames": int(sum(bool(m.camera_only) for m in pred_msgs)),
+        "example": (best[0], best[1]),
+    }
+
+
+def _relative_positions(poses: list[np.ndarray]) -> np.ndarray:
+    first_inv = np.linalg.inv(poses[0])
+    return np.array([(first_inv @ p)[:3, 3] for p in poses])
+
+
+def trajectory_metrics(odom_msgs: list, gt_msgs: list) -> dict:
+    """ATE RMSE and end-point drift (% of path length) of /icp/odom vs /gt/odom, both expressed
+    relative to their first pose (the odometry starts at its own origin)."""
+    gt = by_stamp(gt_msgs)
+    pairs = [(pose_matrix(m.pose.pose), pose_matrix(gt[stamp_ns(m)].pose.pose)) for m in odom_msgs if stamp_ns(m) in gt]
+    if len(pairs) < 2:
+        return {"frames": len(pairs), "ate_rmse_m": float("nan"), "drift_pct": float("nan"), "path_m": 0.0}
+    est = _relative_positions([p for p, _ in pairs])
+    ref = _relative_positions([g for _, g in pairs])
+    err = np.linalg.norm(est - ref, axis=1)
+    path = float(np.sum(np.linalg.norm(np.diff(ref, axis=0), axis=1)))
+    return {
+        "frames": len(pairs),
+        "ate_rmse_m": float(np.sqrt(np.mean(err**2))),
+        "final_error_m": float(err[-1]),
+        "path_m": path,
+        "drift_pct": float(100.0 * err[-1] / path) if path > 0 else float("nan"),
+        "est_xy": est[:, :2],
+        "ref_xy": ref[:, :2],
+    }
+
+
+def matcher_metrics(hom_msgs: list, gt_msgs: list, *, size0: tuple[int, int], size1: tuple[int, int]) -> dict:
+    """Mean PCK@1/3/5 % of /matcher/homography vs /gt/homography (failed fits score 0)."""
+    gt = by_stamp(gt_msgs)
+    scores, ok = [], 0
+    for msg in hom_msgs:
+        gt_msg = gt.get(stamp_ns(msg))
+        if gt_msg is None:
+            continue
+        h_gt = np.asarray(gt_msg.h, np.float64).reshape(3, 3)
+        h_pred = np.asarray(msg.h, np.float64).reshape(3, 3) if msg.status == 0 else None
+        ok += msg.status == 0
+        scores.append(pck(h_pred, h_gt, size0=size0, size1=size1))
+    if not scores:
+        return {"pairs": 0, "pck1": 0.0, "pck3": 0.0, "pck5": 0.0, "ok_ratio": 0.0}
+    out = {k: float(np.mean([s[k] for s in scores])) for k in ("pck1", "pck3", "pck5")}
+    out.update(pairs=len(scores), ok_ratio=ok / len(scores))
+    return out
+
+
+def recon_metrics(status_msgs: list) -> dict:
+    """PSNR curve and final numbers from /recon/status."""
+    if not status_msgs:
+        return {"reports": 0, "heldout_psnr": float("nan")}
+    t0 = stamp_ns(status_msgs[0])
+    curve = np.array([[(stamp_ns(m) - t0) / 1e9, m.iteration, m.heldout_psnr] for m in status_msgs], np.float64)
+    finite = curve[np.isfinite(curve[:, 2])]
+    last = status_msgs[-1]
+    return {
+        "reports": len(status_msgs),
+        "iterations": int(last.iteration),
+        "keyframes": int(last.num_keyframes),
+        "heldout_psnr": float(finite[-1, 2]) if len(finite) else float("nan"),
+        "best_psnr": float(finite[:, 2].max()) if len(finite) else float("nan"),
+        "rss_mb": float(last.rss_bytes) / 2**20,
+        "curve": curve,
+    }

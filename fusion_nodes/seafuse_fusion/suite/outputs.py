@@ -1,0 +1,63 @@
+"""Read recorded bags into plain Python (no ROS runtime): decoded with the rosbags typestore."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from seafuse_bags import transforms
+from seafuse_bags.bagio import BagReader, typestore
+
+
+def stamp_ns(msg) -> int:
+    """Header stamp of a decoded message (0 without a header)."""
+    header = getattr(msg, "header", None)
+    if header is None:
+        return 0
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def read_topics(bag_dir: str | Path, topics: list[str]) -> dict[str, list]:
+    """{topic: [decoded messages in log order]} for the topics present in the bag."""
+    store = typestore()
+    out: dict[str, list] = defaultdict(list)
+    with BagReader(bag_dir) as reader:
+        wanted = [t for t in topics if t in reader.topics]
+        for m in reader.messages(wanted):
+            out[m.topic].append(store.deserialize_cdr(m.data, m.msgtype))
+    return dict(out)
+
+
+def by_stamp(messages: list) -> dict[int, object]:
+    """{header stamp: last message with that stamp}."""
+    return {stamp_ns(m): m for m in messages}
+
+
+def image_array(msg) -> np.ndarray:
+    """Decoded sensor_msgs/Image -> ndarray (rgb8/bgr8/mono8/mono16/32FC1)."""
+    dtype = {"mono16": np.uint16, "16UC1": np.uint16, "32FC1": np.float32}.get(msg.encoding, np.uint8)
+    channels = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4}.get(msg.encoding, 1)
+    row = msg.width * channels * np.dtype(dtype).itemsize
+    raw = np.asarray(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)[:, :row]
+    arr = np.ascontiguousarray(raw).view(dtype).reshape(msg.height, msg.width, channels)
+    if msg.encoding == "bgr8":
+        arr = arr[:, :, ::-1]
+    return arr[:, :, 0] if channels == 1 else arr[:, :, :3]
+
+
+def cloud_xyz(msg) -> np.ndarray:
+    """Decoded PointCloud2 -> [N x 3] float64 of its finite x, y, z."""
+    offsets = {f.name: f.offset for f in msg.fields}
+    if not {"x", "y", "z"} <= set(offsets):
+        return np.zeros((0, 3))
+    n = msg.width * msg.height
+    raw = np.asarray(msg.data, dtype=np.uint8).reshape(n, msg.point_step)
+    xyz = np.stack([raw[:, offsets[c] : offsets[c] + 4].copy().view("<f4")[:, 0] for c in "xyz"], axis=1)
+    return xyz[np.isfinite(xyz).all(axis=1)].astype(np.float64)
+
+
+def pose_matrix(pose) -> np.ndarray:
+    """Decoded geometry_msgs/Pose -> 4x4."""
+    return transforms.pose_matrix(pose.position, pose.orientation)

@@ -1,0 +1,148 @@
+"""Evaluate one replayed scene (recorded outputs vs the input bag's ground truth), draw its
+figures and write the HTML report. No ROS runtime: bags are decoded with the rosbags typestore."""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from seafuse_fusion.suite import evaluate, figures
+from seafuse_fusion.suite.outputs import by_stamp, cloud_xyz, image_array, read_topics, stamp_ns
+
+OUTPUT_TOPICS = [
+    "/recon/status", "/recon/preview/image", "/recon/preview/depth", "/recon/mesh", "/recon/cloud",
+    "/matcher/homography", "/matcher/overlay", "/detector/boxes", "/icp/odom", "/icp/local_map",
+    "/icp/registered_scan", "/icp/registration",
+]  # fmt: skip
+GT_TOPICS = ["/gt/boxes", "/gt/odom", "/gt/homography", "/camera/image_raw", "/lidar/ambient"]
+
+
+def _last(msgs: dict, topic: str):
+    return msgs[topic][-1] if msgs.get(topic) else None
+
+
+def _recon_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
+    metrics = evaluate.recon_metrics(out.get("/recon/status", []))
+    figs = []
+    if metrics.get("reports"):
+        figs.append(
+            figures.psnr_curve(metrics.pop("curve"), fig_dir / f"{scene}_recon_psnr.png", f"{scene}: held-out PSNR")
+        )
+    preview = _last(out, "/recon/preview/image")
+    if preview is not None:
+        gt = by_stamp(inp.get("/camera/image_raw", [])).get(stamp_ns(preview))
+        images, titles = [image_array(preview)], ["NeRF render (held-out view)"]
+        if gt is not None:
+            images.insert(0, image_array(gt))
+            titles.insert(0, "camera (ground truth)")
+        depth = _last(out, "/recon/preview/depth")
+        if depth is not None:
+            images.append(image_array(depth))
+            titles.append("rendered depth")
+        figs.append(figures.side_by_side(images, titles, fig_dir / f"{scene}_recon_render.png"))
+    mesh = _last(out, "/recon/mesh")
+    if mesh is not None and len(mesh.points):
+        verts = np.array([[p.x, p.y, p.z] for p in mesh.points])
+        figs.append(figures.mesh_view(verts, fig_dir / f"{scene}_recon_mesh.png", f"{scene}: reconstructed mesh"))
+        metrics["mesh_triangles"] = len(verts) // 3
+    cloud = _last(out, "/recon/cloud")
+    metrics["cloud_points"] = len(cloud_xyz(cloud)) if cloud is not None else 0
+    return {"metrics": metrics, "figures": figs}
+
+
+def _matcher_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
+    cams, ambs = inp.get("/camera/image_raw", []), inp.get("/lidar/ambient", [])
+    if not (cams and ambs and inp.get("/gt/homography")):
+        metrics = {"pairs": len(out.get("/matcher/homography", [])), "note": "no ground-truth homography in this bag"}
+    else:
+        size0, size1 = (cams[0].width, cams[0].height), (ambs[0].width, ambs[0].height)
+        metrics = evaluate.matcher_metrics(
+            out.get("/matcher/homography", []), inp["/gt/homography"], size0=size0, size1=size1
+        )
+    figs = []
+    overlay = _last(out, "/matcher/overlay")
+    if overlay is not None:
+        title = f"matches (PCK@5% {metrics['pck5']:.1f})" if "pck5" in metrics else "matches"
+        figs.append(figures.side_by_side([image_array(overlay)], [title], fig_dir / f"{scene}_matcher_overlay.png"))
+    return {"metrics": metrics, "figures": figs}
+
+
+def _detector_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
+    if not inp.get("/gt/boxes"):
+        return {
+            "metrics": {"frames": len(out.get("/detector/boxes", [])), "note": "no ground-truth boxes"},
+            "figures": [],
+        }
+    metrics = evaluate.detector_metrics(out.get("/detector/boxes", []), inp["/gt/boxes"])
+    pred, gt = metrics.pop("example")
+    title = f"{scene}: BEV boxes (mAP@0.5 {metrics['map_bev50']:.1f})"
+    return {"metrics": metrics, "figures": [figures.bev_boxes(pred, gt, fig_dir / f"{scene}_detector_bev.png", title)]}
+
+
+def _icp_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
+    metrics = evaluate.trajectory_metrics(out.get("/icp/odom", []), inp.get("/gt/odom", []))
+    figs = []
+    if "est_xy" in metrics:
+        title = f"{scene}: odometry (drift {metrics['drift_pct']:.2f} %)"
+        figs.append(
+            figures.trajectory(metrics.pop("est_xy"), metrics.pop("ref_xy"), fig_dir / f"{scene}_icp_traj.png", title)
+        )
+    local_map, scan = _last(out, "/icp/local_map"), _last(out, "/icp/registered_scan")
+    if local_map is not None and scan is not None:
+        figs.append(
+            figures.registration_overlay(
+                cloud_xyz(local_map), cloud_xyz(scan), fig_dir / f"{scene}_icp_overlay.png", f"{scene}: scan on map"
+            )
+        )
+    regs = out.get("/icp/registration", [])
+    if regs:
+        metrics["mean_fitness"] = float(np.mean([r.fitness for r in regs]))
+        metrics["degenerate_frames"] = int(sum(bool(r.degenerate) for r in regs))
+    return {"metrics": metrics, "figures": figs}
+
+
+SECTIONS = {"recon": _recon_section, "matcher": _matcher_section, "detector": _detector_section, "icp": _icp_section}
+
+
+def evaluate_scene(scene: str, input_bag: Path, output_bag: Path, fig_dir: Path) -> dict:
+    """{node: {"metrics": {...}, "figures": [png names]}} for one replayed scene."""
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    out = read_topics(output_bag, OUTPUT_TOPICS)
+    inp = read_topics(input_bag, GT_TOPICS)
+    return {node: section(out, inp, fig_dir, scene) for node, section in SECTIONS.items()}
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else f"{value:.3g}" if abs(value) < 1000 else f"{value:.0f}"
+    return str(value)
+
+
+def write_html(results: dict, out_dir: Path, header: dict) -> Path:
+    """results: {scene: {node: {"metrics", "figures"}}} -> out_dir/report.html (+ report.json)."""
+    parts = [
+        "<html><head><meta charset='utf-8'><title>SeaFuse demo report</title>",
+        "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}img{max-width:48%;margin:4px}"
+        "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px}</style></head><body>",
+        "<h1>SeaFuse demo report</h1>",
+        "<p>" + html.escape(", ".join(f"{k}: {v}" for k, v in header.items())) + "</p>",
+    ]
+    for scene, nodes in results.items():
+        parts.append(f"<h2>{html.escape(scene)}</h2>")
+        for node, section in nodes.items():
+            rows = "".join(
+                f"<tr><td>{html.escape(k)}</td><td>{html.escape(_fmt(v))}</td></tr>"
+                for k, v in section["metrics"].items()
+            )
+            parts.append(f"<h3>{node}</h3><table>{rows}</table>")
+            parts.extend(f"<img src='{html.escape(f)}'>" for f in section["figures"])
+    parts.append("</body></html>")
+    path = out_dir / "report.html"
+    path.write_text("\n".join(parts))
+    plain = {s: {n: sec["metrics"] for n, sec in nodes.items()} for s, nodes in results.items()}
+    (out_dir / "report.json").write_text(json.dumps({"header": header, "results": plain}, indent=2, default=float))
+    return path
