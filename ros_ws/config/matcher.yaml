@@ -7,10 +7,10 @@ cross_modal_matcher:
     publish_overlay: false          # /matcher/overlay: side-by-side matches, inliers green
     saturated_fraction: 0.5         # reject images with more pixels than this at the dtype maximum
     matching.checkpoint: ""         # empty = shipped seafuse_fusion/matcher/checkpoints/matcher.pt
-    matching.max_side: 384          # images resized so the longer side is this (px, multiple of 16)
+    matching.max_side: 256          # images resized so the longer side is this (px, multiple of 16)
     matching.max_keypoints: 768
     matching.rotations: [0, 90, 180, 270]   # in-plane rotations of the ambient image tried
-    matching.match_threshold: 0.02
+    matching.match_threshold: 0.0   # minimum dual-softmax probability of a mutual-nearest match
     matching.semantic: trained      # trained | none | plain_cnn (ablation)
     matching.threads: 2
     matching.homography.threshold_px: 4.0

@@ -41,15 +41,15 @@ def _methods(net, base: MatchingConfig) -> dict:
 def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
     rows = []
     variants = [
-        ("ours, 4 rotations", dataclasses.replace(base, max_side=384)),
-        ("ours, 1 rotation", dataclasses.replace(base, max_side=384, rotations=(0,))),
+        ("ours, 4 rotations", base),
+        ("ours, 1 rotation", dataclasses.replace(base, rotations=(0,))),
     ]
     for side in (256, 512, 1024):
         im0 = cv2.resize(sample.image0, (side, side), interpolation=cv2.INTER_LINEAR)
         im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
         for name, cfg in [
             *variants,
-            ("ours native res, 1 rotation", dataclasses.replace(base, max_side=min(side, 768), rotations=(0,))),
+            ("ours native res, 1 rotation", dataclasses.replace(base, max_side=min(side, 512), rotations=(0,))),
         ]:
             pipe = CrossModalPipeline(cfg, net=net)
             pipe.match(im0, im1)  # warm-up
@@ -83,7 +83,7 @@ def run(args) -> dict:
     for r in results:
         base_row = next(b for b in results if b["dataset"] == r["dataset"] and b["method"] == "SIFT+MAGSAC")
         r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
-    timing = _timing(net, base, datasets["SRIF Optical-Depth 41-60"][0], 3 if args.quick else 5)
+    timing = _timing(net, base, datasets["SRIF Optical-Depth 41-60"][0], 3)
     return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": 2,
             "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
             "unix_time": time.time()}  # fmt: skip

@@ -55,6 +55,8 @@ class TrainConfig:
     """SRIF sub-folders used."""
     sim_pairs: int = 0
     """Simulated tidal_flat pairs added to the training set (scene seeds 1000+, disjoint from the bench's)."""
+    init: str = ""
+    """Checkpoint to start from (fine-tuning / continuing a run); empty = random init."""
     save_every: int = 100
     """Write the checkpoint every this many steps (and at the end)."""
 
@@ -149,6 +151,8 @@ def train(cfg: TrainConfig, *, samples: list[PairSample], out: Path | None = Non
     torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
     net = MatcherNet(cfg.model)
+    if cfg.init:
+        net.load_state_dict(torch.load(cfg.init, map_location="cpu", weights_only=True)["model"])
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda s: 0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(s / cfg.steps, 1.0)))
@@ -196,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lr", type=float, default=TrainConfig.lr)
     p.add_argument("--seed", type=int, default=TrainConfig.seed)
     p.add_argument("--threads", type=int, default=TrainConfig.threads)
+    p.add_argument("--init", default="", help="start from this checkpoint")
     p.add_argument("--sim-pairs", type=int, default=TrainConfig.sim_pairs)
     p.add_argument("--srif-root", type=Path, default=SRIF_ROOT)
     p.add_argument("--out", type=Path, default=None)
@@ -208,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         threads=args.threads,
         sim_pairs=args.sim_pairs,
+        init=args.init,
     )
     train(cfg, samples=load_training_samples(cfg, args.srif_root), out=args.out)
     return 0

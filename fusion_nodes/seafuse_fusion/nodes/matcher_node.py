@@ -1,21 +1,145 @@
-"""Cross-modal matcher node (camera image vs LiDAR ambient image).
+"""Cross-modal matcher node: camera image vs LiDAR ambient image -> correspondences + homography.
 
-Foundation stub: starts, declares the common parameters, publishes /diagnostics and exits cleanly
-on SIGINT/SIGTERM. The algorithm is wired in by its own issue.
+Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp
+(`PairBuffer`), crop a panoramic ambient image to the camera sector, run
+`CrossModalPipeline.match`, publish seafuse_msgs/Correspondences, seafuse_msgs/Homography and
+(when `publish_overlay`) an rgb8 overlay with inliers in green.
 """
 
 from __future__ import annotations
 
 import sys
+import time
+from dataclasses import dataclass, field
 
+import numpy as np
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Image
+
+from seafuse_bags.config import require
+from seafuse_bags.ros.convert import ConversionError, array_to_image, image_to_array, make_header, ns_to_time, to_rgb
 from seafuse_bags.ros.node import SeaFuseNode, run_node
+from seafuse_fusion.matcher.frontend import (
+    PairBuffer,
+    PairingConfig,
+    PanoramaConfig,
+    StampedImage,
+    check_image,
+    crop_panorama,
+    draw_overlay,
+)
+from seafuse_fusion.matcher.geometry import FitStatus
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
+
+CAMERA_ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
+AMBIENT_ENCODINGS = ("mono16", "mono8", "16UC1")
+
+
+@dataclass
+class MatcherNodeConfig:
+    """Parameters of the cross-modal matcher node."""
+
+    camera_topic: str = "/camera/image_raw"
+    """Camera image input (image 0)."""
+    ambient_topic: str = "/lidar/ambient"
+    """LiDAR ambient image input (image 1)."""
+    publish_overlay: bool = False
+    """Publish /matcher/overlay (side-by-side matches, inliers green)."""
+    saturated_fraction: float = 0.5
+    """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
+    matching: MatchingConfig = field(default_factory=MatchingConfig)
+    pairing: PairingConfig = field(default_factory=PairingConfig)
+    panorama: PanoramaConfig = field(default_factory=PanoramaConfig)
+
+    def validate(self) -> None:
+        require(0 < self.saturated_fraction <= 1, "saturated_fraction must be in (0, 1]")
 
 
 class MatcherNode(SeaFuseNode):
     NODE_NAME = "cross_modal_matcher"
 
     def __init__(self) -> None:
-        super().__init__(self.NODE_NAME)
+        super().__init__(self.NODE_NAME, config_cls=MatcherNodeConfig)
+        cfg: MatcherNodeConfig = self.config
+        self.pipeline = CrossModalPipeline(cfg.matching)
+        self.pairs = PairBuffer(cfg.pairing)
+        from seafuse_msgs.msg import Correspondences, Homography
+
+        self._corr_type, self._hom_type = Correspondences, Homography
+        self.corr_pub = self.create_publisher(Correspondences, "/matcher/correspondences", 10)
+        self.hom_pub = self.create_publisher(Homography, "/matcher/homography", 10)
+        self.overlay_pub = self.create_publisher(Image, "/matcher/overlay", 2) if cfg.publish_overlay else None
+        self.create_subscription(Image, cfg.camera_topic, lambda m: self._on_image(0, m), qos_profile_sensor_data)
+        self.create_subscription(Image, cfg.ambient_topic, lambda m: self._on_image(1, m), qos_profile_sensor_data)
+
+    def on_time_jump(self, topic: str, stamp_ns: int) -> None:
+        self.pairs.reset()
+
+    def _decode(self, stream: int, msg: Image, topic: str, stamp_ns: int) -> np.ndarray | None:
+        allowed = CAMERA_ENCODINGS if stream == 0 else AMBIENT_ENCODINGS
+        if msg.encoding not in allowed:
+            self.reject(topic, "wrong_encoding", f"{msg.encoding!r} not in {allowed}", stamp_ns=stamp_ns)
+            return None
+        try:
+            array = image_to_array(msg)
+            if stream == 0:
+                array = to_rgb(array, msg.encoding)
+        except ConversionError as exc:
+            self.reject(topic, "size_mismatch", str(exc), stamp_ns=stamp_ns)
+            return None
+        reason = check_image(array, saturated_fraction=self.config.saturated_fraction)
+        if reason is not None:
+            self.reject(topic, reason, f"{msg.width}x{msg.height} {msg.encoding}", stamp_ns=stamp_ns)
+            return None
+        return array
+
+    def _on_image(self, stream: int, msg: Image) -> None:
+        topic = self.config.camera_topic if stream == 0 else self.config.ambient_topic
+        stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        self.diag.received(topic)
+        start = time.monotonic()
+        array = self._decode(stream, msg, topic, stamp_ns)
+        if array is None:
+            return
+        pair, dropped = self.pairs.push(stream, StampedImage(stamp_ns, topic, array, msg.header.frame_id))
+        for item in dropped:
+            self.diag.rejected(item.topic, "stale")  # already acked on arrival
+        if pair is not None:
+            self._process(*pair)
+        self.diag.accepted(topic, time.monotonic() - start)
+        self.ack(topic, stamp_ns)
+
+    def _process(self, cam: StampedImage, amb: StampedImage) -> None:
+        ambient, col0 = crop_panorama(amb.image, self.config.panorama)
+        res = self.pipeline.match(cam.image, ambient)
+        kpts1 = res.kpts1 + np.array([col0, 0], np.float32)
+        if col0:  # back to panorama columns (wrapping)
+            kpts1[:, 0] %= amb.image.shape[1]
+        fit = res.homography
+        header = make_header(cam.stamp_ns, cam.frame_id)
+        corr = self._corr_type(
+            header=header, stamp_1=ns_to_time(amb.stamp_ns), frame_id_1=amb.frame_id,
+            width_0=cam.image.shape[1], height_0=cam.image.shape[0],
+            width_1=amb.image.shape[1], height_1=amb.image.shape[0],
+            keypoints_0=res.kpts0.reshape(-1).astype(np.float32).tolist(),
+            keypoints_1=kpts1.reshape(-1).astype(np.float32).tolist(),
+            scores=res.scores.astype(np.float32).tolist(), inliers=fit.inliers.astype(bool).tolist(),
+        )  # fmt: skip
+        H = fit.H
+        if fit.status == FitStatus.OK and col0:
+            H = np.array([[1, 0, col0], [0, 1, 0], [0, 0, 1.0]]) @ H  # crop pixels -> panorama pixels
+        hom = self._hom_type(
+            header=header, stamp_1=ns_to_time(amb.stamp_ns), frame_id_1=amb.frame_id, status=int(fit.status),
+            h=[float(v) for v in H.reshape(-1)], num_matches=fit.num_matches, num_inliers=fit.num_inliers,
+            inlier_ratio=float(fit.inlier_ratio), reprojection_rmse_px=float(fit.reprojection_rmse_px),
+        )  # fmt: skip
+        self.publish_counted(self.corr_pub, corr)
+        self.publish_counted(self.hom_pub, hom)
+        self.diag.set_value("last_status", fit.status.name.lower())
+        self.diag.set_value("last_match_ms", f"{res.ms:.1f}")
+        if self.overlay_pub is not None:
+            canvas = draw_overlay(cam.image, ambient, res.kpts0, res.kpts1, fit.inliers)
+            self.publish_counted(self.overlay_pub, array_to_image(canvas, encoding="rgb8", header=header))
 
 
 def main(args=None) -> int:

@@ -65,3 +65,22 @@ def test_rot90_matrix_maps_rotated_pixels_back():
             for x in range(rot.shape[1]):
                 ox, oy, _ = M @ [x, y, 1]
                 assert img[int(oy), int(ox)] == rot[y, x]
+
+
+def test_batchnorm_fusion_keeps_outputs():
+    from seafuse_fusion.matcher.pipeline import fuse_batchnorm
+
+    torch.manual_seed(0)
+    net = MatcherNet(ModelConfig(layers=1))
+    net.train()
+    with torch.no_grad():
+        net.features(torch.randn(4, 1, 64, 64))  # populate BN running stats
+    net.eval()
+    x = torch.randn(1, 1, 64, 96)
+    with torch.no_grad():
+        ref = net.features(x)
+        import copy
+
+        fused = fuse_batchnorm(copy.deepcopy(net)).features(x)
+    for key in ("desc", "score", "sem"):
+        torch.testing.assert_close(fused[key], ref[key], atol=1e-4, rtol=1e-4)
