@@ -47,10 +47,10 @@ bench-icp: setup
 	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.icp.bench
 
 bench-suite: setup
-	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.bench_suite
+	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.ros.bench_suite
 
 soak: setup
-	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.soak
+	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.ros.soak
 
 clean:
 	rm -rf ros_ws/build ros_ws/install ros_ws/log

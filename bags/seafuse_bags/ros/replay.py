@@ -18,6 +18,7 @@ import rclpy
 
 from seafuse_bags.launcher import Suite
 from seafuse_bags.launcher.manager import Launcher
+from seafuse_bags.ros.monitor import SuiteMonitor
 from seafuse_bags.ros.player import BagPlayer, PlayStats
 from seafuse_bags.ros.recorder import BagRecorder
 
@@ -35,6 +36,8 @@ class ReplayResult:
     wall_s: float = 0.0
     log: str = ""
     """The nodes' prefixed log lines."""
+    monitor: SuiteMonitor | None = None
+    """Last /diagnostics per node and per-process CPU/RSS/fd/thread samples."""
 
 
 def replay_through_suite(
@@ -51,6 +54,8 @@ def replay_through_suite(
     ack_timeout_s: float = 60.0,
     discovery_timeout_s: float = 90.0,
     log_dir: str | Path | None = None,
+    loop: bool = False,
+    max_loops: int | None = None,
 ) -> ReplayResult:
     """Play `bag_dir` through `suite`, recording topics matching `record_regex` to `output_bag`.
 
@@ -70,9 +75,11 @@ def replay_through_suite(
     rclpy.init(context=context)
     recorder = BagRecorder(output_bag, regex=record_regex, compression=True, context=context)
     record_thread = threading.Thread(target=recorder.run, daemon=True)
+    monitor = SuiteMonitor(context=context)
     try:
         launch_thread.start()
         record_thread.start()
+        monitor.start(launcher)
         if expect_topics and not recorder.wait_until_subscribed(expect_topics, timeout_s=discovery_timeout_s):
             raise TimeoutError(f"output topics not discovered within {discovery_timeout_s} s: {expect_topics}")
         player = BagPlayer(
@@ -83,11 +90,14 @@ def replay_through_suite(
             ack_timeout_s=ack_timeout_s,
             discovery_timeout_s=discovery_timeout_s,
             wait_for_subscribers=True,
+            loop=loop,
+            max_loops=max_loops,
             context=context,
         )
         play_stats = player.run()
         time.sleep(settle_s)
     finally:
+        monitor.stop()
         recorder.stop()
         record_thread.join(timeout=30)
         launcher.request_stop("replay finished")
@@ -100,4 +110,5 @@ def replay_through_suite(
         launcher_exit=launch_code[0] if launch_code else 1,
         wall_s=time.monotonic() - started,
         log=log_stream.getvalue(),
+        monitor=monitor,
     )

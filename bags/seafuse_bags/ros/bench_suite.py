@@ -1,0 +1,106 @@
+"""`make bench-suite`: real-time replay of the harbor bag through the suite on 2 cores.
+
+Two runs in the same harness: the baseline (detector + matcher + ICP) and the same with the
+reconstruction trainer training continuously beside them. For each: real-time factor, per-node
+processing latency p50/p95 (from the nodes' /diagnostics), dropped inputs (1 - accepted / sent
+on each node's primary input), mean CPU and peak RSS per node process. Ratios compare the
+"+ trainer" run with the baseline (does the trainer starve the real-time nodes?).
+
+    python -m seafuse_bags.ros.bench_suite [--bag bags/data/harbor] [--rate 1.0] [--out out/bench_suite.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from seafuse_bags.launcher import load_suite
+from seafuse_bags.ros.replay import replay_through_suite
+
+ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
+# label -> (node name, primary input topic)
+NODES = {
+    "detector": ("bev_detector", "/radar/points"),
+    "matcher": ("cross_modal_matcher", "/camera/image_raw"),
+    "icp": ("icp_aligner", "/lidar/points"),
+    "recon": ("recon_trainer", "/camera/image_raw"),
+}
+TARGETS = {"dropped_pct": 5.0, "detector_p95_ms": 150.0, "icp_p95_ms": 100.0}
+
+
+def _node_row(label: str, result) -> dict:
+    name, topic = NODES[label]
+    diag = next((v for k, v in result.monitor.diagnostics.items() if k.endswith("/" + name)), {})
+    sent = result.play.per_topic.get(topic, 0)
+    accepted = int(diag.get(f"in {topic} accepted", 0))
+    samples = result.monitor.samples.get(label, [])
+    return {
+        "p50_ms": float(diag.get(f"in {topic} latency_ms.p50", "nan")),
+        "p95_ms": float(diag.get(f"in {topic} latency_ms.p95", "nan")),
+        "sent": sent,
+        "accepted": accepted,
+        "dropped_pct": 100.0 * (1.0 - accepted / sent) if sent else float("nan"),
+        "cpu_pct_mean": float(np.mean([s.cpu_pct for s in samples[1:]])) if len(samples) > 1 else float("nan"),
+        "rss_mb_peak": max((s.rss_mb for s in samples), default=float("nan")),
+    }
+
+
+def run_once(bag: Path, labels: list[str], rate: float, work: Path) -> dict:
+    suite = load_suite(ROOT / "ros_ws" / "config" / "suite_demo.yaml").select(labels)
+    for spec in suite.nodes:
+        if spec.label == "recon":
+            spec.parameters["steps_per_keyframe"] = 0  # continuous worker-thread training, as onboard
+    result = replay_through_suite(
+        bag,
+        suite,
+        work / ("out_" + "_".join(labels)),
+        record_regex=r"^/(detector|matcher|icp|recon)/",
+        lockstep=False,
+        rate=rate,
+    )
+    rtf = result.play.bag_span_s / result.play.wall_s if result.play.wall_s else float("nan")
+    return {"rtf": rtf, "wall_s": result.play.wall_s, "nodes": {label: _node_row(label, result) for label in labels}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--bag", default=str(ROOT / "bags" / "data" / "harbor"))
+    parser.add_argument("--rate", type=float, default=1.0)
+    parser.add_argument("--out", default=str(ROOT / "out" / "bench_suite.json"))
+    args = parser.parse_args(argv)
+    work = Path(tempfile.mkdtemp(prefix="seafuse_bench_suite_"))
+    try:
+        runs = {
+            "baseline": run_once(Path(args.bag), ["detector", "matcher", "icp"], args.rate, work),
+            "with_trainer": run_once(Path(args.bag), ["detector", "matcher", "icp", "recon"], args.rate, work),
+        }
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    base, full = runs["baseline"]["nodes"], runs["with_trainer"]["nodes"]
+    ratios = {f"{n}_p95_ratio": full[n]["p95_ms"] / base[n]["p95_ms"] for n in base if base[n]["p95_ms"] > 0}
+    print(
+        f"bag {args.bag} at rate {args.rate}; real-time factor baseline {runs['baseline']['rtf']:.2f}, with trainer {runs['with_trainer']['rtf']:.2f}"
+    )
+    print(
+        f"{'run':<13}{'node':<10}{'p50 ms':>9}{'p95 ms':>9}{'sent':>6}{'acc':>6}{'drop %':>8}{'CPU %':>8}{'RSS MB':>9}"
+    )
+    for run_name, run in runs.items():
+        for label, row in run["nodes"].items():
+            print(f"{run_name:<13}{label:<10}{row['p50_ms']:>9.1f}{row['p95_ms']:>9.1f}{row['sent']:>6}{row['accepted']:>6}"
+                  f"{row['dropped_pct']:>8.1f}{row['cpu_pct_mean']:>8.0f}{row['rss_mb_peak']:>9.0f}")  # fmt: skip
+    print("p95 with trainer / baseline: " + ", ".join(f"{k} {v:.2f}" for k, v in ratios.items()))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps({"runs": runs, "ratios": ratios, "targets": TARGETS}, indent=2))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
