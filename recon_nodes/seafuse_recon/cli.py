@@ -22,7 +22,10 @@ def _overrides(pairs: list[str]) -> dict[str, object]:
         name, sep, raw = pair.partition("=")
         if not sep:
             raise ConfigError(f"--set expects name=value, got {pair!r}")
-        out[name.strip()] = json.loads(raw) if raw[:1] in "[{0123456789-.tfn" and raw not in ("nan",) else raw
+        try:
+            out[name.strip()] = json.loads(raw)
+        except ValueError:  # a bare word: a string value (e.g. field.mode=sdf)
+            out[name.strip()] = raw
     return out
 
 
