@@ -10,9 +10,10 @@ cross_modal_matcher:
     matching.max_side: 256          # images resized so the longer side is this (px, multiple of 16)
     matching.max_keypoints: 768
     matching.rotations: [0, 90, 180, 270]   # in-plane rotations of the ambient image tried
+    matching.rotation_candidates: 0   # 0 = run matcher + fit on every rotation (a raw-descriptor pre-selection of N is cheaper but less reliable)
     matching.match_threshold: 0.0   # minimum dual-softmax probability of a mutual-nearest match
     matching.semantic: trained      # trained | none | plain_cnn (ablation)
-    matching.threads: 2
+    matching.threads: 1             # 1 beats 2 on a shared CPU (OpenMP barrier stalls)
     matching.homography.threshold_px: 4.0
     matching.homography.min_matches: 12
     matching.homography.min_inliers: 10

@@ -11,12 +11,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
-import torch
 
 from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
@@ -41,15 +41,17 @@ def _methods(net, base: MatchingConfig) -> dict:
 def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
     rows = []
     variants = [
-        ("ours, 4 rotations", base),
-        ("ours, 1 rotation", dataclasses.replace(base, rotations=(0,))),
+        ("ours, 4 rotations, 1 thread", base),
+        ("ours, 4 rotations, 2 threads", dataclasses.replace(base, threads=2)),
+        ("ours, 1 rotation, 1 thread", dataclasses.replace(base, rotations=(0,))),
+        ("ours, 4 rot. preselect 2, 1 thr", dataclasses.replace(base, rotation_candidates=2)),
     ]
     for side in (256, 512, 1024):
         im0 = cv2.resize(sample.image0, (side, side), interpolation=cv2.INTER_LINEAR)
         im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
         for name, cfg in [
             *variants,
-            ("ours native res, 1 rotation", dataclasses.replace(base, max_side=min(side, 512), rotations=(0,))),
+            ("ours native res, 1 rot, 1 thr", dataclasses.replace(base, max_side=min(side, 512), rotations=(0,))),
         ]:
             pipe = CrossModalPipeline(cfg, net=net)
             pipe.match(im0, im1)  # warm-up
@@ -62,7 +64,6 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
 
 
 def run(args) -> dict:
-    torch.set_num_threads(2)
     net = load_net(args.checkpoint) if args.checkpoint else load_net()
     base = MatchingConfig(checkpoint=args.checkpoint or "")
     methods = _methods(net, base)
@@ -84,7 +85,7 @@ def run(args) -> dict:
         base_row = next(b for b in results if b["dataset"] == r["dataset"] and b["method"] == "SIFT+MAGSAC")
         r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
     timing = _timing(net, base, datasets["SRIF Optical-Depth 41-60"][0], 3)
-    return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": 2,
+    return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": base.threads, "load_average": os.getloadavg(),
             "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
             "unix_time": time.time()}  # fmt: skip
 

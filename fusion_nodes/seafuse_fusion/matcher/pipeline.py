@@ -62,15 +62,15 @@ class MatchingConfig:
     """Keypoints kept per image (highest reliability scores)."""
     rotations: tuple[int, ...] = (0, 90, 180, 270)
     """In-plane rotations of image 1 tried, degrees (multiples of 90); the best fit wins."""
-    rotation_candidates: int = 2
+    rotation_candidates: int = 0
     """The attention matcher and fit run only on this many rotations, those with the most mutual
     nearest neighbours of the raw local descriptors (cheap pre-selection); 0 = all rotations."""
     match_threshold: float = 0.0
     """Minimum dual-softmax probability of a mutual-nearest match."""
     semantic: Literal["trained", "none", "plain_cnn"] = "trained"
     """Candidate source: trained semantic net, none (local descriptors), or an untrained plain CNN."""
-    threads: int = 2
-    """torch intra-op threads."""
+    threads: int = 1
+    """torch intra-op threads (1 is much faster than 2 when other jobs share the cores: OpenMP barriers)."""
     seed: int = 0
     """Seed of the robust estimator (and of the plain-CNN ablation weights)."""
     homography: HomographyConfig = field(default_factory=HomographyConfig)
