@@ -9,7 +9,7 @@ cross_modal_matcher:
     matching.checkpoint: ""         # empty = shipped seafuse_fusion/matcher/checkpoints/matcher.pt
     matching.max_side: 256          # images resized so the longer side is this (px, multiple of 16)
     matching.max_keypoints: 768
-    matching.rotations: [0, 90, 180, 270]   # in-plane rotations of the ambient image tried
+    matching.rotations: [0]         # rigid mount: rotation known from the extrinsic guess; [0, 90, 180, 270] if unknown
     matching.rotation_candidates: 0   # 0 = run matcher + fit on every rotation (a raw-descriptor pre-selection of N is cheaper but less reliable)
     matching.match_threshold: 0.0   # minimum dual-softmax probability of a mutual-nearest match
     matching.semantic: trained      # trained | none | plain_cnn (ablation)
