@@ -18,7 +18,12 @@ from pathlib import Path
 from seafuse_bags.paths import OUTPUT_ROOT_ENV
 
 ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
-LOCKSTEP_NODES = ("/recon_trainer", "/cross_modal_matcher", "/bev_detector", "/icp_aligner")
+NODE_NAMES = {
+    "icp": "/icp_aligner",
+    "matcher": "/cross_modal_matcher",
+    "detector": "/bev_detector",
+    "recon": "/recon_trainer",
+}
 OUTPUT_REGEX = r"^/(recon|matcher|detector|icp)/"
 SUMMARY = [
     ("detector", "map_bev50", "mAP_BEV@0.5 %"),
@@ -36,6 +41,7 @@ def add_parser(parser) -> None:
     parser.add_argument("--out", default=str(ROOT / "out" / "demo"), help="report directory (default out/demo)")
     parser.add_argument("--scenes", default="harbor,tidal_flat", help="comma-separated shipped bags to replay")
     parser.add_argument("--suite", default=str(ROOT / "ros_ws" / "config" / "suite_demo.yaml"), help="suite file")
+    parser.add_argument("--nodes", default="", help="comma-separated suite labels to run (default: all)")
     parser.set_defaults(func=run)
 
 
@@ -52,7 +58,7 @@ def _replay(scene: str, suite, out_dir: Path):
         output_bag,
         record_regex=OUTPUT_REGEX,
         lockstep=True,
-        lockstep_nodes=LOCKSTEP_NODES,
+        lockstep_nodes=tuple(NODE_NAMES[n.label] for n in suite.nodes if n.label in NODE_NAMES),
         log_dir=out_dir / "logs" / scene,
     )
 
@@ -82,6 +88,8 @@ def run(args) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault(OUTPUT_ROOT_ENV, str(out_dir))
     suite = load_suite(args.suite)
+    if args.nodes:
+        suite = suite.select(args.nodes.split(","))
     started = time.monotonic()
     results, replays = {}, {}
     for scene in [s for s in args.scenes.split(",") if s]:
