@@ -31,7 +31,10 @@ DEFAULT_OUT = Path(__file__).resolve().parents[3] / "out" / "bench_detector.json
 def row(name: str, res: dict, base: dict) -> str:
     ratio = res["map_bev50"] / base["map_bev50"] if base["map_bev50"] > 0 else float("inf")
     ap = " ".join(f"{k}={v:5.1f}" for k, v in res["ap_per_class"].items())
-    return f"{name:<34} {res['map_bev50']:6.1f} {ratio:7.2f}x {res['miou_bev']:7.1f} {res['ms_per_frame']:8.1f}   {ap}"
+    return (
+        f"{name:<36} {res['map_bev50']:6.1f} {ratio:7.2f}x {res['miou_bev']:7.1f} {res.get('map_bev25', float('nan')):6.1f} "
+        f"{res['ms_per_frame']:8.1f}   {ap}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -49,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     models = {"RCF-Free (full)": model}
     for path in sorted(ABLATIONS.glob("*.pt")):
         models[f"ablation: {path.stem}"] = load_checkpoint(path)[0]
-    lines = [f"{'method':<34} {'mAP50':>6} {'vs radar':>8} {'mIoU':>7} {'ms/frame':>8}   AP per class"]
+    lines = [f"{'method':<36} {'mAP50':>6} {'vs radar':>8} {'mIoU':>7} {'mAP25':>6} {'ms/frame':>8}   AP50 per class"]
     results["methods"] = {"radar_dbscan": base}
     lines.append(row("baseline: radar DBSCAN + box fit", base, base))
     late = evaluate_baseline("late_fusion_projection", cfg, frames)

@@ -91,7 +91,8 @@ def run_train(args) -> int:
         paths = generate_split(split, scenes_arg or scenes, args.frames_per_scene or frames, cfg=cfg, root=root)
         splits[split] = load_frames(paths)
     print(f"training on {len(splits['train'])} frames, validating on {len(splits['val'])}")
-    _, hist = train(splits["train"], splits["val"], cfg=cfg, tcfg=tcfg, out=Path(args.out))
+    # Every other validation frame: the per-epoch check stays cheap inside the time budget.
+    _, hist = train(splits["train"], splits["val"][::2], cfg=cfg, tcfg=tcfg, out=Path(args.out))
     print(
         f"done: {hist['minutes']:.1f} min, last val mAP_BEV@0.5 {hist['val_map'][-1] if hist['val_map'] else float('nan'):.1f}"
     )

@@ -52,6 +52,7 @@ def evaluate_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, e
     """mAP_BEV@0.5 / mIoU_BEV of the model on frames; also ms_per_frame (batch 1 timing on the first 20)."""
     model.eval()
     ev = BevEvaluator(cfg.classes, cfg.grid, cfg.model.nominal_hfov_deg, miou_score=cfg.post.score_threshold)
+    ev25 = BevEvaluator(cfg.classes, cfg.grid, cfg.model.nominal_hfov_deg, iou_threshold=0.25)
     for start in range(0, len(frames), batch_size):
         chunk = frames[start : start + batch_size]
         if empty_radar:
@@ -64,7 +65,9 @@ def evaluate_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, e
         head = model(img, ras_t if model.radar is not None else None)["head"]
         for f, pred in zip(chunk, postprocess(head, cfg, score_threshold=score_threshold)):
             ev.add(pred, gt_boxes(f["boxes"]))
+            ev25.add(pred, gt_boxes(f["boxes"]))
     res = ev.result()
+    res["map_bev25"] = ev25.result()["map_bev50"]  # same AP, looser IoU 0.25 (localisation diagnostic)
     res["ms_per_frame"] = time_model(model, cfg, frames[:20], empty_radar=empty_radar)
     return res
 
@@ -87,6 +90,7 @@ def evaluate_baseline(name: str, cfg: DetectorConfig, frames: list[dict]) -> dic
     radar = RadarClusterBaseline()
     late = ProjectionLateFusion(radar)
     ev = BevEvaluator(cfg.classes, cfg.grid, cfg.model.nominal_hfov_deg, miou_score=0.3)
+    ev25 = BevEvaluator(cfg.classes, cfg.grid, cfg.model.nominal_hfov_deg, iou_threshold=0.25)
     times = []
     for f in frames:
         t0 = time.perf_counter()
@@ -96,6 +100,8 @@ def evaluate_baseline(name: str, cfg: DetectorConfig, frames: list[dict]) -> dic
             pred = late.detect(f["radar"], f["image"], f["camera_k"], f["ext_camera"], f["ext_radar"])
         times.append(1000 * (time.perf_counter() - t0))
         ev.add(pred, gt_boxes(f["boxes"]))
+        ev25.add(pred, gt_boxes(f["boxes"]))
     res = ev.result()
+    res["map_bev25"] = ev25.result()["map_bev50"]
     res["ms_per_frame"] = float(np.median(times)) if times else 0.0
     return res

@@ -76,19 +76,23 @@ def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, *, max_keep: int = 1000) -> np.ndarray:
-    """Indices of boxes kept by greedy rotated NMS, by descending score."""
+    """Indices of boxes kept by greedy rotated NMS, by descending score.
+
+    IoUs are computed lazily (each kept box against the boxes still alive), not as a full matrix.
+    """
     order = np.argsort(-np.asarray(scores), kind="stable")
-    boxes = np.asarray(boxes, np.float64).reshape(-1, 5)
-    iou = iou_matrix(boxes[order], boxes[order])
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 5)[order]
+    alive = np.ones(len(order), bool)
     keep: list[int] = []
-    suppressed = np.zeros(len(order), bool)
     for k in range(len(order)):
-        if suppressed[k]:
+        if not alive[k]:
             continue
         keep.append(int(order[k]))
         if len(keep) >= max_keep:
             break
-        suppressed |= iou[k] > iou_threshold
+        rest = np.nonzero(alive[k + 1 :])[0] + k + 1
+        if len(rest):
+            alive[rest[iou_matrix(boxes[k : k + 1], boxes[rest])[0] > iou_threshold]] = False
     return np.asarray(keep, np.int64)
 
 

@@ -1,21 +1,234 @@
-"""RCF-Free radar-camera BEV detector node.
+"""RCF-Free radar-camera BEV detector node (thin: messages -> seafuse_fusion.detector -> messages).
 
-Foundation stub: starts, declares the common parameters, publishes /diagnostics and exits cleanly
-on SIGINT/SIGTERM. The algorithm is wired in by its own issue.
+Subscribes /camera/image_raw (rgb8/bgr8) and /radar/points (x, y, z, doppler, rcs); pairs them by
+stamp (|dt| <= pair_max_dt_s); publishes /detector/boxes (BevBoxArray), /detector/markers
+(MarkerArray: boxes + class/score labels) and, if publish_bev_image, /detector/bev_image.
+An empty radar cloud, or no radar within radar_wait_s of an image, gives camera-only output
+(BevBoxArray.camera_only, diagnostics key camera_only_frames). Rejected (counted, acked): NaN/Inf
+radar points, clouds without the radar fields, zero-size or unsupported images, radar whose
+stamp matches no pending image (stamp_mismatch).
 """
 
 from __future__ import annotations
 
 import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
 
+import numpy as np
+from geometry_msgs.msg import Point, Vector3
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from seafuse_bags.config import require
+from seafuse_bags.ros.convert import ConversionError, image_to_array, make_header, pointcloud2_to_array, time_to_ns
 from seafuse_bags.ros.node import SeaFuseNode, run_node
+from seafuse_fusion.detector.infer import DEFAULT_CHECKPOINT, Detector
+from seafuse_fusion.detector.types import Boxes
+
+RADAR_FIELDS = ("x", "y", "z", "doppler", "rcs")
+CLASS_COLOURS = ((1.0, 0.3, 0.1), (1.0, 0.85, 0.0), (0.2, 0.9, 0.4), (0.6, 0.6, 1.0))
+
+
+@dataclass
+class DetectorNodeConfig:
+    """Parameters of the detector node."""
+
+    checkpoint: str = ""
+    """Checkpoint (.pt); empty = the shipped seafuse_fusion/detector/checkpoints/rcf_free.pt."""
+    score_threshold: float = 0.3
+    """Minimum published box score."""
+    pair_max_dt_s: float = 0.05
+    """Largest camera-radar stamp difference of a pair, seconds."""
+    radar_wait_s: float = 0.3
+    """Wall time an image waits for its radar frame before it is processed camera-only, seconds."""
+    publish_bev_image: bool = False
+    """Publish /detector/bev_image (BEV-Point raster with the boxes drawn)."""
+    frame_id: str = "base_link"
+    """Frame of the published boxes."""
+    threads: int = 2
+    """torch intra-op threads."""
+
+    def validate(self) -> None:
+        require(0.0 <= self.score_threshold <= 1.0, "score_threshold must be in [0, 1]")
+        require(self.pair_max_dt_s >= 0.0, "pair_max_dt_s must be >= 0")
+        require(self.radar_wait_s > 0.0, "radar_wait_s must be > 0")
+        require(self.threads >= 1, "threads must be >= 1")
+
+
+def boxes_to_msg(boxes: Boxes, labels: tuple[str, ...], *, stamp_ns: int, frame_id: str, camera_only: bool):
+    from seafuse_msgs.msg import BevBox, BevBoxArray
+
+    out = BevBoxArray(header=make_header(stamp_ns, frame_id), camera_only=bool(camera_only))
+    for i in range(len(boxes)):
+        c, s, v = boxes.centers[i], boxes.sizes[i], boxes.velocity[i]
+        cid = int(boxes.class_id[i])
+        out.boxes.append(
+            BevBox(
+                center=Point(x=float(c[0]), y=float(c[1]), z=float(c[2])),
+                size=Vector3(x=float(s[0]), y=float(s[1]), z=float(s[2])),
+                yaw=float(np.arctan2(np.sin(boxes.yaw[i]), np.cos(boxes.yaw[i]))),
+                velocity=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])),
+                class_id=cid,
+                label=labels[cid] if cid < len(labels) else str(cid),
+                score=float(boxes.score[i]),
+            )
+        )
+    return out
+
+
+def msg_to_boxes(msg) -> Boxes:
+    """BevBoxArray -> Boxes."""
+    b = msg.boxes
+    return Boxes(
+        centers=np.array([[x.center.x, x.center.y, x.center.z] for x in b], np.float32).reshape(-1, 3),
+        sizes=np.array([[x.size.x, x.size.y, x.size.z] for x in b], np.float32).reshape(-1, 3),
+        yaw=np.array([x.yaw for x in b], np.float32),
+        class_id=np.array([x.class_id for x in b], np.int64),
+        score=np.array([x.score for x in b], np.float32),
+        velocity=np.array([[x.velocity.x, x.velocity.y, x.velocity.z] for x in b], np.float32).reshape(-1, 3),
+    )
+
+
+def markers_msg(boxes_msg) -> MarkerArray:
+    """Line-strip box outlines and text labels ('boat 0.87') for RViz / Foxglove."""
+    out = MarkerArray(markers=[Marker(header=boxes_msg.header, action=Marker.DELETEALL)])
+    for i, b in enumerate(boxes_msg.boxes):
+        r, g, bl = CLASS_COLOURS[b.class_id % len(CLASS_COLOURS)]
+        colour = ColorRGBA(r=r, g=g, b=bl, a=1.0)
+        c, s = np.cos(b.yaw), np.sin(b.yaw)
+        hl, hw = b.size.x / 2, b.size.y / 2
+        pts = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw), (hl, hw)]
+        line = Marker(
+            header=boxes_msg.header, ns="boxes", id=i, type=Marker.LINE_STRIP, action=Marker.ADD, color=colour
+        )
+        line.scale.x = 0.15
+        line.pose.orientation.w = 1.0
+        line.points = [Point(x=b.center.x + c * u - s * v, y=b.center.y + s * u + c * v, z=b.center.z) for u, v in pts]
+        text = Marker(header=boxes_msg.header, ns="labels", id=i, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD,
+                      color=colour, text=f"{b.label} {b.score:.2f}")  # fmt: skip
+        text.scale.z = 1.0
+        text.pose.position = Point(x=b.center.x, y=b.center.y, z=b.center.z + b.size.z / 2 + 1.0)
+        text.pose.orientation.w = 1.0
+        out.markers += [line, text]
+    return out
 
 
 class DetectorNode(SeaFuseNode):
     NODE_NAME = "bev_detector"
 
     def __init__(self) -> None:
-        super().__init__(self.NODE_NAME)
+        super().__init__(self.NODE_NAME, config_cls=DetectorNodeConfig)
+        import torch
+
+        torch.set_num_threads(self.config.threads)
+        path = Path(self.config.checkpoint) if self.config.checkpoint else DEFAULT_CHECKPOINT
+        self.detector = Detector.from_checkpoint(path, post={"score_threshold": self.config.score_threshold})
+        self.get_logger().info(f"loaded detector checkpoint {path}")
+        self.pending_image: tuple[int, np.ndarray, float] | None = None  # stamp, rgb, arrival (monotonic)
+        self.pending_radar: tuple[int, np.ndarray] | None = None
+        self.camera_only_frames = 0
+        self.pub_boxes = self.create_publisher(_box_array_type(), "/detector/boxes", 10)
+        self.pub_markers = self.create_publisher(MarkerArray, "/detector/markers", 10)
+        self.pub_bev = self.create_publisher(Image, "/detector/bev_image", 2) if self.config.publish_bev_image else None
+        self.create_subscription(Image, "/camera/image_raw", self.on_image, qos_profile_sensor_data)
+        self.create_subscription(PointCloud2, "/radar/points", self.on_radar, qos_profile_sensor_data)
+        self.create_timer(0.05, self.on_timer)
+
+    def on_time_jump(self, topic: str, stamp_ns: int) -> None:
+        self.pending_image, self.pending_radar = None, None
+
+    # -- inputs ----------------------------------------------------------------------------------
+    def on_image(self, msg: Image) -> None:
+        topic, stamp = "/camera/image_raw", time_to_ns(msg.header.stamp)
+        self.diag.received(topic)
+        try:
+            rgb = image_to_array(msg)
+        except ConversionError as exc:
+            return self.reject(topic, "bad_image", str(exc), stamp_ns=stamp)
+        if msg.encoding not in ("rgb8", "bgr8") or rgb.ndim != 3:
+            return self.reject(topic, "bad_encoding", f"need rgb8/bgr8, got {msg.encoding}", stamp_ns=stamp)
+        rgb = rgb[:, :, ::-1] if msg.encoding == "bgr8" else rgb
+        if self.pending_image is not None:  # its radar never came
+            self.process(*self.pending_image[:2], None)
+        self.pending_image = (stamp, np.ascontiguousarray(rgb), time.monotonic())
+        self.diag.accepted(topic, 0.0)
+        if self.pending_radar is not None:
+            self.try_pair()
+        self.ack(topic, stamp)
+
+    def on_radar(self, msg: PointCloud2) -> None:
+        topic, stamp = "/radar/points", time_to_ns(msg.header.stamp)
+        self.diag.received(topic)
+        try:
+            cloud = pointcloud2_to_array(msg)
+        except ConversionError as exc:
+            return self.reject(topic, "bad_cloud", str(exc), stamp_ns=stamp)
+        missing = [f for f in RADAR_FIELDS if f not in (cloud.dtype.names or ())]
+        if missing:
+            return self.reject(topic, "missing_fields", f"radar cloud lacks {missing}", stamp_ns=stamp)
+        points = np.stack([cloud[f].astype(np.float32) for f in RADAR_FIELDS], axis=1)
+        if not np.isfinite(points).all():
+            return self.reject(
+                topic, "nan_points", f"{int((~np.isfinite(points)).any(1).sum())} non-finite points", stamp_ns=stamp
+            )
+        if self.pending_image is not None and abs(stamp - self.pending_image[0]) > self.config.pair_max_dt_s * 1e9:
+            dt = (stamp - self.pending_image[0]) / 1e9
+            return self.reject(topic, "stamp_mismatch", f"radar {dt:+.3f} s from the pending image", stamp_ns=stamp)
+        self.diag.accepted(topic, 0.0)
+        self.pending_radar = (stamp, points)
+        self.try_pair()
+        self.ack(topic, stamp)
+
+    def try_pair(self) -> None:
+        if self.pending_image is None or self.pending_radar is None:
+            return
+        img_stamp, rgb, _ = self.pending_image
+        rad_stamp, points = self.pending_radar
+        if abs(img_stamp - rad_stamp) > self.config.pair_max_dt_s * 1e9:
+            if rad_stamp < img_stamp:
+                self.pending_radar = None  # stale radar: an image for it never came
+            return
+        self.pending_image, self.pending_radar = None, None
+        self.process(img_stamp, rgb, points)
+
+    def on_timer(self) -> None:
+        if self.pending_image is not None and time.monotonic() - self.pending_image[2] > self.config.radar_wait_s:
+            stamp, rgb, _ = self.pending_image
+            self.pending_image = None
+            self.process(stamp, rgb, None)
+
+    # -- core call and outputs -------------------------------------------------------------------
+    def process(self, stamp_ns: int, rgb: np.ndarray, radar: np.ndarray | None) -> None:
+        t0 = time.perf_counter()
+        det = self.detector.detect(rgb, radar, keep_raster=self.pub_bev is not None)
+        if det.camera_only:
+            self.camera_only_frames += 1
+            self.diag.set_value("camera_only_frames", self.camera_only_frames)
+        self.diag.set_value("last_mode", "camera_only" if det.camera_only else "radar_camera")
+        self.diag.set_value("last_ms", f"{1000 * (time.perf_counter() - t0):.1f}")
+        msg = boxes_to_msg(det.boxes, self.detector.cfg.classes, stamp_ns=stamp_ns, frame_id=self.config.frame_id,
+                           camera_only=det.camera_only)  # fmt: skip
+        self.publish_counted(self.pub_boxes, msg)
+        self.publish_counted(self.pub_markers, markers_msg(msg))
+        if self.pub_bev is not None:
+            self.publish_counted(self.pub_bev, self.bev_image(det, stamp_ns))
+
+    def bev_image(self, det, stamp_ns: int) -> Image:
+        from seafuse_bags.ros.convert import array_to_image
+        from seafuse_fusion.detector.viz import draw_bev
+
+        img = draw_bev(det.bev_raster, det.boxes, self.detector.cfg)
+        return array_to_image(img, encoding="rgb8", header=make_header(stamp_ns, self.config.frame_id))
+
+
+def _box_array_type():
+    from seafuse_msgs.msg import BevBoxArray
+
+    return BevBoxArray
 
 
 def main(args=None) -> int:
