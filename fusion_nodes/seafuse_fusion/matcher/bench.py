@@ -68,11 +68,14 @@ def run(args) -> dict:
     base = MatchingConfig(checkpoint=args.checkpoint or "")
     methods = _methods(net, base)
     datasets = {}
+    parts = set(args.parts.split(","))
     test_pairs = list(range(41, 61)) if not args.quick else list(range(41, 46))
-    for folder in ("Optical-Depth", "Optical-Infrared"):
-        idx = [i for i in test_pairs if i in set(pair_indices(SRIF_ROOT / folder))]
-        datasets[f"SRIF {folder} 41-60"] = [load_pair(SRIF_ROOT / folder, i) for i in idx]
-    datasets["sim tidal_flat (gaps 0-30 deg)"] = tidal_flat_pairs(16 if not args.quick else 4, seed=100)
+    for folder, part in (("Optical-Depth", "depth"), ("Optical-Infrared", "infrared")):
+        if part in parts:
+            idx = [i for i in test_pairs if i in set(pair_indices(SRIF_ROOT / folder))]
+            datasets[f"SRIF {folder} 41-60"] = [load_pair(SRIF_ROOT / folder, i) for i in idx]
+    if "sim" in parts:
+        datasets["sim tidal_flat (gaps 0-30 deg)"] = tidal_flat_pairs(16 if not args.quick else 4, seed=100)
     results = []
     for dname, samples in datasets.items():
         for mname, matcher in methods.items():
@@ -84,7 +87,7 @@ def run(args) -> dict:
     for r in results:
         base_row = next(b for b in results if b["dataset"] == r["dataset"] and b["method"] == "SIFT+MAGSAC")
         r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
-    timing = _timing(net, base, datasets["SRIF Optical-Depth 41-60"][0], 3)
+    timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 3) if "timing" in parts else []
     return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": base.threads, "load_average": os.getloadavg(),
             "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
             "unix_time": time.time()}  # fmt: skip
@@ -108,6 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=OUT_DEFAULT)
     p.add_argument("--checkpoint", default="")
     p.add_argument("--quick", action="store_true", help="5 SRIF pairs per folder, 4 sim pairs")
+    p.add_argument("--parts", default="depth,infrared,sim,timing", help="comma list of depth,infrared,sim,timing")
     args = p.parse_args(argv)
     report = run(args)
     print_table(report)
