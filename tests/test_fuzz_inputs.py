@@ -1,0 +1,191 @@
+"""Bad-input fuzz suite (issue 9): every node gets malformed messages on every input topic.
+
+For each node: start it as its own process, prime every input topic with one valid message taken
+from a shipped bag (re-stamped to now), then send the malformed messages of tests/fuzz_messages.py
+one at a time. Each must be answered by a rejecting /seafuse/ack, the node must stay alive,
+publish nothing derived from them, count them in /diagnostics and name the reason in a warning.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from dataclasses import dataclass
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+
+from seafuse_bags.bagio import BagReader
+from seafuse_bags.ros.convert import ns_to_time
+from seafuse_bags.ros.messages import deserialize, message_class
+from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
+from tests import fuzz_messages as fm
+from tests.helpers import ROOT, spin_until, start_process
+
+BAGS = ROOT / "bags" / "data"
+
+
+@dataclass
+class NodeCase:
+    executable: str
+    node_name: str
+    bag: str
+    inputs: dict[str, str]
+    """input topic -> kind (image, image16, cloud, radar, camera_info, pose, odom)"""
+    derived_outputs: dict[str, str]
+    """output topics that may only carry results of valid inputs -> message type"""
+    params: tuple[str, ...] = ()
+    valid_from: dict[str, str] | None = None
+    """input topic -> bag topic whose first message serves as its valid message"""
+
+
+CASES = [
+    NodeCase(
+        "icp_node",
+        "icp_aligner",
+        "harbor",
+        {"/lidar/points": "cloud", "/nav/odom": "odom", "/icp/cloud_in": "cloud"},
+        {"/icp/odom": "nav_msgs/msg/Odometry", "/icp/registration": "seafuse_msgs/msg/Registration"},
+        valid_from={"/icp/cloud_in": "/lidar/points"},
+    ),
+    NodeCase(
+        "matcher_node",
+        "cross_modal_matcher",
+        "tidal_flat",
+        {"/camera/image_raw": "image", "/lidar/ambient": "image16"},
+        {"/matcher/homography": "seafuse_msgs/msg/Homography"},
+    ),
+    # detector_node joins once its node lands (issue 6).
+    NodeCase(
+        "detector_node",
+        "bev_detector",
+        "harbor",
+        {"/camera/image_raw": "image", "/radar/points": "radar"},
+        {"/detector/boxes": "seafuse_msgs/msg/BevBoxArray"},
+    ),
+    NodeCase(
+        "recon_trainer",
+        "recon_trainer",
+        "tidal_flat",
+        {
+            "/camera/image_raw": "image",
+            "/camera/camera_info": "camera_info",
+            "/camera/pose": "pose",
+        },
+        {"/recon/cloud": "sensor_msgs/msg/PointCloud2", "/recon/mesh": "visualization_msgs/msg/Marker"},
+    ),
+]
+
+
+def first_messages(bag: str, topics) -> dict[str, object]:
+    """First message of each topic in a shipped bag, deserialized."""
+    out = {}
+    with BagReader(BAGS / bag) as reader:
+        for m in reader.messages(list(topics)):
+            if m.topic not in out:
+                out[m.topic] = deserialize(m.data, m.msgtype)
+            if len(out) == len(topics):
+                break
+    return out
+
+
+def bad_messages(kind: str, base_ns: int, frame: str):
+    if kind in ("image", "image16"):
+        return fm.bad_images(base_ns, frame=frame, encoding="mono16" if kind == "image16" else "rgb8")
+    if kind in ("cloud", "radar"):
+        fields = ("x", "y", "z", "doppler", "rcs") if kind == "radar" else ("x", "y", "z", "intensity")
+        return fm.bad_clouds(base_ns, frame=frame, fields=fields)
+    if kind == "camera_info":
+        return fm.bad_camera_infos(base_ns, frame=frame)
+    return fm.bad_poses(base_ns, frame=frame, kind=kind)
+
+
+class Harness:
+    """Test-side node: publishers for the inputs, counters of acks, outputs and diagnostics."""
+
+    def __init__(self, node, executor, case: NodeCase):
+        self.node, self.executor, self.case = node, executor, case
+        self.acks: list = []
+        self.outputs: dict[str, int] = dict.fromkeys(case.derived_outputs, 0)
+        self.diag: dict[str, str] = {}
+        qos = QoSProfile(depth=50, reliability=QoSReliabilityPolicy.RELIABLE)
+        self.pubs = {}
+        sources = {t: (case.valid_from or {}).get(t, t) for t in case.inputs}
+        from_bag = first_messages(case.bag, set(sources.values()))
+        valid = {t: from_bag[src] for t, src in sources.items()}
+        self.valid = valid
+        for topic in case.inputs:
+            self.pubs[topic] = node.create_publisher(type(valid[topic]), topic, qos)
+        self.ack_sub = node.create_subscription(
+            message_class("seafuse_msgs/msg/ProcessedAck"), ACK_TOPIC, self.acks.append, ACK_QOS
+        )
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        for topic, msgtype in case.derived_outputs.items():
+            node.create_subscription(message_class(msgtype), topic, lambda _m, t=topic: self._count(t), 50)
+
+    def _count(self, topic):
+        self.outputs[topic] += 1
+
+    def _on_diag(self, msg):
+        for status in msg.status:
+            if status.name.endswith("/" + self.case.node_name):
+                self.diag = {kv.key: kv.value for kv in status.values}
+
+    def matched(self) -> bool:
+        """Node subscribed to every input and its ack publisher matched with us."""
+        inputs = all(p.get_subscription_count() > 0 for p in self.pubs.values())
+        return inputs and self.ack_sub.get_publisher_count() > 0
+
+    def rejects(self, topic):
+        return sum(1 for a in self.acks if a.topic == topic and not a.accepted)
+
+    def handled(self, topic):
+        return sum(1 for a in self.acks if a.topic == topic)
+
+    def send(self, topic, msg, *, expect_reject: bool, timeout_s=20.0) -> bool:
+        before = self.rejects(topic) if expect_reject else self.handled(topic)
+        self.pubs[topic].publish(msg)
+        count = self.rejects if expect_reject else self.handled
+        return spin_until(self.executor, lambda: count(topic) > before, timeout_s)
+
+
+LANDED = [c for c in CASES if c.executable != "detector_node"]
+
+
+@pytest.mark.parametrize("case", LANDED, ids=lambda c: c.executable)
+def test_node_survives_and_counts_malformed_input(ros_node, case):
+    node, executor = ros_node
+    harness = Harness(node, executor, case)
+    proc = start_process([case.executable, "--ros-args", "-p", "node.diagnostics_period_s:=0.3", *case.params])
+    try:
+        assert spin_until(executor, harness.matched, 90.0), "node did not subscribe to its inputs"
+        base_ns = time.time_ns() - 5 * fm.NS
+        frames = {}
+        for topic, msg in harness.valid.items():
+            msg.header.stamp = ns_to_time(base_ns)
+            frames[topic] = msg.header.frame_id
+            assert harness.send(topic, msg, expect_reject=False, timeout_s=60.0), f"valid {topic} not acked"
+        time.sleep(1.0)
+        spin_until(executor, lambda: False, 1.0)
+        outputs_before = dict(harness.outputs)
+        sent, unanswered = 0, []
+        for topic, kind in case.inputs.items():
+            for reason, msg in bad_messages(kind, base_ns, frames[topic]):
+                sent += 1
+                if not harness.send(topic, msg, expect_reject=True):
+                    unanswered.append(f"{topic}:{reason}")
+        huge = fm.huge_image(base_ns, frame=frames.get("/camera/image_raw", "camera_optical"))
+        if "/camera/image_raw" in case.inputs:
+            harness.pubs["/camera/image_raw"].publish(huge)
+        spin_until(executor, lambda: False, 3.0)
+        assert proc.poll() is None, "node died on malformed input"
+        assert not unanswered, f"{len(unanswered)}/{sent} malformed messages not rejected: {unanswered}"
+        assert harness.outputs == outputs_before, "node published outputs derived from malformed input"
+        total = lambda: sum(int(v) for k, v in harness.diag.items() if k.endswith(" rejected"))  # noqa: E731
+        assert spin_until(executor, lambda: total() >= sent, 10.0), harness.diag
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, out[-3000:]
+    assert "rejected message on" in out
