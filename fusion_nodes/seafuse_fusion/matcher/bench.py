@@ -31,6 +31,7 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 def _methods(net, base: MatchingConfig) -> dict:
     return {
         "ours (trained semantic)": CrossModalPipeline(base, net=net),
+        "ours, 0 deg only (node)": CrossModalPipeline(dataclasses.replace(base, rotations=(0,)), net=net),
         "ablation: no semantic": CrossModalPipeline(dataclasses.replace(base, semantic="none"), net=net),
         "ablation: plain CNN": CrossModalPipeline(dataclasses.replace(base, semantic="plain_cnn"), net=net),
         "SIFT+MAGSAC": ClassicalMatcher("sift"),
