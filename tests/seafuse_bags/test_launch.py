@@ -192,10 +192,9 @@ def test_required_node_ending_shuts_the_suite_down(tmp_path):
 
 # -- a shipped suite with the real nodes -----------------------------------------------------------
 # Process mode with all four real nodes is covered by tests/test_interop.py's suite fixture; here the
-# UAV suite's three nodes (icp, matcher, torch-heavy recon) share one process and one executor.
-# (suite_usv.yaml also needs the detector checkpoint, not in the tree yet: add it here once it is.)
+# USV suite's four real nodes (detector, icp, matcher, recon) share one process and one executor.
 @pytest.mark.parametrize("mode", [["--single-process"]], ids=["single_process"])
-@pytest.mark.parametrize("name", ["suite_uav.yaml"])
+@pytest.mark.parametrize("name", ["suite_usv.yaml"])
 def test_shipped_suite_starts_all_nodes_and_stops_cleanly(ros_node, name, mode):
     from seafuse_bags.launcher.command import import_node_class
     from seafuse_bags.launcher.suite import load_suite
