@@ -4,6 +4,7 @@ SIGINT and SIGTERM; invalid parameters make it exit with code 2 and a clear mess
 import os
 import shutil
 import signal
+import subprocess
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -61,3 +62,20 @@ def test_wrong_parameter_type_is_a_clear_error():
     assert proc.returncode == 2, out
     assert "node.warn_throttle_s" in out
     assert os.environ.get("ROS_DOMAIN_ID")
+
+
+def test_ros_init_failure_is_one_line_not_a_traceback(tmp_path):
+    env = {
+        "ROS_SECURITY_ENABLE": "true",
+        "ROS_SECURITY_STRATEGY": "Enforce",
+        "ROS_SECURITY_KEYSTORE": str(tmp_path / "none"),
+    }
+    proc = subprocess.run(
+        [executable("seafuse_fusion", "icp_node")],
+        capture_output=True,
+        text=True,
+        env={**os.environ, **env},
+        timeout=60,
+    )
+    assert proc.returncode == 1, proc.stderr
+    assert "cannot initialise ROS" in proc.stderr and "Traceback" not in proc.stderr

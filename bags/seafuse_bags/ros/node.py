@@ -208,9 +208,15 @@ def _ack_type():
 def run_node(node_cls, args=None, *, threads: int = 1) -> int:
     """Jazzy-style main: rclpy.init(), spin, clean shutdown on SIGINT/SIGTERM.
 
-    Returns the process exit code: 0 on a clean shutdown, 2 when the parameters are invalid.
+    Returns the process exit code: 0 on a clean shutdown, 2 when the parameters are invalid,
+    1 when ROS itself cannot start the node (e.g. a missing SROS2 enclave), with one line saying so.
     """
-    rclpy.init(args=args)
+    label = getattr(node_cls, "NODE_NAME", node_cls.__name__)
+    try:
+        rclpy.init(args=args)
+    except RCLError as exc:
+        print(f"[{label}] cannot initialise ROS: {exc}", file=sys.stderr)
+        return 1
     node = None
     code = 0
     try:
@@ -223,13 +229,14 @@ def run_node(node_cls, args=None, *, threads: int = 1) -> int:
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
+    except RCLError as exc:
         # A signal can shut the context down while spin() builds its wait set; rclpy then raises
         # RCLError("context is not valid") instead of ExternalShutdownException.
         if rclpy.ok():
-            raise
+            print(f"[{label}] ROS error: {exc}", file=sys.stderr)
+            code = 1
     except ConfigError as exc:
-        print(f"[{getattr(node_cls, 'NODE_NAME', node_cls.__name__)}] invalid parameters: {exc}", file=sys.stderr)
+        print(f"[{label}] invalid parameters: {exc}", file=sys.stderr)
         code = 2
     finally:
         if node is not None:

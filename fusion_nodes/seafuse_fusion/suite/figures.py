@@ -87,7 +87,7 @@ def trajectory(est_xy: np.ndarray, ref_xy: np.ndarray, path: Path, title: str) -
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
     ax.plot(ref_xy[:, 0], ref_xy[:, 1], "g-", lw=2, label="ground truth")
     ax.plot(est_xy[:, 0], est_xy[:, 1], "r--", lw=1.5, label="ICP odometry")
-    ax.set_aspect("equal")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.legend()
@@ -102,7 +102,7 @@ def registration_overlay(map_xyz: np.ndarray, scan_xyz: np.ndarray, path: Path, 
         ax.scatter(map_xyz[:, 0], map_xyz[:, 1], s=0.5, c="0.6", label="local map")
     if len(scan_xyz):
         ax.scatter(scan_xyz[:, 0], scan_xyz[:, 1], s=0.8, c="tab:red", label="registered scan")
-    ax.set_aspect("equal")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.legend(markerscale=8)
     ax.set_title(title)
     return _save(fig, path)
