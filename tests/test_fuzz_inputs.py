@@ -165,7 +165,11 @@ def test_node_survives_and_counts_malformed_input(ros_node, case):
         for topic, msg in harness.valid.items():
             msg.header.stamp = ns_to_time(base_ns)
             frames[topic] = msg.header.frame_id
-            assert harness.send(topic, msg, expect_reject=False, timeout_s=60.0), f"valid {topic} not acked"
+            # Best-effort readers may miss the very first sample right after matching: resend until
+            # handled (a duplicate that arrives too is rejected by the stamp guard, also an ack).
+            assert any(harness.send(topic, msg, expect_reject=False, timeout_s=5.0) for _ in range(12)), (
+                f"valid {topic} not acked"
+            )
         time.sleep(1.0)
         spin_until(executor, lambda: False, 1.0)
         outputs_before = dict(harness.outputs)
