@@ -56,7 +56,6 @@ CASES = [
         {"/camera/image_raw": "image", "/lidar/ambient": "image16"},
         {"/matcher/homography": "seafuse_msgs/msg/Homography"},
     ),
-    # detector_node joins once its node lands (issue 6).
     NodeCase(
         "detector_node",
         "bev_detector",
@@ -95,7 +94,9 @@ def bad_messages(kind: str, base_ns: int, frame: str):
         return fm.bad_images(base_ns, frame=frame, encoding="mono16" if kind == "image16" else "rgb8")
     if kind in ("cloud", "radar"):
         fields = ("x", "y", "z", "doppler", "rcs") if kind == "radar" else ("x", "y", "z", "intensity")
-        return fm.bad_clouds(base_ns, frame=frame, fields=fields)
+        cases = fm.bad_clouds(base_ns, frame=frame, fields=fields)
+        # An empty radar frame is legitimate (open water): the detector degrades to camera-only.
+        return [c for c in cases if not (kind == "radar" and c[0] == "empty")]
     if kind == "camera_info":
         return fm.bad_camera_infos(base_ns, frame=frame)
     return fm.bad_poses(base_ns, frame=frame, kind=kind)
@@ -150,10 +151,7 @@ class Harness:
         return spin_until(self.executor, lambda: count(topic) > before, timeout_s)
 
 
-LANDED = [c for c in CASES if c.executable != "detector_node"]
-
-
-@pytest.mark.parametrize("case", LANDED, ids=lambda c: c.executable)
+@pytest.mark.parametrize("case", CASES, ids=lambda c: c.executable)
 def test_node_survives_and_counts_malformed_input(ros_node, case):
     node, executor = ros_node
     harness = Harness(node, executor, case)
