@@ -28,5 +28,10 @@ nodes:
     executable: recon_trainer
     class: seafuse_recon.nodes.trainer_node:ReconTrainerNode
     params_files: [{path: recon.yaml, optional: true}]
+    # Trains continuously in its worker thread beside the lockstep-driven nodes (a lockstep step
+    # per keyframe costs seconds of CPU here); the demo gives it a settle period after the bag.
     parameters:
-      steps_per_keyframe: 20        # train in the callback: lockstep-deterministic
+      steps_per_keyframe: 0
+      recon.batch_rays: 256         # smaller batches, more steps: better PSNR per CPU second here
+      preview_period_s: 4.0
+      export_period_s: 15.0

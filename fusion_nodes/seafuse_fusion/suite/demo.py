@@ -24,6 +24,8 @@ NODE_NAMES = {
     "detector": "/bev_detector",
     "recon": "/recon_trainer",
 }
+# The trainer learns in a worker thread at its own pace: the player does not wait for its acks.
+LOCKSTEP_LABELS = ("icp", "matcher", "detector")
 OUTPUT_REGEX = r"^/(recon|matcher|detector|icp)/"
 SUMMARY = [
     ("detector", "map_bev50", "mAP_BEV@0.5 %"),
@@ -42,10 +44,11 @@ def add_parser(parser) -> None:
     parser.add_argument("--scenes", default="harbor,tidal_flat", help="comma-separated shipped bags to replay")
     parser.add_argument("--suite", default=str(ROOT / "ros_ws" / "config" / "suite_demo.yaml"), help="suite file")
     parser.add_argument("--nodes", default="", help="comma-separated suite labels to run (default: all)")
+    parser.add_argument("--train-s", type=float, default=45.0, help="trainer time after each bag, seconds")
     parser.set_defaults(func=run)
 
 
-def _replay(scene: str, suite, out_dir: Path):
+def _replay(scene: str, suite, out_dir: Path, args):
     from seafuse_bags.ros.replay import replay_through_suite
 
     output_bag = out_dir / f"{scene}_outputs"
@@ -58,7 +61,8 @@ def _replay(scene: str, suite, out_dir: Path):
         output_bag,
         record_regex=OUTPUT_REGEX,
         lockstep=True,
-        lockstep_nodes=tuple(NODE_NAMES[n.label] for n in suite.nodes if n.label in NODE_NAMES),
+        lockstep_nodes=tuple(NODE_NAMES[n.label] for n in suite.nodes if n.label in LOCKSTEP_LABELS),
+        settle_s=args.train_s if any(n.label == "recon" for n in suite.nodes) else 2.0,
         log_dir=out_dir / "logs" / scene,
     )
 
@@ -93,7 +97,7 @@ def run(args) -> int:
     started = time.monotonic()
     results, replays = {}, {}
     for scene in [s for s in args.scenes.split(",") if s]:
-        replays[scene] = _replay(scene, suite, out_dir)
+        replays[scene] = _replay(scene, suite, out_dir, args)
         if replays[scene].launcher_exit != 0:
             print(replays[scene].log[-4000:], file=sys.stderr)
         results[scene] = evaluate_scene(scene, ROOT / "bags" / "data" / scene, replays[scene].output_bag, out_dir)
