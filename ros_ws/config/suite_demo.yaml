@@ -14,6 +14,8 @@ nodes:
     executable: icp_node
     class: seafuse_fusion.nodes.icp_node:IcpNode
     params_files: [{path: icp.yaml, optional: true}]
+    parameters:
+      odometry.max_num_threads: 1   # KISS-ICP's parallel reductions are not bit-reproducible
   matcher:
     executable: matcher_node
     class: seafuse_fusion.nodes.matcher_node:MatcherNode

@@ -62,9 +62,15 @@ def mesh_view(vertices: np.ndarray, path: Path, title: str, max_triangles: int =
     return _save(fig, path)
 
 
-def bev_boxes(pred, gt, path: Path, title: str) -> str:
+def bev_boxes(pred, gt, path: Path, title: str, min_score: float = 0.3) -> str:
+    """Ground-truth and detected boxes (score >= min_score) seen from above."""
+    if pred is not None and len(pred):
+        pred = pred.select(pred.score >= min_score)
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
-    for boxes, colour, label in ((gt, "tab:green", "ground truth"), (pred, "tab:red", "detected")):
+    for boxes, colour, label in (
+        (gt, "tab:green", "ground truth"),
+        (pred, "tab:red", f"detected, score >= {min_score}"),
+    ):
         if boxes is None or not len(boxes):
             continue
         for i, corners in enumerate(box_corners(boxes.bev)):

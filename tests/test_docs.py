@@ -1,0 +1,20 @@
+"""docs/parameters.md is generated from the nodes' config dataclasses and must be current."""
+
+import subprocess
+import sys
+
+
+def test_parameter_docs_are_current():
+    res = subprocess.run(
+        [sys.executable, "-m", "seafuse_bags.ros.docgen", "--check"], capture_output=True, text=True, timeout=120
+    )
+    assert res.returncode == 0, res.stderr
+
+
+def test_parameter_docs_cover_every_node():
+    from seafuse_bags.ros.docgen import NODES, render
+
+    text = render()
+    for node_name in NODES:
+        assert f"## `{node_name}`" in text
+    assert "`node.stamp_guard`" in text
