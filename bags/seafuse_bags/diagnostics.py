@@ -71,6 +71,7 @@ class NodeDiagnostics:
         self.inputs: dict[str, InputStats] = collections.defaultdict(InputStats)
         self.outputs: dict[str, OutputStats] = collections.defaultdict(OutputStats)
         self.values: dict[str, str] = {}
+        self.timings: dict[str, collections.deque] = collections.defaultdict(lambda: collections.deque(maxlen=_WINDOW))
         self.level_override: tuple[int, str] | None = None
 
     def received(self, topic: str) -> None:
@@ -91,6 +92,11 @@ class NodeDiagnostics:
         """Count a rejected message under a short reason key (e.g. 'bad_encoding')."""
         with self._lock:
             self.inputs[topic].rejected[reason] += 1
+
+    def timing(self, name: str, seconds: float) -> None:
+        """Record one duration of a named processing stage (e.g. 'inference'), seconds."""
+        with self._lock:
+            self.timings[name].append(float(seconds))
 
     def published(self, topic: str) -> None:
         """Count a published message on an output topic."""
@@ -124,6 +130,10 @@ class NodeDiagnostics:
                     out[f"in {topic} latency_ms.p50"] = f"{np.percentile(lat, 50):.2f}"
                     out[f"in {topic} latency_ms.p95"] = f"{np.percentile(lat, 95):.2f}"
                     out[f"in {topic} latency_ms.max"] = f"{lat.max():.2f}"
+            for name, series in sorted(self.timings.items()):
+                ms = np.asarray(series) * 1000.0
+                out[f"time {name} ms.p50"] = f"{np.percentile(ms, 50):.2f}"
+                out[f"time {name} ms.p95"] = f"{np.percentile(ms, 95):.2f}"
             for topic, o in sorted(self.outputs.items()):
                 out[f"out {topic} published"] = str(o.published)
                 out[f"out {topic} rate_hz"] = f"{_rate(o.times):.2f}"

@@ -12,12 +12,14 @@ def test_counters_rates_and_latency():
         diag.accepted("/cam", 0.010)
     diag.rejected("/cam", "bad_encoding")
     diag.published("/out")
+    diag.timing("inference", 0.040)
     snap = diag.snapshot()
     assert snap["in /cam received"] == "11"
     assert snap["in /cam rejected.bad_encoding"] == "1"
     assert float(snap["in /cam rate_hz"]) == 10.0
     assert float(snap["in /cam latency_ms.p95"]) == 10.0
     assert snap["out /out published"] == "1"
+    assert float(snap["time inference ms.p95"]) == 40.0
     assert diag.total_rejected() == 1
 
 

@@ -41,9 +41,12 @@ def _node_row(label: str, result) -> dict:
     sent = result.play.per_topic.get(topic, 0)
     accepted = int(diag.get(f"in {topic} accepted", 0))
     samples = result.monitor.samples.get(label, [])
+    # Nodes that pair inputs time their core call as "inference"; the others time each input.
+    key = "time inference ms" if "time inference ms.p95" in diag else f"in {topic} latency_ms"
     return {
-        "p50_ms": float(diag.get(f"in {topic} latency_ms.p50", "nan")),
-        "p95_ms": float(diag.get(f"in {topic} latency_ms.p95", "nan")),
+        "latency_of": key,
+        "p50_ms": float(diag.get(f"{key}.p50", "nan")),
+        "p95_ms": float(diag.get(f"{key}.p95", "nan")),
         "sent": sent,
         "accepted": accepted,
         "dropped_pct": 100.0 * (1.0 - accepted / sent) if sent else float("nan"),

@@ -210,6 +210,7 @@ class DetectorNode(SeaFuseNode):
             self.diag.set_value("camera_only_frames", self.camera_only_frames)
         self.diag.set_value("last_mode", "camera_only" if det.camera_only else "radar_camera")
         self.diag.set_value("last_ms", f"{1000 * (time.perf_counter() - t0):.1f}")
+        self.diag.timing("inference", time.perf_counter() - t0)
         msg = boxes_to_msg(det.boxes, self.detector.cfg.classes, stamp_ns=stamp_ns, frame_id=self.config.frame_id,
                            camera_only=det.camera_only)  # fmt: skip
         self.publish_counted(self.pub_boxes, msg)

@@ -139,6 +139,7 @@ class MatcherNode(SeaFuseNode):
         self.publish_counted(self.hom_pub, hom)
         self.diag.set_value("last_status", fit.status.name.lower())
         self.diag.set_value("last_match_ms", f"{res.ms:.1f}")
+        self.diag.timing("inference", res.ms / 1000.0)
         if self.overlay_pub is not None:
             canvas = draw_overlay(cam.image, ambient, res.kpts0, res.kpts1, fit.inliers)
             self.publish_counted(self.overlay_pub, array_to_image(canvas, encoding="rgb8", header=header))
