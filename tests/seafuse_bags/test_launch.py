@@ -87,11 +87,17 @@ def process_gone(pid: int) -> bool:
 # -- real nodes over DDS ---------------------------------------------------------------------------
 def test_launcher_runs_nodes_respawns_killed_one_and_stops_all_on_ctrl_c(ros_node, tmp_path):
     node, executor = ros_node
-    arrivals: list[tuple[float, str]] = []
+    arrivals: list[tuple[float, str, float]] = []
+
+    def uptime(status) -> float:
+        return next((float(kv.value) for kv in status.values if kv.key == "uptime_s"), float("inf"))
+
+    # (arrival time, node, uptime): samples of the killed process can still sit in the reader
+    # queue after the respawn, so "published after the respawn" is judged by the sender's uptime.
     node.create_subscription(
         DiagnosticArray,
         "/diagnostics",
-        lambda m: arrivals.extend((time.monotonic(), s.hardware_id) for s in m.status),
+        lambda m: arrivals.extend((time.monotonic(), s.hardware_id, uptime(s)) for s in m.status),
         10,
     )
     fast = {"node.diagnostics_period_s": 0.2}
@@ -104,7 +110,8 @@ def test_launcher_runs_nodes_respawns_killed_one_and_stops_all_on_ctrl_c(ros_nod
     )
     launch = LaunchProcess(str(suite))
     try:
-        seen = lambda name, after=0.0: any(n == name and t > after for t, n in arrivals)  # noqa: E731
+        seen = lambda name, after=0.0: any(n == name and t > after for t, n, _ in arrivals)  # noqa: E731
+        started_after = lambda name, after: any(n == name and t - up >= after - 0.5 for t, n, up in arrivals)  # noqa: E731
         assert spin_until(executor, lambda: seen("icp_aligner") and seen("cross_modal_matcher"), 90.0), launch.output
         icp_pid, matcher_pid = launch.pid_of("icp"), launch.pid_of("matcher")
 
@@ -115,7 +122,7 @@ def test_launcher_runs_nodes_respawns_killed_one_and_stops_all_on_ctrl_c(ros_nod
         assert new_pid != icp_pid
         assert "icp ended unexpectedly (killed by SIGKILL); respawn 1/5" in launch.output
         # The respawned icp publishes again; the matcher never stopped publishing meanwhile.
-        assert spin_until(executor, lambda: seen("icp_aligner", after=respawned_at), 90.0), launch.output
+        assert spin_until(executor, lambda: started_after("icp_aligner", respawned_at), 90.0), launch.output
         assert seen("cross_modal_matcher", after=killed_at)
         assert launch.pid_of("matcher") == matcher_pid and not process_gone(matcher_pid)
         assert "matcher ended" not in launch.output

@@ -139,8 +139,9 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
     from seafuse_fusion.nodes.detector_node import msg_to_boxes
 
     node, executor = ros_node
+    # Lockstep replay: a long radar wait, so a loaded machine cannot turn a frame camera-only.
     proc = start_process(["detector_node", "--ros-args", "-p", "node.diagnostics_period_s:=0.2", "-p", "threads:=1",
-                          "-p", "score_threshold:=0.05"])  # fmt: skip
+                          "-p", "score_threshold:=0.05", "-p", "radar_wait_s:=5.0"])  # fmt: skip
     try:
         h = Harness(node, executor)
         stop = threading.Event()
