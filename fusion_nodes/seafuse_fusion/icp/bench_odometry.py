@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from seafuse_bags.transforms import pose_matrix
 from seafuse_fusion.icp import se3
 from seafuse_fusion.icp.config import DegeneracyConfig, OdometryConfig
 from seafuse_fusion.icp.odometry import LidarOdometry
@@ -24,16 +25,6 @@ class ScanRecord:
     """4x4 map -> base_link prior."""
     gt: np.ndarray
     """4x4 map -> base_link truth."""
-
-
-def _quat_pose(pose) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    q, p = pose.orientation, pose.position
-    out = np.eye(4)
-    out[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
-    out[:3, 3] = [p.x, p.y, p.z]
-    return out
 
 
 def _cloud(msg) -> tuple[np.ndarray, np.ndarray | None]:
@@ -58,7 +49,9 @@ def load_bag(bag: Path) -> tuple[list[ScanRecord], np.ndarray]:
             if m.topic == "/lidar/points":
                 scans.append((stamp, *_cloud(msg)))
             else:
-                (nav if m.topic == "/nav/odom" else gt)[stamp] = _quat_pose(msg.pose.pose)
+                (nav if m.topic == "/nav/odom" else gt)[stamp] = pose_matrix(
+                    msg.pose.pose.position, msg.pose.pose.orientation
+                )
     info = yaml.safe_load((Path(bag) / "sensors.yaml").read_text())
     extrinsic = np.asarray(info["frames"]["lidar"]["base_link_to_sensor"], dtype=np.float64)
     near = lambda table, s: table[min(table, key=lambda k: abs(k - s))]  # noqa: E731
