@@ -225,7 +225,7 @@ class ReconSession:
 
     def preview(self, scale: float = 0.5) -> dict[str, np.ndarray] | None:
         """Render the latest held-out view (or the latest keyframe) at `scale` of its size: rgb,
-        depth, acc; a held-out render also updates `last_eval` (PSNR/SSIM/depth error at that size)."""
+        depth, acc, and stamp_ns of that view; a held-out render also updates `last_eval` (PSNR/SSIM/depth error at that size)."""
         import cv2
         import torch
 
@@ -248,4 +248,5 @@ class ReconSession:
                 d = cv2.resize(f.depth, (sw, sh), interpolation=cv2.INTER_NEAREST)
                 err = float(np.abs(out["depth"][d > 0] - d[d > 0]).mean()) if (d > 0).any() else err
             self.last_eval = EvalResult(psnr=psnr(pred, ref), ssim=ssim(pred, ref), depth_error_m=err)
+        out["stamp_ns"] = int(f.stamp_ns)  # the rendered view's own stamp, so viewers can pair it with the camera image
         return out

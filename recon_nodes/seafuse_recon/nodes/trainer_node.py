@@ -292,7 +292,8 @@ class ReconTrainerNode(SeaFuseNode):
         out = self.session.preview(self.config.preview_scale)
         if out is None:
             return
-        header = self._stamp_header()
+        # Stamped with the rendered view's camera stamp (not "now"), so it pairs with that camera image.
+        header = make_header(out["stamp_ns"], self.config.frame_id) if "stamp_ns" in out else self._stamp_header()
         rgb = (np.clip(out["rgb"], 0, 1) * 255 + 0.5).astype(np.uint8)
         self.publish_counted(self.preview_pub, array_to_image(rgb, encoding="rgb8", header=header))
         self.publish_counted(
