@@ -10,13 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from seafuse_bags.bagio import BagReader, typestore
+from seafuse_bags.decoded import cloud_fields, stamp_ns
 from seafuse_fusion.detector.types import Boxes
 
 TOPICS = ("/camera/image_raw", "/radar/points", "/gt/boxes")
-
-
-def _stamp(msg) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
 def _image(msg) -> np.ndarray:
@@ -26,15 +23,7 @@ def _image(msg) -> np.ndarray:
 
 
 def _radar(msg) -> np.ndarray:
-    offsets = {f.name: f.offset for f in msg.fields}
-    n = msg.width * msg.height
-    raw = (
-        np.frombuffer(bytes(msg.data), np.uint8).reshape(n, msg.point_step)
-        if n
-        else np.zeros((0, msg.point_step), np.uint8)
-    )
-    cols = [raw[:, offsets[f] : offsets[f] + 4].copy().view("<f4")[:, 0] for f in ("x", "y", "z", "doppler", "rcs")]
-    return np.stack(cols, 1) if n else np.zeros((0, 5), np.float32)
+    return cloud_fields(msg, ("x", "y", "z", "doppler", "rcs"))
 
 
 def _boxes(msg) -> Boxes:
@@ -55,7 +44,7 @@ def read_bag_frames(path: str | Path, *, max_dt_s: float = 0.05) -> list[dict]:
         for m in reader.messages(TOPICS):
             msg = store.deserialize_cdr(m.data, m.msgtype)
             target = {"/camera/image_raw": images, "/radar/points": radars, "/gt/boxes": gts}[m.topic]
-            target[_stamp(msg)] = msg
+            target[stamp_ns(msg)] = msg
     r_stamps = np.array(sorted(radars), np.int64)
     g_stamps = np.array(sorted(gts), np.int64)
     frames = []

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from seafuse_bags.decoded import cloud_fields
 from seafuse_bags.transforms import pose_matrix
 from seafuse_fusion.icp import se3
 from seafuse_fusion.icp.config import DegeneracyConfig, OdometryConfig
@@ -29,11 +30,9 @@ class ScanRecord:
 
 def _cloud(msg) -> tuple[np.ndarray, np.ndarray | None]:
     """rosbags PointCloud2 -> (xyz, t) without ROS (float32 fields by name)."""
-    names = {f.name: f.offset for f in msg.fields}
-    raw = np.asarray(msg.data, dtype=np.uint8).reshape(-1, msg.point_step)
-    col = lambda name: raw[:, names[name] : names[name] + 4].copy().view("<f4")[:, 0].astype(np.float64)  # noqa: E731
-    xyz = np.stack([col("x"), col("y"), col("z")], axis=1)
-    return xyz, (col("t") if "t" in names else None)
+    has_t = "t" in {f.name for f in msg.fields}
+    cols = cloud_fields(msg, ("x", "y", "z", "t") if has_t else ("x", "y", "z")).astype(np.float64)
+    return cols[:, :3], (cols[:, 3] if has_t else None)
 
 
 def load_bag(bag: Path) -> tuple[list[ScanRecord], np.ndarray]:

@@ -9,14 +9,9 @@ import numpy as np
 
 from seafuse_bags import transforms
 from seafuse_bags.bagio import BagReader, typestore
+from seafuse_bags.decoded import cloud_fields, stamp_ns
 
-
-def stamp_ns(msg) -> int:
-    """Header stamp of a decoded message (0 without a header)."""
-    header = getattr(msg, "header", None)
-    if header is None:
-        return 0
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+__all__ = ["by_stamp", "cloud_xyz", "image_array", "pose_matrix", "read_topics", "stamp_ns"]
 
 
 def read_topics(bag_dir: str | Path, topics: list[str]) -> dict[str, list]:
@@ -49,13 +44,10 @@ def image_array(msg) -> np.ndarray:
 
 def cloud_xyz(msg) -> np.ndarray:
     """Decoded PointCloud2 -> [N x 3] float64 of its finite x, y, z."""
-    offsets = {f.name: f.offset for f in msg.fields}
-    if not {"x", "y", "z"} <= set(offsets):
+    if not {"x", "y", "z"} <= {f.name for f in msg.fields}:
         return np.zeros((0, 3))
-    n = msg.width * msg.height
-    raw = np.asarray(msg.data, dtype=np.uint8).reshape(n, msg.point_step)
-    xyz = np.stack([raw[:, offsets[c] : offsets[c] + 4].copy().view("<f4")[:, 0] for c in "xyz"], axis=1)
-    return xyz[np.isfinite(xyz).all(axis=1)].astype(np.float64)
+    xyz = cloud_fields(msg, ("x", "y", "z")).astype(np.float64)
+    return xyz[np.isfinite(xyz).all(axis=1)]
 
 
 def pose_matrix(pose) -> np.ndarray:
