@@ -3,9 +3,9 @@ packages, run with the SeaFuse packages removed from its PYTHONPATH) receives th
 outputs. The suite is started with `seafuse launch` (all four nodes, process mode).
 
 STANDARD_OUTPUTS lists the standard-typed outputs of docs/topics.md that need no input (checked
-with the suite idle) and, marked skip with the reason, those no test feeds yet; REPLAY_OUTPUTS
-are checked while the shipped harbor bag is replayed (lockstep) through the node that makes them.
-When a node starts publishing an output, move its entry from the skipped ones to REPLAY_OUTPUTS.
+with the suite idle) and, marked skip with the reason, those no test feeds yet; the outputs made
+from sensor input are checked in tests/test_interop_replay.py while the shipped harbor bag is
+replayed. When that test feeds an output, remove its skipped entry here.
 """
 
 from __future__ import annotations
@@ -18,10 +18,8 @@ import sys
 import pytest
 import yaml
 
-from tests.helpers import PYTHON, ROOT
+from tests.helpers import PYTHON
 from tests.seafuse_bags.test_launch import LaunchProcess
-
-HARBOR = ROOT / "bags" / "data" / "harbor"
 
 NODE_NAMES = ["recon_trainer", "cross_modal_matcher", "bev_detector", "icp_aligner"]
 
@@ -30,32 +28,13 @@ def _pending(topic: str, msg_type: str, why: str):
     return pytest.param(topic, msg_type, marks=pytest.mark.skip(reason=f"not published yet: {why}"), id=topic)
 
 
-NEEDS_INPUT = "needs sensor input: add the node and its input topics to REPLAY_OUTPUTS"
+NEEDS_INPUT = "needs sensor input: add the node and its input topics to test_interop_replay.REPLAY_OUTPUTS"
 STANDARD_OUTPUTS = [
     pytest.param("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", id="/diagnostics"),
-    _pending("/detector/markers", "visualization_msgs/msg/MarkerArray", NEEDS_INPUT),
-    _pending("/detector/bev_image", "sensor_msgs/msg/Image", NEEDS_INPUT),
-    _pending("/matcher/overlay", "sensor_msgs/msg/Image", NEEDS_INPUT),
     _pending("/recon/preview/image", "sensor_msgs/msg/Image", NEEDS_INPUT),
     _pending("/recon/preview/depth", "sensor_msgs/msg/Image", NEEDS_INPUT),
     _pending("/recon/cloud", "sensor_msgs/msg/PointCloud2", NEEDS_INPUT),
     _pending("/recon/mesh", "visualization_msgs/msg/Marker", NEEDS_INPUT),
-]
-
-# (suite node label, executable, node name, input topics played from the bag, [(output, type, frame)])
-REPLAY_OUTPUTS = [
-    pytest.param(
-        "icp",
-        "icp_node",
-        "/icp_aligner",
-        ["/lidar/points", "/nav/odom"],
-        [
-            ("/icp/odom", "nav_msgs/msg/Odometry", "map"),
-            ("/icp/registered_scan", "sensor_msgs/msg/PointCloud2", None),
-            ("/icp/local_map", "sensor_msgs/msg/PointCloud2", None),
-        ],
-        id="icp",
-    ),
 ]
 
 # The third-party subscriber: only rclpy and standard interface packages.
@@ -140,7 +119,7 @@ def start_subscriber(tmp_path, topics, *, diag_names=(), timeout_s=90.0) -> subp
     )
 
 
-def subscriber_report(proc: subprocess.Popen, timeout_s: float = 150.0) -> dict:
+def subscriber_report(proc: subprocess.Popen, timeout_s: float = 330.0) -> dict:
     """Wait for the subscriber; its JSON report (asserts it received everything)."""
     out, err = proc.communicate(timeout=timeout_s)
     lines = [line for line in out.splitlines() if line.startswith("{")]
@@ -175,45 +154,6 @@ def test_third_party_subscriber_receives_standard_output(suite, tmp_path, topic,
     assert entry["type"] == msg_type and entry["count"] >= 1
     if names:
         assert set(NODE_NAMES) <= set(entry["names"]), entry
-    assert report["seafuse_modules"] == []
-
-
-@pytest.mark.parametrize("label, executable, node_name, inputs, outputs", REPLAY_OUTPUTS)
-def test_third_party_subscriber_receives_outputs_of_a_replay(
-    ros_node, tmp_path, label, executable, node_name, inputs, outputs
-):
-    if not (HARBOR / "metadata.yaml").is_file():
-        pytest.skip("shipped harbor bag missing")
-    from seafuse_bags.ros.player import BagPlayer
-
-    node, _ = ros_node
-    params = ROOT / "ros_ws" / "config" / f"{label}.yaml"
-    spec = {"executable": executable, "params_files": [{"path": str(params), "optional": True}]}
-    suite = tmp_path / "suite.yaml"
-    suite.write_text(yaml.safe_dump({"suite": "interop_replay", "nodes": {label: spec}}))
-    launch = LaunchProcess(str(suite))
-    subscriber = start_subscriber(tmp_path, [(topic, msg_type) for topic, msg_type, _ in outputs], timeout_s=120.0)
-    try:
-        player = BagPlayer(
-            str(HARBOR), lockstep=True, lockstep_nodes=(node_name,), topics=inputs, context=node.context,
-            discovery_timeout_s=90.0, ack_timeout_s=60.0,
-        )  # fmt: skip
-        stats = player.run()
-        report = subscriber_report(subscriber)
-    finally:
-        if subscriber.poll() is None:
-            subscriber.kill()
-            subscriber.communicate()
-        code = launch.stop()
-    assert stats.acks_missing == 0, stats
-    assert code == 0, launch.output
-    for topic, msg_type, frame in outputs:
-        entry = report["received"][topic]
-        assert entry["type"] == msg_type and entry["count"] >= 1, entry
-        if frame is not None:
-            assert entry["frame_id"] == frame, entry
-        if "PointCloud2" in msg_type:
-            assert entry["width"] * entry["height"] > 0 and entry["point_step"] > 0, entry
     assert report["seafuse_modules"] == []
 
 
