@@ -7,6 +7,9 @@ icp_aligner:
     prior_topic: /nav/odom
     # base_link -> lidar 4x4 row-major (sensors.yaml beside a simulated bag); identity here.
     base_to_lidar: [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    # or the rig's sensors.yaml (frames.lidar.base_link_to_sensor), which then replaces base_to_lidar;
+    # the demo passes bags/data/<scene>/sensors.yaml per bag. Wrong on a tilted mount = divergence.
+    sensors_file: ""
     local_map_period_s: 1.0       # /icp/local_map at most this often (by message stamps)
     local_map_max_points: 50000
     odom_frame: map

@@ -195,6 +195,10 @@ class IcpNodeConfig(IcpConfig):
     """Topic of the GNSS/IMU pose prior (map -> base_link)."""
     base_to_lidar: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     """Extrinsic base_link -> lidar, 4x4 row-major (p_base = T * p_lidar), from sensors.yaml."""
+    sensors_file: str = ""
+    """sensors.yaml of the rig (beside a simulated bag); when set, base_to_lidar is read from its
+    frames.lidar.base_link_to_sensor instead. The prior (base_link) and the scans (lidar) are only
+    comparable through this extrinsic: a wrong one makes prior fusion diverge on a tilted mount."""
     local_map_period_s: float = 1.0
     """Minimum interval between two /icp/local_map publications, seconds."""
     local_map_max_points: int = 50000

@@ -33,6 +33,7 @@ from seafuse_bags.ros.convert import (
     xyz_to_cloud_array,
 )
 from seafuse_bags.ros.node import SeaFuseNode, run_node
+from seafuse_fusion.icp import extrinsics
 from seafuse_fusion.icp.config import IcpNodeConfig
 from seafuse_fusion.icp.odometry import LidarOdometry, OdometryResult
 from seafuse_fusion.icp.preprocess import CloudError
@@ -50,7 +51,9 @@ class IcpNode(SeaFuseNode):
         cfg: IcpNodeConfig = self.config
         self.odometry = LidarOdometry(cfg.odometry, cfg.registration.degeneracy)
         self.registrar = CloudRegistrar(cfg.registration)
-        self.base_to_lidar = np.asarray(cfg.base_to_lidar, dtype=np.float64).reshape(4, 4)
+        self.base_to_lidar = extrinsics.base_to_lidar(cfg.base_to_lidar, cfg.sensors_file)
+        source = cfg.sensors_file or "parameter base_to_lidar"
+        self.get_logger().info(f"base_link -> lidar from {source}:\n{np.array2string(self.base_to_lidar, precision=4)}")
         self._priors: deque[tuple[int, np.ndarray]] = deque(maxlen=400)
         self._rng = np.random.default_rng(0)
         self.resets = 0

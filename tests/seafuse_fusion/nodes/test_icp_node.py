@@ -22,6 +22,7 @@ from seafuse_msgs.msg import ProcessedAck, Registration
 from tests.helpers import ROOT, spin_until, start_process
 
 HARBOR = ROOT / "bags" / "data" / "harbor"
+TIDAL_FLAT = ROOT / "bags" / "data" / "tidal_flat"
 
 
 def _room_scan(rng, x: float, n: int = 6000) -> np.ndarray:
@@ -142,23 +143,22 @@ def _base_to_lidar(bag: Path) -> list[float]:
     return [float(v) for row in info["frames"]["lidar"]["base_link_to_sensor"] for v in row]
 
 
-def test_replay_harbor_bag_against_ground_truth(ros_node, icp_process):
-    if not (HARBOR / "metadata.yaml").is_file():
-        pytest.skip("shipped harbor bag missing")
+def _replay_errors(bag: Path, ros_node, icp_process, *params: str) -> tuple[np.ndarray, float]:
+    """Play bag's /lidar/points and /nav/odom through a fresh icp_node in lockstep; position errors
+    of /icp/odom against /gt/odom at every scan stamp, and the true path length."""
     from seafuse_bags.bagio import BagReader
     from seafuse_bags.ros.messages import deserialize
     from seafuse_bags.ros.player import BagPlayer
 
     node, executor = ros_node
-    extrinsic = ",".join(repr(v) for v in _base_to_lidar(HARBOR))  # doubles only: "1.0", not "1"
-    proc = icp_process(f"base_to_lidar:=[{extrinsic}]")
+    icp_process(*params)
     h = Harness(node, executor)
     stop = threading.Event()
     spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
     spinner.start()
     try:
         player = BagPlayer(
-            str(HARBOR),
+            str(bag),
             lockstep=True,
             lockstep_nodes=("/icp_aligner",),
             topics=["/lidar/points", "/nav/odom"],
@@ -169,19 +169,43 @@ def test_replay_harbor_bag_against_ground_truth(ros_node, icp_process):
         stop.set()
         spinner.join()
     assert stats.acks_missing == 0, stats
-    assert spin_until(executor, lambda: len(h.odom) >= 40, 10.0), len(h.odom)
     gt = {}
-    with BagReader(HARBOR) as reader:
-        for m in reader.messages(["/gt/odom"]):
+    with BagReader(bag) as reader:
+        for m in reader.messages(["/gt/odom", "/lidar/points"]):
             msg = deserialize(m.data, m.msgtype)
-            gt[time_to_ns(msg.header.stamp)] = pose_to_matrix(msg.pose.pose)
+            if m.topic == "/gt/odom":
+                gt[time_to_ns(msg.header.stamp)] = pose_to_matrix(msg.pose.pose)
+            else:
+                gt.setdefault("scans", []).append(time_to_ns(msg.header.stamp))
+    scans = gt.pop("scans")
+    assert spin_until(executor, lambda: len(h.odom) >= len(scans), 10.0), (len(h.odom), len(scans))
     est = {time_to_ns(m.header.stamp): pose_to_matrix(m.pose.pose) for m in h.odom}
     stamps = sorted(set(gt) & set(est))
-    assert len(stamps) == 40
+    assert stamps == sorted(scans)
     err = np.array([np.linalg.norm(est[s][:3, 3] - gt[s][:3, 3]) for s in stamps])
     travelled = np.linalg.norm(np.diff([gt[s][:3, 3] for s in stamps], axis=0), axis=1).sum()
-    assert travelled > 5.0
+    return err, float(travelled)
+
+
+def test_replay_harbor_bag_against_ground_truth(ros_node, icp_process):
+    if not (HARBOR / "metadata.yaml").is_file():
+        pytest.skip("shipped harbor bag missing")
+    extrinsic = ",".join(repr(v) for v in _base_to_lidar(HARBOR))  # doubles only: "1.0", not "1"
+    err, travelled = _replay_errors(HARBOR, ros_node, icp_process, f"base_to_lidar:=[{extrinsic}]")
+    assert len(err) == 40 and travelled > 5.0
     # The 16-ring harbor scans are degenerate: the GNSS prior carries the unconstrained axes
     # (prior RMSE 0.53 m), ICP the rest; without that fusion the error grows to ~12 m RMSE.
     assert err.max() < 2.0 and np.sqrt(np.mean(err**2)) < 1.0, (err, travelled)
-    del proc
+
+
+def test_replay_tidal_flat_fuses_prior_through_the_rig_extrinsic(ros_node, icp_process):
+    """The tidal_flat lidar is pitched ~88 deg: the prior (base_link) only helps in the lidar frame
+    through the extrinsic, read here from the bag's sensors.yaml. With identity (the default, as
+    the demo suite ran it) the fused odometry diverges: ATE 45 m; the core bench gets 1.0 m."""
+    if not (TIDAL_FLAT / "metadata.yaml").is_file():
+        pytest.skip("shipped tidal_flat bag missing")
+    err, travelled = _replay_errors(
+        TIDAL_FLAT, ros_node, icp_process, f"sensors_file:={TIDAL_FLAT / 'sensors.yaml'}", "odometry.max_num_threads:=1"
+    )
+    assert len(err) == 30 and travelled > 5.0
+    assert err.max() < 3.0 and np.sqrt(np.mean(err**2)) < 1.5, (err, travelled)
