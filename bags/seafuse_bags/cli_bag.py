@@ -18,6 +18,8 @@ import signal
 import sys
 import time
 
+from seafuse_bags.paths import cli_output_path
+
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="bag_command", metavar="ACTION")
@@ -35,7 +37,9 @@ def _csv(text: str) -> list[str]:
 # -- record -------------------------------------------------------------------------------------
 def _add_record(p: argparse.ArgumentParser) -> None:
     p.add_argument("topics", nargs="*", help="topic names to record")
-    p.add_argument("-o", "--output", help="bag directory to create (default rosbag2_<date>-<time>)")
+    p.add_argument(
+        "-o", "--output", type=cli_output_path, help="bag directory to create (default rosbag2_<date>-<time>)"
+    )
     p.add_argument("--regex", "-e", help="also record topics matching this regular expression (re.search)")
     p.add_argument("--all", "-a", action="store_true", help="record every topic (except /rosout, /parameter_events)")
     p.add_argument("--exclude-regex", "-x", help="do not record topics matching this expression")
@@ -55,7 +59,7 @@ def _record(args) -> int:
     if not (args.topics or args.regex or args.all):
         print("seafuse bag record: give topics, --regex or --all", file=sys.stderr)
         return 2
-    output = args.output or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+    output = args.output or cli_output_path(time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     rclpy.init()
     try:
         recorder = BagRecorder(
@@ -171,7 +175,7 @@ def _info(args) -> int:
 # -- import -------------------------------------------------------------------------------------
 def _add_import(p: argparse.ArgumentParser) -> None:
     p.add_argument("source", help="recording to convert (Ouster .osf)")
-    p.add_argument("-o", "--output", required=True, help="bag directory to create")
+    p.add_argument("-o", "--output", type=cli_output_path, required=True, help="bag directory to create")
     p.add_argument("--zstd", action="store_true", help="zstd chunk compression")
     p.add_argument("--max-scans", type=int, help="convert at most this many scans")
     p.add_argument("--no-reflectivity", action="store_true", help="leave out /lidar/reflectivity")

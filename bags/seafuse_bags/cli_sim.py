@@ -14,13 +14,20 @@ import sys
 import time
 from pathlib import Path
 
+from seafuse_bags.paths import cli_output_path
+
 SCENE_NAMES = ("tidal_flat", "harbor", "underwater")
 SHIPPED_DIR = Path(__file__).resolve().parents[1] / "data"
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", choices=(*SCENE_NAMES, "shipped"), help="scene to simulate, or 'shipped'")
-    parser.add_argument("--out", "-o", help="bag directory to create (for 'shipped': parent folder, default bags/data)")
+    parser.add_argument(
+        "--out",
+        "-o",
+        type=cli_output_path,
+        help="bag directory to create (for 'shipped': parent folder, default bags/data)",
+    )
     parser.add_argument("--seconds", type=float, default=10.0, help="simulated duration (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     parser.add_argument("--rate", type=float, default=10.0, help="frame rate of every sensor, Hz (default 10)")

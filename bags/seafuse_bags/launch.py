@@ -76,14 +76,14 @@ def single_process_arguments(suite: Suite) -> tuple[list[type], list[str]]:
 
 def _single_process(suite: Suite, *, dry_run: bool, threads: int) -> int:
     classes, ros_args = single_process_arguments(suite)
-    ignored = [s.label for s in suite.nodes if s.policy.respawn or s.env or s.arguments]
+    ignored = [s.label for s in suite.nodes if s.policy.respawn or s.env or s.arguments or s.nice]
     if dry_run:
         print(f"single process: {', '.join(f'{c.__module__}:{c.__name__}' for c in classes)}")
         print(f"--ros-args {describe_command(ros_args)}")
         return 0
     if ignored:
         print(
-            f"[launch] single process: respawn, per-node env and arguments do not apply (nodes {', '.join(ignored)})",
+            f"[launch] single process: respawn, per-node env, arguments and nice do not apply (nodes {', '.join(ignored)})",
             file=sys.stderr,
         )
     os.environ.update(suite.env)

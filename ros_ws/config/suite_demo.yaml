@@ -32,6 +32,7 @@ nodes:
     executable: recon_trainer
     class: seafuse_recon.nodes.trainer_node:ReconTrainerNode
     params_files: [{path: recon.yaml, optional: true}]
+    nice: 10                        # as onboard: the lockstep-driven nodes get the CPU first
     # Trains continuously in its worker thread beside the lockstep-driven nodes (a lockstep step
     # per keyframe costs seconds of CPU here); the demo gives it a settle period after the bag.
     parameters:

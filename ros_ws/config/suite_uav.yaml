@@ -24,5 +24,6 @@ nodes:
     class: seafuse_recon.nodes.trainer_node:ReconTrainerNode
     params_files: [{path: recon.yaml, optional: true}]
     env: {OMP_NUM_THREADS: "1"}
+    nice: 10                        # trains on the CPU the real-time nodes leave idle (docs/launch.md)
     respawn_delay: 5.0
     max_respawns: 3

@@ -29,5 +29,6 @@ nodes:
     params_files: [{path: recon.yaml, optional: true}]
     # Training is the heaviest job: give the real-time nodes the CPU first, restart less eagerly.
     env: {OMP_NUM_THREADS: "1"}
+    nice: 10                        # trains on the CPU the real-time nodes leave idle (docs/launch.md)
     respawn_delay: 5.0
     max_respawns: 3

@@ -197,6 +197,30 @@ def test_required_node_ending_shuts_the_suite_down(tmp_path):
     assert re.search(r"sleeper +ok .*stopped, exit code 0", out), out
 
 
+def test_nice_node_runs_with_lower_priority_in_every_thread_under_its_own_pid(tmp_path):
+    probe = (
+        "import os, threading\n"
+        "def report(what):\n"
+        "    print(what, os.getpid(), os.getpriority(os.PRIO_PROCESS, threading.get_native_id()), flush=True)\n"
+        "t = threading.Thread(target=report, args=('thread',)); t.start(); t.join()\n"
+        "report('main')\n"
+    )
+    suite = write_suite(tmp_path, {"trainer": python_node(probe, nice=7), "plain": python_node(probe)})
+    launch = LaunchProcess(str(suite))
+    code = launch.stop(None, timeout_s=30.0)
+    out = launch.output
+    assert code == 0, out
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    found = {(label, what): (int(pid), int(nice)) for label, what, pid, nice in
+             re.findall(r"\[(trainer|plain)\] (thread|main) (\d+) (-?\d+)", out)}  # fmt: skip
+    assert len(found) == 4, out
+    for what in ("main", "thread"):
+        assert found[("trainer", what)][1] == min(base + 7, 19), out
+        assert found[("plain", what)][1] == base, out
+    # `nice` execs the node: the pid the launcher signals and respawns is the node itself.
+    assert found[("trainer", "main")][0] == launch.pid_of("trainer"), out
+
+
 # -- a shipped suite with the real nodes -----------------------------------------------------------
 # Process mode with all four real nodes is covered by tests/test_interop.py's suite fixture; here the
 # USV suite's four real nodes (detector, icp, matcher, recon) share one process and one executor.

@@ -37,6 +37,8 @@ def suite_file(tmp_path, text: str):
         ("nodes: {a: {executable: icp_node, params_files: [missing.yaml]}}", "parameter file not found"),
         ("nodes: {a: {executable: icp_node, params_files: [flat.yaml]}}", "section 'rate' has no `ros__parameters`"),
         ("nodes: {a: {executable: icp_node, enclave: seafuse}}", "nodes.a.enclave must start with '/'"),
+        ("nodes: {a: {executable: icp_node, nice: -5}}", "nodes.a.nice must be in 0..19, got -5"),
+        ("nodes: {a: {executable: icp_node, nice: low}}", "nodes.a.nice: expected int"),
         ("nodes: {a: {executable: icp_node}}\nshutdown_timeout_s: 0", "shutdown_timeout_s must be > 0"),
         ("nodes: {a: {executable: icp_node}}\nextra: 1", "unknown key(s) extra"),
         ("nodes: {a: {executable: icp_node}\n", "cannot read suite file"),

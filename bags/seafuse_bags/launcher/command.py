@@ -57,9 +57,13 @@ def process_command(spec: NodeSpec) -> list[str]:
         program = shutil.which(spec.executable)
         if program is None:
             raise SuiteError(f"nodes.{spec.label}: executable {spec.executable!r} not found on PATH")
-        return [program, *spec.arguments, *ros_arguments(spec)]
-    # No executable: run the class alone through the single-process runner.
-    return [sys.executable, "-m", "seafuse_bags.ros.multi_node", spec.node_class, *spec.arguments, *ros_arguments(spec)]
+        command = [program, *spec.arguments, *ros_arguments(spec)]
+    else:  # no executable: run the class alone through the single-process runner
+        command = [sys.executable, "-m", "seafuse_bags.ros.multi_node", spec.node_class, *spec.arguments]
+        command += ros_arguments(spec)
+    # `nice` execs the program (same pid, so signals and respawn are unchanged) with the niceness set
+    # before any thread exists: every thread of the node, DDS and OpenMP included, inherits it.
+    return ["nice", "-n", str(spec.nice), *command] if spec.nice else command
 
 
 def import_node_class(class_path: str, *, label: str = "?") -> type:

@@ -94,6 +94,9 @@ class NodeSpec:
     """Extra command-line arguments placed before `--ros-args`."""
     env: dict[str, str] = field(default_factory=dict)
     """Extra environment variables for this node's process."""
+    nice: int = 0
+    """CPU niceness of the node's process, 0..19 (Linux `nice -n`; threads inherit it). A trainer at
+    10 gets the cores only when the real-time nodes leave them idle (docs/launch.md)."""
     policy: RespawnPolicy = field(default_factory=RespawnPolicy)
     """Respawn policy (YAML keys respawn, respawn_delay, max_respawns)."""
     required: bool = False
@@ -112,6 +115,8 @@ class NodeSpec:
             not self.namespace or self.namespace.startswith("/"), f"nodes.{self.label}.namespace must start with '/'"
         )
         require(not self.enclave or self.enclave.startswith("/"), f"nodes.{self.label}.enclave must start with '/'")
+        # Raising a priority (negative nice) needs privileges an onboard user should not run with.
+        require(0 <= self.nice <= 19, f"nodes.{self.label}.nice must be in 0..19, got {self.nice}")
         self.policy.validate()
 
 
@@ -158,6 +163,7 @@ _NODE_KEYS = {
     "enclave",
     "arguments",
     "env",
+    "nice",
     "respawn",
     "respawn_delay",
     "max_respawns",
@@ -262,6 +268,7 @@ def _node(label: str, raw: dict, base_dir: Path, source: str) -> NodeSpec:
         enclave=_typed(raw, "enclave", str, "", where, source),
         arguments=[str(a) for a in arguments],
         env=_str_map(raw.get("env"), f"{where}.env", source),
+        nice=_typed(raw, "nice", int, 0, where, source),
         policy=policy,
         required=_typed(raw, "required", bool, False, where, source),
     )

@@ -1,10 +1,11 @@
 """`make bench-suite`: real-time replay of the harbor bag through the suite on 2 cores.
 
-Two runs in the same harness: the baseline (detector + matcher + ICP) and the same with the
-reconstruction trainer training continuously beside them. For each: real-time factor, per-node
-processing latency p50/p95 (from the nodes' /diagnostics), dropped inputs (1 - accepted / sent
-on each node's primary input), mean CPU and peak RSS per node process. Ratios compare the
-"+ trainer" run with the baseline (does the trainer starve the real-time nodes?).
+Three runs in the same harness: the baseline (detector + matcher + ICP), the same with the
+reconstruction trainer training continuously beside them at normal priority (nice 0), and with
+the trainer at the suites' setting (`nice: 10`, docs/launch.md). For each: real-time factor of
+the replay, per-node processing latency p50/p95 (from the nodes' /diagnostics), dropped inputs
+(1 - accepted / sent on each node's primary input), mean CPU and peak RSS per node process.
+Ratios compare each trainer run with the baseline (does the trainer starve the real-time nodes?).
 
     python -m seafuse_bags.ros.bench_suite [--bag bags/data/harbor] [--rate 1.0] [--out out/bench_suite.json]
 """
@@ -32,6 +33,7 @@ NODES = {
     "icp": ("icp_aligner", "/lidar/points"),
     "recon": ("recon_trainer", "/camera/image_raw"),
 }
+REALTIME = ["detector", "matcher", "icp"]
 TARGETS = {"dropped_pct": 5.0, "detector_p95_ms": 150.0, "icp_p95_ms": 100.0}
 
 
@@ -55,21 +57,29 @@ def _node_row(label: str, result) -> dict:
     }
 
 
-def run_once(bag: Path, labels: list[str], rate: float, work: Path) -> dict:
+def run_once(bag: Path, labels: list[str], rate: float, work: Path, *, recon_nice: int | None = None) -> dict:
     suite = load_suite(ROOT / "ros_ws" / "config" / "suite_demo.yaml").select(labels)
     for spec in suite.nodes:
         if spec.label == "recon":
             spec.parameters["steps_per_keyframe"] = 0  # continuous worker-thread training, as onboard
+            spec.nice = spec.nice if recon_nice is None else recon_nice
     result = replay_through_suite(
         bag,
         suite,
-        work / ("out_" + "_".join(labels)),
+        work / ("out_" + "_".join(labels) + ("" if recon_nice is None else f"_nice{recon_nice}")),
         record_regex=r"^/(detector|matcher|icp|recon)/",
         lockstep=False,
         rate=rate,
     )
-    rtf = result.play.bag_span_s / result.play.wall_s if result.play.wall_s else float("nan")
-    return {"rtf": rtf, "wall_s": result.play.wall_s, "nodes": {label: _node_row(label, result) for label in labels}}
+    # Real-time factor of the playing itself: node start-up and DDS discovery are not replay time.
+    play = result.play
+    rtf = play.loops * play.bag_span_s / play.play_s if play.play_s else float("nan")
+    return {
+        "rtf": rtf,
+        "wall_s": play.wall_s,
+        "play_s": play.play_s,
+        "nodes": {label: _node_row(label, result) for label in labels},
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,24 +91,31 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix="seafuse_bench_suite_"))
     try:
         runs = {
-            "baseline": run_once(Path(args.bag), ["detector", "matcher", "icp"], args.rate, work),
-            "with_trainer": run_once(Path(args.bag), ["detector", "matcher", "icp", "recon"], args.rate, work),
+            "baseline": run_once(Path(args.bag), REALTIME, args.rate, work),
+            "trainer_nice0": run_once(Path(args.bag), [*REALTIME, "recon"], args.rate, work, recon_nice=0),
+            "trainer_suite": run_once(Path(args.bag), [*REALTIME, "recon"], args.rate, work),
         }
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    base, full = runs["baseline"]["nodes"], runs["with_trainer"]["nodes"]
-    ratios = {f"{n}_p95_ratio": full[n]["p95_ms"] / base[n]["p95_ms"] for n in base if base[n]["p95_ms"] > 0}
+    base = runs["baseline"]["nodes"]
+    ratios = {
+        f"{run_name}.{n}_p95_ratio": runs[run_name]["nodes"][n]["p95_ms"] / base[n]["p95_ms"]
+        for run_name in ("trainer_nice0", "trainer_suite")
+        for n in base
+        if base[n]["p95_ms"] > 0
+    }
     print(
-        f"bag {args.bag} at rate {args.rate}; real-time factor baseline {runs['baseline']['rtf']:.2f}, with trainer {runs['with_trainer']['rtf']:.2f}"
+        f"bag {args.bag} at rate {args.rate}; real-time factor "
+        + ", ".join(f"{k} {v['rtf']:.2f}" for k, v in runs.items())
     )
     print(
-        f"{'run':<13}{'node':<10}{'p50 ms':>9}{'p95 ms':>9}{'sent':>6}{'acc':>6}{'drop %':>8}{'CPU %':>8}{'RSS MB':>9}"
+        f"{'run':<15}{'node':<10}{'p50 ms':>9}{'p95 ms':>9}{'sent':>6}{'acc':>6}{'drop %':>8}{'CPU %':>8}{'RSS MB':>9}"
     )
     for run_name, run in runs.items():
         for label, row in run["nodes"].items():
-            print(f"{run_name:<13}{label:<10}{row['p50_ms']:>9.1f}{row['p95_ms']:>9.1f}{row['sent']:>6}{row['accepted']:>6}"
+            print(f"{run_name:<15}{label:<10}{row['p50_ms']:>9.1f}{row['p95_ms']:>9.1f}{row['sent']:>6}{row['accepted']:>6}"
                   f"{row['dropped_pct']:>8.1f}{row['cpu_pct_mean']:>8.0f}{row['rss_mb_peak']:>9.0f}")  # fmt: skip
-    print("p95 with trainer / baseline: " + ", ".join(f"{k} {v:.2f}" for k, v in ratios.items()))
+    print("p95 / baseline: " + ", ".join(f"{k} {v:.2f}" for k, v in ratios.items()))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({"runs": runs, "ratios": ratios, "targets": TARGETS}, indent=2))
     print(f"wrote {args.out}")

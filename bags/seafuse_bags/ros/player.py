@@ -76,6 +76,10 @@ class PlayStats:
     lockstep_nodes: list[str] = field(default_factory=list)
     per_topic: dict[str, int] = field(default_factory=dict)
     wall_s: float = 0.0
+    """Whole run, setup and discovery included, seconds."""
+    play_s: float = 0.0
+    """Time spent sending (all passes; no setup, discovery or final flush), seconds: the
+    real-time factor is loops x bag_span_s / play_s."""
     bag_span_s: float = 0.0
     """Log-time span of the messages sent in one pass, seconds."""
     stopped: bool = False
@@ -292,7 +296,9 @@ class BagPlayer:
                 self._wait(lambda: all(p.get_subscription_count() > 0 for p in self._pubs.values()), 10.0)
                 self._spin_for(0.2)  # the subscriber side may match a moment after the publisher side
             while not self._stop.is_set():
+                pass_started = time.monotonic()
                 self._play_once()
+                self._stats.play_s += time.monotonic() - pass_started
                 self._stats.loops += 1
                 if not self.loop or (self.max_loops is not None and self._stats.loops >= self.max_loops):
                     break

@@ -40,6 +40,15 @@ class ReplayResult:
     """Last /diagnostics per node and per-process CPU/RSS/fd/thread samples."""
 
 
+def _wait_until(predicate, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True
+
+
 def replay_through_suite(
     bag_dir: str | Path,
     suite: Suite,
@@ -82,6 +91,10 @@ def replay_through_suite(
         monitor.start(launcher)
         if expect_topics and not recorder.wait_until_subscribed(expect_topics, timeout_s=discovery_timeout_s):
             raise TimeoutError(f"output topics not discovered within {discovery_timeout_s} s: {expect_topics}")
+        if not lockstep:
+            # Timed replay starts the clock at once: wait until every node has finished starting
+            # (models loaded, first /diagnostics out), so start-up is not counted as dropped input.
+            _wait_until(lambda: len(monitor.diagnostics) >= len(suite.nodes), discovery_timeout_s)
         player = BagPlayer(
             bag_dir,
             rate=rate,

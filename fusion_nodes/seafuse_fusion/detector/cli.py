@@ -9,18 +9,25 @@ from pathlib import Path
 
 import numpy as np
 
+from seafuse_bags.paths import cli_output_path
+
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="detect_command", metavar="ACTION")
     ev = sub.add_parser("eval", help="mAP_BEV@0.5 / mIoU_BEV / ms_per_frame on a bag with /gt/boxes")
     ev.add_argument("bag", help="rosbag2 directory with /camera/image_raw, /radar/points, /gt/boxes")
     ev.add_argument("--checkpoint", default="", help="default: the shipped checkpoint")
-    ev.add_argument("--report", default="", help="write the JSON report here")
+    ev.add_argument("--report", type=cli_output_path, help="write the JSON report here")
     ev.add_argument("--empty-radar", action="store_true", help="ignore the radar (camera-only run)")
     ev.add_argument("--threads", type=int, default=2)
     ev.set_defaults(func=run_eval)
     tr = sub.add_parser("train", help="generate/reuse the harbor dataset and train a checkpoint")
-    tr.add_argument("--out", required=True, help="checkpoint path (.pt); curves .png and .history.json beside it")
+    tr.add_argument(
+        "--out",
+        type=cli_output_path,
+        required=True,
+        help="checkpoint path (.pt); curves .png and .history.json beside it",
+    )
     tr.add_argument("--data-root", default="", help="dataset cache (default out/detector_data)")
     tr.add_argument("--epochs", type=int, default=30)
     tr.add_argument("--batch-size", type=int, default=16)

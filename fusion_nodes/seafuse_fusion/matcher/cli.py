@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from seafuse_bags.paths import cli_output_path
+
 
 def _pipeline(args):
     from .pipeline import CrossModalPipeline, MatchingConfig
@@ -86,7 +88,7 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     p = sub.add_parser("eval", help="PCK@1/3/5%% on a folder in the SRIF layout")
     p.add_argument("pairs_dir")
     p.add_argument("--pairs", default="", help="pair indices, e.g. 41-60 (default: all)")
-    p.add_argument("--report", default="", help="write the JSON report here")
+    p.add_argument("--report", type=cli_output_path, help="write the JSON report here")
     _add_common(p)
     p.set_defaults(func=run_eval)
     p = sub.add_parser("pair", help="match two images and print the homography image 1 -> image 2")

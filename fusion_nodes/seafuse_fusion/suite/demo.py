@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from seafuse_bags.paths import OUTPUT_ROOT_ENV
+from seafuse_bags.paths import OUTPUT_ROOT_ENV, cli_output_path
 
 ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
 NODE_NAMES = {
@@ -40,7 +40,9 @@ SUMMARY = [
 
 
 def add_parser(parser) -> None:
-    parser.add_argument("--out", default=str(ROOT / "out" / "demo"), help="report directory (default out/demo)")
+    parser.add_argument(
+        "--out", type=cli_output_path, default=str(ROOT / "out" / "demo"), help="report directory (default out/demo)"
+    )
     parser.add_argument("--scenes", default="harbor,tidal_flat", help="comma-separated shipped bags to replay")
     parser.add_argument("--suite", default=str(ROOT / "ros_ws" / "config" / "suite_demo.yaml"), help="suite file")
     parser.add_argument("--nodes", default="", help="comma-separated suite labels to run (default: all)")
