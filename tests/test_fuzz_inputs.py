@@ -13,15 +13,13 @@ import time
 from dataclasses import dataclass
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 
 from seafuse_bags.bagio import BagReader
 from seafuse_bags.ros.convert import ns_to_time
 from seafuse_bags.ros.messages import deserialize, message_class
-from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
 from tests import fuzz_messages as fm
 from tests.helpers import ROOT, spin_until, start_process
+from tests.node_harness import NodeHarness
 
 BAGS = ROOT / "bags" / "data"
 
@@ -102,80 +100,45 @@ def bad_messages(kind: str, base_ns: int, frame: str):
     return fm.bad_poses(base_ns, frame=frame, kind=kind)
 
 
-class Harness:
-    """Test-side node: publishers for the inputs, counters of acks, outputs and diagnostics."""
+def fuzz_harness(node, executor, case: NodeCase) -> tuple[NodeHarness, dict]:
+    """The harness for `case` and one valid message per input topic (from the case's bag)."""
+    sources = {t: (case.valid_from or {}).get(t, t) for t in case.inputs}
+    from_bag = first_messages(case.bag, set(sources.values()))
+    valid = {t: from_bag[src] for t, src in sources.items()}
+    outputs = {topic: message_class(msgtype) for topic, msgtype in case.derived_outputs.items()}
+    inputs = {topic: type(msg) for topic, msg in valid.items()}
+    return NodeHarness(node, executor, node_name=case.node_name, inputs=inputs, outputs=outputs), valid
 
-    def __init__(self, node, executor, case: NodeCase):
-        self.node, self.executor, self.case = node, executor, case
-        self.acks: list = []
-        self.outputs: dict[str, int] = dict.fromkeys(case.derived_outputs, 0)
-        self.diag: dict[str, str] = {}
-        qos = QoSProfile(depth=50, reliability=QoSReliabilityPolicy.RELIABLE)
-        self.pubs = {}
-        sources = {t: (case.valid_from or {}).get(t, t) for t in case.inputs}
-        from_bag = first_messages(case.bag, set(sources.values()))
-        valid = {t: from_bag[src] for t, src in sources.items()}
-        self.valid = valid
-        for topic in case.inputs:
-            self.pubs[topic] = node.create_publisher(type(valid[topic]), topic, qos)
-        self.ack_sub = node.create_subscription(
-            message_class("seafuse_msgs/msg/ProcessedAck"), ACK_TOPIC, self.acks.append, ACK_QOS
-        )
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
-        for topic, msgtype in case.derived_outputs.items():
-            node.create_subscription(message_class(msgtype), topic, lambda _m, t=topic: self._count(t), 50)
 
-    def _count(self, topic):
-        self.outputs[topic] += 1
-
-    def _on_diag(self, msg):
-        for status in msg.status:
-            if status.name.endswith("/" + self.case.node_name):
-                self.diag = {kv.key: kv.value for kv in status.values}
-
-    def matched(self) -> bool:
-        """Node subscribed to every input and its ack publisher matched with us."""
-        inputs = all(p.get_subscription_count() > 0 for p in self.pubs.values())
-        return inputs and self.ack_sub.get_publisher_count() > 0
-
-    def rejects(self, topic):
-        return sum(1 for a in self.acks if a.topic == topic and not a.accepted)
-
-    def handled(self, topic):
-        return sum(1 for a in self.acks if a.topic == topic)
-
-    def send(self, topic, msg, *, expect_reject: bool, timeout_s=20.0) -> bool:
-        before = self.rejects(topic) if expect_reject else self.handled(topic)
-        self.pubs[topic].publish(msg)
-        count = self.rejects if expect_reject else self.handled
-        return spin_until(self.executor, lambda: count(topic) > before, timeout_s)
+def output_counts(harness: NodeHarness) -> dict[str, int]:
+    return {topic: len(msgs) for topic, msgs in harness.received.items()}
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: c.executable)
 def test_node_survives_and_counts_malformed_input(ros_node, case):
     node, executor = ros_node
-    harness = Harness(node, executor, case)
+    harness, valid = fuzz_harness(node, executor, case)
     proc = start_process([case.executable, "--ros-args", "-p", "node.diagnostics_period_s:=0.3", *case.params])
     try:
         assert spin_until(executor, harness.matched, 90.0), "node did not subscribe to its inputs"
         base_ns = time.time_ns() - 5 * fm.NS
         frames = {}
-        for topic, msg in harness.valid.items():
+        for topic, msg in valid.items():
             msg.header.stamp = ns_to_time(base_ns)
             frames[topic] = msg.header.frame_id
             # Best-effort readers may miss the very first sample right after matching: resend until
             # handled (a duplicate that arrives too is rejected by the stamp guard, also an ack).
-            assert any(harness.send(topic, msg, expect_reject=False, timeout_s=5.0) for _ in range(12)), (
+            assert any(harness.send_expecting(topic, msg, reject=False, timeout_s=5.0) for _ in range(12)), (
                 f"valid {topic} not acked"
             )
         time.sleep(1.0)
         spin_until(executor, lambda: False, 1.0)
-        outputs_before = dict(harness.outputs)
+        outputs_before = output_counts(harness)
         sent, unanswered = 0, []
         for topic, kind in case.inputs.items():
             for reason, msg in bad_messages(kind, base_ns, frames[topic]):
                 sent += 1
-                if not harness.send(topic, msg, expect_reject=True):
+                if not harness.send_expecting(topic, msg, reject=True):
                     unanswered.append(f"{topic}:{reason}")
         huge = fm.huge_image(base_ns, frame=frames.get("/camera/image_raw", "camera_optical"))
         if "/camera/image_raw" in case.inputs:
@@ -183,7 +146,7 @@ def test_node_survives_and_counts_malformed_input(ros_node, case):
         spin_until(executor, lambda: False, 3.0)
         assert proc.poll() is None, "node died on malformed input"
         assert not unanswered, f"{len(unanswered)}/{sent} malformed messages not rejected: {unanswered}"
-        assert harness.outputs == outputs_before, "node published outputs derived from malformed input"
+        assert output_counts(harness) == outputs_before, "node published outputs derived from malformed input"
         total = lambda: sum(int(v) for k, v in harness.diag.items() if k.endswith(" rejected"))  # noqa: E731
         assert spin_until(executor, lambda: total() >= sent, 10.0), harness.diag
     finally:

@@ -35,7 +35,7 @@ REPLAY_OUTPUTS = [
         id="matcher",
     ),
     pytest.param(
-        "detector", "detector_node", "/bev_detector", {"publish_bev_image": True, "radar_wait_s": 5.0},
+        "detector", "detector_node", "/bev_detector", {"publish_bev_image": True, "radar_wait_s": 30.0},
         [*CAMERA, "/radar/points"], 8.0,
         [
             ("/detector/markers", "visualization_msgs/msg/MarkerArray", None),

@@ -27,7 +27,7 @@ nodes:
     class: seafuse_fusion.nodes.detector_node:DetectorNode
     params_files: [{path: detector.yaml, optional: true}]
     parameters:
-      radar_wait_s: 5.0             # lockstep: never let machine load turn a frame camera-only
+      radar_wait_s: 30.0            # lockstep: never let machine load turn a frame camera-only
   recon:
     executable: recon_trainer
     class: seafuse_recon.nodes.trainer_node:ReconTrainerNode

@@ -10,18 +10,16 @@ import threading
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 from seafuse_bags.ros.convert import array_to_image, array_to_pointcloud2, make_header, time_to_ns, xyz_to_cloud_array
-from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.infer import save_checkpoint
 from seafuse_fusion.detector.model import RCFFree
-from seafuse_msgs.msg import BevBoxArray, ProcessedAck
+from seafuse_msgs.msg import BevBoxArray
 from tests.helpers import ROOT, spin_until, start_process
+from tests.node_harness import NodeHarness
 
 S = 1_000_000_000
 # Shipped checkpoint on the shipped harbor bag (score >= 0.05): boat AP_BEV@0.5 measured 31.5 % with
@@ -42,43 +40,14 @@ def image_msg(stamp_ns: int, shape=(240, 320, 3)) -> Image:
     )
 
 
-class Harness:
-    def __init__(self, node, executor):
-        self.node, self.executor = node, executor
-        self.acks, self.boxes, self.markers, self.diag = [], [], [], {}
-        qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
-        self.pubs = {"/camera/image_raw": node.create_publisher(Image, "/camera/image_raw", qos),
-                     "/radar/points": node.create_publisher(PointCloud2, "/radar/points", qos)}  # fmt: skip
-        self.ack_sub = node.create_subscription(ProcessedAck, ACK_TOPIC, self.acks.append, ACK_QOS)
-        node.create_subscription(BevBoxArray, "/detector/boxes", self.boxes.append, 50)
-        node.create_subscription(MarkerArray, "/detector/markers", self.markers.append, 50)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
-        assert spin_until(executor, lambda: bool(self.diag), 60.0), "detector_node not up"
-        spin_until(executor, lambda: False, 1.0)
-
-    def _on_diag(self, msg):
-        for status in msg.status:
-            if "bev_detector" in status.name:
-                self.diag = {kv.key: kv.value for kv in status.values}
-
-    def send(self, topic: str, msg) -> ProcessedAck:
-        pub = self.pubs[topic]
-        matched = lambda: pub.get_subscription_count() > 0 and self.ack_sub.get_publisher_count() > 0  # noqa: E731
-        assert spin_until(self.executor, matched, 30.0), "node not discovered"
-        before = len(self.acks)
-        pub.publish(msg)
-        stamp = time_to_ns(msg.header.stamp)
-        done = lambda: any(time_to_ns(a.header.stamp) == stamp and a.topic == topic for a in self.acks[before:])  # noqa: E731
-        assert spin_until(self.executor, done, 30.0), f"no ack for {topic} @ {stamp}"
-        return next(a for a in self.acks[before:] if time_to_ns(a.header.stamp) == stamp and a.topic == topic)
-
-    def boxes_at(self, stamp_ns: int, timeout_s: float = 20.0) -> BevBoxArray:
-        hit = lambda: [b for b in self.boxes if time_to_ns(b.header.stamp) == stamp_ns]  # noqa: E731
-        assert spin_until(self.executor, lambda: bool(hit()), timeout_s), f"no boxes for stamp {stamp_ns}"
-        return hit()[0]
-
-    def counter(self, key: str, value: str, timeout_s: float = 10.0) -> bool:
-        return spin_until(self.executor, lambda: self.diag.get(key) == value, timeout_s)
+def detector_harness(node, executor) -> NodeHarness:
+    harness = NodeHarness(
+        node, executor, node_name="bev_detector",
+        inputs={"/camera/image_raw": Image, "/radar/points": PointCloud2},
+        outputs={"/detector/boxes": BevBoxArray, "/detector/markers": MarkerArray},
+    )  # fmt: skip
+    harness.wait_ready(90.0)
+    return harness
 
 
 @pytest.fixture
@@ -88,7 +57,7 @@ def detector(tmp_path, ros_node):
     proc = start_process(["detector_node", "--ros-args", "-p", f"checkpoint:={ckpt}", "-p", "score_threshold:=0.0",
                           "-p", "node.diagnostics_period_s:=0.2", "-p", "threads:=1", "-p", "radar_wait_s:=0.5"])  # fmt: skip
     try:
-        yield Harness(*ros_node)
+        yield detector_harness(*ros_node)
     finally:
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
@@ -101,19 +70,21 @@ def test_pairs_degrades_and_rejects(detector):
     # A valid pair -> boxes (score threshold 0: the untrained net still yields max_boxes) + markers.
     assert h.send("/camera/image_raw", image_msg(1 * S)).accepted
     assert h.send("/radar/points", radar_msg(pts, 1 * S)).accepted
-    msg = h.boxes_at(1 * S)
+    msg = h.output_at("/detector/boxes", 1 * S)
     assert not msg.camera_only and len(msg.boxes) > 0 and msg.header.frame_id == "base_link"
     assert all(0.0 <= b.score <= 1.0 and b.label in DetectorConfig().classes for b in msg.boxes)
-    assert spin_until(h.executor, lambda: any(len(m.markers) == 2 * len(msg.boxes) + 1 for m in h.markers), 10.0)
+    assert spin_until(
+        h.executor, lambda: any(len(m.markers) == 2 * len(msg.boxes) + 1 for m in h.received["/detector/markers"]), 10.0
+    )
     # Empty radar cloud -> camera-only output, counted in diagnostics.
     h.send("/camera/image_raw", image_msg(2 * S))
     assert h.send("/radar/points", radar_msg(np.zeros((0, 5)), 2 * S)).accepted
-    assert h.boxes_at(2 * S).camera_only
+    assert h.output_at("/detector/boxes", 2 * S).camera_only
     assert h.counter("camera_only_frames", "1")
     # NaN radar points -> rejected; the image then goes out camera-only after radar_wait_s.
     h.send("/camera/image_raw", image_msg(3 * S))
     assert not h.send("/radar/points", radar_msg([[np.nan, 0, 0, 0, 0], *pts], 3 * S)).accepted
-    assert h.boxes_at(3 * S).camera_only
+    assert h.output_at("/detector/boxes", 3 * S).camera_only
     assert h.counter("in /radar/points rejected.nan_points", "1")
     # Stamp mismatch: radar 0.5 s away from the pending image -> rejected.
     h.send("/camera/image_raw", image_msg(4 * S))
@@ -141,9 +112,9 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
     node, executor = ros_node
     # Lockstep replay: a long radar wait, so a loaded machine cannot turn a frame camera-only.
     proc = start_process(["detector_node", "--ros-args", "-p", "node.diagnostics_period_s:=0.2", "-p", "threads:=1",
-                          "-p", "score_threshold:=0.05", "-p", "radar_wait_s:=5.0"])  # fmt: skip
+                          "-p", "score_threshold:=0.05", "-p", "radar_wait_s:=30.0"])  # fmt: skip
     try:
-        h = Harness(node, executor)
+        h = detector_harness(node, executor)
         stop = threading.Event()
         spinner = threading.Thread(
             target=lambda: [executor.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)]
@@ -162,12 +133,15 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
             for m in reader.messages(["/gt/boxes"]):
                 msg = deserialize(m.data, m.msgtype)
                 gt[time_to_ns(msg.header.stamp)] = msg_to_boxes(msg)
-        assert spin_until(executor, lambda: len(h.boxes) >= len(gt), 20.0), (len(h.boxes), len(gt))
+        assert spin_until(executor, lambda: len(h.received["/detector/boxes"]) >= len(gt), 20.0), (
+            len(h.received["/detector/boxes"]),
+            len(gt),
+        )
     finally:
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out
-    est = {time_to_ns(m.header.stamp): m for m in h.boxes}
+    est = {time_to_ns(m.header.stamp): m for m in h.received["/detector/boxes"]}
     assert set(gt) <= set(est)
     assert not any(m.camera_only for m in est.values())
     cfg = DetectorConfig()

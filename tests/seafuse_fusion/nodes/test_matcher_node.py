@@ -7,13 +7,11 @@ import shutil
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
-from seafuse_bags.ros.convert import array_to_image, make_header
-from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
-from tests.helpers import ROOT, spin_until, start_process
+from seafuse_bags.ros.convert import array_to_image, make_header, time_to_ns
+from tests.helpers import ROOT, start_process
+from tests.node_harness import NodeHarness
 
 TIDAL_BAG = ROOT / "bags" / "data" / "tidal_flat"
 # Mean PCK@5% the shipped checkpoint must reach on the first tidal_flat bag frames (see docs/matcher.md).
@@ -22,44 +20,21 @@ REPLAY_MIN_PCK5 = 10.0  # identity and SIFT+MAGSAC score 0 here; the issue targe
 
 @pytest.fixture
 def matcher(ros_node):
-    node, executor = ros_node
-    from seafuse_msgs.msg import Homography, ProcessedAck
+    from seafuse_msgs.msg import Homography
 
-    got = {"acks": [], "hom": [], "diag": []}
-    node.create_subscription(ProcessedAck, ACK_TOPIC, got["acks"].append, ACK_QOS)
-    node.create_subscription(Homography, "/matcher/homography", got["hom"].append, 10)
-    node.create_subscription(
-        DiagnosticArray, "/diagnostics",
-        lambda m: got["diag"].extend(s for s in m.status if "cross_modal_matcher" in s.name), 10,
+    harness = NodeHarness(
+        *ros_node, node_name="cross_modal_matcher",
+        inputs={"/camera/image_raw": Image, "/lidar/ambient": Image}, outputs={"/matcher/homography": Homography},
     )  # fmt: skip
-    cam = node.create_publisher(Image, "/camera/image_raw", qos_profile_sensor_data)
-    amb = node.create_publisher(Image, "/lidar/ambient", qos_profile_sensor_data)
     proc = start_process([shutil.which("matcher_node"), "--ros-args", "-p", "node.diagnostics_period_s:=0.2"])
     try:
-        ready = lambda: cam.get_subscription_count() > 0 and amb.get_subscription_count() > 0 and got["diag"]  # noqa: E731
-        assert spin_until(executor, ready, timeout_s=90.0), "matcher_node did not come up"
-        yield node, executor, cam, amb, got
+        harness.wait_ready(90.0)
+        yield harness
     finally:
         proc.terminate()
         out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 0, out
     assert "Traceback" not in out, out
-
-
-def _send(executor, got, pub, msg, timeout_s=60.0):
-    """Publish and wait for the node's ack of this stamp on this topic; returns the ack."""
-    stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-
-    def match():
-        return [
-            a
-            for a in got["acks"]
-            if (a.header.stamp.sec, a.header.stamp.nanosec) == stamp and a.topic == pub.topic_name
-        ]
-
-    pub.publish(msg)
-    assert spin_until(executor, lambda: bool(match()), timeout_s), f"no ack for {pub.topic_name} at {stamp}"
-    return match()[0]
 
 
 def _pck5(H_pred, H_gt, size0, size1):
@@ -75,7 +50,7 @@ def _sim_pair():
 
 
 def test_bad_input_rejected_counted_and_valid_pair_matched(matcher):
-    _node, executor, cam, amb, got = matcher
+    h, hom_out = matcher, matcher.received["/matcher/homography"]
     t = 1_000_000_000
     wrong_enc = array_to_image(np.zeros((8, 8), np.float32) + 1, encoding="32FC1", header=make_header(t + 1, "lidar"))
     saturated = array_to_image(
@@ -85,25 +60,18 @@ def test_bad_input_rejected_counted_and_valid_pair_matched(matcher):
     short = array_to_image(np.ones((64, 64), np.uint16), encoding="mono16", header=make_header(t + 4, "lidar"))
     short.data = bytes(short.data)[:-10]  # size mismatch: height * step != len(data)
     for msg in (wrong_enc, saturated, empty, short):
-        assert _send(executor, got, amb, msg).accepted is False
-    assert not got["hom"]
-
-    def rejected():
-        if not got["diag"]:
-            return {}
-        return {kv.key: kv.value for kv in got["diag"][-1].values if "rejected." in kv.key}
-
-    want = {f"in /lidar/ambient rejected.{r}": "1" for r in ("wrong_encoding", "saturated", "empty", "size_mismatch")}
-    assert spin_until(executor, lambda: want.items() <= rejected().items(), 10.0), rejected()
+        assert h.send("/lidar/ambient", msg).accepted is False
+    assert not hom_out
+    for reason in ("wrong_encoding", "saturated", "empty", "size_mismatch"):
+        assert h.counter(f"in /lidar/ambient rejected.{reason}", "1"), h.diag
 
     pair = _sim_pair()
     stamp = t + 1_000_000_000
     cam_msg = array_to_image(pair.image0, encoding="rgb8", header=make_header(stamp, "camera_optical"))
     amb_msg = array_to_image(pair.image1, encoding="mono16", header=make_header(stamp + 2_000_000, "lidar"))
-    assert _send(executor, got, cam, cam_msg).accepted
-    assert _send(executor, got, amb, amb_msg, timeout_s=120.0).accepted
-    assert spin_until(executor, lambda: bool(got["hom"]), 10.0)
-    hom = got["hom"][-1]
+    assert h.send("/camera/image_raw", cam_msg).accepted
+    assert h.send("/lidar/ambient", amb_msg, timeout_s=120.0).accepted
+    hom = h.output_at("/matcher/homography", time_to_ns(cam_msg.header.stamp), timeout_s=10.0)
     assert (hom.header.stamp.sec, hom.header.stamp.nanosec) == (cam_msg.header.stamp.sec, cam_msg.header.stamp.nanosec)
     assert hom.status in (hom.STATUS_OK, hom.STATUS_TOO_FEW_MATCHES, hom.STATUS_DEGENERATE)
     assert hom.num_matches > 0 and hom.num_inliers <= hom.num_matches
@@ -132,16 +100,14 @@ def _bag_pairs(limit: int):
 
 @pytest.mark.skipif(not TIDAL_BAG.exists(), reason="shipped tidal_flat bag not present")
 def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
-    _node, executor, cam, amb, got = matcher
+    h = matcher
     triples = _bag_pairs(3)
     assert triples, "no camera/ambient/GT triples in the bag"
     scores = []
     for cam_msg, amb_msg, H_gt in triples:
-        n = len(got["hom"])
-        _send(executor, got, cam, cam_msg)
-        _send(executor, got, amb, amb_msg, timeout_s=120.0)
-        assert spin_until(executor, lambda n=n: len(got["hom"]) > n, 10.0)
-        hom = got["hom"][-1]
+        h.send("/camera/image_raw", cam_msg)
+        h.send("/lidar/ambient", amb_msg, timeout_s=120.0)
+        hom = h.output_at("/matcher/homography", time_to_ns(cam_msg.header.stamp), timeout_s=10.0)
         assert hom.status == hom.STATUS_OK
         size0, size1 = (cam_msg.width, cam_msg.height), (amb_msg.width, amb_msg.height)
         scores.append(_pck5(np.array(hom.h).reshape(3, 3), H_gt, size0, size1))
