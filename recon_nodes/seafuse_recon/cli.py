@@ -100,9 +100,14 @@ def fit(args) -> int:
 def render(args) -> int:
     import cv2
 
+    from seafuse_recon.checkpoint import CheckpointError
     from seafuse_recon.trainer import Trainer
 
-    trainer = Trainer.load(args.checkpoint)
+    try:
+        trainer = Trainer.load(args.checkpoint)
+    except CheckpointError as exc:
+        print(f"seafuse recon render: {exc}", file=sys.stderr)
+        return 1
     pose = json.loads(Path(args.pose_json).read_text())
     c2w = np.asarray(pose["c2w"], dtype=np.float64)
     out = trainer.render_image(np.asarray(pose["intrinsics"]), c2w, int(pose["width"]), int(pose["height"]))

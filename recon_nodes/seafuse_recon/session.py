@@ -79,6 +79,10 @@ class ReconSession:
         self.resets = 0
         self.last_image_stamp: int | None = None
         self.last_eval: EvalResult | None = None
+        # A trainer resumed from a checkpoint has no frames: it waits for init_keyframes new ones
+        # before training again, so the first keyframe alone cannot overwrite what it learnt.
+        self.training_ready = False
+        self.resumed_from_step: int | None = None
 
     # -- inputs ------------------------------------------------------------------------------
     def add_pose(self, stamp_ns: int, c2w: np.ndarray) -> None:
@@ -99,6 +103,15 @@ class ReconSession:
         self.last_image_stamp = stamp_ns
         return True
 
+    def resume(self, trainer: Trainer) -> None:
+        """Continue with a trainer restored from a checkpoint (scene box fixed, no frames yet)."""
+        with self.lock:
+            self.trainer = trainer
+            self.slot_of_keyframe.clear()
+            self.pending.clear()
+            self.training_ready = False
+            self.resumed_from_step = trainer.step_count
+
     def reset(self) -> None:
         with self.lock:
             self.poses.clear()
@@ -109,6 +122,7 @@ class ReconSession:
             self.pending_images = []
             self.heldout.clear()
             self.trainer = None
+            self.training_ready = False
             self.slot_of_keyframe.clear()
             self.keyframes_seen = 0
             self.last_eval = None
@@ -195,17 +209,20 @@ class ReconSession:
                 for f in self.pending:
                     self.slot_of_keyframe.append(self.trainer.add_frame(f))
                 self.pending.clear()
+                self.training_ready = True
             return
         if drop_index is not None and drop_index < len(self.slot_of_keyframe):
             self.trainer.remove_frame(self.slot_of_keyframe.pop(drop_index))
         self.slot_of_keyframe.append(self.trainer.add_frame(frame))
+        self.training_ready = self.training_ready or len(self.trainer.frames) >= self.init_keyframes
 
     # -- training and queries ----------------------------------------------------------------
     def train(self, steps: int) -> int:
-        """Run up to `steps` optimisation steps (0 before the trainer exists); returns steps done."""
+        """Run up to `steps` optimisation steps (0 before the trainer exists or, when resumed, before
+        init_keyframes keyframes are in); returns steps done."""
         done = 0
         with self.lock:
-            if self.trainer is None:
+            if self.trainer is None or not self.training_ready:
                 return 0
             for _ in range(steps):
                 self.trainer.step()
@@ -232,8 +249,8 @@ class ReconSession:
         from seafuse_recon.metrics import psnr, ssim
 
         with self.lock:
-            if self.trainer is None:
-                return None
+            if self.trainer is None or not (self.heldout or self.slot_of_keyframe):
+                return None  # a resumed trainer before its first keyframe has no view to render
             held = bool(self.heldout)
             f = self.heldout[-1] if held else self.trainer.frames[self.slot_of_keyframe[-1]]
             h, w = f.size

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from seafuse_bags.config import flatten, from_flat
 from seafuse_recon.cameras import generate_rays, se3_exp
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import Frame, PixelStore, scene_box
@@ -288,31 +287,22 @@ class Trainer:
         mean = lambda k: float(np.mean([r[k] for r in rows if k in r])) if any(k in r for r in rows) else float("nan")  # noqa: E731
         return EvalResult(psnr=mean("psnr"), ssim=mean("ssim"), depth_error_m=mean("depth_error_m"), per_frame=rows)
 
-    # -- checkpoints -------------------------------------------------------------------------
+    # -- checkpoints (seafuse_recon.checkpoint: atomic writes, validated weights-only loads) --------
     def state_dict(self) -> dict:
-        return {
-            "model": self.model.state_dict(),
-            "pose_xi": self.pose_xi.detach().clone(),
-            "config": flatten(self.config),
-            "kind": self.kind,
-            "capacity": self.capacity,
-            "aabb": self.model_aabb.tolist(),
-            "step": self.step_count,
-        }
+        from seafuse_recon.checkpoint import trainer_state
+
+        return trainer_state(self)
 
     def save(self, path) -> None:
-        torch.save(self.state_dict(), path)
+        """Atomically write a checkpoint (temporary file + fsync + rename)."""
+        from seafuse_recon.checkpoint import save_checkpoint
+
+        save_checkpoint(self, path)
 
     @classmethod
     def load(cls, path) -> Trainer:
-        """Rebuild a trainer (without frames) from a checkpoint written by `save`."""
-        state = torch.load(path, weights_only=True, map_location="cpu")
-        config = from_flat(ReconConfig, state["config"])
-        trainer = cls(config, aabb=np.asarray(state["aabb"]), capacity=int(state["capacity"]), model=state["kind"])
-        trainer.model.load_state_dict(state["model"])
-        with torch.no_grad():
-            trainer.pose_xi.copy_(state["pose_xi"])
-        trainer.step_count = int(state["step"])
-        if isinstance(trainer.model, HashModel):
-            trainer.model.update_occupancy()
-        return trainer
+        """Rebuild a trainer (without frames) from a checkpoint written by `save`
+        (seafuse_recon.checkpoint.CheckpointError if it is unreadable or inconsistent)."""
+        from seafuse_recon.checkpoint import load_trainer
+
+        return load_trainer(path)[0]

@@ -21,6 +21,8 @@ recon_trainer:
     export_period_s: 20.0
     max_marker_triangles: 20000
     output_dir: /tmp/seafuse_recon
+    checkpoint_period_s: 30.0       # atomic output_dir/checkpoint.pt every 30 s (and on shutdown); 0 disables
+    resume: true                    # on (re)start continue from a compatible checkpoint.pt in output_dir
     frame_id: map
     recon.field.mode: density       # density | sdf
     recon.field.num_levels: 8

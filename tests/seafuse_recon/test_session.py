@@ -71,5 +71,5 @@ def test_lockstep_feeding_is_deterministic(frames):
 
 def test_output_paths_cannot_escape(tmp_path):
     assert safe_output_path(str(tmp_path), "mesh.ply") == (tmp_path / "mesh.ply").resolve()
-    with pytest.raises(ValueError, match="escapes"):
+    with pytest.raises(ValueError, match="not allowed|outside"):
         safe_output_path(str(tmp_path), "../outside.ply")

@@ -5,6 +5,9 @@ Subscribes the camera image + CameraInfo, a pose (PoseStamped or Odometry), LiDA
 trains the hash-grid field either in a worker thread (continuous) or `steps_per_keyframe` steps in
 the callback (lockstep-deterministic). Publishes /recon/status, a held-out preview, the surface
 cloud and the mesh; services /recon/save_checkpoint and /recon/export write into output_dir.
+Every `checkpoint_period_s` it writes output_dir/checkpoint.pt atomically; on start (`resume`) it
+continues from a compatible checkpoint there (seafuse_recon.autosave), so a respawn after a crash
+loses at most one checkpoint period of training.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker
 
 from seafuse_bags.config import require
+from seafuse_bags.paths import confined_path
 from seafuse_bags.ros.convert import (
     ConversionError,
     array_to_image,
@@ -42,6 +46,7 @@ from seafuse_bags.ros.convert import (
 )
 from seafuse_bags.ros.node import SeaFuseNode, run_node
 from seafuse_msgs.msg import ReconStatus
+from seafuse_recon.autosave import SessionCheckpointer
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.export import write_cloud_ply, write_mesh_ply
 from seafuse_recon.exporter import extract_mesh, surface_cloud
@@ -91,7 +96,13 @@ class TrainerNodeConfig:
     max_marker_triangles: int = 20000
     """Triangles sent in the mesh Marker at most (uniformly sub-sampled)."""
     output_dir: str = "/tmp/seafuse_recon"
-    """Directory of checkpoints and PLY exports written by the services."""
+    """Directory of checkpoint.pt (periodic and service) and of the PLY exports."""
+    checkpoint_period_s: float = 30.0
+    """Period of the automatic checkpoint (atomic write of output_dir/checkpoint.pt, skipped when
+    nothing was trained since the last one; also written on shutdown), seconds; 0 disables both."""
+    resume: bool = True
+    """On start, continue from output_dir/checkpoint.pt when it exists and fits this configuration
+    (architecture, frame capacity, aabb); a refused one is renamed checkpoint.pt.refused."""
     frame_id: str = "map"
     """Frame of the reconstruction outputs."""
 
@@ -107,16 +118,13 @@ class TrainerNodeConfig:
             require(getattr(self, name) > 0, f"{name} must be > 0")
         require(0 < self.preview_scale <= 1, "preview_scale must be in (0, 1]")
         require(self.max_marker_triangles >= 1, "max_marker_triangles must be >= 1")
+        require(self.checkpoint_period_s >= 0, "checkpoint_period_s must be >= 0 (0 disables it)")
         require(bool(self.output_dir), "output_dir must not be empty")
 
 
 def safe_output_path(output_dir: str, name: str) -> Path:
-    """output_dir / name, refusing anything that resolves outside output_dir."""
-    root = Path(output_dir).resolve()
-    path = (root / name).resolve()
-    if root != path and root not in path.parents:
-        raise ValueError(f"{name!r} escapes the output directory {root}")
-    return path
+    """output_dir / name, refusing anything that resolves outside output_dir (PathEscapeError)."""
+    return confined_path(output_dir, name)
 
 
 def rss_bytes() -> int:
@@ -157,6 +165,15 @@ class ReconTrainerNode(SeaFuseNode):
         self.create_timer(cfg.status_period_s, self.publish_status)
         self.create_timer(cfg.preview_period_s, self.publish_preview)
         self.create_timer(cfg.export_period_s, self.publish_geometry)
+        self.checkpointer = SessionCheckpointer(
+            self.session,
+            safe_output_path(cfg.output_dir, "checkpoint.pt"),
+            capacity=cfg.recon.frames.max_keyframes + 1,
+            aabb=aabb,
+        )
+        self._resume()
+        if cfg.checkpoint_period_s > 0:
+            self.create_timer(cfg.checkpoint_period_s, self.write_checkpoint)
         self._last_rays = (time.monotonic(), 0)
         self._running = True
         self._worker = None
@@ -255,6 +272,43 @@ class ReconTrainerNode(SeaFuseNode):
         self._running = False
         if self._worker is not None:
             self._worker.join(timeout=30.0)
+        if self.config.checkpoint_period_s > 0:
+            self.write_checkpoint()  # a clean shutdown loses nothing
+
+    # -- checkpoints -------------------------------------------------------------------------
+    def _resume(self) -> None:
+        if not self.config.resume:
+            if self.checkpointer.path.exists():
+                self.get_logger().info(f"resume is off: {self.checkpointer.path} will be overwritten")
+            return
+        outcome = self.checkpointer.resume()
+        if outcome.refused:
+            self.get_logger().warning(outcome.message)
+            self.diag.set_value("checkpoint_refused", outcome.message)
+        else:
+            self.get_logger().info(outcome.message)
+        if outcome.resumed:
+            self.diag.set_value("resumed_from_step", outcome.step)
+            self.diag.set_value("resumed_train_s", f"{outcome.train_seconds:.1f}")
+
+    def write_checkpoint(self, *, force: bool = False):
+        """Atomically write output_dir/checkpoint.pt (None when there is nothing new to save)."""
+        try:
+            saved = self.checkpointer.save(force=force)
+        except (OSError, RuntimeError) as exc:  # disk full, directory not writable: keep training
+            warn, _ = self._throttle.allow("checkpoint_failed")
+            if warn:
+                self.get_logger().warning(f"checkpoint not written: {exc}")
+            self.diag.set_value("checkpoint_error", str(exc))
+            if force:
+                raise
+            return None
+        if saved is not None:
+            self.diag.timing("checkpoint_write", saved.seconds)
+            self.diag.set_value("checkpoint_step", saved.step)
+            self.diag.set_value("checkpoint_bytes", saved.bytes)
+            self.diag.set_value("checkpoints_written", self.checkpointer.written)
+        return saved
 
     # -- outputs -----------------------------------------------------------------------------
     def _stamp_header(self):
@@ -303,8 +357,8 @@ class ReconTrainerNode(SeaFuseNode):
     def _geometry(self):
         with self.session.lock:
             trainer = self.session.trainer
-            if trainer is None:
-                return None
+            if trainer is None or not trainer.frames:
+                return None  # nothing to publish from a resumed model before its first keyframe
             pts, cols = surface_cloud(trainer, stride=4, max_frames=8)
             verts, faces = extract_mesh(trainer)
         return pts, cols, verts, faces
@@ -334,13 +388,11 @@ class ReconTrainerNode(SeaFuseNode):
     # -- services ----------------------------------------------------------------------------
     def on_save_checkpoint(self, _request, response):
         try:
-            path = safe_output_path(self.config.output_dir, "checkpoint.pt")
-            with self.session.lock:
-                if self.session.trainer is None:
-                    raise RuntimeError("no model yet (waiting for keyframes)")
-                path.parent.mkdir(parents=True, exist_ok=True)
-                self.session.trainer.save(path)
-            response.success, response.message = True, str(path)
+            saved = self.write_checkpoint(force=True)
+            if saved is None:
+                raise RuntimeError("no model yet (waiting for keyframes)")
+            response.success = True
+            response.message = f"{saved.path} (step {saved.step}, {saved.bytes} bytes, {saved.seconds * 1e3:.0f} ms)"
         except (OSError, RuntimeError, ValueError) as exc:
             response.success, response.message = False, str(exc)
         return response

@@ -44,14 +44,15 @@ def stop(proc) -> str:
     return out
 
 
-def test_bad_input_is_skipped_and_counted(ros_node):
+def test_bad_input_is_skipped_and_counted(ros_node, tmp_path):
     node, executor = ros_node
     acks, status = [], []
     node.create_subscription(ProcessedAck, "/seafuse/ack", acks.append, ACK_QOS)
     node.create_subscription(ReconStatus, "/recon/status", status.append, 10)
     img_pub = node.create_publisher(Image, "/camera/image_raw", 10)
     info_pub = node.create_publisher(CameraInfo, "/camera/camera_info", 10)
-    proc = start_process(node_args({**SMALL, "status_period_s": 0.2, "node.diagnostics_period_s": 0.5}))
+    params = {**SMALL, "status_period_s": 0.2, "node.diagnostics_period_s": 0.5, "output_dir": str(tmp_path)}
+    proc = start_process(node_args(params))
     try:
         assert spin_until(executor, lambda: bool(status) and img_pub.get_subscription_count() > 0, 30.0)
         rgb = (np.random.default_rng(0).random((12, 16, 3)) * 255).astype(np.uint8)
@@ -101,7 +102,7 @@ def camera_t_lidar() -> list[float]:
 
 
 @pytest.mark.skipif(not (BAG / "metadata.yaml").is_file(), reason="shipped tidal_flat bag missing")
-def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node):
+def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node, tmp_path):
     from seafuse_bags.ros.player import BagPlayer
 
     node, executor = ros_node
@@ -112,7 +113,7 @@ def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node):
     t_cl = "[" + ",".join(repr(float(v)) for v in camera_t_lidar()) + "]"
     params = {**SMALL, "steps_per_keyframe": 5, "pose_topic": "/gt/camera/pose", "camera_t_lidar": t_cl,
               "recon.frames.holdout_every": 6, "status_period_s": 0.5, "preview_period_s": 4.0,
-              "export_period_s": 10.0, "aabb": scene_aabb()}  # fmt: skip
+              "export_period_s": 10.0, "aabb": scene_aabb(), "output_dir": str(tmp_path)}  # fmt: skip
     proc = start_process(node_args(params))
     topics = ["/camera/image_raw", "/camera/camera_info", "/gt/camera/pose", "/lidar/points"]
     player = BagPlayer(BAG, lockstep=True, lockstep_nodes=("/recon_trainer",), topics=topics,
