@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
+import struct
 import tempfile
 import time
 import zipfile
@@ -39,6 +40,12 @@ REQUIRED_KEYS = ("model", "pose_xi", "config", "kind", "capacity", "aabb", "step
 # into the configured trainer. Everything else (learning rate, loss weights, batch size, frame
 # selection) may change between runs; the running node's values win.
 ARCHITECTURE_PREFIXES = ("field.", "sampler.occupancy_resolution")
+
+
+# What torch.load raises on truncated, bit-flipped or foreign bytes (measured by fuzzing: the
+# weights-only unpickler fails with IndexError / KeyError / UnicodeDecodeError on garbage, too).
+UNREADABLE = (RuntimeError, EOFError, OSError, ValueError, IndexError, KeyError, TypeError, AttributeError,
+              OverflowError, struct.error, pickle.UnpicklingError, zipfile.BadZipFile)  # fmt: skip
 
 
 class CheckpointError(ValueError):
@@ -137,8 +144,8 @@ def read_checkpoint(path: str | os.PathLike) -> dict:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except FileNotFoundError:
         raise CheckpointError(f"{path}: no such checkpoint") from None
-    except (RuntimeError, EOFError, OSError, ValueError, pickle.UnpicklingError, zipfile.BadZipFile) as exc:
-        raise CheckpointError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
+    except UNREADABLE as exc:
+        raise CheckpointError(f"{path}: unreadable ({type(exc).__name__}: {_reason(exc)})") from None
     if not isinstance(state, dict):
         raise CheckpointError(f"{path}: not a trainer checkpoint (a {type(state).__name__})")
     if state.get("format", FORMAT) != FORMAT:
@@ -149,6 +156,17 @@ def read_checkpoint(path: str | os.PathLike) -> dict:
     if missing:
         raise CheckpointError(f"{path}: not a trainer checkpoint (missing {', '.join(missing)})")
     return state
+
+
+def _reason(exc: Exception) -> str:
+    """The gist of a torch.load error (its weights-only message also suggests weights_only=False,
+    which is exactly what must not be done with a file of unknown origin)."""
+    text = str(exc)
+    if "WeightsUnpickler error:" in text:
+        text = "refused by the weights-only unpickler: " + text.split("WeightsUnpickler error:", 1)[1]
+        text = text.split("Check the documentation", 1)[0]
+    text = " ".join(text.split())
+    return text if len(text) <= 200 else text[:197] + "..."
 
 
 def restore_trainer(
@@ -166,24 +184,42 @@ def restore_trainer(
     could not be restored (e.g. an optimiser state of another parameter layout: fresh optimiser).
     """
     try:
-        saved = from_flat(ReconConfig, state["config"])
-    except (ConfigError, TypeError, ValueError) as exc:
+        saved = from_flat(ReconConfig, dict(state["config"]))
+        capacity_saved, kind = int(state["capacity"]), str(state["kind"])
+    except (ConfigError, TypeError, ValueError, AttributeError) as exc:
         raise CheckpointError(f"config in the checkpoint is not valid here: {exc}") from None
+    _check_tensors(state)
     config = config or saved
     _check_compatible(state, flatten(saved), flatten(config), capacity, aabb)
     box = np.asarray(state["aabb"], dtype=np.float64).reshape(2, 3)
-    trainer = Trainer(config, aabb=box, capacity=int(state["capacity"]), model=str(state["kind"]))
+    trainer = Trainer(config, aabb=box, capacity=capacity_saved, model=kind)
     try:
         trainer.model.load_state_dict(state["model"])
         with torch.no_grad():
             trainer.pose_xi.copy_(state["pose_xi"])
     except (RuntimeError, KeyError, TypeError) as exc:
         raise CheckpointError(f"model weights do not fit the configured model: {exc}") from None
-    trainer.step_count = int(state["step"])
-    trainer.train_seconds = float(state.get("train_seconds", 0.0))
-    trainer.rays_trained = int(state.get("rays_trained", 0))
+    try:
+        trainer.step_count = int(state["step"])
+        trainer.train_seconds = float(state.get("train_seconds", 0.0))
+        trainer.rays_trained = int(state.get("rays_trained", 0))
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"counters in the checkpoint are not numbers: {exc}") from None
     notes = _restore_extras(trainer, state)
     return trainer, notes
+
+
+def _check_tensors(state: dict) -> None:
+    """Weights must be finite tensors: a bit-flipped file can still unpickle (the zip reader does
+    not check the tensor data) and would otherwise give a NaN field."""
+    model = state["model"]
+    if not isinstance(model, dict) or not isinstance(state["pose_xi"], torch.Tensor):
+        raise CheckpointError("model weights are not a state dict of tensors")
+    for name, value in [*model.items(), ("pose_xi", state["pose_xi"])]:
+        if not isinstance(value, torch.Tensor):
+            raise CheckpointError(f"model entry {name!r} is not a tensor")
+        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            raise CheckpointError(f"model entry {name!r} holds NaN/Inf values (corrupt file?)")
 
 
 def _check_compatible(state: dict, saved: dict, wanted: dict, capacity: int | None, aabb) -> None:
@@ -195,7 +231,10 @@ def _check_compatible(state: dict, saved: dict, wanted: dict, capacity: int | No
         raise CheckpointError(f"unknown model kind {state['kind']!r}")
     if capacity is not None and int(state["capacity"]) != int(capacity):
         raise CheckpointError(f"frame capacity {state['capacity']} in the checkpoint, {capacity} configured")
-    box = np.asarray(state["aabb"], dtype=np.float64)
+    try:
+        box = np.asarray(state["aabb"], dtype=np.float64)
+    except (TypeError, ValueError):
+        box = np.full(1, np.nan)
     if box.shape not in ((2, 3), (6,)) or not np.isfinite(box).all():
         raise CheckpointError(f"scene box {state['aabb']!r} is not a finite 2 x 3 box")
     if aabb is not None and not np.allclose(box.reshape(2, 3), np.asarray(aabb).reshape(2, 3), atol=1e-4):
@@ -212,7 +251,7 @@ def _restore_extras(trainer: Trainer, state: dict) -> list[str]:
             trainer.optimizer.load_state_dict(state["optimizer"])
             for group, lr in zip(trainer.optimizer.param_groups, configured_lr, strict=True):
                 group["lr"] = lr  # the moments are restored; the learning rate is the configured one
-        except (ValueError, KeyError, RuntimeError) as exc:  # raised before the optimiser is modified
+        except (ValueError, KeyError, RuntimeError, TypeError, IndexError) as exc:  # raised before any change
             notes.append(f"optimiser state not restored ({exc}); fresh Adam moments")
     else:
         notes.append("no optimiser state in the checkpoint; fresh Adam moments")
@@ -223,11 +262,14 @@ def _restore_extras(trainer: Trainer, state: dict) -> list[str]:
             notes.append(f"random generator state not restored ({exc})")
     if isinstance(trainer.model, HashModel):
         occ, saved = trainer.model.occupancy, state.get("occupancy")
-        if isinstance(saved, dict) and tuple(saved.get("values", torch.empty(0)).shape) == tuple(occ.values.shape):
-            occ.values = saved["values"].float().clone()
-            occ.mask = saved["mask"].bool().clone()
+        try:
+            values, mask = saved["values"].float(), saved["mask"].bool()
+            if values.shape != occ.values.shape or mask.shape != occ.mask.shape:
+                raise ValueError(f"occupancy grid {tuple(values.shape)}, expected {tuple(occ.values.shape)}")
+            occ.values, occ.mask = values.clone(), mask.clone()
             occ.active, occ.updates = bool(saved["active"]), int(saved["updates"])
-        else:
+        except (TypeError, KeyError, AttributeError, ValueError) as exc:
+            notes.append(f"occupancy grid rebuilt from the field ({type(exc).__name__}: {exc})")
             trainer.model.update_occupancy()
     return notes
 

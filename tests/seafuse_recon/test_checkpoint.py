@@ -180,3 +180,26 @@ def test_refused_checkpoint_is_moved_aside_and_session_starts_fresh(tmp_path):
     assert not outcome.resumed and outcome.refused and "unreadable" in outcome.message
     assert session.trainer is None and not path.exists() and (tmp_path / "checkpoint.pt.refused").is_file()
     assert "no checkpoint" in SessionCheckpointer(session, path, capacity=6).resume().message
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")  # torch warns about odd pickle opcodes in garbage
+def test_bit_flipped_checkpoints_load_cleanly_or_are_refused(trained, tmp_path):
+    """Corruption that still unpickles (the zip reader does not check tensor data) must not give a
+    NaN model, and no byte pattern may raise anything but CheckpointError."""
+    trainer, path = trained
+    data = path.read_bytes()
+    rng = np.random.default_rng(0)
+    outcomes = {"loaded": 0, "refused": 0}
+    for i in range(120):
+        buf = bytearray(data[: rng.integers(len(data))] if i % 6 == 0 else data)
+        for pos in rng.integers(len(buf), size=int(rng.integers(1, 40))):
+            buf[pos] = int(rng.integers(256))
+        (tmp_path / "c.pt").write_bytes(bytes(buf))
+        try:
+            loaded, _ = load_trainer(tmp_path / "c.pt", config=trainer.config, capacity=trainer.capacity)
+        except CheckpointError:
+            outcomes["refused"] += 1
+            continue
+        outcomes["loaded"] += 1
+        assert all(bool(torch.isfinite(p).all()) for p in loaded.model.parameters())
+    assert outcomes["refused"] > 0, outcomes
