@@ -10,30 +10,30 @@ from pathlib import Path
 import numpy as np
 
 from seafuse_bags.bagio import BagReader, typestore
-from seafuse_bags.decoded import cloud_fields, stamp_ns
+from seafuse_bags.decoded import cloud_fields, image_array, stamp_ns
+from seafuse_fusion.detector.config import CLASSES
 from seafuse_fusion.detector.types import Boxes
 
 TOPICS = ("/camera/image_raw", "/radar/points", "/gt/boxes")
-
-
-def _image(msg) -> np.ndarray:
-    raw = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.step)[:, : msg.width * 3]
-    rgb = raw.reshape(msg.height, msg.width, 3)
-    return rgb[:, :, ::-1].copy() if msg.encoding == "bgr8" else rgb.copy()
 
 
 def _radar(msg) -> np.ndarray:
     return cloud_fields(msg, ("x", "y", "z", "doppler", "rcs"))
 
 
-def _boxes(msg) -> Boxes:
-    b = msg.boxes
+def boxes_from_msg(msg, classes: tuple[str, ...] = CLASSES) -> Boxes:
+    """Decoded BevBoxArray -> Boxes (labels mapped onto the detector's class list)."""
+    keep = [b for b in msg.boxes if b.label in classes]
+    if not keep:
+        return Boxes()
     return Boxes(
-        np.array([[x.center.x, x.center.y, x.center.z] for x in b], np.float32).reshape(-1, 3),
-        np.array([[x.size.x, x.size.y, x.size.z] for x in b], np.float32).reshape(-1, 3),
-        np.array([x.yaw for x in b], np.float32), np.array([x.class_id for x in b], np.int64),
-        np.ones(len(b), np.float32), np.zeros((len(b), 3), np.float32),
-    )  # fmt: skip
+        centers=np.array([[b.center.x, b.center.y, b.center.z] for b in keep], np.float32),
+        sizes=np.array([[b.size.x, b.size.y, b.size.z] for b in keep], np.float32),
+        yaw=np.array([b.yaw for b in keep], np.float32),
+        class_id=np.array([classes.index(b.label) for b in keep], np.int64),
+        score=np.array([b.score if b.score > 0 else 1.0 for b in keep], np.float32),
+        velocity=np.array([[b.velocity.x, b.velocity.y, b.velocity.z] for b in keep], np.float32),
+    )
 
 
 def read_bag_frames(path: str | Path, *, max_dt_s: float = 0.05) -> list[dict]:
@@ -53,8 +53,8 @@ def read_bag_frames(path: str | Path, *, max_dt_s: float = 0.05) -> list[dict]:
         if gt is None:
             continue
         rs = _nearest(r_stamps, stamp, max_dt_s)
-        frames.append({"stamp_ns": stamp, "rgb": _image(images[stamp]), "radar": None if rs is None else _radar(radars[rs]),
-                       "gt": _boxes(gts[gt])})  # fmt: skip
+        frames.append({"stamp_ns": stamp, "rgb": image_array(images[stamp]), "radar": None if rs is None else _radar(radars[rs]),
+                       "gt": boxes_from_msg(gts[gt])})  # fmt: skip
     return frames
 
 

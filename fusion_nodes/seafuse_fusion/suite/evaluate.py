@@ -9,26 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from seafuse_fusion.detector.bagdata import boxes_from_msg
 from seafuse_fusion.detector.config import CLASSES, GridConfig
 from seafuse_fusion.detector.metrics import BevEvaluator
-from seafuse_fusion.detector.types import Boxes
 from seafuse_fusion.matcher.geometry import pck
 from seafuse_fusion.suite.outputs import by_stamp, pose_matrix, stamp_ns
-
-
-def boxes_from_msg(msg, classes: tuple[str, ...] = CLASSES) -> Boxes:
-    """Decoded BevBoxArray -> Boxes (labels mapped onto the detector's class list)."""
-    keep = [b for b in msg.boxes if b.label in classes]
-    if not keep:
-        return Boxes()
-    return Boxes(
-        centers=np.array([[b.center.x, b.center.y, b.center.z] for b in keep], np.float32),
-        sizes=np.array([[b.size.x, b.size.y, b.size.z] for b in keep], np.float32),
-        yaw=np.array([b.yaw for b in keep], np.float32),
-        class_id=np.array([classes.index(b.label) for b in keep], np.int64),
-        score=np.array([b.score if b.score > 0 else 1.0 for b in keep], np.float32),
-        velocity=np.array([[b.velocity.x, b.velocity.y, b.velocity.z] for b in keep], np.float32),
-    )
 
 
 def detector_metrics(pred_msgs: list, gt_msgs: list) -> dict:

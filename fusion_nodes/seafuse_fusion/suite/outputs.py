@@ -9,7 +9,7 @@ import numpy as np
 
 from seafuse_bags import transforms
 from seafuse_bags.bagio import BagReader, typestore
-from seafuse_bags.decoded import cloud_fields, stamp_ns
+from seafuse_bags.decoded import cloud_fields, image_array, stamp_ns
 
 __all__ = ["by_stamp", "cloud_xyz", "image_array", "pose_matrix", "read_topics", "stamp_ns"]
 
@@ -28,18 +28,6 @@ def read_topics(bag_dir: str | Path, topics: list[str]) -> dict[str, list]:
 def by_stamp(messages: list) -> dict[int, object]:
     """{header stamp: last message with that stamp}."""
     return {stamp_ns(m): m for m in messages}
-
-
-def image_array(msg) -> np.ndarray:
-    """Decoded sensor_msgs/Image -> ndarray (rgb8/bgr8/mono8/mono16/32FC1)."""
-    dtype = {"mono16": np.uint16, "16UC1": np.uint16, "32FC1": np.float32}.get(msg.encoding, np.uint8)
-    channels = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4}.get(msg.encoding, 1)
-    row = msg.width * channels * np.dtype(dtype).itemsize
-    raw = np.asarray(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)[:, :row]
-    arr = np.ascontiguousarray(raw).view(dtype).reshape(msg.height, msg.width, channels)
-    if msg.encoding == "bgr8":
-        arr = arr[:, :, ::-1]
-    return arr[:, :, 0] if channels == 1 else arr[:, :, :3]
 
 
 def cloud_xyz(msg) -> np.ndarray:
