@@ -47,6 +47,10 @@ icp_aligner:
     registration.refine.convergence_pose: 0.00001
     registration.refine.coarse_points: 1500
     registration.refine.seed: 0
+    registration.refine.lookup_resolution: 0.125   # approximate-NN grid on prepared targets; 0 = exact only
+    registration.refine.lookup_max_cells: 8000000
+    registration.refine.exact_iterations: 2
+    registration.refine.lookup_convergence_pose: 0.001
     registration.global_init.mode: auto        # auto | always | never
     registration.global_init.method: fgr       # fgr | ransac
     registration.global_init.voxel_size: 0.75

@@ -57,8 +57,12 @@ def bench_small_gicp(trials: int, seed: int = 0) -> dict:
     reference = np.loadtxt(folder / "T_target_source.txt")
     registrar = CloudRegistrar()
     cfg = registrar.config
+    t0 = time.perf_counter()
+    # The target is a map: its normals, KD-tree, features and lookup grid are built once.
     prepared = registrar.prepare(target)
-    prepared.coarse(registrar)  # the target is a map: its features are computed once
+    prepared.coarse(registrar)
+    prepared.lookup(registrar)
+    target_prepare_s = time.perf_counter() - t0
     o3d_target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(prepared.points))
     o3d_target.normals = o3d.utility.Vector3dVector(prepared.normals)
     out = {}
@@ -85,6 +89,7 @@ def bench_small_gicp(trials: int, seed: int = 0) -> dict:
         res = registrar.register(moved, prepared)
         rows.append((time.perf_counter() - t0, res.transformation @ offset, res.initialisation))
     out["no prior (global init, any rotation)"] = {"ours": _stats(rows, reference)}
+    out["target_prepare_s"] = target_prepare_s  # one-off, not in the per-registration times
     return out
 
 
@@ -119,6 +124,7 @@ def bench_ouster(trials: int) -> dict:
     mesh_map = np.asarray(o3d.io.read_point_cloud(str(folder / f"{OUSTER}_map-000.ply")).points)
     registrar = CloudRegistrar()
     target = registrar.prepare(mesh_map)
+    target.lookup(registrar)  # one-off for the fixed map
     rng = np.random.default_rng(5)
     rows = []
     for _ in range(max(1, trials // 10)):
@@ -171,6 +177,8 @@ def print_tables(report: dict) -> None:
     print("\n== small_gicp (real), success <= 0.2 m & 2.5 deg; ratio = ours / Open3D in this run ==")
     print(f"{'band':<38}{'method':<16}{'success':>8}{'median ms':>11}{'p95 ms':>9}{'global':>8}")
     for band, methods in report["small_gicp"].items():
+        if not isinstance(methods, dict):
+            continue
         for method, s in methods.items():
             print(f"{band:<38}{method:<16}{s['success_rate']:>8.0%}{s['median_ms']:>11.1f}{s['p95_ms']:>9.1f}"
                   f"{s['global_fraction']:>8.0%}")  # fmt: skip
@@ -178,6 +186,8 @@ def print_tables(report: dict) -> None:
             o, b = methods["ours"], methods["open3d_p2plane"]
             print(f"{'':<38}{'ratio':<16}{o['success_rate'] / max(b['success_rate'], 1e-9):>8.2f}"
                   f"{o['median_ms'] / b['median_ms']:>11.2f}{o['p95_ms'] / b['p95_ms']:>9.2f}")  # fmt: skip
+    if "target_prepare_s" in report["small_gicp"]:
+        print(f"(target prepared once: {report['small_gicp']['target_prepare_s']:.1f} s incl. the lookup grid)")
     if "ouster" in report:
         s = report["ouster"]["scan_to_map"]
         print(f"\n== Ouster OS-1-128 (real) scan -> SDK map: success {s['success_rate']:.0%}, median {s['median_ms']:.0f} ms, "

@@ -57,8 +57,23 @@ class RefineConfig:
     """First stage on this many seeded random source points, then a final stage on all (0 = one stage)."""
     seed: int = 0
     """Seed of the coarse-stage subset."""
+    lookup_resolution: float = 0.125
+    """Cell size of the approximate nearest-neighbour grid used on a prepared (reused) target by all
+    but the last exact_iterations iterations, metres; 0 = exact KD-tree queries throughout."""
+    lookup_max_cells: int = 8_000_000
+    """Upper bound on that grid's cells (4 bytes each): a larger target gets coarser cells."""
+    exact_iterations: int = 2
+    """At most this many final Gauss-Newton iterations on exact KD-tree neighbours after the grid
+    iterations (they stop on the usual criteria; their last correspondences are reported)."""
+    lookup_convergence_pose: float = 1e-3
+    """Pose-update convergence threshold of the grid iterations (approximate neighbours: a tighter
+    one only adds iterations the exact stage redoes), metres + radians."""
 
     def validate(self) -> None:
+        require(self.lookup_resolution >= 0, "registration.refine.lookup_resolution must be >= 0")
+        require(self.lookup_max_cells >= 1, "registration.refine.lookup_max_cells must be >= 1")
+        require(self.exact_iterations >= 1, "registration.refine.exact_iterations must be >= 1")
+        require(self.lookup_convergence_pose >= 0, "registration.refine.lookup_convergence_pose must be >= 0")
         require(self.max_correspondence_distance > 0, "registration.refine.max_correspondence_distance must be > 0")
         require(self.max_iterations >= 1, "registration.refine.max_iterations must be >= 1")
         require(self.kernel_scale > 0, "registration.refine.kernel_scale must be > 0")

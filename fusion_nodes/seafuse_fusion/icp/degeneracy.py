@@ -84,6 +84,19 @@ def fuse_prior(estimate: np.ndarray, prior: np.ndarray, report: DegeneracyReport
     return np.linalg.inv(centre) @ se3.exp(xi) @ centre @ estimate
 
 
+def prior_disagreement(estimate: np.ndarray, prior: np.ndarray, report: DegeneracyReport) -> tuple[float, float]:
+    """(metres, degrees) of prior * estimate^-1 on the constrained directions only: what the scan
+    measured and the prior contradicts. Large and persistent = the prior is not comparable with the
+    scans (a wrong base_link -> lidar extrinsic, a prior in another frame), not just GNSS noise."""
+    centre = se3.translation(-report.centre)
+    xi = se3.log(centre @ prior @ np.linalg.inv(estimate) @ np.linalg.inv(centre))
+    xi[3:] *= report.length_scale
+    basis = report.unconstrained
+    xi = xi - basis.T @ (basis @ xi)
+    xi[3:] /= report.length_scale
+    return float(np.linalg.norm(xi[:3])), float(np.degrees(np.linalg.norm(xi[3:])))
+
+
 def covariance(hessian: np.ndarray, residual_variance: float, *, floor_ratio: float = 1e-9) -> np.ndarray:
     """6x6 covariance sigma^2 H^-1, with eigenvalues floored so unconstrained directions get a huge,
     finite variance instead of an exception."""

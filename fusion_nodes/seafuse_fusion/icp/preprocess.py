@@ -18,7 +18,8 @@ def finite_points(xyz: np.ndarray) -> np.ndarray:
     xyz = np.asarray(xyz, dtype=np.float64)
     if xyz.ndim != 2 or xyz.shape[1] != 3:
         raise CloudError(f"points must be [N x 3], got shape {xyz.shape}")
-    return xyz[np.isfinite(xyz).all(axis=1)]
+    finite = np.isfinite(xyz)
+    return xyz if finite.all() else xyz[finite.all(axis=1)]  # no copy in the common all-finite case
 
 
 def to_o3d(xyz: np.ndarray) -> o3d.geometry.PointCloud:

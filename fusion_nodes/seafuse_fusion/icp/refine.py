@@ -6,7 +6,7 @@ return: the per-iteration RMSE curve and the Hessian J^T J at the final pose.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -14,6 +14,7 @@ from scipy.spatial import cKDTree
 from seafuse_fusion.icp import se3
 from seafuse_fusion.icp.config import RefineConfig
 from seafuse_fusion.icp.degeneracy import point_to_plane_jacobian
+from seafuse_fusion.icp.lookup import LookupGrid
 
 
 @dataclass
@@ -52,11 +53,17 @@ class RefineResult:
     converged: bool
     rmse_curve: list[float] = field(default_factory=list)
     final: Correspondences | None = None
+    last_step: float = float("inf")
+    """Norm of the last pose update (translation m + rotation rad)."""
 
 
-def match(points: np.ndarray, tree: cKDTree, target: np.ndarray, normals: np.ndarray, max_dist: float):
-    """Correspondences of points [N x 3] (already transformed) against the target tree."""
-    dist, idx = tree.query(points, k=1, distance_upper_bound=max_dist, workers=1)
+def match(points: np.ndarray, tree: cKDTree | LookupGrid, target: np.ndarray, normals: np.ndarray, max_dist: float):
+    """Correspondences of points [N x 3] (already transformed) against the target tree (exact) or
+    lookup grid (approximate, see seafuse_fusion.icp.lookup)."""
+    if isinstance(tree, LookupGrid):
+        dist, idx = tree.query(points)
+    else:
+        dist, idx = tree.query(points, k=1, distance_upper_bound=max_dist, workers=1)
     ok = np.isfinite(dist)
     idx = idx[ok]
     return Correspondences(points[ok], target[idx], normals[idx], dist[ok], len(points))
@@ -94,23 +101,41 @@ def refine(
     normals: np.ndarray,
     init: np.ndarray,
     config: RefineConfig,
+    *,
+    lookup: LookupGrid | None = None,
 ) -> RefineResult:
     """Coarse-to-fine refinement: a seeded random subset of the source first (cheap iterations far
-    from the optimum), then all points for the final accuracy. Curves and iterations add up."""
-    if not config.coarse_points or len(source) <= 2 * config.coarse_points:
-        return refine_stage(source, tree, target, normals, init, config)
-    rng = np.random.default_rng(config.seed)
-    subset = source[rng.choice(len(source), config.coarse_points, replace=False)]
-    first = refine_stage(subset, tree, target, normals, init, config)
-    final = refine_stage(source, tree, target, normals, first.transformation, config)
-    final.rmse_curve = first.rmse_curve[:-1] + final.rmse_curve
-    final.iterations += first.iterations
+    from the optimum), then all points for the final accuracy. Curves and iterations add up.
+
+    With a lookup grid both stages match approximately, and a last stage of at most
+    exact_iterations on the KD-tree gives the final pose and the reported correspondences."""
+    search, approx = tree, config
+    if lookup is not None:
+        search = lookup
+        approx = replace(config, convergence_pose=max(config.convergence_pose, config.lookup_convergence_pose))
+    stages: list[RefineResult] = []
+    if config.coarse_points and len(source) > 2 * config.coarse_points:
+        rng = np.random.default_rng(config.seed)
+        subset = source[rng.choice(len(source), config.coarse_points, replace=False)]
+        stages.append(refine_stage(subset, search, target, normals, init, approx))
+    start = stages[-1].transformation if stages else init
+    stages.append(refine_stage(source, search, target, normals, start, approx))
+    if lookup is not None:
+        exact = replace(config, max_iterations=config.exact_iterations)
+        stages.append(refine_stage(source, tree, target, normals, stages[-1].transformation, exact))
+        # Converged: the grid iterations did, and the exact ones only corrected the grid's bias.
+        stages[-1].converged = stages[-1].converged or (
+            stages[-2].converged and stages[-1].last_step < config.lookup_convergence_pose
+        )
+    final = stages[-1]
+    final.rmse_curve = [v for stage in stages[:-1] for v in stage.rmse_curve[:-1]] + final.rmse_curve
+    final.iterations = sum(stage.iterations for stage in stages)
     return final
 
 
 def refine_stage(
     source: np.ndarray,
-    tree: cKDTree,
+    tree: cKDTree | LookupGrid,
     target: np.ndarray,
     normals: np.ndarray,
     init: np.ndarray,
@@ -123,20 +148,21 @@ def refine_stage(
     converged = False
     rot, trans = transform[:3, :3], transform[:3, 3]
     corr = match(source @ rot.T + trans, tree, target, normals, config.max_correspondence_distance)
-    iterations = 0
+    iterations, last_step = 0, float("inf")
     while iterations < config.max_iterations:
         iterations += 1
         curve.append(corr.inlier_rmse)
         if len(corr.distances) < 6:
             break
         step = gauss_newton_step(corr, config)
+        last_step = float(np.linalg.norm(step))
         transform = se3.exp(step) @ transform
         rot, trans = transform[:3, :3], transform[:3, 3]
         corr = match(source @ rot.T + trans, tree, target, normals, config.max_correspondence_distance)
         mse = float(np.mean(corr.residuals**2)) if len(corr.distances) else np.inf
-        if abs(prev_mse - mse) < config.convergence_mse or np.linalg.norm(step) < config.convergence_pose:
+        if abs(prev_mse - mse) < config.convergence_mse or last_step < config.convergence_pose:
             converged = True
             break
         prev_mse = mse
     curve.append(corr.inlier_rmse)
-    return RefineResult(transform, iterations, converged, curve, corr)
+    return RefineResult(transform, iterations, converged, curve, corr, last_step)

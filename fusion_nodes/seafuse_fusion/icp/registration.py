@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 from seafuse_fusion.icp import degeneracy
 from seafuse_fusion.icp.config import RegistrationConfig
 from seafuse_fusion.icp.global_init import centroid_init, fpfh, global_align
+from seafuse_fusion.icp.lookup import LookupGrid
 from seafuse_fusion.icp.preprocess import downsample
 from seafuse_fusion.icp.refine import RefineResult, refine
 
@@ -34,8 +35,23 @@ class PreparedCloud:
     tree: cKDTree | None
     """KD-tree over points (None for a source-only cloud)."""
     raw: np.ndarray
-    """[M x 3] the finite input points (for the coarse global level)."""
+    """[M x 3] the input points (for the coarse global level, which filters non-finite ones)."""
     _coarse: tuple | None = field(default=None, repr=False)
+    _lookup: LookupGrid | None = field(default=None, repr=False)
+
+    def lookup(self, registrar: CloudRegistrar) -> LookupGrid | None:
+        """Approximate-NN grid over the target (None when disabled), created once, filled lazily."""
+        cfg = registrar.config.refine
+        if self._lookup is None and cfg.lookup_resolution > 0 and self.tree is not None:
+            self._lookup = LookupGrid(
+                self.tree,
+                self.points,
+                resolution=cfg.lookup_resolution,
+                max_dist=cfg.max_correspondence_distance,
+                max_cells=cfg.lookup_max_cells,
+            )
+            self._lookup.fill()
+        return self._lookup
 
     def coarse(self, registrar: CloudRegistrar):
         """(coarse Open3D cloud, FPFH features), computed once."""
@@ -97,8 +113,7 @@ class CloudRegistrar:
         """
         cloud = downsample(xyz, self.config.preprocess, normals=as_target)
         points = np.asarray(cloud.points)
-        raw = np.asarray(xyz, dtype=np.float64)
-        raw = raw[np.isfinite(raw).all(axis=1)]
+        raw = np.asarray(xyz, dtype=np.float64)  # filtered by downsample() if the coarse level is needed
         if not as_target:
             return PreparedCloud(points, np.zeros((0, 3)), None, raw)
         return PreparedCloud(points, np.asarray(cloud.normals), cKDTree(points), raw)
@@ -107,24 +122,26 @@ class CloudRegistrar:
         """Align source to target ([N x 3] arrays or PreparedCloud); init is the 4x4 prior, if any."""
         start = time.perf_counter()
         src = source if isinstance(source, PreparedCloud) else self.prepare(source, as_target=False)
+        # A target prepared by the caller is reused (a map): only then is the lookup grid worth it.
+        lookup = target.lookup(self) if isinstance(target, PreparedCloud) else None
         tgt = target if isinstance(target, PreparedCloud) else self.prepare(target)
         cfg = self.config.global_init
         candidates: list[tuple[str, RefineResult]] = []
         if cfg.mode != "always":
             kind = "prior" if init is not None else "centroid"
             start_pose = init if init is not None else centroid_init(src.points, tgt.points)
-            candidates.append((kind, self._refine(src, tgt, start_pose)))
+            candidates.append((kind, self._refine(src, tgt, start_pose, lookup)))
         poor = not candidates or candidates[0][1].final.fitness < cfg.min_fitness
         if cfg.mode == "always" or (cfg.mode == "auto" and (init is None or poor)):
             src_coarse, src_feat = src.coarse(self)
             tgt_coarse, tgt_feat = tgt.coarse(self)
             coarse = global_align(src_coarse, src_feat, tgt_coarse, tgt_feat, cfg)
-            candidates.append(("global", self._refine(src, tgt, coarse)))
+            candidates.append(("global", self._refine(src, tgt, coarse, lookup)))
         kind, best = max(candidates, key=lambda c: (round(c[1].final.fitness, 3), -c[1].final.inlier_rmse))
         return self._result(kind, best, src, tgt, time.perf_counter() - start)
 
-    def _refine(self, src: PreparedCloud, tgt: PreparedCloud, init: np.ndarray) -> RefineResult:
-        return refine(src.points, tgt.tree, tgt.points, tgt.normals, init, self.config.refine)
+    def _refine(self, src: PreparedCloud, tgt: PreparedCloud, init: np.ndarray, lookup=None) -> RefineResult:
+        return refine(src.points, tgt.tree, tgt.points, tgt.normals, init, self.config.refine, lookup=lookup)
 
     def _result(self, kind: str, res: RefineResult, src, tgt, elapsed: float) -> RegistrationResult:
         corr = res.final

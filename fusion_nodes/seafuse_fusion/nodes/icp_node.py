@@ -33,7 +33,7 @@ from seafuse_bags.ros.convert import (
     xyz_to_cloud_array,
 )
 from seafuse_bags.ros.node import SeaFuseNode, run_node
-from seafuse_fusion.icp import extrinsics
+from seafuse_fusion.icp import degeneracy, extrinsics
 from seafuse_fusion.icp.config import IcpNodeConfig
 from seafuse_fusion.icp.odometry import LidarOdometry, OdometryResult
 from seafuse_fusion.icp.preprocess import CloudError
@@ -41,6 +41,10 @@ from seafuse_fusion.icp.registration import CloudRegistrar, RegistrationResult
 
 SCAN_TOPIC = "/lidar/points"
 CLOUD_IN_TOPIC = "/icp/cloud_in"
+# Median over the last scans of the prior's disagreement with ICP on the directions the scans
+# constrain: GNSS noise gives ~0.2-0.5 m on the shipped bags, a wrong extrinsic tens of metres.
+DISAGREEMENT_WINDOW = 10
+DISAGREEMENT_WARN_M = 5.0
 
 
 class IcpNode(SeaFuseNode):
@@ -55,6 +59,7 @@ class IcpNode(SeaFuseNode):
         source = cfg.sensors_file or "parameter base_to_lidar"
         self.get_logger().info(f"base_link -> lidar from {source}:\n{np.array2string(self.base_to_lidar, precision=4)}")
         self._priors: deque[tuple[int, np.ndarray]] = deque(maxlen=400)
+        self._disagreement: deque[float] = deque(maxlen=DISAGREEMENT_WINDOW)
         self._rng = np.random.default_rng(0)
         self.resets = 0
         self.degenerate_scans = 0
@@ -76,6 +81,7 @@ class IcpNode(SeaFuseNode):
         self.map_from_odom: np.ndarray | None = None  # map <- lidar pose of the first scan
         self._last_map_stamp: int | None = None
         self._priors.clear()
+        self._disagreement.clear()
 
     def on_time_jump(self, topic: str, stamp_ns: int) -> None:
         self.get_logger().info(f"{topic}: time jumped back, resetting the odometry map")
@@ -138,6 +144,8 @@ class IcpNode(SeaFuseNode):
             result = self.odometry.register_frame(xyz, times, prior=prior)
         except CloudError as exc:
             return self.reject(SCAN_TOPIC, "too_few_points", str(exc), stamp_ns=stamp)
+        if prior is not None:
+            self._check_prior(prior, result)
         self._publish_odometry(msg, stamp, result)
         self.diag.accepted(SCAN_TOPIC, time.perf_counter() - start)
         self.diag.set_value("last_scan_ms", f"{1000 * result.runtime_s:.1f}")
@@ -166,6 +174,20 @@ class IcpNode(SeaFuseNode):
         self.ack(CLOUD_IN_TOPIC, stamp)
 
     # -- helpers -----------------------------------------------------------------------------
+    def _check_prior(self, prior: np.ndarray, result: OdometryResult) -> None:
+        """Diagnose a prior that contradicts the scans where they constrain the pose (the tidal_flat
+        replay with an identity extrinsic: ~39 m median, and an ATE of 45 m)."""
+        metres, _ = degeneracy.prior_disagreement(result.icp_pose, prior, result.degeneracy)
+        self._disagreement.append(metres)
+        median = float(np.median(self._disagreement))
+        self.diag.set_value("prior_disagreement_m", f"{median:.2f}")
+        if len(self._disagreement) == DISAGREEMENT_WINDOW and median > DISAGREEMENT_WARN_M:
+            self.get_logger().warning(
+                f"pose prior disagrees with the scans by {median:.1f} m (median of {DISAGREEMENT_WINDOW}) on the "
+                "directions the scans constrain: check base_to_lidar / sensors_file and the prior's frame",
+                throttle_duration_sec=10.0,
+            )
+
     def _prior_at(self, stamp: int) -> np.ndarray | None:
         """map -> base_link prior nearest to stamp within prior_max_age_s, or None."""
         if not self._priors:

@@ -143,9 +143,9 @@ def _base_to_lidar(bag: Path) -> list[float]:
     return [float(v) for row in info["frames"]["lidar"]["base_link_to_sensor"] for v in row]
 
 
-def _replay_errors(bag: Path, ros_node, icp_process, *params: str) -> tuple[np.ndarray, float]:
+def _replay_errors(bag: Path, ros_node, icp_process, *params: str) -> tuple[np.ndarray, float, dict]:
     """Play bag's /lidar/points and /nav/odom through a fresh icp_node in lockstep; position errors
-    of /icp/odom against /gt/odom at every scan stamp, and the true path length."""
+    of /icp/odom against /gt/odom at every scan stamp, the true path length, the node's diagnostics."""
     from seafuse_bags.bagio import BagReader
     from seafuse_bags.ros.messages import deserialize
     from seafuse_bags.ros.player import BagPlayer
@@ -184,14 +184,16 @@ def _replay_errors(bag: Path, ros_node, icp_process, *params: str) -> tuple[np.n
     assert stamps == sorted(scans)
     err = np.array([np.linalg.norm(est[s][:3, 3] - gt[s][:3, 3]) for s in stamps])
     travelled = np.linalg.norm(np.diff([gt[s][:3, 3] for s in stamps], axis=0), axis=1).sum()
-    return err, float(travelled)
+    done = lambda: h.diag.get("in /lidar/points accepted") == str(len(scans))  # noqa: E731
+    assert spin_until(executor, done, 10.0), h.diag
+    return err, float(travelled), h.diag
 
 
 def test_replay_harbor_bag_against_ground_truth(ros_node, icp_process):
     if not (HARBOR / "metadata.yaml").is_file():
         pytest.skip("shipped harbor bag missing")
     extrinsic = ",".join(repr(v) for v in _base_to_lidar(HARBOR))  # doubles only: "1.0", not "1"
-    err, travelled = _replay_errors(HARBOR, ros_node, icp_process, f"base_to_lidar:=[{extrinsic}]")
+    err, travelled, _ = _replay_errors(HARBOR, ros_node, icp_process, f"base_to_lidar:=[{extrinsic}]")
     assert len(err) == 40 and travelled > 5.0
     # The 16-ring harbor scans are degenerate: the GNSS prior carries the unconstrained axes
     # (prior RMSE 0.53 m), ICP the rest; without that fusion the error grows to ~12 m RMSE.
@@ -204,8 +206,10 @@ def test_replay_tidal_flat_fuses_prior_through_the_rig_extrinsic(ros_node, icp_p
     the demo suite ran it) the fused odometry diverges: ATE 45 m; the core bench gets 1.0 m."""
     if not (TIDAL_FLAT / "metadata.yaml").is_file():
         pytest.skip("shipped tidal_flat bag missing")
-    err, travelled = _replay_errors(
+    err, travelled, diag = _replay_errors(
         TIDAL_FLAT, ros_node, icp_process, f"sensors_file:={TIDAL_FLAT / 'sensors.yaml'}", "odometry.max_num_threads:=1"
     )
     assert len(err) == 30 and travelled > 5.0
     assert err.max() < 3.0 and np.sqrt(np.mean(err**2)) < 1.5, (err, travelled)
+    # Prior and scans agree where the scans constrain the pose (identity extrinsic: ~39 m).
+    assert float(diag["prior_disagreement_m"]) < 2.0, diag
