@@ -127,16 +127,18 @@ class CloudRegistrar:
         tgt = target if isinstance(target, PreparedCloud) else self.prepare(target)
         cfg = self.config.global_init
         candidates: list[tuple[str, RefineResult]] = []
-        if cfg.mode != "always":
-            kind = "prior" if init is not None else "centroid"
-            start_pose = init if init is not None else centroid_init(src.points, tgt.points)
-            candidates.append((kind, self._refine(src, tgt, start_pose, lookup)))
+        if init is not None and cfg.mode != "always":
+            candidates.append(("prior", self._refine(src, tgt, init, lookup)))
         poor = not candidates or candidates[0][1].final.fitness < cfg.min_fitness
-        if cfg.mode == "always" or (cfg.mode == "auto" and (init is None or poor)):
+        if cfg.mode == "always" or (cfg.mode == "auto" and poor):
             src_coarse, src_feat = src.coarse(self)
             tgt_coarse, tgt_feat = tgt.coarse(self)
             coarse = global_align(src_coarse, src_feat, tgt_coarse, tgt_feat, cfg)
             candidates.append(("global", self._refine(src, tgt, coarse, lookup)))
+        # Without a prior the centroids are the paper's initialisation; after a good global result
+        # (fitness >= min_fitness) their refinement is skipped: it only ever won where global failed.
+        if init is None and cfg.mode != "always" and all(c[1].final.fitness < cfg.min_fitness for c in candidates):
+            candidates.append(("centroid", self._refine(src, tgt, centroid_init(src.points, tgt.points), lookup)))
         kind, best = max(candidates, key=lambda c: (round(c[1].final.fitness, 3), -c[1].final.inlier_rmse))
         return self._result(kind, best, src, tgt, time.perf_counter() - start)
 

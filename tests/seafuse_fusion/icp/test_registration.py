@@ -87,6 +87,19 @@ def test_synthetic_object_without_prior_uses_centroid_or_global():
     assert result.fitness > 0.95
 
 
+def test_without_prior_global_first_centroid_only_as_fallback():
+    rng = np.random.default_rng(1)
+    target = _box_surface(rng)
+    source = target + np.array([0.2, -0.1, 0.05])
+    config = RegistrationConfig()
+    config.preprocess.voxel_size, config.preprocess.normal_radius = 0.1, 0.3
+    config.global_init.voxel_size, config.global_init.feature_radius = 0.2, 1.0
+    config.global_init.mode = "never"
+    assert CloudRegistrar(config).register(source, target).initialisation == "centroid"
+    config.global_init.mode = "always"
+    assert CloudRegistrar(config).register(source, target).initialisation == "global"
+
+
 def test_bad_clouds_are_rejected():
     registrar = CloudRegistrar()
     with pytest.raises(CloudError):
