@@ -110,6 +110,7 @@ def atomic_save(state: dict, path: str | os.PathLike) -> int:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o644)  # mkstemp's 0600 would make the checkpoint unreadable to other users
         with os.fdopen(fd, "wb") as fh:
             torch.save(state, fh)
             fh.flush()

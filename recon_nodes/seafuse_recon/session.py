@@ -83,6 +83,7 @@ class ReconSession:
         # before training again, so the first keyframe alone cannot overwrite what it learnt.
         self.training_ready = False
         self.resumed_from_step: int | None = None
+        self.resume_discarded = ""
 
     # -- inputs ------------------------------------------------------------------------------
     def add_pose(self, stamp_ns: int, c2w: np.ndarray) -> None:
@@ -111,6 +112,22 @@ class ReconSession:
             self.pending.clear()
             self.training_ready = False
             self.resumed_from_step = trainer.step_count
+
+    def _check_resumed_box(self, frame: Frame) -> None:
+        """A resumed trainer whose scene box (derived, not configured) lies far from the camera's
+        first new keyframe learnt another scene (a stale checkpoint in output_dir): start fresh."""
+        if self.fixed_aabb is not None:
+            return  # a configured box was already checked against the checkpoint's
+        lo, hi = self.trainer.model_aabb.double().numpy()
+        pad, pos = 0.5 * (hi - lo), np.asarray(frame.c2w, dtype=np.float64)[:3, 3]
+        if np.all(pos >= lo - pad) and np.all(pos <= hi + pad):
+            return
+        self.resume_discarded = (
+            f"camera at {pos.round(2).tolist()} is far outside the resumed scene box "
+            f"{np.concatenate([lo, hi]).round(2).tolist()}: the checkpoint is of another scene; starting fresh"
+        )
+        self.trainer = None
+        self.resumed_from_step = None
 
     def reset(self) -> None:
         with self.lock:
@@ -201,6 +218,8 @@ class ReconSession:
                 # The selector counted it as a keyframe; it is held out, so forget its pose there.
                 self.selector.poses.pop()
             return
+        if self.trainer is not None and not self.training_ready and not self.slot_of_keyframe:
+            self._check_resumed_box(frame)
         if self.trainer is None:
             self.pending.append(frame)
             if len(self.pending) >= self.init_keyframes:

@@ -4,6 +4,7 @@ incremental session from its periodic checkpoint."""
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 import subprocess
 import textwrap
@@ -203,3 +204,21 @@ def test_bit_flipped_checkpoints_load_cleanly_or_are_refused(trained, tmp_path):
         outcomes["loaded"] += 1
         assert all(bool(torch.isfinite(p).all()) for p in loaded.model.parameters())
     assert outcomes["refused"] > 0, outcomes
+
+
+def test_resumed_trainer_of_another_scene_is_dropped_at_the_first_keyframe(tiny_dataset, tmp_path):
+    """No aabb configured: a stale checkpoint whose box is far from the camera is not trained on."""
+    train, _ = load_transforms(tiny_dataset, holdout_every=0)
+    cfg = from_flat(ReconConfig, SESSION_SMALL)
+    path = tmp_path / "checkpoint.pt"
+    first = ReconSession(cfg, tolerance_s=0.01, init_keyframes=2)
+    feed(first, train[:3], steps=2)
+    SessionCheckpointer(first, path, capacity=cfg.frames.max_keyframes + 1).save()
+    elsewhere = [dataclasses.replace(f, c2w=f.c2w.copy()) for f in train]
+    for f in elsewhere:
+        f.c2w[:3, 3] += 1000.0  # another survey area
+    second = ReconSession(cfg, tolerance_s=0.01, init_keyframes=2)
+    assert SessionCheckpointer(second, path, capacity=cfg.frames.max_keyframes + 1).resume().resumed
+    feed(second, elsewhere[:4], steps=2)
+    assert "another scene" in second.resume_discarded and second.resumed_from_step is None
+    assert second.trainer is not None and second.trainer.model_aabb[0, 0] > 900.0  # a fresh box around the cameras

@@ -171,6 +171,7 @@ class ReconTrainerNode(SeaFuseNode):
             capacity=cfg.recon.frames.max_keyframes + 1,
             aabb=aabb,
         )
+        self._discard_reported = False
         self._resume()
         if cfg.checkpoint_period_s > 0:
             self.create_timer(cfg.checkpoint_period_s, self.write_checkpoint)
@@ -338,6 +339,10 @@ class ReconTrainerNode(SeaFuseNode):
         msg.buffer_bytes = s.buffer_bytes
         self.publish_counted(self.status_pub, msg)
         self.diag.set_value("keyframes", s.num_keyframes)
+        if s.resume_discarded and not self._discard_reported:
+            self._discard_reported = True
+            self.get_logger().warning(s.resume_discarded)
+            self.diag.set_value("resume_discarded", s.resume_discarded)
         self.diag.set_value("rss_mb", f"{msg.rss_bytes / 2**20:.0f}")
 
     def publish_preview(self) -> None:
