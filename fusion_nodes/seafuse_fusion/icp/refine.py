@@ -55,6 +55,8 @@ class RefineResult:
     final: Correspondences | None = None
     last_step: float = float("inf")
     """Norm of the last pose update (translation m + rotation rad)."""
+    aborted: bool = False
+    """Stopped after the coarse stage (see refine's abort_below): final is on the subset."""
 
 
 def match(points: np.ndarray, tree: cKDTree | LookupGrid, target: np.ndarray, normals: np.ndarray, max_dist: float):
@@ -103,12 +105,15 @@ def refine(
     config: RefineConfig,
     *,
     lookup: LookupGrid | None = None,
+    abort_below: float | None = None,
 ) -> RefineResult:
     """Coarse-to-fine refinement: a seeded random subset of the source first (cheap iterations far
     from the optimum), then all points for the final accuracy. Curves and iterations add up.
 
     With a lookup grid both stages match approximately, and a last stage of at most
-    exact_iterations on the KD-tree gives the final pose and the reported correspondences."""
+    exact_iterations on the KD-tree gives the final pose and the reported correspondences.
+    abort_below: return the coarse stage (aborted=True) when its fitness is below this: the later
+    stages only polish the same minimum, and the caller falls back to global initialisation."""
     search, approx = tree, config
     if lookup is not None:
         search = lookup
@@ -118,6 +123,9 @@ def refine(
         rng = np.random.default_rng(config.seed)
         subset = source[rng.choice(len(source), config.coarse_points, replace=False)]
         stages.append(refine_stage(subset, search, target, normals, init, approx))
+        if abort_below is not None and stages[0].final.fitness < abort_below:
+            stages[0].aborted = True
+            return stages[0]
     start = stages[-1].transformation if stages else init
     stages.append(refine_stage(source, search, target, normals, start, approx))
     if lookup is not None:

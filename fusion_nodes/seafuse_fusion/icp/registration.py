@@ -128,7 +128,9 @@ class CloudRegistrar:
         cfg = self.config.global_init
         candidates: list[tuple[str, RefineResult]] = []
         if init is not None and cfg.mode != "always":
-            candidates.append(("prior", self._refine(src, tgt, init, lookup)))
+            # In auto mode a hopeless coarse stage is not polished: the global fallback follows.
+            abort = cfg.min_fitness if cfg.mode == "auto" else None
+            candidates.append(("prior", self._refine(src, tgt, init, lookup, abort_below=abort)))
         poor = not candidates or candidates[0][1].final.fitness < cfg.min_fitness
         if cfg.mode == "always" or (cfg.mode == "auto" and poor):
             src_coarse, src_feat = src.coarse(self)
@@ -140,10 +142,21 @@ class CloudRegistrar:
         if init is None and cfg.mode != "always" and all(c[1].final.fitness < cfg.min_fitness for c in candidates):
             candidates.append(("centroid", self._refine(src, tgt, centroid_init(src.points, tgt.points), lookup)))
         kind, best = max(candidates, key=lambda c: (round(c[1].final.fitness, 3), -c[1].final.inlier_rmse))
+        if best.aborted:  # the global result was worse still: finish the prior's refinement after all
+            best = self._refine(src, tgt, best.transformation, lookup)
         return self._result(kind, best, src, tgt, time.perf_counter() - start)
 
-    def _refine(self, src: PreparedCloud, tgt: PreparedCloud, init: np.ndarray, lookup=None) -> RefineResult:
-        return refine(src.points, tgt.tree, tgt.points, tgt.normals, init, self.config.refine, lookup=lookup)
+    def _refine(self, src, tgt, init: np.ndarray, lookup=None, *, abort_below: float | None = None) -> RefineResult:
+        return refine(
+            src.points,
+            tgt.tree,
+            tgt.points,
+            tgt.normals,
+            init,
+            self.config.refine,
+            lookup=lookup,
+            abort_below=abort_below,
+        )
 
     def _result(self, kind: str, res: RefineResult, src, tgt, elapsed: float) -> RegistrationResult:
         corr = res.final
