@@ -88,3 +88,23 @@ def test_grid_refinement_matches_exact_refinement():
     dist, angle = se3.pose_error(results["grid"].transformation, results["exact"].transformation)
     assert dist < 0.01 and angle < 0.1, (dist, angle)
     assert abs(results["grid"].fitness - results["exact"].fitness) < 0.01
+
+
+def test_hopeless_coarse_stage_is_aborted_and_finished_when_chosen():
+    from seafuse_fusion.icp.refine import refine
+
+    rng = np.random.default_rng(4)
+    target = _scene(rng)
+    source = target[rng.permutation(len(target))[:5000]] + np.array([0.1, 0.0, 0.0])
+    cfg = RegistrationConfig().refine
+    prepared = CloudRegistrar().prepare(target)
+    args = (source, prepared.tree, prepared.points, prepared.normals, np.eye(4), cfg)
+    aborted = refine(*args, abort_below=1.01)
+    assert aborted.aborted and aborted.final.num_source == cfg.coarse_points
+    full = refine(*args, abort_below=0.5)
+    assert not full.aborted and full.final.num_source == len(source)
+    # In a registration where every candidate is "poor", the chosen one is always fully refined.
+    config = RegistrationConfig()
+    config.global_init.min_fitness = 1.0
+    result = CloudRegistrar(config).register(source, CloudRegistrar(config).prepare(target), init=np.eye(4))
+    assert result.iterations > aborted.iterations and result.fitness > 0.9
