@@ -71,6 +71,7 @@ CASES = [
             "/camera/pose": "pose",
         },
         {"/recon/cloud": "sensor_msgs/msg/PointCloud2", "/recon/mesh": "visualization_msgs/msg/Marker"},
+        params=("-p", "resume:=false"),  # never continue from a checkpoint another run left in output_dir
     ),
 ]
 

@@ -138,6 +138,7 @@ def suite(tmp_path_factory):
     fast = {"node.diagnostics_period_s": 0.2}
     executables = {"recon": "recon_trainer", "matcher": "matcher_node", "detector": "detector_node", "icp": "icp_node"}
     nodes = {label: {"executable": exe, "parameters": fast} for label, exe in executables.items()}
+    nodes["recon"]["parameters"] = {**fast, "resume": False}  # not another run's checkpoint
     path.write_text(yaml.safe_dump({"suite": "interop", "nodes": nodes}))
     launch = LaunchProcess(str(path))
     launch.wait_for(r"\[launch\] icp started")

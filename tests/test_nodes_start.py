@@ -35,7 +35,9 @@ def test_node_starts_publishes_diagnostics_and_stops(ros_node, package, exe, nod
         seen.extend(s for s in msg.status if node_name in s.name)
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
-    proc = start_process([executable(package, exe), "--ros-args", "-p", "node.diagnostics_period_s:=0.2"])
+    # The trainer must not resume from a checkpoint another run left in its default output_dir.
+    extra = ["-p", "resume:=false"] if exe == "recon_trainer" else []
+    proc = start_process([executable(package, exe), "--ros-args", "-p", "node.diagnostics_period_s:=0.2", *extra])
     try:
         assert spin_until(executor, lambda: bool(seen), timeout_s=90.0), "no /diagnostics from the node"
         keys = {kv.key for kv in seen[0].values}

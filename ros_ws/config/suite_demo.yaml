@@ -33,6 +33,10 @@ nodes:
     class: seafuse_recon.nodes.trainer_node:ReconTrainerNode
     params_files: [{path: recon.yaml, optional: true}]
     nice: 10                        # as onboard: the lockstep-driven nodes get the CPU first
+    # glibc keeps freed tensor memory in per-thread arenas and raises its mmap threshold after big
+    # frees, so a long-running trainer's RSS creeps up (soak: +21 % in 20 min). A fixed threshold
+    # returns every large buffer to the OS on free; two arenas bound the per-thread heaps.
+    env: {MALLOC_MMAP_THRESHOLD_: "131072", MALLOC_ARENA_MAX: "2"}
     # Trains continuously in its worker thread beside the lockstep-driven nodes (a lockstep step
     # per keyframe costs seconds of CPU here); the demo gives it a settle period after the bag.
     parameters:
@@ -40,3 +44,4 @@ nodes:
       recon.batch_rays: 256         # smaller batches, more steps: better PSNR per CPU second here
       preview_period_s: 4.0
       export_period_s: 15.0
+      resume: false                 # replays start from scratch (reproducible); onboard suites resume

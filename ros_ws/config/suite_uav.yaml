@@ -23,7 +23,10 @@ nodes:
     executable: recon_trainer
     class: seafuse_recon.nodes.trainer_node:ReconTrainerNode
     params_files: [{path: recon.yaml, optional: true}]
-    env: {OMP_NUM_THREADS: "1"}
+    # glibc keeps freed tensor memory in per-thread arenas and raises its mmap threshold after big
+    # frees, so a long-running trainer's RSS creeps up (soak: +21 % in 20 min). A fixed threshold
+    # returns every large buffer to the OS on free; two arenas bound the per-thread heaps.
+    env: {OMP_NUM_THREADS: "1", MALLOC_MMAP_THRESHOLD_: "131072", MALLOC_ARENA_MAX: "2"}
     nice: 10                        # trains on the CPU the real-time nodes leave idle (docs/launch.md)
     respawn_delay: 5.0
     max_respawns: 3

@@ -32,7 +32,7 @@ def test_single_process_runs_nodes_in_one_executor_with_scoped_parameters(ros_no
             },
             "recon": {
                 "class": "seafuse_recon.nodes.trainer_node:ReconTrainerNode",
-                "parameters": {"node.diagnostics_period_s": 0.3},
+                "parameters": {"node.diagnostics_period_s": 0.3, "resume": False},
             },
         },
     )

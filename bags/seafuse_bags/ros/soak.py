@@ -4,7 +4,7 @@ Runs for `--minutes` (default 20) with the bag looping at `--rate` (default 4x).
 restart jumps the stamps back, which the nodes treat as a reset (maps, buffers and pairing
 queues cleared). Afterwards: RSS growth after warm-up (first `--warmup-frac` of the run) per
 node, open file descriptors and threads at the end vs after warm-up, and the RSS curve as PNG.
-Targets: RSS growth < 10 % after warm-up, no growth in fds or threads.
+Targets: RSS growth < 10 % after warm-up, no growth in fds or threads (beyond a transient 2).
 
     python -m seafuse_bags.ros.soak [--minutes 20] [--rate 4] [--bag bags/data/harbor] [--out out/soak]
 """
@@ -96,8 +96,11 @@ def main(argv: list[str] | None = None) -> int:
     (out / "soak.json").write_text(
         json.dumps({"minutes": result.wall_s / 60, "loops": result.play.loops, "nodes": report}, indent=2)
     )
+    # fds and threads may differ by a transient one or two (a timer or writer thread mid-flight).
     ok = result.launcher_exit == 0 and all(
-        g.get("rss_growth_pct", 0) < 10 and g.get("fds_end", 0) <= g.get("fds_after_warmup", 0) + 2
+        g.get("rss_growth_pct", 0) < 10
+        and g.get("fds_end", 0) <= g.get("fds_after_warmup", 0) + 2
+        and g.get("threads_end", 0) <= g.get("threads_after_warmup", 0) + 2
         for g in report.values()
     )
     print(f"soak: {'PASS' if ok else 'FAIL'}; curve {out / 'soak_rss.png'}")
