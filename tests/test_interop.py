@@ -28,7 +28,10 @@ def _pending(topic: str, msg_type: str, why: str):
     return pytest.param(topic, msg_type, marks=pytest.mark.skip(reason=f"not published yet: {why}"), id=topic)
 
 
-NEEDS_INPUT = "needs sensor input: add the node and its input topics to test_interop_replay.REPLAY_OUTPUTS"
+# The trainer's outputs need minutes of training on 2 cores before they carry content (measured:
+# a harbor replay through the trainer alone ran > 400 s before preview + cloud reached a
+# subscriber); `make demo` and tests/test_replay_suite.py record them through DDS instead.
+NEEDS_INPUT = "needs minutes of trainer time on 2 cores; recorded over DDS by the demo and test_replay_suite"
 STANDARD_OUTPUTS = [
     pytest.param("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", id="/diagnostics"),
     _pending("/recon/preview/image", "sensor_msgs/msg/Image", NEEDS_INPUT),

@@ -12,6 +12,7 @@ import math
 import pytest
 
 from seafuse_bags.launcher import load_suite
+from seafuse_bags.rig import configure_for_rig
 from seafuse_bags.ros.replay import replay_through_suite
 from seafuse_fusion.suite.demo import LOCKSTEP_LABELS, NODE_NAMES, OUTPUT_REGEX
 from seafuse_fusion.suite.fingerprint import bag_fingerprint
@@ -25,6 +26,7 @@ NONDETERMINISTIC = ("/recon/",)
 
 def replay(scene, tmp_path, name, labels):
     suite = load_suite(ROOT / "ros_ws" / "config" / "suite_demo.yaml").select(labels)
+    configure_for_rig(suite, BAGS / scene)  # survey area and LiDAR extrinsic, as the demo does
     result = replay_through_suite(
         BAGS / scene,
         suite,
@@ -75,3 +77,4 @@ def test_tidal_flat_replay_all_nodes(tmp_path):
     assert match["pck5"] >= 15.0, match  # ~25 % today (issue 5)
     assert recon["reports"] >= 1 and math.isfinite(recon["heldout_psnr"]), recon
     assert icp["frames"] >= 20
+    assert icp["ate_rmse_m"] < 2.0, icp  # 0.93 m with the rig extrinsic, 45 m without (issue 7)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from seafuse_bags.launcher import load_suite
+from seafuse_bags.rig import configure_for_rig
 from seafuse_bags.ros.replay import replay_through_suite
 
 ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
@@ -59,6 +60,7 @@ def _node_row(label: str, result) -> dict:
 
 def run_once(bag: Path, labels: list[str], rate: float, work: Path, *, recon_nice: int | None = None) -> dict:
     suite = load_suite(ROOT / "ros_ws" / "config" / "suite_demo.yaml").select(labels)
+    configure_for_rig(suite, bag)
     for spec in suite.nodes:
         if spec.label == "recon":
             spec.parameters["steps_per_keyframe"] = 0  # continuous worker-thread training, as onboard

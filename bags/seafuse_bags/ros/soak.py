@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from seafuse_bags.launcher import load_suite
+from seafuse_bags.rig import configure_for_rig
 from seafuse_bags.ros.replay import replay_through_suite
 
 ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
@@ -74,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     suite = load_suite(ROOT / "ros_ws" / "config" / "suite_demo.yaml")
+    configure_for_rig(suite, args.bag)
     for spec in suite.nodes:
         if spec.label == "recon":
             spec.parameters["steps_per_keyframe"] = 0

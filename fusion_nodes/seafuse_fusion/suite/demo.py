@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from seafuse_bags.paths import OUTPUT_ROOT_ENV, cli_output_path
+from seafuse_bags.rig import configure_for_rig
 
 ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
 NODE_NAMES = {
@@ -50,25 +51,13 @@ def add_parser(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def _mission_area(bag_dir: Path) -> list[float]:
-    """The survey area the trainer reconstructs, as an operator would configure it: the extent of
-    the scene mesh stored beside the bag (map frame), 2 m margin."""
-    import open3d as o3d
-
-    box = o3d.io.read_triangle_mesh(str(bag_dir / "scene_mesh.ply")).get_axis_aligned_bounding_box()
-    lo, hi = box.get_min_bound() - 2.0, box.get_max_bound() + 2.0
-    return [float(v) for v in (*lo, *hi)]
-
-
 def _replay(scene: str, suite, out_dir: Path, args):
     from copy import deepcopy
 
     from seafuse_bags.ros.replay import replay_through_suite
 
     suite = deepcopy(suite)
-    for spec in suite.nodes:
-        if spec.label == "recon":
-            spec.parameters["aabb"] = _mission_area(ROOT / "bags" / "data" / scene)
+    configure_for_rig(suite, ROOT / "bags" / "data" / scene)  # survey area, LiDAR extrinsic
 
     output_bag = out_dir / f"{scene}_outputs"
     if output_bag.exists():

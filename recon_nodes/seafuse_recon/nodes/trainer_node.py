@@ -178,6 +178,8 @@ class ReconTrainerNode(SeaFuseNode):
         self._last_rays = (time.monotonic(), 0)
         self._running = True
         self._worker = None
+        self._export_thread: threading.Thread | None = None
+        self._exports_skipped = 0
         if cfg.steps_per_keyframe == 0:
             self._worker = threading.Thread(target=self._train_loop, name="recon_worker", daemon=True)
             self._worker.start()
@@ -271,8 +273,9 @@ class ReconTrainerNode(SeaFuseNode):
 
     def close(self) -> None:
         self._running = False
-        if self._worker is not None:
-            self._worker.join(timeout=30.0)
+        for thread in (self._worker, self._export_thread):
+            if thread is not None:
+                thread.join(timeout=30.0)
         if self.config.checkpoint_period_s > 0:
             self.write_checkpoint()  # a clean shutdown loses nothing
 
@@ -369,15 +372,36 @@ class ReconTrainerNode(SeaFuseNode):
         return pts, cols, verts, faces
 
     def publish_geometry(self) -> None:
-        geo = self._geometry()
+        """Timer: start the cloud + mesh export in its own thread. It costs seconds of CPU here
+        (renders and a marching-tetrahedra grid), and in the executor it would hold back every
+        input and ack meanwhile; one export at a time, a tick that finds one running is skipped."""
+        if self._export_thread is not None and self._export_thread.is_alive():
+            self._exports_skipped += 1
+            self.diag.set_value("exports_skipped_busy", self._exports_skipped)
+            return
+        self._export_thread = threading.Thread(target=self._export_geometry, name="recon_export", daemon=True)
+        self._export_thread.start()
+
+    def _export_geometry(self) -> None:
+        started = time.perf_counter()
+        try:
+            geo = self._geometry()
+        except (RuntimeError, ValueError) as exc:  # a torch or mesh failure must not end the node
+            self.get_logger().warning(f"geometry export failed: {exc}")
+            self.diag.set_value("export_error", str(exc)[:200])
+            return
         if geo is None:
             return
         pts, cols, verts, faces = geo
         header = self._stamp_header()
-        rgb = (np.clip(cols, 0, 1) * 255).astype(np.uint8) if len(pts) else np.zeros((0, 3), np.uint8)
-        cloud = xyz_to_cloud_array(pts, r=rgb[:, 0], g=rgb[:, 1], b=rgb[:, 2])
-        self.publish_counted(self.cloud_pub, array_to_pointcloud2(cloud, header=header))
-        self.publish_counted(self.mesh_pub, self._marker(verts, faces, header))
+        # An empty cloud or mesh (early in training) says nothing: publish only what has content.
+        if len(pts):
+            rgb = (np.clip(cols, 0, 1) * 255).astype(np.uint8)
+            cloud = xyz_to_cloud_array(pts, r=rgb[:, 0], g=rgb[:, 1], b=rgb[:, 2])
+            self.publish_counted(self.cloud_pub, array_to_pointcloud2(cloud, header=header))
+        if len(faces):
+            self.publish_counted(self.mesh_pub, self._marker(verts, faces, header))
+        self.diag.timing("export", time.perf_counter() - started)
 
     def _marker(self, verts: np.ndarray, faces: np.ndarray, header) -> Marker:
         m = Marker(header=header, ns="recon", id=0, type=Marker.TRIANGLE_LIST, action=Marker.ADD)
