@@ -61,7 +61,9 @@ class NodeHarness:
         before, stamp = len(self.acks), time_to_ns(msg.header.stamp)
 
         def ack():
-            return next((a for a in self.acks[before:] if a.topic == topic and time_to_ns(a.header.stamp) == stamp), None)
+            return next(
+                (a for a in self.acks[before:] if a.topic == topic and time_to_ns(a.header.stamp) == stamp), None
+            )
 
         self.pubs[topic].publish(msg)
         assert spin_until(self.executor, lambda: ack() is not None, timeout_s), f"no ack for {topic} @ {stamp}"
