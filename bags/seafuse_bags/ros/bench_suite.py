@@ -7,7 +7,7 @@ the replay, per-node processing latency p50/p95 (from the nodes' /diagnostics), 
 (1 - accepted / sent on each node's primary input), mean CPU and peak RSS per node process.
 Ratios compare each trainer run with the baseline (does the trainer starve the real-time nodes?).
 
-    python -m seafuse_bags.ros.bench_suite [--bag bags/data/harbor] [--rate 1.0] [--out out/bench_suite.json]
+    python -m seafuse_bags.ros.bench_suite [--bag bags/data/harbor] [--rate 1.0] [--loops 3] [--out out/bench_suite.json]
 """
 
 from __future__ import annotations
@@ -58,7 +58,9 @@ def _node_row(label: str, result) -> dict:
     }
 
 
-def run_once(bag: Path, labels: list[str], rate: float, work: Path, *, recon_nice: int | None = None) -> dict:
+def run_once(
+    bag: Path, labels: list[str], rate: float, work: Path, *, recon_nice: int | None = None, loops: int = 1
+) -> dict:
     suite = load_suite(ROOT / "ros_ws" / "config" / "suite_demo.yaml").select(labels)
     configure_for_rig(suite, bag)
     for spec in suite.nodes:
@@ -72,6 +74,8 @@ def run_once(bag: Path, labels: list[str], rate: float, work: Path, *, recon_nic
         record_regex=r"^/(detector|matcher|icp|recon)/",
         lockstep=False,
         rate=rate,
+        loop=loops > 1,
+        max_loops=loops,
     )
     # Real-time factor of the playing itself: node start-up and DDS discovery are not replay time.
     play = result.play
@@ -88,14 +92,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--bag", default=str(ROOT / "bags" / "data" / "harbor"))
     parser.add_argument("--rate", type=float, default=1.0)
+    # One pass of a shipped bag is 40 inputs per node: a p95 of 40 samples is its second-largest.
+    parser.add_argument("--loops", type=int, default=3, help="passes over the bag per run (more latency samples)")
     parser.add_argument("--out", default=str(ROOT / "out" / "bench_suite.json"))
     args = parser.parse_args(argv)
-    work = Path(tempfile.mkdtemp(prefix="seafuse_bench_suite_"))
+    work, bag = Path(tempfile.mkdtemp(prefix="seafuse_bench_suite_")), Path(args.bag)
     try:
         runs = {
-            "baseline": run_once(Path(args.bag), REALTIME, args.rate, work),
-            "trainer_nice0": run_once(Path(args.bag), [*REALTIME, "recon"], args.rate, work, recon_nice=0),
-            "trainer_suite": run_once(Path(args.bag), [*REALTIME, "recon"], args.rate, work),
+            "baseline": run_once(bag, REALTIME, args.rate, work, loops=args.loops),
+            "trainer_nice0": run_once(bag, [*REALTIME, "recon"], args.rate, work, recon_nice=0, loops=args.loops),
+            "trainer_suite": run_once(bag, [*REALTIME, "recon"], args.rate, work, loops=args.loops),
         }
     finally:
         shutil.rmtree(work, ignore_errors=True)
