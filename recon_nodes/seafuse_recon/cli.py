@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from seafuse_bags.config import ConfigError, flatten, from_flat
+from seafuse_bags.paths import cli_output_path
 
 
 def _overrides(pairs: list[str]) -> dict[str, object]:
@@ -111,7 +112,7 @@ def render(args) -> int:
     pose = json.loads(Path(args.pose_json).read_text())
     c2w = np.asarray(pose["c2w"], dtype=np.float64)
     out = trainer.render_image(np.asarray(pose["intrinsics"]), c2w, int(pose["width"]), int(pose["height"]))
-    cv2.imwrite(args.out, (out["rgb"][:, :, ::-1] * 255).astype(np.uint8))
+    cv2.imwrite(str(args.out), (out["rgb"][:, :, ::-1] * 255).astype(np.uint8))
     np.save(Path(args.out).with_suffix(".depth.npy"), out["depth"])
     return 0
 
@@ -122,7 +123,7 @@ def add_parser(parser) -> None:
     p.add_argument("data", help="dataset folder (transforms.json / transforms_train.json) or rosbag2 directory")
     p.add_argument("--seconds", type=float, default=60.0, help="training time budget (optimisation only)")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
-    p.add_argument("--report", help="write the JSON report here")
+    p.add_argument("--report", type=cli_output_path, help="write the JSON report here")
     p.add_argument("--export", help="write mesh.ply and cloud.ply into this folder")
     p.add_argument("--checkpoint", help="save a checkpoint here")
     p.add_argument("--preset", choices=["density", "sdf", "sdf_lidar", "full"], default=None)
@@ -136,6 +137,6 @@ def add_parser(parser) -> None:
     r.add_argument(
         "--pose-json", required=True, help="JSON with c2w (4x4 optical), intrinsics [fx,fy,cx,cy], width, height"
     )
-    r.add_argument("--out", required=True)
+    r.add_argument("--out", type=cli_output_path, required=True)
     r.set_defaults(func=render)
     parser.set_defaults(func=lambda _a: (parser.print_help(), 2)[1])

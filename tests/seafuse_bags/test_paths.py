@@ -47,6 +47,9 @@ def test_cli_type_confines_only_when_root_set(tmp_path, monkeypatch):
         ["match", "eval", "pairs", "--report", "/etc/r.json"],
         ["detect", "eval", "bag", "--report", "/etc/r.json"],
         ["demo", "--out", "/etc/seafuse_demo"],
+        ["recon", "fit", "data", "--report", "/etc/r.json"],
+        ["icp", "register", "a.ply", "b.ply", "--report", "../r.json"],
+        ["icp", "register", "a.ply", "b.ply", "--output", "/etc/aligned.ply"],
     ],
     ids=lambda argv: " ".join(argv[:2]),
 )

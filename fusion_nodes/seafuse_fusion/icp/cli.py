@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from seafuse_bags.paths import cli_output_path
 from seafuse_fusion.icp.config import RegistrationConfig
 from seafuse_fusion.icp.metrics import chamfer, cloud_to_cloud
 from seafuse_fusion.icp.preprocess import CloudError
@@ -25,8 +26,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     reg.add_argument("source", type=Path, help="source cloud (PLY/PCD)")
     reg.add_argument("target", type=Path, help="target cloud (PLY/PCD)")
     reg.add_argument("--init", type=Path, help="initial 4x4 transform (text, source -> target)")
-    reg.add_argument("--report", type=Path, help="write the JSON report here (else stdout)")
-    reg.add_argument("--output", type=Path, help="write the aligned source cloud here (PLY/PCD)")
+    reg.add_argument("--report", type=cli_output_path, help="write the JSON report here (else stdout)")
+    reg.add_argument("--output", type=cli_output_path, help="write the aligned source cloud here (PLY/PCD)")
     reg.add_argument("--voxel", type=float, help="voxel size, metres (default from the config)")
     reg.add_argument("--max-distance", type=float, help="max correspondence distance, metres")
     reg.add_argument("--global-init", choices=("auto", "always", "never"), help="global initialisation mode")
@@ -34,7 +35,7 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     dist = sub.add_parser("distance", help="Chamfer and cloud-to-cloud distance of SOURCE to TARGET")
     dist.add_argument("source", type=Path)
     dist.add_argument("target", type=Path)
-    dist.add_argument("--report", type=Path)
+    dist.add_argument("--report", type=cli_output_path)
     dist.set_defaults(func=run_distance)
     parser.set_defaults(func=lambda _args: (parser.print_help(), 2)[1])
 
