@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Odometry
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_srvs.srv import Trigger
@@ -394,13 +395,20 @@ class ReconTrainerNode(SeaFuseNode):
             return
         pts, cols, verts, faces = geo
         header = self._stamp_header()
-        # An empty cloud or mesh (early in training) says nothing: publish only what has content.
-        if len(pts):
-            rgb = (np.clip(cols, 0, 1) * 255).astype(np.uint8)
-            cloud = xyz_to_cloud_array(pts, r=rgb[:, 0], g=rgb[:, 1], b=rgb[:, 2])
-            self.publish_counted(self.cloud_pub, array_to_pointcloud2(cloud, header=header))
-        if len(faces):
-            self.publish_counted(self.mesh_pub, self._marker(verts, faces, header))
+        self.diag.set_value("export_points", len(pts))
+        self.diag.set_value("export_triangles", len(faces))
+        try:
+            # An empty cloud or mesh (early in training) says nothing: publish only what has content.
+            if len(pts):
+                rgb = (np.clip(cols, 0, 1) * 255).astype(np.uint8)
+                cloud = xyz_to_cloud_array(pts, r=rgb[:, 0], g=rgb[:, 1], b=rgb[:, 2])
+                self.publish_counted(self.cloud_pub, array_to_pointcloud2(cloud, header=header))
+            if len(faces):
+                self.publish_counted(self.mesh_pub, self._marker(verts, faces, header))
+        except RCLError:
+            if self.context.ok():
+                raise
+            return  # the node shut down while this export was running: nothing to publish to
         self.diag.timing("export", time.perf_counter() - started)
 
     def _marker(self, verts: np.ndarray, faces: np.ndarray, header) -> Marker:
