@@ -9,10 +9,10 @@ tests/seafuse_recon/nodes/test_trainer_resume.py.
 
 KNOWN BUG (issue 9, open): after its respawn the matcher's /camera/image_raw subscription
 receives a few images (0-7) and then nothing more, while its /lidar/ambient subscription and
-the other nodes' camera subscriptions keep receiving (reproduced 4 of 4 runs, with Fast DDS's
-SHM+UDP and with UDPv4 only; killing the matcher last hides it). The camera frames are 230 kB
-best-effort samples, fragmented on the wire. Until it is understood this test runs only when
-SEAFUSE_FAULT_TESTS=1 (about 90 s).
+the other nodes keep receiving (5 of 8 runs that check it, with Fast DDS's SHM+UDP and with
+UDPv4 only). Killing only the matcher and then the ICP, it received normally (3 runs); killing
+the matcher last hides it. The camera frames are 230 kB best-effort samples, fragmented on the
+wire. Until it is understood this test runs only when SEAFUSE_FAULT_TESTS=1 (about 90 s).
 """
 
 from __future__ import annotations
