@@ -8,6 +8,8 @@ the fuzz suite so they all wait for the same evidence: the node's ack of the mes
 
 from __future__ import annotations
 
+import threading
+
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 
@@ -89,3 +91,27 @@ class NodeHarness:
     def counter(self, key: str, value: str, timeout_s: float = 10.0) -> bool:
         """True once the node's /diagnostics report `key` == `value`."""
         return spin_until(self.executor, lambda: self.diag.get(key) == value, timeout_s)
+
+
+def play_lockstep(harness: NodeHarness, bag, *, topics: list[str]):
+    """Play `topics` of `bag` in lockstep with the harnessed node while the harness keeps spinning
+    in a thread (its subscriptions collect the node's outputs meanwhile); returns the PlayStats."""
+    from seafuse_bags.ros.player import BagPlayer
+
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            harness.executor.spin_once(timeout_sec=0.05)
+
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    try:
+        player = BagPlayer(
+            str(bag), lockstep=True, lockstep_nodes=("/" + harness.node_name,), topics=topics,
+            context=harness.node.context,
+        )  # fmt: skip
+        return player.run()
+    finally:
+        stop.set()
+        spinner.join()

@@ -6,7 +6,6 @@ shipped harbor bag is checked against its /gt/boxes."""
 from __future__ import annotations
 
 import signal
-import threading
 
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ from seafuse_fusion.detector.infer import save_checkpoint
 from seafuse_fusion.detector.model import RCFFree
 from seafuse_msgs.msg import BevBoxArray
 from tests.helpers import ROOT, spin_until, start_process
-from tests.node_harness import NodeHarness
+from tests.node_harness import NodeHarness, play_lockstep
 
 S = 1_000_000_000
 # Shipped checkpoint on the shipped harbor bag (score >= 0.05): boat AP_BEV@0.5 measured 31.5 % with
@@ -105,7 +104,6 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
         pytest.skip("shipped harbor bag missing")
     from seafuse_bags.bagio import BagReader
     from seafuse_bags.ros.messages import deserialize
-    from seafuse_bags.ros.player import BagPlayer
     from seafuse_fusion.detector.metrics import BevEvaluator
     from seafuse_fusion.nodes.detector_node import msg_to_boxes
 
@@ -115,18 +113,7 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
                           "-p", "score_threshold:=0.05", "-p", "radar_wait_s:=30.0"])  # fmt: skip
     try:
         h = detector_harness(node, executor)
-        stop = threading.Event()
-        spinner = threading.Thread(
-            target=lambda: [executor.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)]
-        )
-        spinner.start()
-        try:
-            player = BagPlayer(str(HARBOR), lockstep=True, lockstep_nodes=("/bev_detector",),
-                               topics=["/camera/image_raw", "/radar/points"], context=node.context)  # fmt: skip
-            stats = player.run()
-        finally:
-            stop.set()
-            spinner.join()
+        stats = play_lockstep(h, HARBOR, topics=["/camera/image_raw", "/radar/points"])
         assert stats.acks_missing == 0, stats
         gt = {}
         with BagReader(HARBOR) as reader:

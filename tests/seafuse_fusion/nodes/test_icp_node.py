@@ -5,21 +5,18 @@ and a lockstep replay of the shipped harbor bag compared with /gt/odom."""
 from __future__ import annotations
 
 import signal
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import PointCloud2, PointField
 
 from seafuse_bags.ros.convert import array_to_pointcloud2, make_header, pose_to_matrix, time_to_ns, xyz_to_cloud_array
-from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
-from seafuse_msgs.msg import ProcessedAck, Registration
+from seafuse_msgs.msg import Registration
 from tests.helpers import ROOT, spin_until, start_process
+from tests.node_harness import NodeHarness, play_lockstep
 
 HARBOR = ROOT / "bags" / "data" / "harbor"
 TIDAL_FLAT = ROOT / "bags" / "data" / "tidal_flat"
@@ -45,39 +42,15 @@ def _scan_msg(xyz: np.ndarray, stamp_ns: int, *, with_t: bool = True) -> PointCl
     return array_to_pointcloud2(xyz_to_cloud_array(xyz, **extra), header=make_header(stamp_ns, "lidar"))
 
 
-class Harness:
-    """Test-side publishers and collectors around a running icp_node process."""
-
-    def __init__(self, node, executor):
-        self.node, self.executor = node, executor
-        self.acks, self.odom, self.regs, self.diag = [], [], [], {}
-        qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
-        self.pubs = {t: node.create_publisher(PointCloud2, t, qos) for t in ("/lidar/points", "/icp/cloud_in")}
-        self.ack_sub = node.create_subscription(ProcessedAck, ACK_TOPIC, lambda m: self.acks.append(m), ACK_QOS)
-        node.create_subscription(Odometry, "/icp/odom", lambda m: self.odom.append(m), 50)
-        node.create_subscription(Registration, "/icp/registration", lambda m: self.regs.append(m), 50)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
-        # The node's diagnostics reaching us means its participant has discovered ours; the extra
-        # second lets its ack writer match our reader too (acks are volatile).
-        assert spin_until(executor, lambda: bool(self.diag), 30.0), "icp_node not up"
-        spin_until(executor, lambda: False, 1.0)
-
-    def _on_diag(self, msg):
-        for status in msg.status:
-            if "icp_aligner" in status.name:
-                self.diag = {kv.key: kv.value for kv in status.values}
-
-    def send(self, topic: str, msg, timeout_s: float = 30.0) -> ProcessedAck:
-        pub = self.pubs[topic]
-        # Both directions must be matched, or the message or its (volatile) ack is lost.
-        matched = lambda: pub.get_subscription_count() > 0 and self.ack_sub.get_publisher_count() > 0  # noqa: E731
-        assert spin_until(self.executor, matched, 30.0), "node not discovered"
-        before = len(self.acks)
-        pub.publish(msg)
-        stamp = time_to_ns(msg.header.stamp)
-        done = lambda: any(time_to_ns(a.header.stamp) == stamp and a.topic == topic for a in self.acks[before:])  # noqa: E731
-        assert spin_until(self.executor, done, timeout_s), f"no ack for {topic} @ {stamp}"
-        return next(a for a in self.acks[before:] if time_to_ns(a.header.stamp) == stamp and a.topic == topic)
+def icp_harness(node, executor) -> NodeHarness:
+    """The test side of a running icp_node: its scan and cloud inputs, odometry and registrations."""
+    harness = NodeHarness(
+        node, executor, node_name="icp_aligner",
+        inputs={"/lidar/points": PointCloud2, "/icp/cloud_in": PointCloud2},
+        outputs={"/icp/odom": Odometry, "/icp/registration": Registration},
+    )  # fmt: skip
+    harness.wait_ready(60.0)
+    return harness
 
 
 @pytest.fixture
@@ -102,7 +75,7 @@ def icp_process():
 def test_bad_input_rejected_and_odometry_published(ros_node, icp_process):
     node, executor = ros_node
     icp_process("prior_type:=none")
-    h = Harness(node, executor)
+    h = icp_harness(node, executor)
     empty = _scan_msg(np.zeros((0, 3)), 1_000_000_000)
     nan = _scan_msg(np.full((100, 3), np.nan), 1_100_000_000)
     no_z = PointCloud2(header=make_header(1_200_000_000, "lidar"), height=1, width=2, point_step=8, row_step=16)
@@ -117,11 +90,16 @@ def test_bad_input_rejected_and_odometry_published(ros_node, icp_process):
         assert h.send("/lidar/points", scan).accepted
     cloud = _scan_msg(_room_scan(rng, 0.0, n=3000) + np.array([0.3, -0.2, 0.0]), 2_700_000_000, with_t=False)
     assert h.send("/icp/cloud_in", cloud, timeout_s=60.0).accepted
-    assert spin_until(executor, lambda: len(h.odom) >= 6 and len(h.regs) >= 7, 10.0)
-    x = [m.pose.pose.position.x for m in h.odom]
+    assert spin_until(
+        executor, lambda: len(h.received["/icp/odom"]) >= 6 and len(h.received["/icp/registration"]) >= 7, 10.0
+    )
+    x = [m.pose.pose.position.x for m in h.received["/icp/odom"]]
     assert x[-1] == pytest.approx(2.0, abs=0.15), x  # moved 5 x 0.4 m along x
-    assert h.odom[-1].header.frame_id == "map" and h.odom[-1].child_frame_id == "base_link"
-    reg = h.regs[-1]
+    assert (
+        h.received["/icp/odom"][-1].header.frame_id == "map"
+        and h.received["/icp/odom"][-1].child_frame_id == "base_link"
+    )
+    reg = h.received["/icp/registration"][-1]
     transform = np.array(reg.transform).reshape(4, 4)
     # The cloud was offset by (+0.3, -0.2) in the map: the registration undoes it.
     assert np.allclose(transform[:2, 3], [-0.3, 0.2], atol=0.1), transform
@@ -135,7 +113,7 @@ def test_bad_input_rejected_and_odometry_published(ros_node, icp_process):
     # A looped replay: stamps jump back by > 1 s -> the map is reset and odometry restarts.
     assert h.send("/lidar/points", _scan_msg(_room_scan(rng, 1.2), 500_000_000, with_t=False)).accepted
     assert spin_until(executor, lambda: h.diag.get("resets") == "1", 10.0), h.diag
-    assert h.odom[-1].pose.pose.position.x == pytest.approx(0.0, abs=1e-6)  # new map, new origin
+    assert h.received["/icp/odom"][-1].pose.pose.position.x == pytest.approx(0.0, abs=1e-6)  # new map, new origin
 
 
 def _base_to_lidar(bag: Path) -> list[float]:
@@ -148,26 +126,11 @@ def _replay_errors(bag: Path, ros_node, icp_process, *params: str) -> tuple[np.n
     of /icp/odom against /gt/odom at every scan stamp, the true path length, the node's diagnostics."""
     from seafuse_bags.bagio import BagReader
     from seafuse_bags.ros.messages import deserialize
-    from seafuse_bags.ros.player import BagPlayer
 
     node, executor = ros_node
     icp_process(*params)
-    h = Harness(node, executor)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
-    spinner.start()
-    try:
-        player = BagPlayer(
-            str(bag),
-            lockstep=True,
-            lockstep_nodes=("/icp_aligner",),
-            topics=["/lidar/points", "/nav/odom"],
-            context=node.context,
-        )
-        stats = player.run()
-    finally:
-        stop.set()
-        spinner.join()
+    h = icp_harness(node, executor)
+    stats = play_lockstep(h, bag, topics=["/lidar/points", "/nav/odom"])
     assert stats.acks_missing == 0, stats
     gt = {}
     with BagReader(bag) as reader:
@@ -178,8 +141,11 @@ def _replay_errors(bag: Path, ros_node, icp_process, *params: str) -> tuple[np.n
             else:
                 gt.setdefault("scans", []).append(time_to_ns(msg.header.stamp))
     scans = gt.pop("scans")
-    assert spin_until(executor, lambda: len(h.odom) >= len(scans), 10.0), (len(h.odom), len(scans))
-    est = {time_to_ns(m.header.stamp): pose_to_matrix(m.pose.pose) for m in h.odom}
+    assert spin_until(executor, lambda: len(h.received["/icp/odom"]) >= len(scans), 10.0), (
+        len(h.received["/icp/odom"]),
+        len(scans),
+    )
+    est = {time_to_ns(m.header.stamp): pose_to_matrix(m.pose.pose) for m in h.received["/icp/odom"]}
     stamps = sorted(set(gt) & set(est))
     assert stamps == sorted(scans)
     err = np.array([np.linalg.norm(est[s][:3, 3] - gt[s][:3, 3]) for s in stamps])
