@@ -127,7 +127,9 @@ def dds_env(discovery: str, *, peer: str = "", shore: bool = False, profile_dir=
         profile.write_text(LINK_PROFILE.format(peer=peer))
         del env["FASTDDS_BUILTIN_TRANSPORTS"]  # the profile chooses the transports itself
         # SYSTEM_DEFAULT: rmw_fastrtps leaves discovery to the XML profile.
-        env |= {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT", "FASTDDS_DEFAULT_PROFILES_FILE": str(profile)}
+        # Fast DDS 2.x (Jazzy) reads FASTRTPS_DEFAULT_PROFILES_FILE, 3.x FASTDDS_DEFAULT_PROFILES_FILE.
+        env |= {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT"}
+        env |= {name: str(profile) for name in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")}
     else:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return env

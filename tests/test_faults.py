@@ -7,12 +7,11 @@ accepting inputs (its accepted counter on its main input grew). At the end the s
 cleanly with one respawn per node. The trainer's resume from its checkpoint after a SIGKILL is
 tests/seafuse_recon/nodes/test_trainer_resume.py.
 
-KNOWN BUG (issue 9, open): after its respawn the matcher's /camera/image_raw subscription
-receives a few images (0-7) and then nothing more, while its /lidar/ambient subscription and
-the other nodes keep receiving (5 of 8 runs that check it, with Fast DDS's SHM+UDP and with
-UDPv4 only). Killing only the matcher and then the ICP, it received normally (3 runs); killing
-the matcher last hides it. The camera frames are 230 kB best-effort samples, fragmented on the
-wire. Until it is understood this test runs only when SEAFUSE_FAULT_TESTS=1 (about 90 s).
+The bug this test found: with Fast DDS's shared-memory transport, SIGKILLing a camera subscriber
+(after another node's kill and respawn) stopped the 230 kB /camera/image_raw samples for every
+subscriber on the host, respawned ones included, while small topics kept flowing (5 of 8 runs).
+The launcher now keeps its nodes off SHM (seafuse_bags/launcher/dds.py, docs/network.md); the
+tests' LOCALHOST discovery becomes UDP on loopback for the launched nodes. About 30-50 s.
 """
 
 from __future__ import annotations
@@ -104,10 +103,6 @@ def write_suite(tmp_path) -> str:
 
 
 @pytest.mark.skipif(not (HARBOR / "metadata.yaml").is_file(), reason="shipped harbor bag missing")
-@pytest.mark.skipif(
-    os.environ.get("SEAFUSE_FAULT_TESTS") != "1",
-    reason="known bug: a respawned matcher stops receiving camera images (module docstring); SEAFUSE_FAULT_TESTS=1 runs it",
-)
 def test_sigkill_each_node_during_replay_respawns_it_while_the_others_keep_working(ros_node, tmp_path):
     from seafuse_bags.ros.player import BagPlayer
 
@@ -123,6 +118,10 @@ def test_sigkill_each_node_during_replay_respawns_it_while_the_others_keep_worki
         playing.start()
         for label in NODES:
             kill_and_check(label, launch, watch, executor)
+        # The last one respawned too, so now every node, each a respawned process, takes inputs.
+        since = time.monotonic()
+        all_working = lambda: all(watch.progressed(label, since) for label in NODES)  # noqa: E731
+        assert spin_until(executor, all_working, 60.0), f"after the kills: {watch.accepted}"
     finally:
         player.stop()
         if playing.is_alive():

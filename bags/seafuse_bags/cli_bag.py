@@ -18,6 +18,7 @@ import signal
 import sys
 import time
 
+from seafuse_bags.launcher.dds import apply_to_this_process
 from seafuse_bags.paths import cli_output_path
 
 
@@ -60,6 +61,7 @@ def _record(args) -> int:
         print("seafuse bag record: give topics, --regex or --all", file=sys.stderr)
         return 2
     output = args.output or cli_output_path(time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
+    apply_to_this_process()  # UDP with big socket buffers, as for the launched nodes
     rclpy.init()
     try:
         recorder = BagRecorder(
@@ -131,6 +133,7 @@ def _play(args) -> int:
     except (BagError, ValueError) as exc:
         print(f"seafuse bag play: {exc}", file=sys.stderr)
         return 2
+    apply_to_this_process()
     rclpy.init()
     try:
         signal.signal(signal.SIGTERM, lambda *_: player.stop())

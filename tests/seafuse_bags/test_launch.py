@@ -221,6 +221,33 @@ def test_nice_node_runs_with_lower_priority_in_every_thread_under_its_own_pid(tm
     assert found[("trainer", "main")][0] == launch.pid_of("trainer"), out
 
 
+@pytest.mark.parametrize("dds_profile, shm_expected", [("auto", False), ("none", True)])
+def test_launched_nodes_stay_off_shared_memory_unless_the_suite_says_none(tmp_path, dds_profile, shm_expected):
+    """A real rclpy participant under the launcher: with `dds_profile: auto` it opens no Fast DDS
+    shared-memory file (the transport that stalls after a SIGKILLed subscriber, launcher/dds.py);
+    with `none` it does, which shows the probe sees SHM when it is there."""
+    probe = (
+        "import os, time, rclpy\n"
+        "rclpy.init(); node = rclpy.create_node('shm_probe'); time.sleep(1.0)\n"
+        "shm = []\n"
+        "for fd in os.listdir('/proc/self/fd'):\n"
+        "    try: shm += [os.readlink(f'/proc/self/fd/{fd}')]\n"
+        "    except OSError: pass  # the descriptor listdir itself used\n"
+        "shm = [link for link in shm if link.startswith('/dev/shm/fastrtps')]\n"
+        "print('SHM', len(shm), os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'), flush=True)\n"
+        "node.destroy_node(); rclpy.try_shutdown()\n"
+    )
+    suite = write_suite(tmp_path, {"probe": python_node(probe)}, dds_profile=dds_profile)
+    launch = LaunchProcess(str(suite))
+    code = launch.stop(None, timeout_s=60.0)
+    out = launch.output
+    assert code == 0, out
+    shm_files, scope = re.search(r"\[probe\] SHM (\d+) (\S+)", out).groups()
+    assert (int(shm_files) > 0) == shm_expected, out
+    if dds_profile == "auto":  # the tests run with LOCALHOST discovery (conftest): replaced, not dropped
+        assert scope == "SYSTEM_DEFAULT" and "UDP on loopback, no SHM" in out, out
+
+
 # -- a shipped suite with the real nodes -----------------------------------------------------------
 # Process mode with all four real nodes is covered by tests/test_interop.py's suite fixture; here the
 # USV suite's four real nodes (detector, icp, matcher, recon) share one process and one executor.

@@ -38,6 +38,8 @@ def suite_file(tmp_path, text: str):
         ("nodes: {a: {executable: icp_node, params_files: [flat.yaml]}}", "section 'rate' has no `ros__parameters`"),
         ("nodes: {a: {executable: icp_node, enclave: seafuse}}", "nodes.a.enclave must start with '/'"),
         ("nodes: {a: {executable: icp_node, nice: -5}}", "nodes.a.nice must be in 0..19, got -5"),
+        ("dds_profile: nowhere.xml\nnodes: {a: {executable: icp_node}}", "dds_profile 'nowhere.xml': no such file"),
+        ("dds_profile: [udp]\nnodes: {a: {executable: icp_node}}", "dds_profile must be auto, none or the path"),
         ("nodes: {a: {executable: icp_node, nice: low}}", "nodes.a.nice: expected int"),
         ("nodes: {a: {executable: icp_node}}\nshutdown_timeout_s: 0", "shutdown_timeout_s must be > 0"),
         ("nodes: {a: {executable: icp_node}}\nextra: 1", "unknown key(s) extra"),

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import TextIO
 
 from seafuse_bags.launcher.command import describe_command, process_command
+from seafuse_bags.launcher.dds import choose_dds, profile_dir
 from seafuse_bags.launcher.process import LineSink, ManagedProcess, describe_exit
 from seafuse_bags.launcher.suite import NodeSpec, Suite
 
@@ -40,11 +41,13 @@ class NodeState:
         return bool(self.final)
 
 
-def child_env(suite: Suite, spec: NodeSpec) -> dict[str, str]:
-    """Launcher environment + suite env + node env; unbuffered Python so log lines arrive live."""
+def child_env(suite: Suite, spec: NodeSpec, dds_env: dict[str, str] | None = None) -> dict[str, str]:
+    """Launcher environment + DDS choice + suite env + node env; unbuffered Python so log lines
+    arrive live. The suite's and node's own env win over the DDS choice."""
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    env.update(dds_env or {})
     env.update(suite.env)
     env.update(spec.env)
     return env
@@ -62,8 +65,9 @@ class Launcher:
         self._stop_reason = ""
         if log_dir:
             os.makedirs(log_dir, exist_ok=True)
+        self.dds = choose_dds(suite.dds_profile, os.environ, profiles=profile_dir())
         self.nodes = [
-            NodeState(spec, ManagedProcess(spec.label, process_command(spec), child_env(suite, spec), self.sink,
+            NodeState(spec, ManagedProcess(spec.label, process_command(spec), child_env(suite, spec, self.dds.env), self.sink,
                                            log_dir=log_dir))
             for spec in suite.nodes
         ]  # fmt: skip
@@ -92,7 +96,7 @@ class Launcher:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 previous[sig] = signal.signal(sig, self._on_signal)
         try:
-            self.log(f"suite {self.suite.name!r}: starting {len(self.nodes)} node(s)")
+            self.log(f"suite {self.suite.name!r}: starting {len(self.nodes)} node(s); {self.dds.note}")
             for node in self.nodes:
                 self._start(node)
             while not self._stop.is_set():

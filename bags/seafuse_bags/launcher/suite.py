@@ -132,6 +132,10 @@ class Suite:
     """After SIGINT, wait this long before SIGTERM, and as long again before SIGKILL."""
     env: dict[str, str] = field(default_factory=dict)
     """Extra environment variables for every node."""
+    dds_profile: str = "auto"
+    """Fast DDS transports of the nodes: "auto" (UDP only, no shared memory, unless you set a
+    profile yourself; see seafuse_bags.launcher.dds), "none" (leave the middleware alone) or the
+    path of a Fast DDS XML profile (relative to the suite file)."""
     nodes: list[NodeSpec] = field(default_factory=list)
     """The nodes, in start order."""
     source: str = ""
@@ -151,7 +155,7 @@ class Suite:
         return dataclasses.replace(self, nodes=[n for n in self.nodes if n.label in labels])
 
 
-_SUITE_KEYS = {"suite", "description", "shutdown_timeout_s", "env", "defaults", "nodes"}
+_SUITE_KEYS = {"suite", "description", "shutdown_timeout_s", "env", "dds_profile", "defaults", "nodes"}
 _NODE_KEYS = {
     "executable",
     "class",
@@ -220,6 +224,7 @@ def parse_suite(raw: Any, *, base_dir: Path, source: str = "<suite>") -> Suite:
         description=str(raw.get("description") or ""),
         shutdown_timeout_s=float(_typed(raw, "shutdown_timeout_s", (int, float), 10.0, "", source)),
         env=_str_map(raw.get("env"), "env", source),
+        dds_profile=_dds_profile(raw.get("dds_profile", "auto"), base_dir, source),
         nodes=nodes,
         source=source,
     )
@@ -230,6 +235,18 @@ def parse_suite(raw: Any, *, base_dir: Path, source: str = "<suite>") -> Suite:
     except ConfigError as exc:
         raise SuiteError(f"{source}: {exc}") from None
     return suite
+
+
+def _dds_profile(value: Any, base_dir: Path, source: str) -> str:
+    """ "auto", "none", or an existing XML profile (resolved against the suite file's folder)."""
+    if value in ("auto", "none"):
+        return value
+    if not isinstance(value, str) or not value:
+        raise SuiteError(f"{source}: dds_profile must be auto, none or the path of a Fast DDS XML profile")
+    path = (base_dir / value).resolve()
+    if not path.is_file():
+        raise SuiteError(f"{source}: dds_profile {value!r}: no such file ({path})")
+    return str(path)
 
 
 def _merge(defaults: dict, body: dict) -> dict:
