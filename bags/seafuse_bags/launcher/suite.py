@@ -238,7 +238,7 @@ def parse_suite(raw: Any, *, base_dir: Path, source: str = "<suite>") -> Suite:
 
 
 def _dds_profile(value: Any, base_dir: Path, source: str) -> str:
-    """ "auto", "none", or an existing XML profile (resolved against the suite file's folder)."""
+    """The suite's dds_profile: auto, none, or an existing XML file (relative to the suite file)."""
     if value in ("auto", "none"):
         return value
     if not isinstance(value, str) or not value:
