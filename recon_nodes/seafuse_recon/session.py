@@ -70,6 +70,9 @@ class ReconSession:
         self.lidar = StampedBuffer(16)
         self.selector = FrameSelector(config.frames)
         self.pending: list[Frame] = []
+        # Keyframes selected while the lock was busy (a training step, an export, a preview): added
+        # by the next train() call, so an input callback never waits for the trainer.
+        self.inbox: deque[tuple[Frame, int | None]] = deque()
         self.heldout: deque[Frame] = deque(maxlen=4)
         self.trainer: Trainer | None = None
         self.slot_of_keyframe: list[int] = []
@@ -137,6 +140,7 @@ class ReconSession:
             self.selector.reset()
             self.pending.clear()
             self.pending_images = []
+            self.inbox.clear()
             self.heldout.clear()
             self.trainer = None
             self.training_ready = False
@@ -201,15 +205,22 @@ class ReconSession:
         if not decision.keyframe:
             return Outcome(True, decision.reason)
         frame = Frame(image=rgb, intrinsics=k, c2w=c2w, depth=depth, stamp_ns=stamp_ns)
-        with self.lock:
-            self._add_keyframe(frame, decision.drop_index)
+        self._add_keyframe(frame, decision.drop_index)
         return Outcome(True, "keyframe", keyframe=True)
+
+    def _drain_inbox(self) -> None:
+        """Give the deferred keyframes to the trainer in arrival order (each drop index refers to
+        the keyframe list after the ones before it). Call with the lock held."""
+        while self.inbox:
+            self._add_to_trainer(*self.inbox.popleft())
 
     def _rejected(self, reason: str) -> Outcome:
         self.frames_rejected += 1
         return Outcome(False, reason)
 
     def _add_keyframe(self, frame: Frame, drop_index: int | None) -> None:
+        """Selector bookkeeping now (the next decision depends on it), the trainer's part under the
+        lock if it is free, else deferred to the next train() call."""
         self.keyframes_seen += 1
         every = self.config.frames.holdout_every
         if every and self.keyframes_seen % every == every // 2:
@@ -218,6 +229,18 @@ class ReconSession:
                 # The selector counted it as a keyframe; it is held out, so forget its pose there.
                 self.selector.poses.pop()
             return
+        if not self.lock.acquire(blocking=False):
+            # Waiting here blocked the node's executor for a whole step or a 5-7 s export, so
+            # its best-effort input queues overflowed (bench-suite: 4-6 of 120 images taken).
+            self.inbox.append((frame, drop_index))
+            return
+        try:
+            self._drain_inbox()
+            self._add_to_trainer(frame, drop_index)
+        finally:
+            self.lock.release()
+
+    def _add_to_trainer(self, frame: Frame, drop_index: int | None) -> None:
         if self.trainer is not None and not self.training_ready and not self.slot_of_keyframe:
             self._check_resumed_box(frame)
         if self.trainer is None:
@@ -241,6 +264,7 @@ class ReconSession:
         init_keyframes keyframes are in); returns steps done."""
         done = 0
         with self.lock:
+            self._drain_inbox()
             if self.trainer is None or not self.training_ready:
                 return 0
             for _ in range(steps):
@@ -254,10 +278,12 @@ class ReconSession:
 
     @property
     def buffer_bytes(self) -> int:
-        with self.lock:
-            if self.trainer is None or not self.trainer.frames:
-                return int(sum(f.image.nbytes for f in self.pending))
-            return self.trainer.store.nbytes
+        """Bytes of image data held; read without the lock (the status timer must not wait for a
+        training step), so it may lag one keyframe."""
+        trainer = self.trainer
+        if trainer is None or not trainer.frames:
+            return int(sum(f.image.nbytes for f in list(self.pending)))
+        return trainer.store.nbytes
 
     def preview(self, scale: float = 0.5) -> dict[str, np.ndarray] | None:
         """Render the latest held-out view (or the latest keyframe) at `scale` of its size: rgb,

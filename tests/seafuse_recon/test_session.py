@@ -14,7 +14,7 @@ SMALL = {"batch_rays": 64, "sampler.num_samples": 12, "field.num_levels": 4, "fi
          "frames.max_keyframes": 5, "frames.max_noise": 40.0, "threads": 1}  # fmt: skip
 
 
-def feed(session, frames, steps=2):
+def feed(session, frames, steps=2, *, train=True):
     outcomes = []
     for i, f in enumerate(frames):
         stamp = (i + 1) * 500_000_000
@@ -25,7 +25,7 @@ def feed(session, frames, steps=2):
         session.add_pose(stamp, f.c2w)
         for _, o in session.process_pending():
             outcomes.append((stamp, o))
-            if o.keyframe:
+            if o.keyframe and train:
                 session.train(steps)
     return outcomes
 
@@ -73,3 +73,38 @@ def test_output_paths_cannot_escape(tmp_path):
     assert safe_output_path(str(tmp_path), "mesh.ply") == (tmp_path / "mesh.ply").resolve()
     with pytest.raises(ValueError, match="not allowed|outside"):
         safe_output_path(str(tmp_path), "../outside.ply")
+
+
+def test_keyframes_arriving_while_the_trainer_holds_the_lock_never_block_and_are_added_in_order(frames):
+    """The node's input callbacks run add_image while the worker trains (or an export renders)
+    under the session lock: they must not wait for it, and the deferred keyframes must end up
+    exactly as if added at once (same trainer state as a session that never had to defer)."""
+    import threading
+    import time
+
+    deferred = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, init_keyframes=2)
+    direct = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, init_keyframes=2)
+    held, release = threading.Event(), threading.Event()
+
+    def hold_lock():
+        with deferred.lock:
+            held.set()
+            release.wait(30.0)
+
+    holder = threading.Thread(target=hold_lock)
+    holder.start()
+    held.wait(5.0)
+    started = time.monotonic()
+    outcomes = feed(deferred, frames, train=False)  # as the node's callbacks in worker mode
+    took = time.monotonic() - started
+    release.set()
+    holder.join()
+    assert took < 5.0, took  # did not wait for the 30 s the lock was held
+    assert sum(o.keyframe for _, o in outcomes) == len(frames)
+    assert deferred.trainer is None and len(deferred.inbox) == len(frames) - len(deferred.heldout) > 0
+    deferred.train(0)  # the next train() call takes them in
+    feed(direct, frames, train=False)
+    assert not deferred.inbox and deferred.trainer is not None
+    assert deferred.num_keyframes == direct.num_keyframes and len(deferred.heldout) == len(direct.heldout)
+    assert deferred.slot_of_keyframe == direct.slot_of_keyframe and deferred.trainer.frames == direct.trainer.frames
+    assert [f.stamp_ns for f in deferred.heldout] == [f.stamp_ns for f in direct.heldout]

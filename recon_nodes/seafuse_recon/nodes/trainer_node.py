@@ -181,6 +181,8 @@ class ReconTrainerNode(SeaFuseNode):
         self._worker = None
         self._export_thread: threading.Thread | None = None
         self._exports_skipped = 0
+        self._preview_thread: threading.Thread | None = None
+        self._previews_skipped = 0
         if cfg.steps_per_keyframe == 0:
             self._worker = threading.Thread(target=self._train_loop, name="recon_worker", daemon=True)
             self._worker.start()
@@ -274,7 +276,7 @@ class ReconTrainerNode(SeaFuseNode):
 
     def close(self) -> None:
         self._running = False
-        for thread in (self._worker, self._export_thread):
+        for thread in (self._worker, self._export_thread, self._preview_thread):
             if thread is not None:
                 thread.join(timeout=30.0)
         if self.config.checkpoint_period_s > 0:
@@ -350,18 +352,36 @@ class ReconTrainerNode(SeaFuseNode):
         self.diag.set_value("rss_mb", f"{msg.rss_bytes / 2**20:.0f}")
 
     def publish_preview(self) -> None:
+        """Timer: render the preview in its own thread. The render needs the session lock, which
+        the worker holds during each step, and seconds of CPU; in the executor it held back every
+        input meanwhile. One render at a time; a tick that finds one running is skipped."""
         if self.session.trainer is None:
             return
-        out = self.session.preview(self.config.preview_scale)
+        if self._preview_thread is not None and self._preview_thread.is_alive():
+            self._previews_skipped += 1
+            self.diag.set_value("previews_skipped_busy", self._previews_skipped)
+            return
+        self._preview_thread = threading.Thread(target=self._render_preview, name="recon_preview", daemon=True)
+        self._preview_thread.start()
+
+    def _render_preview(self) -> None:
+        try:
+            out = self.session.preview(self.config.preview_scale)
+        except (RuntimeError, ValueError) as exc:  # a torch failure must not end the node
+            self.get_logger().warning(f"preview render failed: {exc}")
+            return
         if out is None:
             return
         # Stamped with the rendered view's camera stamp (not "now"), so it pairs with that camera image.
         header = make_header(out["stamp_ns"], self.config.frame_id) if "stamp_ns" in out else self._stamp_header()
         rgb = (np.clip(out["rgb"], 0, 1) * 255 + 0.5).astype(np.uint8)
-        self.publish_counted(self.preview_pub, array_to_image(rgb, encoding="rgb8", header=header))
-        self.publish_counted(
-            self.depth_pub, array_to_image(out["depth"].astype(np.float32), encoding="32FC1", header=header)
-        )
+        try:
+            self.publish_counted(self.preview_pub, array_to_image(rgb, encoding="rgb8", header=header))
+            depth = out["depth"].astype(np.float32)
+            self.publish_counted(self.depth_pub, array_to_image(depth, encoding="32FC1", header=header))
+        except RCLError:
+            if self.context.ok():
+                raise  # a render that outlives the node has nothing to publish to (as the export)
 
     def _geometry(self):
         with self.session.lock:
