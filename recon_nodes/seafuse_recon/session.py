@@ -229,9 +229,10 @@ class ReconSession:
                 # The selector counted it as a keyframe; it is held out, so forget its pose there.
                 self.selector.poses.pop()
             return
-        if not self.lock.acquire(blocking=False):
-            # Waiting here blocked the node's executor for a whole step or a 5-7 s export, so
-            # its best-effort input queues overflowed (bench-suite: 4-6 of 120 images taken).
+        # Waiting here blocked the node's executor for a whole step or a 5-7 s export, so its
+        # best-effort input queues overflowed (bench-suite: 4-6 of 120 images taken). It waits
+        # only when the inbox already holds a full keyframe buffer's worth: memory stays bounded.
+        if not self.lock.acquire(blocking=len(self.inbox) >= self.config.frames.max_keyframes):
             self.inbox.append((frame, drop_index))
             return
         try:

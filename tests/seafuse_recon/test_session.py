@@ -82,8 +82,9 @@ def test_keyframes_arriving_while_the_trainer_holds_the_lock_never_block_and_are
     import threading
     import time
 
-    deferred = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, init_keyframes=2)
-    direct = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, init_keyframes=2)
+    roomy = {**SMALL, "frames.max_keyframes": 8}  # the inbox holds up to max_keyframes, then add_image waits
+    deferred = ReconSession(from_flat(ReconConfig, roomy), tolerance_s=0.01, init_keyframes=2)
+    direct = ReconSession(from_flat(ReconConfig, roomy), tolerance_s=0.01, init_keyframes=2)
     held, release = threading.Event(), threading.Event()
 
     def hold_lock():
@@ -95,6 +96,7 @@ def test_keyframes_arriving_while_the_trainer_holds_the_lock_never_block_and_are
     holder.start()
     held.wait(5.0)
     started = time.monotonic()
+    assert len(frames) <= deferred.config.frames.max_keyframes
     outcomes = feed(deferred, frames, train=False)  # as the node's callbacks in worker mode
     took = time.monotonic() - started
     release.set()
