@@ -51,6 +51,7 @@ from seafuse_recon.autosave import SessionCheckpointer
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.export import write_cloud_ply, write_mesh_ply
 from seafuse_recon.exporter import extract_mesh, surface_cloud
+from seafuse_recon.nodes.background import BackgroundJob
 from seafuse_recon.session import ReconSession
 
 COLOR_ENCODINGS = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8", "8UC3", "8UC1")
@@ -179,10 +180,8 @@ class ReconTrainerNode(SeaFuseNode):
         self._last_rays = (time.monotonic(), 0)
         self._running = True
         self._worker = None
-        self._export_thread: threading.Thread | None = None
-        self._exports_skipped = 0
-        self._preview_thread: threading.Thread | None = None
-        self._previews_skipped = 0
+        self._export_job = BackgroundJob(self._export_geometry, name="recon_export")
+        self._preview_job = BackgroundJob(self._render_preview, name="recon_preview")
         if cfg.steps_per_keyframe == 0:
             self._worker = threading.Thread(target=self._train_loop, name="recon_worker", daemon=True)
             self._worker.start()
@@ -276,9 +275,10 @@ class ReconTrainerNode(SeaFuseNode):
 
     def close(self) -> None:
         self._running = False
-        for thread in (self._worker, self._export_thread, self._preview_thread):
-            if thread is not None:
-                thread.join(timeout=30.0)
+        if self._worker is not None:
+            self._worker.join(timeout=30.0)
+        for job in (self._export_job, self._preview_job):
+            job.join(timeout=30.0)
         if self.config.checkpoint_period_s > 0:
             self.write_checkpoint()  # a clean shutdown loses nothing
 
@@ -355,14 +355,8 @@ class ReconTrainerNode(SeaFuseNode):
         """Timer: render the preview in its own thread. The render needs the session lock, which
         the worker holds during each step, and seconds of CPU; in the executor it held back every
         input meanwhile. One render at a time; a tick that finds one running is skipped."""
-        if self.session.trainer is None:
-            return
-        if self._preview_thread is not None and self._preview_thread.is_alive():
-            self._previews_skipped += 1
-            self.diag.set_value("previews_skipped_busy", self._previews_skipped)
-            return
-        self._preview_thread = threading.Thread(target=self._render_preview, name="recon_preview", daemon=True)
-        self._preview_thread.start()
+        if self.session.trainer is not None and not self._preview_job.start():
+            self.diag.set_value("previews_skipped_busy", self._preview_job.skipped)
 
     def _render_preview(self) -> None:
         try:
@@ -396,12 +390,8 @@ class ReconTrainerNode(SeaFuseNode):
         """Timer: start the cloud + mesh export in its own thread. It costs seconds of CPU here
         (renders and a marching-tetrahedra grid), and in the executor it would hold back every
         input and ack meanwhile; one export at a time, a tick that finds one running is skipped."""
-        if self._export_thread is not None and self._export_thread.is_alive():
-            self._exports_skipped += 1
-            self.diag.set_value("exports_skipped_busy", self._exports_skipped)
-            return
-        self._export_thread = threading.Thread(target=self._export_geometry, name="recon_export", daemon=True)
-        self._export_thread.start()
+        if not self._export_job.start():
+            self.diag.set_value("exports_skipped_busy", self._export_job.skipped)
 
     def _export_geometry(self) -> None:
         started = time.perf_counter()
