@@ -2,7 +2,11 @@
 ablation (density / +SDF / +LiDAR / full), pose recovery from injected noise, peak RSS; baseline:
 vanilla PE NeRF (8 x 256, coarse + fine) in the same harness and budget.
 
-    python -m seafuse_recon.bench [--budgets 30,120,600] [--ablation-budget 30] [--quick] [--out F]
+    python -m seafuse_recon.bench [--budgets 30,120,600] [--ablation-budget 30] [--pose-budget 120]
+                                  [--quick] [--out F]
+
+The hash model is also evaluated at the finer `EARLY` times, which resolve when it first reaches the
+issue's 25 dB; the vanilla baseline (whose held-out renders take minutes each) only at the budgets.
 """
 
 from __future__ import annotations
@@ -27,6 +31,9 @@ from seafuse_recon.trainer import Trainer
 ROOT = Path(__file__).resolve().parents[2]
 BAGS = ROOT / "bags" / "data"
 MAIN = {"field.mode": "density", "loss.depth_weight": 0.1, "field.ambient_head": False}
+EARLY = (5.0, 10.0, 15.0, 20.0, 25.0)
+"""Extra evaluation times of the hash model, seconds (time to 25 dB)."""
+TARGET_PSNR = (25.0, 28.0)
 
 
 def config(values: dict, threads: int) -> ReconConfig:
@@ -61,6 +68,13 @@ def run(train, test, values, *, budgets, threads, model="hash", eval_frames=2) -
 
     trainer.fit(seconds=max(budgets), checkpoints=budgets, on_checkpoint=evaluate)
     return trainer, rows
+
+
+def time_to_psnr(rows: list[dict], target: float) -> float | None:
+    """First evaluated training time whose held-out PSNR reaches target (an upper bound on the
+    true time, to the evaluation spacing); None when no evaluation did."""
+    hits = [r["budget_s"] for r in sorted(rows, key=lambda r: r["budget_s"]) if r["psnr"] >= target]
+    return hits[0] if hits else None
 
 
 def mesh_chamfer(trainer, mesh_path: Path) -> dict:
@@ -129,8 +143,11 @@ def keyframe_memory(train) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--budgets", default="30,120", help="comma-separated training budgets, seconds")
+    parser.add_argument("--budgets", default="30,120,600", help="comma-separated training budgets, seconds")
     parser.add_argument("--ablation-budget", type=float, default=30.0)
+    parser.add_argument("--pose-budget", type=float, default=120.0, help="training time of the pose recovery")
+    parser.add_argument("--mesh-budget", type=float, default=120.0, help="training time of the meshed SDF model")
+    parser.add_argument("--eval-frames", type=int, default=2, help="held-out views rendered per evaluation")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--scenes", default="tidal_flat,underwater,synthetic")
     parser.add_argument("--quick", action="store_true", help="tiny budgets (smoke run of the harness)")
@@ -138,6 +155,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     budgets = [5.0] if args.quick else [float(b) for b in args.budgets.split(",")]
     ab_budget = 5.0 if args.quick else args.ablation_budget
+    pose_budget = 5.0 if args.quick else args.pose_budget
+    mesh_budget = 5.0 if args.quick else args.mesh_budget
     torch.set_num_threads(args.threads)
     report: dict = {"threads": args.threads, "budgets_s": budgets, "device": "cpu", "scenes": {}}
     t_start = time.time()
@@ -150,20 +169,31 @@ def main(argv=None) -> int:
             entry: dict = {"resolution": f"{w}x{h}", "train_views": len(train), "test_views": len(test)}
             main_values = {**MAIN, "field.water": scene == "underwater"}
             scene_budgets = budgets if scene == "tidal_flat" else [min(budgets)]
-            _, entry["hash"] = run(train, test, main_values, budgets=scene_budgets, threads=args.threads)
+            hash_budgets = sorted({*scene_budgets, *(t for t in EARLY if t < max(scene_budgets))})
+            if scene != "tidal_flat" or args.quick:
+                hash_budgets = scene_budgets
+            common = {"threads": args.threads, "eval_frames": args.eval_frames}
+            _, entry["hash"] = run(train, test, main_values, budgets=hash_budgets, **common)
             if scene == "tidal_flat":
-                _, entry["vanilla"] = run(train, test, {}, budgets=scene_budgets, threads=args.threads, model="vanilla")
+                _, entry["vanilla"] = run(train, test, {}, budgets=scene_budgets, model="vanilla", **common)
+                entry["time_to_psnr_s"] = {
+                    f"{db:.0f}dB": {m: time_to_psnr(entry[m], db) for m in ("hash", "vanilla")} for db in TARGET_PSNR
+                }
                 entry["ablation"] = {}
                 for name in ("density", "sdf", "sdf_lidar", "full"):
                     print(f"  ablation {name}", flush=True)
                     values = {**PRESETS[name]}
-                    abl, rows = run(train, test, values, budgets=[ab_budget], threads=args.threads)
+                    abl, rows = run(train, test, values, budgets=[ab_budget], **common)
                     entry["ablation"][name] = rows[-1]
                     if name == "sdf_lidar":
-                        entry["mesh"] = mesh_chamfer(abl, mesh)
-                        print(f"    mesh {entry['mesh']}", flush=True)
+                        entry["mesh_ablation"] = mesh_chamfer(abl, mesh)
+                        print(f"    mesh {entry['mesh_ablation']}", flush=True)
+                print(f"  mesh: sdf_lidar for {mesh_budget:.0f} s", flush=True)
+                sdf, rows = run(train, test, dict(PRESETS["sdf_lidar"]), budgets=[mesh_budget], **common)
+                entry["mesh"] = {**mesh_chamfer(sdf, mesh), **rows[-1]}
+                print(f"    mesh {entry['mesh']}", flush=True)
                 print("  pose recovery", flush=True)
-                entry["pose"] = pose_recovery(train, budget=ab_budget, threads=args.threads)
+                entry["pose"] = pose_recovery(train, budget=pose_budget, threads=args.threads)
                 print(f"    {entry['pose']}", flush=True)
                 entry["memory_200_keyframes"] = keyframe_memory(train)
             report["scenes"][scene] = entry
@@ -189,6 +219,22 @@ def print_table(report: dict) -> None:
             print(
                 f"{scene:12s} abl:{name:9s} {r['budget_s']:3.0f} {r['psnr']:6.2f} {r['ssim']:6.3f} {r['depth_error_m']:9.2f}"
             )
+        for db, t in e.get("time_to_psnr_s", {}).items():
+            van_max = max((r["budget_s"] for r in e.get("vanilla", [])), default=float("nan"))
+            hash_t = "never" if t["hash"] is None else f"<= {t['hash']:.0f} s"
+            van_t = f"> {van_max:.0f} s" if t["vanilla"] is None else f"<= {t['vanilla']:.0f} s"
+            ratio = ""
+            if t["hash"] is not None:
+                ratio = f"  (vanilla / hash {'>' if t['vanilla'] is None else '~'} "
+                ratio += f"{(t['vanilla'] or van_max) / t['hash']:.0f}x)"
+            print(f"{scene:12s} time to {db}: hash {hash_t}, vanilla {van_t}{ratio}")
+        if "pose" in e:
+            p = e["pose"]
+            print(f"{scene:12s} pose RPE {p['rpe_rot_deg_before']:.2f} -> {p['rpe_rot_deg_after']:.2f} deg, "
+                  f"{p['rpe_trans_m_before']:.2f} -> {p['rpe_trans_m_after']:.2f} m ({p['budget_s']:.0f} s)")  # fmt: skip
+        if "mesh" in e:
+            print(f"{scene:12s} mesh Chamfer-L1 {e['mesh']['chamfer_l1_m']:.2f} m = "
+                  f"{e['mesh']['chamfer_pct_extent']:.2f} % of {e['mesh']['extent_m']:.0f} m")  # fmt: skip
     print(f"peak RSS {report['peak_rss_bytes'] / 2**20:.0f} MiB")
 
 
