@@ -163,13 +163,16 @@ def bench_odometry_sim() -> dict:
     # Denser and faster than the shipped bags: the simulator API at its default LiDAR, 10 Hz.
     from seafuse_fusion.icp.bench_odometry import load_scene
 
-    for scene in ("harbor", "tidal_flat"):
+    # 6 s as the shipped bags, and 60 s: drift per distance needs a path much longer than the
+    # prior's absolute error (0.5-0.6 m RMSE here), which bounds the error of the fused estimate.
+    for scene, seconds in (("harbor", 6.0), ("tidal_flat", 6.0), ("harbor", 60.0)):
+        name = f"{scene} (sim API)" if seconds == 6.0 else f"{scene} (sim API, {seconds:.0f} s)"
         try:
-            records, extrinsic = load_scene(scene, seconds=6.0, rate_hz=10.0)
+            records, extrinsic = load_scene(scene, seconds=seconds, rate_hz=10.0)
         except (ImportError, KeyError, ValueError) as exc:
-            out[f"{scene} (sim API)"] = {"skipped": str(exc)}
+            out[name] = {"skipped": str(exc)}
             continue
-        out[f"{scene} (sim API)"] = odometry_variants(records, extrinsic, OdometryConfig())
+        out[name] = odometry_variants(records, extrinsic, OdometryConfig())
     return out
 
 
@@ -207,13 +210,17 @@ def print_tables(report: dict) -> None:
                   f"{s['error_m']:>8.3f}{s['error_deg']:>9.2f}{s['c2c_mean_m']:>8.3f}{s['success_rate']:>9.0%}{s['degenerate_rate']:>7.0%}")  # fmt: skip
     if "odometry" in report:
         print("\n== odometry drift (shipped sim bags); ATE in the map frame, prior = /nav/odom ==")
-        print(f"{'scene':<22}{'variant':<17}{'drift %':>8}{'ATE m':>8}{'max m':>8}{'prior m':>9}{'degen':>7}{'ms':>7}")
+        print("   drift % = final error / path (anchored at the first prior); start-aligned = error of the")
+        print("   first-to-last motion / path (KITTI-style, leaves out the prior's error at the start)")
+        print(f"{'scene':<26}{'variant':<17}{'drift %':>8}{'aligned %':>10}{'path m':>8}{'ATE m':>8}{'max m':>8}"
+              f"{'prior m':>9}{'degen':>7}{'ms':>7}")  # fmt: skip
         for scene, variants in report["odometry"].items():
             for variant, s in variants.items():
                 if isinstance(s, str):
-                    print(f"{scene:<22}{s}")
+                    print(f"{scene:<26}{s}")
                     continue
-                print(f"{scene:<22}{variant:<17}{s['drift_pct']:>8.2f}{s['ate_rmse_m']:>8.2f}{s['max_error_m']:>8.2f}"
+                print(f"{scene:<26}{variant:<17}{s['drift_pct']:>8.2f}{s['start_aligned_drift_pct']:>10.2f}"
+                      f"{s['path_m']:>8.1f}{s['ate_rmse_m']:>8.2f}{s['max_error_m']:>8.2f}"
                       f"{s['prior_rmse_m']:>9.2f}{s['degenerate_frames']:>7}{s['median_ms']:>7.1f}")  # fmt: skip
 
 

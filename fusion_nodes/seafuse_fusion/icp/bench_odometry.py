@@ -76,11 +76,12 @@ def run_sequence(records, extrinsic, config: OdometryConfig, degeneracy: Degener
     at the first true pose otherwise), final error / path length, runtime."""
     odo = LidarOdometry(config, degeneracy)
     anchor = (records[0].nav if config.fuse_prior else records[0].gt) @ extrinsic
-    errors, times, degenerate = [], [], 0
+    errors, times, degenerate, first, last = [], [], 0, None, None
     for rec in records:
         prior = np.linalg.inv(anchor) @ rec.nav @ extrinsic
         res = odo.register_frame(rec.xyz, rec.t if config.deskew else None, prior=prior)
         est = anchor @ res.pose
+        first, last = est if first is None else first, est
         errors.append(np.linalg.norm(est[:3, 3] - (rec.gt @ extrinsic)[:3, 3]))
         times.append(res.runtime_s)
         degenerate += res.degeneracy.degenerate
@@ -88,12 +89,17 @@ def run_sequence(records, extrinsic, config: OdometryConfig, degeneracy: Degener
     path = float(np.linalg.norm(np.diff(gt, axis=0), axis=1).sum())
     nav_err = [np.linalg.norm(r.nav[:3, 3] - r.gt[:3, 3]) for r in records]
     err = np.asarray(errors)
+    # Start-aligned end-point error (KITTI-style relative motion): the first-to-last motion of the
+    # estimate vs the truth's, which leaves out where the anchor (the first prior) put the start.
+    gt_rel = np.linalg.inv(records[0].gt @ extrinsic) @ records[-1].gt @ extrinsic
+    rel_err = float(np.linalg.norm((np.linalg.inv(first) @ last)[:3, 3] - gt_rel[:3, 3]))
     return {
         "frames": len(records),
         "points_per_scan": float(np.mean([len(r.xyz) for r in records])),
         "path_m": path,
         "final_error_m": float(err[-1]),
         "drift_pct": float(100.0 * err[-1] / max(path, 1e-9)),
+        "start_aligned_drift_pct": float(100.0 * rel_err / max(path, 1e-9)),
         "ate_rmse_m": float(np.sqrt(np.mean(err**2))),
         "max_error_m": float(err.max()),
         "prior_rmse_m": float(np.sqrt(np.mean(np.square(nav_err)))),
