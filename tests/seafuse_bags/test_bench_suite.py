@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from seafuse_bags.ros import bench_suite
 from tests.helpers import ROOT
 
@@ -21,3 +23,13 @@ def test_timed_replay_measures_a_ready_node(tmp_path):
     # Real-time factor of the playing alone (start-up and discovery are outside play_s).
     assert 0 < run["play_s"] < run["wall_s"]
     assert math.isclose(run["rtf"], 9.75 / run["play_s"], rel_tol=1e-6)
+
+
+def test_overrides_parse_as_yaml_and_reject_unknown_nodes():
+    assert bench_suite.parse_overrides(["detector.threads=1", "icp.odometry.voxel_size=0.5"]) == {
+        "detector": {"threads": 1},
+        "icp": {"odometry.voxel_size": 0.5},
+    }
+    for bad in ("threads=1", "radar.threads=1", "detector.threads"):
+        with pytest.raises(SystemExit, match="LABEL.PARAM=VALUE"):
+            bench_suite.parse_overrides([bad])

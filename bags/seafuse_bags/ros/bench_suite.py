@@ -8,6 +8,10 @@ the replay, per-node processing latency p50/p95 (from the nodes' /diagnostics), 
 Ratios compare each trainer run with the baseline (does the trainer starve the real-time nodes?).
 
     python -m seafuse_bags.ros.bench_suite [--bag bags/data/harbor] [--rate 1.0] [--loops 3] [--out out/bench_suite.json]
+                                           [--set detector.threads=1 ...] [--runs baseline,trainer_suite]
+
+`--set LABEL.PARAM=VALUE` overrides a node parameter in every run (VALUE parsed as YAML), to
+compare a setting against the committed one with two invocations.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from seafuse_bags.launcher import load_suite
 from seafuse_bags.rig import configure_for_rig
@@ -36,6 +41,12 @@ NODES = {
 }
 REALTIME = ["detector", "matcher", "icp"]
 TARGETS = {"dropped_pct": 5.0, "detector_p95_ms": 150.0, "icp_p95_ms": 100.0}
+# run name -> (nodes, trainer niceness: None = the suite file's)
+RUNS = {
+    "baseline": (REALTIME, None),
+    "trainer_nice0": ([*REALTIME, "recon"], 0),
+    "trainer_suite": ([*REALTIME, "recon"], None),
+}
 
 
 def _node_row(label: str, result) -> dict:
@@ -58,12 +69,32 @@ def _node_row(label: str, result) -> dict:
     }
 
 
+def parse_overrides(items: list[str]) -> dict[str, dict[str, object]]:
+    """["detector.threads=1", ...] -> {"detector": {"threads": 1}} (values parsed as YAML)."""
+    out: dict[str, dict[str, object]] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        label, dot, param = key.partition(".")
+        if not sep or not dot or label not in NODES or not param:
+            raise SystemExit(f"--set expects LABEL.PARAM=VALUE with LABEL in {sorted(NODES)}, got {item!r}")
+        out.setdefault(label, {})[param] = yaml.safe_load(value)
+    return out
+
+
 def run_once(
-    bag: Path, labels: list[str], rate: float, work: Path, *, recon_nice: int | None = None, loops: int = 1
+    bag: Path,
+    labels: list[str],
+    rate: float,
+    work: Path,
+    *,
+    recon_nice: int | None = None,
+    loops: int = 1,
+    overrides: dict[str, dict[str, object]] | None = None,
 ) -> dict:
     suite = load_suite(ROOT / "ros_ws" / "config" / "suite_demo.yaml").select(labels)
     configure_for_rig(suite, bag)
     for spec in suite.nodes:
+        spec.parameters.update((overrides or {}).get(spec.label, {}))
         if spec.label == "recon":
             spec.parameters["steps_per_keyframe"] = 0  # continuous worker-thread training, as onboard
             spec.nice = spec.nice if recon_nice is None else recon_nice
@@ -95,20 +126,27 @@ def main(argv: list[str] | None = None) -> int:
     # One pass of a shipped bag is 40 inputs per node: a p95 of 40 samples is its second-largest.
     parser.add_argument("--loops", type=int, default=3, help="passes over the bag per run (more latency samples)")
     parser.add_argument("--out", default=str(ROOT / "out" / "bench_suite.json"))
+    parser.add_argument("--set", action="append", default=[], metavar="LABEL.PARAM=VALUE", help="node parameter")
+    parser.add_argument("--runs", default=",".join(RUNS), help=f"comma-separated subset of {','.join(RUNS)}")
     args = parser.parse_args(argv)
+    overrides = parse_overrides(args.set)
+    chosen = [r for r in args.runs.split(",") if r]
+    if "baseline" not in chosen or not set(chosen) <= set(RUNS):
+        raise SystemExit(f"--runs must include baseline and name only {', '.join(RUNS)}")
     work, bag = Path(tempfile.mkdtemp(prefix="seafuse_bench_suite_")), Path(args.bag)
     try:
         runs = {
-            "baseline": run_once(bag, REALTIME, args.rate, work, loops=args.loops),
-            "trainer_nice0": run_once(bag, [*REALTIME, "recon"], args.rate, work, recon_nice=0, loops=args.loops),
-            "trainer_suite": run_once(bag, [*REALTIME, "recon"], args.rate, work, loops=args.loops),
+            name: run_once(bag, labels, args.rate, work, recon_nice=nice, loops=args.loops, overrides=overrides)
+            for name, (labels, nice) in RUNS.items()
+            if name in chosen
         }
     finally:
         shutil.rmtree(work, ignore_errors=True)
     base = runs["baseline"]["nodes"]
     ratios = {
         f"{run_name}.{n}_p95_ratio": runs[run_name]["nodes"][n]["p95_ms"] / base[n]["p95_ms"]
-        for run_name in ("trainer_nice0", "trainer_suite")
+        for run_name in runs
+        if run_name != "baseline"
         for n in base
         if base[n]["p95_ms"] > 0
     }
@@ -125,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"{row['dropped_pct']:>8.1f}{row['cpu_pct_mean']:>8.0f}{row['rss_mb_peak']:>9.0f}")  # fmt: skip
     print("p95 / baseline: " + ", ".join(f"{k} {v:.2f}" for k, v in ratios.items()))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"runs": runs, "ratios": ratios, "targets": TARGETS}, indent=2))
+    report = {"runs": runs, "ratios": ratios, "targets": TARGETS, "overrides": overrides}
+    Path(args.out).write_text(json.dumps(report, indent=2))
     print(f"wrote {args.out}")
     return 0
 
