@@ -3,9 +3,8 @@ packages, run with the SeaFuse packages removed from its PYTHONPATH) receives th
 outputs. The suite is started with `seafuse launch` (all four nodes, process mode).
 
 STANDARD_OUTPUTS lists the standard-typed outputs of docs/topics.md that need no input (checked
-with the suite idle) and, marked skip with the reason, those no test feeds yet; the outputs made
-from sensor input are checked in tests/test_interop_replay.py while the shipped harbor bag is
-replayed. When that test feeds an output, remove its skipped entry here.
+with the suite idle); the outputs made from sensor input are checked in
+tests/test_interop_replay.py while a shipped bag is replayed.
 """
 
 from __future__ import annotations
@@ -24,20 +23,10 @@ from tests.seafuse_bags.test_launch import LaunchProcess
 NODE_NAMES = ["recon_trainer", "cross_modal_matcher", "bev_detector", "icp_aligner"]
 
 
-def _pending(topic: str, msg_type: str, why: str):
-    return pytest.param(topic, msg_type, marks=pytest.mark.skip(reason=f"not published yet: {why}"), id=topic)
-
-
-# The trainer's outputs need minutes of training on 2 cores before they carry content (measured:
-# a harbor replay through the trainer alone ran > 400 s before preview + cloud reached a
-# subscriber); `make demo` and tests/test_replay_suite.py record them through DDS instead.
-NEEDS_INPUT = "needs minutes of trainer time on 2 cores; recorded over DDS by the demo and test_replay_suite"
+# Only /diagnostics is published with no input; the outputs made from sensor input (every node's,
+# the trainer's preview, cloud and mesh included) are checked in tests/test_interop_replay.py.
 STANDARD_OUTPUTS = [
     pytest.param("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", id="/diagnostics"),
-    _pending("/recon/preview/image", "sensor_msgs/msg/Image", NEEDS_INPUT),
-    _pending("/recon/preview/depth", "sensor_msgs/msg/Image", NEEDS_INPUT),
-    _pending("/recon/cloud", "sensor_msgs/msg/PointCloud2", NEEDS_INPUT),
-    _pending("/recon/mesh", "visualization_msgs/msg/Marker", NEEDS_INPUT),
 ]
 
 # The third-party subscriber: only rclpy and standard interface packages.
@@ -58,6 +47,8 @@ def summary(msg):
             out[key] = getattr(msg, key)
     if hasattr(msg, "markers"):
         out["markers"] = len(msg.markers)
+    if hasattr(msg, "points") and hasattr(msg, "ns"):  # visualization_msgs/Marker
+        out["points"], out["marker_type"] = len(msg.points), msg.type
     return out
 
 parser = argparse.ArgumentParser()
@@ -72,11 +63,18 @@ except ModuleNotFoundError:
     pass
 rclpy.init()
 node = rclpy.create_node("third_party_subscriber")
-# Best effort + volatile matches both reliable and sensor-data publishers.
-qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT,
-                 durability=QoSDurabilityPolicy.VOLATILE)
-got = {}
-for name, type_name in args.topic:
+got, subscribed = {}, {}
+
+# Subscribe once a publisher is seen, with its reliability, as `ros2 topic echo` and rosbag2 adapt
+# their QoS: a large reliable message (the trainer's mesh, ~1.4 MB) is only repaired (NACKed
+# fragments resent) for a reliable subscriber; best effort would drop it whole.
+def subscribe(name, type_name):
+    publishers = node.get_publishers_info_by_topic(name)
+    if not publishers:
+        return
+    reliable = all(p.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE for p in publishers)
+    qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, durability=QoSDurabilityPolicy.VOLATILE,
+                     reliability=QoSReliabilityPolicy.RELIABLE if reliable else QoSReliabilityPolicy.BEST_EFFORT)
     package, kind, cls = type_name.split("/")
     msg_type = getattr(importlib.import_module(f"{package}.{kind}"), cls)
     def callback(msg, name=name, type_name=type_name):
@@ -85,7 +83,8 @@ for name, type_name in args.topic:
         info = summary(msg)
         entry["names"] = sorted(set(entry["names"]) | set(info.pop("names", [])))
         entry.update(info)
-    node.create_subscription(msg_type, name, callback, qos)
+    subscribed[name] = node.create_subscription(msg_type, name, callback, qos)
+
 wanted_names = set(filter(None, args.diag_names.split(",")))
 def done():
     if len(got) < len(args.topic):
@@ -93,6 +92,9 @@ def done():
     return not wanted_names or wanted_names <= set(got.get("/diagnostics", {}).get("names", []))
 deadline = time.monotonic() + args.timeout
 while time.monotonic() < deadline and not done():
+    for name, type_name in args.topic:
+        if name not in subscribed:
+            subscribe(name, type_name)
     rclpy.spin_once(node, timeout_sec=0.1)
 leaked = sorted(m for m in sys.modules if m.startswith("seafuse"))
 print(json.dumps({"received": got, "complete": done(), "seafuse_modules": leaked}))
