@@ -8,4 +8,4 @@ bev_detector:
     radar_wait_s: 0.3         # an image without radar after this is processed camera-only
     publish_bev_image: false
     frame_id: base_link
-    threads: 2
+    threads: 1                # 1 beats 2 beside the matcher and ICP (OpenMP barrier stalls: bench-suite p95 174 -> 76 ms)
