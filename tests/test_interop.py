@@ -65,14 +65,13 @@ rclpy.init()
 node = rclpy.create_node("third_party_subscriber")
 got, subscribed = {}, {}
 
-# Subscribe once a publisher is seen, with its reliability, as `ros2 topic echo` and rosbag2 adapt
-# their QoS: a large reliable message (the trainer's mesh, ~1.4 MB) is only repaired (NACKed
-# fragments resent) for a reliable subscriber; best effort would drop it whole.
-def subscribe(name, type_name):
-    publishers = node.get_publishers_info_by_topic(name)
-    if not publishers:
-        return
-    reliable = all(p.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE for p in publishers)
+# Best effort + volatile matches both reliable and sensor-data publishers, so every topic starts
+# with it (with a Fast DDS discovery server a client learns a topic's publishers only once it has
+# an endpoint on that topic). Once all publishers are known to be reliable the subscription is
+# remade reliable, as `ros2 topic echo` and rosbag2 adapt their QoS: a large reliable message (the
+# trainer's mesh, ~1.4 MB) is only repaired (NACKed fragments resent) for a reliable subscriber,
+# and best effort loses it whole.
+def subscribe(name, type_name, reliable):
     qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, durability=QoSDurabilityPolicy.VOLATILE,
                      reliability=QoSReliabilityPolicy.RELIABLE if reliable else QoSReliabilityPolicy.BEST_EFFORT)
     package, kind, cls = type_name.split("/")
@@ -83,7 +82,16 @@ def subscribe(name, type_name):
         info = summary(msg)
         entry["names"] = sorted(set(entry["names"]) | set(info.pop("names", [])))
         entry.update(info)
-    subscribed[name] = node.create_subscription(msg_type, name, callback, qos)
+    if name in subscribed:
+        node.destroy_subscription(subscribed[name][0])
+    subscribed[name] = (node.create_subscription(msg_type, name, callback, qos), reliable)
+
+def adapt(name, type_name):
+    publishers = node.get_publishers_info_by_topic(name)
+    reliable = bool(publishers) and all(
+        p.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE for p in publishers)
+    if name not in subscribed or (reliable and not subscribed[name][1]):
+        subscribe(name, type_name, reliable)
 
 wanted_names = set(filter(None, args.diag_names.split(",")))
 def done():
@@ -93,8 +101,7 @@ def done():
 deadline = time.monotonic() + args.timeout
 while time.monotonic() < deadline and not done():
     for name, type_name in args.topic:
-        if name not in subscribed:
-            subscribe(name, type_name)
+        adapt(name, type_name)
     rclpy.spin_once(node, timeout_sec=0.1)
 leaked = sorted(m for m in sys.modules if m.startswith("seafuse"))
 print(json.dumps({"received": got, "complete": done(), "seafuse_modules": leaked}))

@@ -17,6 +17,7 @@ import sys
 import traceback
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 from seafuse_bags.config import ConfigError
@@ -44,6 +45,12 @@ def run_classes(classes: list[type], *, ros_args: list[str], threads: int = 0) -
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError as exc:
+        # As in run_node: a signal can shut the context down while spin() builds its wait set, and
+        # rclpy then raises RCLError("context is not valid") instead of ExternalShutdownException.
+        if rclpy.ok():
+            print(f"[{_name(cls)}] ROS error: {exc}", file=sys.stderr)
+            code = 1
     except ConfigError as exc:
         print(f"[{_name(cls)}] invalid parameters: {exc}", file=sys.stderr)
         code = 2
