@@ -52,13 +52,23 @@ def mesh_view(vertices: np.ndarray, path: Path, title: str, max_triangles: int =
     if len(tris):
         normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
         normals /= np.linalg.norm(normals, axis=1, keepdims=True) + 1e-12
-        shade = 0.35 + 0.65 * np.abs(normals @ np.array([0.3, 0.3, 0.9]) / np.linalg.norm([0.3, 0.3, 0.9]))
-        ax.add_collection3d(Poly3DCollection(tris, facecolors=plt.cm.gray(shade), edgecolor="none"))
+        shade = 0.45 + 0.55 * np.abs(normals @ np.array([0.3, 0.3, 0.9]) / np.linalg.norm([0.3, 0.3, 0.9]))
+        # Colour by height: a flat survey (a tidal flat is 130 m wide and a few m high) shaded grey
+        # on white is invisible; the z axis gets its own range for the same reason.
+        z = tris[:, :, 2].mean(axis=1)
+        height = (z - z.min()) / max(float(np.ptp(z)), 1e-6)
+        colours = plt.cm.viridis(height)
+        colours[:, :3] *= shade[:, None]
+        ax.add_collection3d(Poly3DCollection(tris, facecolors=colours, edgecolor="none"))
         lo, hi = tris.reshape(-1, 3).min(0), tris.reshape(-1, 3).max(0)
-        centre, span = (lo + hi) / 2, float((hi - lo).max()) / 2 or 1.0
-        for axis, c in zip("xyz", centre):
+        centre, span = (lo + hi) / 2, float((hi[:2] - lo[:2]).max()) / 2 or 1.0
+        for axis, c in zip("xy", centre):
             getattr(ax, f"set_{axis}lim")(c - span, c + span)
-    ax.set_title(f"{title} ({len(tris)} triangles)")
+        ax.set_zlim(lo[2] - 0.05 * span, hi[2] + 0.05 * span)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m)")
+    ax.set_title(f"{title}\n({len(tris)} triangles, colour = height, z stretched)", fontsize=9)
     return _save(fig, path)
 
 
