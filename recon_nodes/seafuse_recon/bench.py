@@ -3,7 +3,7 @@ ablation (density / +SDF / +LiDAR / full), pose recovery from injected noise, pe
 vanilla PE NeRF (8 x 256, coarse + fine) in the same harness and budget.
 
     python -m seafuse_recon.bench [--budgets 30,120,600] [--ablation-budget 30] [--pose-budget 120]
-                                  [--quick] [--out F]
+                                  [--mesh-budget 120] [--eval-frames 2] [--quick] [--out F]
 
 The hash model is also evaluated at the finer `EARLY` times, which resolve when it first reaches the
 issue's 25 dB; the vanilla baseline (whose held-out renders take minutes each) only at the budgets.

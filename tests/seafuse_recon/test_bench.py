@@ -1,0 +1,31 @@
+"""bench-recon's bookkeeping: the time to a PSNR target from the evaluated checkpoints, and the
+summary lines that compare it with the vanilla baseline (which may never reach it)."""
+
+from seafuse_recon.bench import print_table, time_to_psnr
+
+
+def _rows(pairs):
+    return [{"budget_s": t, "psnr": p, "ssim": 0.5, "depth_error_m": 1.0, "rays_per_second": 100.0} for t, p in pairs]
+
+
+def test_time_to_psnr_is_the_first_checkpoint_at_or_above_the_target():
+    rows = _rows([(30.0, 25.2), (10.0, 20.9), (20.0, 23.2), (120.0, 28.2)])
+    assert time_to_psnr(rows, 25.0) == 30.0
+    assert time_to_psnr(rows, 28.0) == 120.0
+    assert time_to_psnr(rows, 30.0) is None
+
+
+def test_summary_bounds_the_ratio_when_the_baseline_never_reaches_the_target(capsys):
+    hash_rows = _rows([(10.0, 21.0), (30.0, 25.2), (600.0, 29.3)])
+    vanilla_rows = _rows([(30.0, 16.0), (600.0, 16.3)])
+    entry = {
+        "hash": hash_rows,
+        "vanilla": vanilla_rows,
+        "time_to_psnr_s": {
+            "25dB": {"hash": time_to_psnr(hash_rows, 25.0), "vanilla": time_to_psnr(vanilla_rows, 25.0)}
+        },
+    }
+    print_table({"scenes": {"tidal_flat": entry}, "peak_rss_bytes": 2**30})
+    out = capsys.readouterr().out
+    assert "time to 25dB: hash <= 30 s, vanilla > 600 s  (vanilla / hash > 20x)" in out
+    assert "1.80" in out  # PSNR ratio hash / vanilla at 600 s: 29.3 / 16.3 (hash-only budgets print nan)
