@@ -1,6 +1,7 @@
 """Interoperability under load: a shipped bag (harbor; tidal_flat for the trainer) is replayed
-(lockstep) through one node at a time, started by `seafuse launch`, and the third-party subscriber of tests/test_interop.py (plain
-rclpy, no SeaFuse on its path) receives that node's standard-typed outputs.
+(lockstep) through one node at a time, started by `seafuse launch`, and the third-party subscriber
+of tests/test_interop.py (plain rclpy, no SeaFuse on its path) receives that node's standard-typed
+outputs.
 
 Its own module, so that test_interop's module-scoped four-node suite (which has nodes of the same
 names) is shut down before these run: two `/icp_aligner` nodes would both answer the lockstep player.
