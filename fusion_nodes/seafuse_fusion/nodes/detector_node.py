@@ -50,7 +50,8 @@ class DetectorNodeConfig:
     frame_id: str = "base_link"
     """Frame of the published boxes."""
     threads: int = 2
-    """torch intra-op threads."""
+    """torch intra-op threads (the shipped detector.yaml sets 1: beside the matcher and ICP, 2 threads
+    stall at OpenMP barriers; bench-suite p95 174 -> 76 ms)."""
 
     def validate(self) -> None:
         require(0.0 <= self.score_threshold <= 1.0, "score_threshold must be in [0, 1]")
