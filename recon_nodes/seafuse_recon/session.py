@@ -280,11 +280,12 @@ class ReconSession:
     @property
     def buffer_bytes(self) -> int:
         """Bytes of image data held; read without the lock (the status timer must not wait for a
-        training step), so it may lag one keyframe."""
+        training step) and without building the pixel store (that is the worker's job, under the
+        lock, after a keyframe invalidated it), so it may lag one step."""
         trainer = self.trainer
-        if trainer is None or not trainer.frames:
+        if trainer is None or not trainer.store_bytes:
             return int(sum(f.image.nbytes for f in list(self.pending)))
-        return trainer.store.nbytes
+        return trainer.store_bytes
 
     def preview(self, scale: float = 0.5) -> dict[str, np.ndarray] | None:
         """Render the latest held-out view (or the latest keyframe) at `scale` of its size: rgb,

@@ -71,6 +71,8 @@ class Trainer:
         self.optimizer = torch.optim.Adam(groups, eps=1e-15)
         self.frames: dict[int, Frame] = {}
         self._store: PixelStore | None = None
+        self.store_bytes = 0
+        """Bytes of the pixel store as last built (0 before the first): readable without building it."""
         self.step_count = 0
         self.train_seconds = 0.0
         self.rays_trained = 0
@@ -108,6 +110,7 @@ class Trainer:
         if self._store is None:
             slots = sorted(self.frames)
             self._store = PixelStore([self.frames[s] for s in slots], slots)
+            self.store_bytes = self._store.nbytes
         return self._store
 
     def refined_c2w(self, slots: torch.Tensor, c2w: torch.Tensor) -> torch.Tensor:
