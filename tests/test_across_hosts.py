@@ -20,6 +20,7 @@ import subprocess
 
 import pytest
 
+from seafuse_bags.launcher.dds import PROFILE_VARS
 from tests.helpers import PYTHON
 from tests.test_interop import SUBSCRIBER, third_party_env
 
@@ -129,7 +130,7 @@ def dds_env(discovery: str, *, peer: str = "", shore: bool = False, profile_dir=
         # SYSTEM_DEFAULT: rmw_fastrtps leaves discovery to the XML profile.
         # Fast DDS 2.x (Jazzy) reads FASTRTPS_DEFAULT_PROFILES_FILE, 3.x FASTDDS_DEFAULT_PROFILES_FILE.
         env |= {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT"}
-        env |= {name: str(profile) for name in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")}
+        env |= {name: str(profile) for name in PROFILE_VARS}
     else:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return env
