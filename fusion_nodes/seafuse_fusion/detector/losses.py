@@ -1,5 +1,9 @@
 """Targets and losses: L = L_box (CIoU) + L_cls (BCE) + L_obj (BCE), weights 1/1/1 (Sec. 3.4),
 plus the FV/BEV mask supervision of the view-decoupling MLPs (cross-entropy, `mask_weight`).
+
+The objectness target of a positive cell is the (detached) IoU of its own decoded box with its
+target, as in the YOLO family the paper's head follows: with a hard 1 the best-scored cell of a boat
+was often a poorly localised interior cell, and NMS then removed the well-placed one.
 """
 
 from __future__ import annotations
@@ -66,6 +70,35 @@ def ciou_loss(pred: torch.Tensor, target: torch.Tensor, eps: float = 1e-7) -> to
     return 1 - (iou - rho2 / c2 - alpha * v)
 
 
+def yaw_symmetry(target: torch.Tensor) -> torch.Tensor:
+    """[N x 8] targets -> [N] angle multiplier: 2 for rectangles (yaw + pi is the same box), 4 for squares.
+
+    A square footprint (the cylindrical buoys) is the same box every pi/2, and its labelled yaw is
+    arbitrary: comparing quadrupled angles stops the yaw term from asking for the unobservable.
+    """
+    square = (target[:, 3] - target[:, 4]).abs() <= 0.05 * target[:, 3:5].max(1).values
+    return torch.where(square, 4.0, 2.0)
+
+
+def box_quality(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """IoU-like localisation quality in [0, 1] of pred [N x 5] (x, y, l, w, yaw) against target [N x 8] -> [N].
+
+    IoU of the two footprints in the target's frame (axis-aligned there) times (1 + cos(m dyaw)) / 2
+    with m from `yaw_symmetry` (cos^2 of the yaw error for rectangles): a cheap stand-in for the
+    rotated IoU that falls with the orientation error and agrees with it at zero.
+    """
+    yaw_t = target[:, 6]
+    c, s = torch.cos(yaw_t), torch.sin(yaw_t)
+    d = pred[:, :2] - target[:, :2]
+    u, v = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+    overlap_l = torch.min(u + pred[:, 2] / 2, target[:, 3] / 2) - torch.max(u - pred[:, 2] / 2, -target[:, 3] / 2)
+    overlap_w = torch.min(v + pred[:, 3] / 2, target[:, 4] / 2) - torch.max(v - pred[:, 3] / 2, -target[:, 4] / 2)
+    inter = overlap_l.clamp(min=0) * overlap_w.clamp(min=0)
+    union = pred[:, 2] * pred[:, 3] + target[:, 3] * target[:, 4] - inter
+    orientation = 0.5 * (1 + torch.cos(yaw_symmetry(target) * (pred[:, 4] - yaw_t)))
+    return (inter / union.clamp(min=1e-9)) * orientation
+
+
 def box_loss(pred: torch.Tensor, z: torch.Tensor, h: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """pred [N x 5] (x, y, l, w, yaw), z/h [N], target [N x 8] -> mean box loss (CIoU + yaw + z/h)."""
     yaw_t = target[:, 6]
@@ -74,8 +107,8 @@ def box_loss(pred: torch.Tensor, z: torch.Tensor, h: torch.Tensor, target: torch
     local = torch.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], 1)
     zeros = torch.zeros_like(local)
     ciou = ciou_loss(torch.cat([local, pred[:, 2:4]], 1), torch.cat([zeros, target[:, 3:5]], 1))
-    # Box IoU is invariant to yaw + pi: compare doubled angles.
-    yaw = 1 - torch.cos(2 * (pred[:, 4] - yaw_t))
+    # Box IoU is invariant to yaw + pi (+ pi/2 for squares): compare doubled (quadrupled) angles.
+    yaw = 1 - torch.cos(yaw_symmetry(target) * (pred[:, 4] - yaw_t))
     zh = (z - target[:, 2]).abs() + (torch.log(h) - torch.log(target[:, 5].clamp(min=1e-3))).abs()
     return (ciou + yaw + 0.5 * zh).mean()
 
@@ -92,18 +125,23 @@ def detection_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
     index = batch["index"].flatten(1)  # [B x G]
     pos = index >= 0
     raw_obj = out["head"].flatten(2)[:, 0]
-    obj_t = pos.float()
-    bce = F.binary_cross_entropy_with_logits(raw_obj, obj_t, reduction="none")
-    # Balanced BCE: positives and negatives averaged separately (a few objects in ~1000 cells).
-    l_obj = (bce * obj_t).sum() / obj_t.sum().clamp(min=1) + (bce * (1 - obj_t)).sum() / (1 - obj_t).sum().clamp(min=1)
+    is_pos = pos.float()
+    obj_t = torch.zeros_like(raw_obj)
     zero = raw_obj.sum() * 0
     l_box, l_cls = zero, zero
     if pos.any():
         b_idx, g_idx = torch.nonzero(pos, as_tuple=True)
         tgt = batch["boxes"][b_idx, index[b_idx, g_idx]]  # [P x 8]
-        l_box = box_loss(dec["boxes"][b_idx, g_idx], dec["z"][b_idx, g_idx], dec["h"][b_idx, g_idx], tgt)
+        pred = dec["boxes"][b_idx, g_idx]
+        l_box = box_loss(pred, dec["z"][b_idx, g_idx], dec["h"][b_idx, g_idx], tgt)
         raw_cls = out["head"].flatten(2).transpose(1, 2)[b_idx, g_idx, 1 : 1 + k]
         l_cls = F.binary_cross_entropy_with_logits(raw_cls, F.one_hot(tgt[:, 7].long(), k).float())
+        obj_t[b_idx, g_idx] = box_quality(pred.detach(), tgt).clamp(0.0, 1.0)
+    bce = F.binary_cross_entropy_with_logits(raw_obj, obj_t, reduction="none")
+    # Balanced BCE: positives and negatives averaged separately (a few objects in ~1000 cells).
+    l_obj = (bce * is_pos).sum() / is_pos.sum().clamp(min=1) + (bce * (1 - is_pos)).sum() / (1 - is_pos).sum().clamp(
+        min=1
+    )
     l_fv = F.cross_entropy(out["fv_mask"], batch["fv_label"])
     l_bev = F.cross_entropy(out["bev_mask"], batch["bev_label"])
     total = l_box + l_cls + l_obj + mask_weight * (l_fv + l_bev)

@@ -2,6 +2,7 @@
 checkpoint round trip, determinism and the losses."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ import torch
 from seafuse_fusion.detector.config import DetectorConfig, TrainConfig
 from seafuse_fusion.detector.dataset import DetectionDataset
 from seafuse_fusion.detector.infer import Detector, load_checkpoint
-from seafuse_fusion.detector.losses import ciou_loss
+from seafuse_fusion.detector.losses import box_loss, box_quality, ciou_loss
 from seafuse_fusion.detector.model import MobileSelfAttention, RCFFree
 from seafuse_fusion.detector.train import train
 from tests.seafuse_fusion.detector.synthetic import synthetic_frames
@@ -98,3 +99,28 @@ def test_mobile_self_attention_is_linear_in_tokens():
     perm = torch.randperm(15)
     xp = x.flatten(2)[:, :, perm].reshape(2, 8, 3, 5)
     torch.testing.assert_close(mam(xp).flatten(2), y.flatten(2)[:, :, perm])
+
+
+def test_box_quality_matches_hand_computed_overlaps():
+    # target: 8 x 2 m boat at (10, 0) heading 30 deg; a 1 x 1 m buoy at (5, 5) with an arbitrary yaw.
+    boat = torch.tensor([[10.0, 0.0, 0.0, 8.0, 2.0, 2.0, math.radians(30), 0.0]])
+    buoy = torch.tensor([[5.0, 5.0, 0.0, 1.0, 1.0, 1.6, 0.7, 1.0]])
+    same = torch.tensor([[10.0, 0.0, 8.0, 2.0, math.radians(30)]])
+    assert box_quality(same, boat).item() == pytest.approx(1.0)
+    # Shifted by half its length along its heading: overlap 4 x 2 of a union 24 m^2.
+    along = same.clone()
+    along[0, :2] += 4.0 * torch.tensor([math.cos(math.radians(30)), math.sin(math.radians(30))])
+    assert box_quality(along, boat).item() == pytest.approx(8 / 24, rel=1e-5)
+    # The box turned by pi is the same box; turned by pi/2 it is not, unless it is a square.
+    flipped = same.clone()
+    flipped[0, 4] += math.pi
+    assert box_quality(flipped, boat).item() == pytest.approx(1.0, abs=1e-6)
+    crossed = same.clone()
+    crossed[0, 4] += math.pi / 2
+    assert box_quality(crossed, boat).item() == pytest.approx(0.0, abs=1e-6)
+    square = torch.tensor([[5.0, 5.0, 1.0, 1.0, 0.7 + math.pi / 2]])
+    assert box_quality(square, buoy).item() == pytest.approx(1.0, abs=1e-6)
+    # Same for the yaw term of the box loss: zero for the square turned by pi/2.
+    ones = torch.ones(1)
+    assert box_loss(square, buoy[:, 2], buoy[:, 5] * ones, buoy).item() == pytest.approx(0.0, abs=1e-5)
+    assert box_loss(crossed, boat[:, 2], boat[:, 5] * ones, boat).item() > 1.0
