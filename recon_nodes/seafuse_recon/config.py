@@ -87,6 +87,9 @@ class LossConfig:
     """Weight of the LiDAR / depth-map loss (L1 on ray termination distance, relative to scene scale)."""
     eikonal_weight: float = 0.05
     """Weight of the Eikonal loss (|grad phi| - 1)^2 in SDF mode."""
+    sdf_depth_weight: float = 1.0
+    """SDF mode with depth: weight of the direct SDF prior at measured points (phi = 0 at the hit,
+    0 < phi <= distance in front of it; relative to scene scale). 0 disables."""
     ambient_weight: float = 0.5
     """Weight of the LiDAR ambient image loss."""
     chamfer_weight: float = 0.0
@@ -95,7 +98,7 @@ class LossConfig:
     """Rays per frame of the consecutive pair used by the Chamfer loss."""
 
     def validate(self) -> None:
-        for name in ("depth_weight", "eikonal_weight", "ambient_weight", "chamfer_weight"):
+        for name in ("depth_weight", "eikonal_weight", "sdf_depth_weight", "ambient_weight", "chamfer_weight"):
             require(getattr(self, name) >= 0, f"loss.{name} must be >= 0")
         require(self.chamfer_rays >= 8, "loss.chamfer_rays must be >= 8")
 

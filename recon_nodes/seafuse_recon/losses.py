@@ -1,4 +1,4 @@
-"""Loss terms: depth (L1 on ray termination), Eikonal (paper 000 eq. 8), Chamfer (paper 004 eq. 11)."""
+"""Loss terms: depth (L1 on ray termination), SDF depth prior, Eikonal (paper 000 eq. 8), Chamfer (paper 004 eq. 11)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,33 @@ def depth_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> 
     if not bool(mask.any()):
         return pred.sum() * 0.0
     return (pred[mask] - target[mask]).abs().mean()
+
+
+def sdf_depth_loss(field, origins: torch.Tensor, directions: torch.Tensor, hit_t: torch.Tensor,
+                   generator: torch.Generator | None = None) -> torch.Tensor:  # fmt: skip
+    """Measured depth as a direct constraint on the SDF (metres): rays [R x 3] that hit a surface at hit_t [R].
+
+    The hit point lies on the zero level (|phi| -> 0), and a point a distance delta in front of it on the
+    same ray is free space no farther than delta from that surface (0 < phi <= delta; the bound of
+    iSDF). The rendered-depth loss alone only asks for the expected termination, which a zero level
+    floating metres above the terrain still satisfies. delta = hit_t * u^2 puts most samples near
+    the surface, where the bound is tight. Samples outside the field's box are left out.
+    """
+    delta = hit_t * torch.rand(hit_t.shape, generator=generator) ** 2
+    hit = origins + hit_t[:, None] * directions
+    front = hit - delta[:, None] * directions
+    pts = torch.cat([hit, front])
+    inside = ((pts >= field.aabb[0]) & (pts <= field.aabb[1])).all(-1)
+    phi, _ = field.geometry(pts)
+    n = hit_t.shape[0]
+    hit_in, front_in = inside[:n], inside[n:]
+    terms = []
+    if bool(hit_in.any()):
+        terms.append(phi[:n][hit_in].abs().mean())
+    if bool(front_in.any()):
+        f, d = phi[n:][front_in], delta[front_in]
+        terms.append((torch.relu(-f) + torch.relu(f - d)).mean())
+    return sum(terms) if terms else phi.sum() * 0.0
 
 
 def eikonal_loss(field, surface_points: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:

@@ -16,7 +16,7 @@ import torch
 from seafuse_recon.cameras import generate_rays, se3_exp
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import Frame, PixelStore, scene_box
-from seafuse_recon.losses import chamfer_loss, depth_loss, eikonal_loss
+from seafuse_recon.losses import chamfer_loss, depth_loss, eikonal_loss, sdf_depth_loss
 from seafuse_recon.metrics import psnr, ssim
 from seafuse_recon.models import HashModel, VanillaModel
 
@@ -157,6 +157,8 @@ class Trainer:
         if cfg.loss.ambient_weight > 0 and len(store.ambient_frames) and self._has_ambient_head:
             losses["ambient"] = cfg.loss.ambient_weight * self._ambient_term()
             rays_used += cfg.batch_rays // 4
+        if self.model.is_sdf and cfg.loss.sdf_depth_weight > 0 and store.depth_pixels.numel():
+            losses["sdf_depth"] = cfg.loss.sdf_depth_weight * self._sdf_depth_term(extent)
         if self.model.is_sdf and cfg.loss.eikonal_weight > 0:
             surf = (rays.origins + out.depth.detach()[:, None] * rays.directions)[:256]
             losses["eikonal"] = cfg.loss.eikonal_weight * eikonal_loss(self.model.field, surf, self.generator)
@@ -210,6 +212,18 @@ class Trainer:
         k = store.intrinsics[pick]
         ray_len = torch.sqrt(((uv[:, 0] - k[:, 2]) / k[:, 0]) ** 2 + ((uv[:, 1] - k[:, 3]) / k[:, 1]) ** 2 + 1)
         return depth_loss(pred, z * ray_len, z > 0) / extent
+
+    def _sdf_depth_term(self, extent: float) -> torch.Tensor:
+        """SDF prior at measured depth pixels of their own batch (field queries only, no rendering)."""
+        store = self.store
+        pick, uv, gidx = store.sample_depth(self.config.batch_rays // 4, generator=self.generator)
+        z = store.depth[gidx]
+        ok = z > 0
+        rays = self._rays(pick[ok], uv[ok])
+        k = store.intrinsics[pick[ok]]
+        u, v = uv[ok, 0], uv[ok, 1]
+        ray_len = torch.sqrt(((u - k[:, 2]) / k[:, 0]) ** 2 + ((v - k[:, 3]) / k[:, 1]) ** 2 + 1)
+        return sdf_depth_loss(self.model.field, rays.origins, rays.directions, z[ok] * ray_len, self.generator) / extent
 
     def _chamfer_term(self, extent: float) -> torch.Tensor:
         """Paper 004 eq. 11 between two consecutive training frames' back-projected depth."""
