@@ -39,6 +39,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     tr.add_argument("--train-scenes", type=int, default=0, help="override the recipe's scene count")
     tr.add_argument("--val-scenes", type=int, default=0)
     tr.add_argument("--frames-per-scene", type=int, default=0)
+    tr.add_argument("--mount-noise-deg", type=float, default=0.0, help="camera mount jitter of the training images")
+    tr.add_argument("--init", default="", help="start from this checkpoint (fine-tuning)")
     tr.add_argument("--no-mam", action="store_true", help="ablation: without MAM")
     tr.add_argument("--fusion", choices=("triple", "concat"), default="triple", help="concat = without fusion module")
     tr.add_argument("--camera-only", action="store_true", help="ablation: no radar branch")
@@ -89,7 +91,8 @@ def run_train(args) -> int:
                                                              use_radar=not args.camera_only))  # fmt: skip
     cfg.validate()
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=args.threads,
-                       max_minutes=args.max_minutes, max_iters=args.max_iters)  # fmt: skip
+                       max_minutes=args.max_minutes, max_iters=args.max_iters, mount_noise_deg=args.mount_noise_deg,
+                       init=args.init)  # fmt: skip
     tcfg.validate()
     root = Path(args.data_root) if args.data_root else DEFAULT_ROOT
     splits = {}

@@ -153,8 +153,14 @@ class TrainConfig:
     """Stop after this many steps (0 = no limit); the smoke test uses 2."""
     mask_weight: float = 1.0
     """Weight of the FV/BEV mask supervision of the view-decoupling MLPs."""
+    mount_noise_deg: float = 0.0
+    """Std of a random roll/pitch/yaw of the camera mount applied to each training image, degrees
+    (0 = off): the network must not learn the one exact extrinsic of the simulated rig."""
+    init: str = ""
+    """Checkpoint to start from (fine-tuning); empty = random initialisation."""
 
     def validate(self) -> None:
         require(self.epochs >= 1 and self.batch_size >= 1, "train.epochs and train.batch_size must be >= 1")
         require(self.lr > 0 and self.weight_decay >= 0, "train.lr > 0 and train.weight_decay >= 0")
         require(self.threads >= 1 and self.max_minutes > 0, "train.threads >= 1 and train.max_minutes > 0")
+        require(self.mount_noise_deg >= 0, "train.mount_noise_deg must be >= 0")

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 import torch
 
+from seafuse_fusion.detector.augment import mount_jitter
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.geometry import rasterize_boxes
@@ -172,10 +173,13 @@ def fv_label(mask: np.ndarray, cfg: DetectorConfig) -> np.ndarray:
 
 
 class DetectionDataset(torch.utils.data.Dataset):
-    """Frames -> network inputs and targets; `flip` mirrors y (image, raster, masks, boxes)."""
+    """Frames -> network inputs and targets; `flip` mirrors y (image, raster, masks, boxes);
+    `mount_noise_deg` > 0 warps image and mask as a camera with a randomly rotated mount sees them."""
 
-    def __init__(self, frames: list[dict], cfg: DetectorConfig, *, flip: bool = False, seed: int = 0) -> None:
+    def __init__(self, frames: list[dict], cfg: DetectorConfig, *, flip: bool = False, seed: int = 0,
+                 mount_noise_deg: float = 0.0) -> None:  # fmt: skip
         self.frames, self.cfg, self.flip = frames, cfg, flip
+        self.mount_noise_deg = mount_noise_deg
         self.rng = np.random.default_rng(seed)
         # Rasters are cached as uint8: the encoder output is in [0, 1] and 1/255 steps are plenty.
         self._rasters: dict[int, np.ndarray] = {}
@@ -191,6 +195,8 @@ class DetectionDataset(torch.utils.data.Dataset):
     def __getitem__(self, i: int) -> dict:
         f, g = self.frames[i], self.cfg.grid
         image, raster, mask, boxes = f["image"], self.raster(i), f["mask"], f["boxes"].copy()
+        if self.mount_noise_deg > 0:
+            image, mask = mount_jitter(image, mask, f["camera_k"], self.mount_noise_deg, self.rng)
         if self.flip and self.rng.random() < 0.5:
             image, raster, mask = image[:, ::-1], raster[:, :, ::-1], mask[:, ::-1]
             boxes[:, 1] *= -1

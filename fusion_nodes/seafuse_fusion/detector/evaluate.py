@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import time
 
-import cv2
 import numpy as np
 import torch
 
+from seafuse_fusion.detector.augment import rotate_camera, rotation_noise
 from seafuse_fusion.detector.baselines import ProjectionLateFusion, RadarClusterBaseline
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
@@ -15,23 +15,6 @@ from seafuse_fusion.detector.dataset import gt_boxes
 from seafuse_fusion.detector.infer import postprocess, to_tensors
 from seafuse_fusion.detector.metrics import BevEvaluator
 from seafuse_fusion.detector.model import RCFFree
-
-
-def rotation_noise(sigma_deg: float, rng: np.random.Generator) -> np.ndarray:
-    """[3 x 3] rotation with Gaussian roll/pitch/yaw errors of std sigma_deg (paper 003 Sec. 4.3.3)."""
-    rx, ry, rz = np.radians(rng.normal(0.0, sigma_deg, 3))
-    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
-    mx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    my = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    mz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return mz @ my @ mx
-
-
-def rotate_camera(image: np.ndarray, camera_k: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """The image a camera rotated by `rot` about its centre would see: warp by H = K R^T K^-1 (exact for a pure rotation)."""
-    h = camera_k @ rot.T @ np.linalg.inv(camera_k)
-    return cv2.warpPerspective(image, h, (image.shape[1], image.shape[0]), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
 
 
 def perturbed_frames(frames: list[dict], sigma_deg: float, seed: int) -> list[dict]:

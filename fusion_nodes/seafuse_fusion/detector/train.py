@@ -13,7 +13,7 @@ import torch
 from seafuse_fusion.detector.config import DetectorConfig, TrainConfig
 from seafuse_fusion.detector.dataset import DetectionDataset
 from seafuse_fusion.detector.evaluate import evaluate_model
-from seafuse_fusion.detector.infer import save_checkpoint
+from seafuse_fusion.detector.infer import load_checkpoint, save_checkpoint
 from seafuse_fusion.detector.losses import detection_loss
 from seafuse_fusion.detector.model import RCFFree
 
@@ -25,7 +25,12 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     np.random.seed(tcfg.seed)
     torch.set_num_threads(tcfg.threads)
     model = RCFFree(cfg)
-    data = DetectionDataset(train_frames, cfg, flip=True, seed=tcfg.seed)
+    if tcfg.init:
+        start, start_cfg, _ = load_checkpoint(tcfg.init)
+        if start_cfg != cfg:
+            raise ValueError(f"--init {tcfg.init}: its detector config differs from this run's")
+        model.load_state_dict(start.state_dict())
+    data = DetectionDataset(train_frames, cfg, flip=True, seed=tcfg.seed, mount_noise_deg=tcfg.mount_noise_deg)
     gen = torch.Generator().manual_seed(tcfg.seed)
     loader = torch.utils.data.DataLoader(
         data, batch_size=tcfg.batch_size, shuffle=True, generator=gen, drop_last=len(data) > tcfg.batch_size

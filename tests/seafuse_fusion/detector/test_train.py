@@ -124,3 +124,30 @@ def test_box_quality_matches_hand_computed_overlaps():
     ones = torch.ones(1)
     assert box_loss(square, buoy[:, 2], buoy[:, 5] * ones, buoy).item() == pytest.approx(0.0, abs=1e-5)
     assert box_loss(crossed, boat[:, 2], boat[:, 5] * ones, boat).item() > 1.0
+
+
+def test_mount_jitter_moves_the_image_not_the_boxes():
+    cfg = variant("full")
+    frame = synthetic_frames(1, cfg)[0]
+    plain = DetectionDataset([frame], cfg)[0]
+    jittered = DetectionDataset([frame], cfg, mount_noise_deg=3.0, seed=2)[0]
+    assert not torch.equal(plain["image"], jittered["image"])
+    assert torch.equal(plain["boxes"], jittered["boxes"]) and torch.equal(plain["bev_label"], jittered["bev_label"])
+    assert torch.equal(plain["raster"], jittered["raster"])
+
+
+def test_training_starts_from_an_init_checkpoint(tmp_path):
+    torch.set_num_threads(1)
+    cfg = variant("full")
+    frames = synthetic_frames(4, cfg)
+    first = tmp_path / "first.pt"
+    train(frames, [], cfg=cfg, tcfg=TrainConfig(epochs=1, batch_size=2, max_iters=2, threads=1), out=first,
+          log=lambda _m: None)  # fmt: skip
+    start, _, _ = load_checkpoint(first)
+    tiny = TrainConfig(epochs=1, batch_size=2, max_iters=1, threads=1, lr=1e-12, weight_decay=0.0, init=str(first))
+    model, _ = train(frames, [], cfg=cfg, tcfg=tiny, log=lambda _m: None)
+    for k, v in model.state_dict().items():
+        if v.dtype.is_floating_point and "running" not in k:
+            assert torch.allclose(v, start.state_dict()[k], atol=1e-6), k
+    with pytest.raises(ValueError, match="config differs"):
+        train(frames, [], cfg=variant("no_mam"), tcfg=tiny, log=lambda _m: None)

@@ -1,0 +1,34 @@
+"""Camera mounting perturbations: the image a rotated camera sees (training augmentation and the
+calibration-noise evaluation of paper 003 Sec. 4.3.3)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+
+def rotation_noise(sigma_deg: float, rng: np.random.Generator) -> np.ndarray:
+    """[3 x 3] rotation with Gaussian roll/pitch/yaw errors of std sigma_deg (paper 003 Sec. 4.3.3)."""
+    rx, ry, rz = np.radians(rng.normal(0.0, sigma_deg, 3))
+    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
+    mx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    my = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    mz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return mz @ my @ mx
+
+
+def rotate_camera(image: np.ndarray, camera_k: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """The image a camera rotated by `rot` about its centre would see: warp by H = K R^T K^-1 (exact for a pure rotation)."""
+    h = camera_k @ rot.T @ np.linalg.inv(camera_k)
+    return cv2.warpPerspective(image, h, (image.shape[1], image.shape[0]), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+
+
+def mount_jitter(image: np.ndarray, mask: np.ndarray, camera_k: np.ndarray, sigma_deg: float,
+                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Image [H x W x 3] and class mask [H x W] as seen by the camera rotated by Gaussian roll/pitch/yaw
+    noise of std sigma_deg; boxes and radar stay as they are (the world did not move, the mount did)."""
+    rot = rotation_noise(sigma_deg, rng)
+    h = camera_k @ rot.T @ np.linalg.inv(camera_k)
+    warped_mask = cv2.warpPerspective(mask, h, (mask.shape[1], mask.shape[0]), flags=cv2.INTER_NEAREST)
+    return rotate_camera(image, camera_k, rot), warped_mask
