@@ -110,7 +110,7 @@ class PoseConfig:
     refine: bool = False
     """Optimise a per-frame se(3) correction together with the field."""
     lr: float = 1e-3
-    """Learning rate of the pose corrections."""
+    """Learning rate of the pose corrections (rotation in radians, translation in units of the scene box's largest side)."""
     coarse_to_fine_steps: int = 300
     """Steps over which the hash levels are enabled coarse to fine (BARF-style); 0 disables."""
 

@@ -65,6 +65,10 @@ class Trainer:
         else:
             self.model = HashModel(config.field, config.sampler, aabb=box, num_images=capacity)
         self.pose_xi = torch.nn.Parameter(torch.zeros(capacity, 6))
+        # Pose corrections are optimised with the translation in units of the box's largest side:
+        # in metres, Adam's ~lr-sized steps (1 mm at 1e-3) took 1000 steps to undo a 1 m error in a
+        # 130 m survey, while the rotation (radians) moved at a usable rate.
+        self.pose_translation_scale = float((box[1] - box[0]).max())
         groups = [{"params": list(self.model.parameters()), "lr": config.lr if model == "hash" else 5e-4}]
         if config.pose.refine:
             groups.append({"params": [self.pose_xi], "lr": config.pose.lr})
@@ -117,7 +121,8 @@ class Trainer:
         """Apply the per-frame corrections [N x 6] (right-multiplied, in the camera frame)."""
         if not self.config.pose.refine:
             return c2w
-        return c2w @ se3_exp(self.pose_xi[slots])
+        xi = self.pose_xi[slots]
+        return c2w @ se3_exp(torch.cat([xi[:, :3] * self.pose_translation_scale, xi[:, 3:]], 1))
 
     def frame_pose(self, slot: int) -> np.ndarray:
         """Current (refined) camera-to-world of a slot."""
