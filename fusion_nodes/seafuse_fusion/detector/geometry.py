@@ -96,6 +96,27 @@ def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, *, 
     return np.asarray(keep, np.int64)
 
 
+def fuse_boxes(boxes: np.ndarray, scores: np.ndarray, keep: np.ndarray, iou_threshold: float) -> np.ndarray:
+    """Score-weighted fusion (weighted NMS): each kept box [5] becomes the mean of the boxes [N x 5] that
+    overlap it by >= iou_threshold (itself included), weighted by score; yaw by the circular mean of
+    the doubled angle (a box is the same at yaw + pi). Returns [K x 5] for the K kept indices.
+
+    The cells around an object each regress a box; the best-scored one is not always the best placed,
+    and the average of the overlapping ones is better than either on its own.
+    """
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 5)
+    scores = np.asarray(scores, np.float64)
+    out = boxes[keep].copy()
+    for n, k in enumerate(keep):
+        member = iou_matrix(boxes[k : k + 1], boxes)[0] >= iou_threshold
+        member[k] = True
+        w = scores[member]
+        out[n, :4] = (w[:, None] * boxes[member, :4]).sum(0) / w.sum()
+        two = 2 * boxes[member, 4]
+        out[n, 4] = 0.5 * np.arctan2((w * np.sin(two)).sum(), (w * np.cos(two)).sum())
+    return out
+
+
 def rasterize_boxes(boxes: np.ndarray, labels: np.ndarray, *, x_max: float, y_half: float, rows: int, cols: int,
                     fill: int = 0) -> np.ndarray:  # fmt: skip
     """[rows x cols] int map: label+1 of the box covering each cell centre (fill where none).

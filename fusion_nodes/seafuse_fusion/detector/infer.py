@@ -13,7 +13,7 @@ from seafuse_bags.config import flatten as flatten_config
 from seafuse_bags.config import from_flat
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
-from seafuse_fusion.detector.geometry import rotated_nms
+from seafuse_fusion.detector.geometry import fuse_boxes, rotated_nms
 from seafuse_fusion.detector.model import RCFFree, decode
 from seafuse_fusion.detector.types import Boxes, Detections
 
@@ -45,13 +45,19 @@ def postprocess(head: torch.Tensor, cfg: DetectorConfig, *, score_threshold: flo
         score = dec["obj"][b] * dec["cls"][b].max(-1)
         keep = np.nonzero(score >= thr)[0]
         keep = keep[np.argsort(-score[keep])][: 4 * cfg.post.max_boxes]
-        kept = []
+        kept, fused = [], []
         for c in np.unique(cls[keep]):
             idx = keep[cls[keep] == c]
-            kept.append(idx[rotated_nms(dec["boxes"][b, idx], score[idx], cfg.post.nms_iou)])
+            chosen = rotated_nms(dec["boxes"][b, idx], score[idx], cfg.post.nms_iou)
+            kept.append(idx[chosen])
+            if cfg.post.fuse_iou > 0:
+                fused.append(fuse_boxes(dec["boxes"][b, idx], score[idx], chosen, cfg.post.fuse_iou))
+            else:
+                fused.append(dec["boxes"][b, idx[chosen]])
         sel = np.concatenate(kept) if kept else np.zeros(0, np.int64)
-        sel = sel[np.argsort(-score[sel])][: cfg.post.max_boxes]
-        bx = dec["boxes"][b, sel]
+        all_boxes = np.concatenate(fused) if fused else np.zeros((0, 5))
+        order = np.argsort(-score[sel])[: cfg.post.max_boxes]
+        sel, bx = sel[order], all_boxes[order]
         out.append(
             Boxes(
                 centers=np.stack([bx[:, 0], bx[:, 1], dec["z"][b, sel]], 1).astype(np.float32),

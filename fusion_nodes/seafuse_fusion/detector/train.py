@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -27,7 +28,8 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     model = RCFFree(cfg)
     if tcfg.init:
         start, start_cfg, _ = load_checkpoint(tcfg.init)
-        if start_cfg != cfg:
+        # The decoding (post) may differ: it is not part of the weights.
+        if dataclasses.replace(start_cfg, post=cfg.post) != cfg:
             raise ValueError(f"--init {tcfg.init}: its detector config differs from this run's")
         model.load_state_dict(start.state_dict())
     data = DetectionDataset(train_frames, cfg, flip=True, seed=tcfg.seed, mount_noise_deg=tcfg.mount_noise_deg)

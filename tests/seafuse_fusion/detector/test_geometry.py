@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from seafuse_fusion.detector.geometry import corners, iou_matrix, rasterize_boxes, rotated_nms
+from seafuse_fusion.detector.geometry import corners, fuse_boxes, iou_matrix, rasterize_boxes, rotated_nms
 
 
 def test_corners_of_rotated_box():
@@ -46,3 +46,20 @@ def test_rasterize_boxes_marks_cells():
     # rows: x = 7.5 .. 0.5, box spans x 2..4 -> rows 4, 5; cols: y = 3.5 .. -3.5, y -1..1 -> cols 3, 4
     assert set(zip(*np.nonzero(m))) == {(4, 3), (4, 4), (5, 3), (5, 4)}
     assert m.max() == 2
+
+
+def test_fuse_boxes_averages_overlapping_boxes_by_score():
+    boxes = np.array(
+        [
+            [10.0, 0.0, 8.0, 3.0, 1.5],  # kept
+            [11.0, 0.0, 8.0, 3.0, -1.5],  # same orientation (yaw + pi), overlaps: fused
+            [30.0, 0.0, 8.0, 3.0, 0.0],  # far away: not fused
+        ]
+    )
+    scores = np.array([0.6, 0.2, 0.5])
+    fused = fuse_boxes(boxes, scores, np.array([0, 2]), 0.3)
+    assert fused.shape == (2, 5)
+    assert fused[0, 0] == pytest.approx(10.25)  # (0.6 * 10 + 0.2 * 11) / 0.8
+    # Circular mean of the doubled angles: near +-pi/2, not the arithmetic mean 0.75.
+    assert abs(abs(fused[0, 4]) - np.pi / 2) < 0.1
+    np.testing.assert_allclose(fused[1], boxes[2])
