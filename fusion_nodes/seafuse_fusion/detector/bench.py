@@ -11,6 +11,7 @@ the extrinsics the baseline uses stay nominal); an empty-radar run; latency; che
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -59,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
     results["methods"]["late_fusion_projection"] = late
     lines.append(row("baseline: projection late fusion", late, base))
     for name, m in models.items():
-        res = evaluate_model(m, m.cfg, frames)
+        # One decoding for every model (the shipped checkpoint's), so the table compares networks.
+        res = evaluate_model(m, dataclasses.replace(m.cfg, post=cfg.post), frames)
         results["methods"][name] = res
         lines.append(row(name, res, base))
     empty = evaluate_model(model, cfg, frames, empty_radar=True)
