@@ -107,7 +107,7 @@ class PostConfig:
     """Rotated-IoU threshold of the non-maximum suppression."""
     fuse_iou: float = 0.3
     """Boxes overlapping a kept box by at least this rotated IoU are averaged into it, weighted by
-    score (weighted NMS); 0 = plain NMS. Val split, shipped checkpoint: mAP_BEV@0.5 16.7 -> 21.5 with nms_iou 0.2."""
+    score (weighted NMS); 0 = plain NMS. Val split, stage-1 network: mAP_BEV@0.5 16.7 -> 21.5 with nms_iou 0.2."""
     max_boxes: int = 64
     """Maximum boxes per frame after NMS."""
 

@@ -139,9 +139,9 @@ def detection_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
         obj_t[b_idx, g_idx] = box_quality(pred.detach(), tgt).clamp(0.0, 1.0)
     bce = F.binary_cross_entropy_with_logits(raw_obj, obj_t, reduction="none")
     # Balanced BCE: positives and negatives averaged separately (a few objects in ~1000 cells).
-    l_obj = (bce * is_pos).sum() / is_pos.sum().clamp(min=1) + (bce * (1 - is_pos)).sum() / (1 - is_pos).sum().clamp(
-        min=1
-    )
+    l_obj_pos = (bce * is_pos).sum() / is_pos.sum().clamp(min=1)
+    l_obj_neg = (bce * (1 - is_pos)).sum() / (1 - is_pos).sum().clamp(min=1)
+    l_obj = l_obj_pos + l_obj_neg
     l_fv = F.cross_entropy(out["fv_mask"], batch["fv_label"])
     l_bev = F.cross_entropy(out["bev_mask"], batch["bev_label"])
     total = l_box + l_cls + l_obj + mask_weight * (l_fv + l_bev)
