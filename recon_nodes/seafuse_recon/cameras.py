@@ -44,6 +44,12 @@ def pixel_directions(k: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
     return torch.stack([x, y, torch.ones_like(x)], dim=-1)
 
 
+def ray_lengths(k: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
+    """Ray distance per unit of z-depth [R] at pixels uv [R x 2] of intrinsics k [R x 4] (|dir| of
+    `pixel_directions`): a z-depth d lies d * ray_lengths along the unit ray."""
+    return pixel_directions(k, uv).norm(dim=-1)
+
+
 def generate_rays(k: torch.Tensor, c2w: torch.Tensor, uv: torch.Tensor, image_idx: torch.Tensor) -> RayBundle:
     """Intrinsics [R x 4], camera-to-world [R x 4 x 4], pixel centres [R x 2], image idx [R] -> rays."""
     d_cam = pixel_directions(k, uv)

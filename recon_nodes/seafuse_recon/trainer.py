@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from seafuse_recon.cameras import generate_rays, se3_exp
+from seafuse_recon.cameras import generate_rays, ray_lengths, se3_exp
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import Frame, PixelStore, scene_box
 from seafuse_recon.losses import chamfer_loss, depth_loss, eikonal_loss, sdf_depth_loss
@@ -214,8 +214,7 @@ class Trainer:
             rays = self._rays(pick, uv)
             pred = self.model.render(rays, train=True).depth
             z = store.depth[gidx]
-        k = store.intrinsics[pick]
-        ray_len = torch.sqrt(((uv[:, 0] - k[:, 2]) / k[:, 0]) ** 2 + ((uv[:, 1] - k[:, 3]) / k[:, 1]) ** 2 + 1)
+        ray_len = ray_lengths(store.intrinsics[pick], uv)
         return depth_loss(pred, z * ray_len, z > 0) / extent
 
     def _sdf_depth_term(self, extent: float) -> torch.Tensor:
@@ -225,9 +224,7 @@ class Trainer:
         z = store.depth[gidx]
         ok = z > 0
         rays = self._rays(pick[ok], uv[ok])
-        k = store.intrinsics[pick[ok]]
-        u, v = uv[ok, 0], uv[ok, 1]
-        ray_len = torch.sqrt(((u - k[:, 2]) / k[:, 0]) ** 2 + ((v - k[:, 3]) / k[:, 1]) ** 2 + 1)
+        ray_len = ray_lengths(store.intrinsics[pick[ok]], uv[ok])
         return sdf_depth_loss(self.model.field, rays.origins, rays.directions, z[ok] * ray_len, self.generator) / extent
 
     def _chamfer_term(self, extent: float) -> torch.Tensor:
@@ -279,10 +276,7 @@ class Trainer:
             rays = generate_rays(k[sl], c[sl], uv[sl], idx[sl])
             out = self.model.render(rays, train=False, want_ambient=ambient)
             rgb.append(out.ambient[:, None] if ambient else out.rgb)
-            ray_len = torch.sqrt(
-                ((uv[sl, 0] - k[sl, 2]) / k[sl, 0]) ** 2 + ((uv[sl, 1] - k[sl, 3]) / k[sl, 1]) ** 2 + 1
-            )
-            depth.append(out.depth / ray_len)
+            depth.append(out.depth / ray_lengths(k[sl], uv[sl]))
             acc.append(out.acc)
         img = torch.cat(rgb).reshape(height, width, -1).clamp(0, 1).numpy()
         return {

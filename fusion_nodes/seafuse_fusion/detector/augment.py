@@ -17,11 +17,15 @@ def rotation_noise(sigma_deg: float, rng: np.random.Generator) -> np.ndarray:
     return mz @ my @ mx
 
 
+def rotation_homography(camera_k: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """[3 x 3] image homography H = K R^T K^-1 of a camera rotated by `rot` about its centre (exact for a pure rotation)."""
+    return camera_k @ rot.T @ np.linalg.inv(camera_k)
+
+
 def rotate_camera(image: np.ndarray, camera_k: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """The image a camera rotated by `rot` about its centre would see: warp by H = K R^T K^-1 (exact for a pure rotation)."""
-    h = camera_k @ rot.T @ np.linalg.inv(camera_k)
-    return cv2.warpPerspective(image, h, (image.shape[1], image.shape[0]), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    """The image a camera rotated by `rot` about its centre would see (warp by `rotation_homography`)."""
+    return cv2.warpPerspective(image, rotation_homography(camera_k, rot), (image.shape[1], image.shape[0]),
+                               flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
 
 
 def mount_jitter(image: np.ndarray, mask: np.ndarray, camera_k: np.ndarray, sigma_deg: float,
@@ -29,6 +33,6 @@ def mount_jitter(image: np.ndarray, mask: np.ndarray, camera_k: np.ndarray, sigm
     """Image [H x W x 3] and class mask [H x W] as seen by the camera rotated by Gaussian roll/pitch/yaw
     noise of std sigma_deg; boxes and radar stay as they are (the world did not move, the mount did)."""
     rot = rotation_noise(sigma_deg, rng)
-    h = camera_k @ rot.T @ np.linalg.inv(camera_k)
+    h = rotation_homography(camera_k, rot)
     warped_mask = cv2.warpPerspective(mask, h, (mask.shape[1], mask.shape[0]), flags=cv2.INTER_NEAREST)
     return rotate_camera(image, camera_k, rot), warped_mask
