@@ -78,21 +78,31 @@ def time_to_psnr(rows: list[dict], target: float) -> float | None:
 
 
 def mesh_chamfer(trainer, mesh_path: Path) -> dict:
-    """Chamfer-L1 of the extracted mesh vs the GT mesh, both restricted to space the cameras see."""
+    """Chamfer-L1 of the extracted mesh vs the GT mesh, both restricted to space the cameras see;
+    the mesh as exported (visibility-culled, config.mesh_visibility_cull) and without the culling."""
     import open3d as o3d
 
     from seafuse_recon.exporter import _seen, extract_mesh
 
-    verts, faces = extract_mesh(trainer)
     gt = o3d.io.read_triangle_mesh(str(mesh_path))
     gt_pts = sample_mesh(np.asarray(gt.vertices), np.asarray(gt.triangles), 60000)
     gt_pts = gt_pts[_seen(trainer, gt_pts)]
     box = trainer.model_aabb.double().numpy()
     gt_pts = gt_pts[((gt_pts >= box[0]) & (gt_pts <= box[1])).all(axis=1)]
-    pred = sample_mesh(verts, faces, 30000) if len(faces) else np.zeros((0, 3))
     extent = float(np.ptp(gt_pts, axis=0).max()) if len(gt_pts) else float("nan")
-    cd = chamfer_l1(pred, gt_pts)
-    return {"chamfer_l1_m": cd, "extent_m": extent, "chamfer_pct_extent": 100 * cd / extent, "faces": len(faces)}
+    out: dict = {"extent_m": extent}
+    for suffix, cull in (("", None), ("_unculled", False)):
+        verts, faces = extract_mesh(trainer, cull=cull)
+        pred = sample_mesh(verts, faces, 30000) if len(faces) else np.zeros((0, 3))
+        cd = chamfer_l1(pred, gt_pts)
+        out.update(
+            {
+                f"chamfer_l1_m{suffix}": cd,
+                f"chamfer_pct_extent{suffix}": 100 * cd / extent,
+                f"faces{suffix}": len(faces),
+            }
+        )
+    return out
 
 
 def perturb(frames: list[Frame], *, rot_deg: float, trans_frac: float, seed: int) -> list[Frame]:
@@ -233,8 +243,9 @@ def print_table(report: dict) -> None:
             print(f"{scene:12s} pose RPE {p['rpe_rot_deg_before']:.2f} -> {p['rpe_rot_deg_after']:.2f} deg, "
                   f"{p['rpe_trans_m_before']:.2f} -> {p['rpe_trans_m_after']:.2f} m ({p['budget_s']:.0f} s)")  # fmt: skip
         if "mesh" in e:
-            print(f"{scene:12s} mesh Chamfer-L1 {e['mesh']['chamfer_l1_m']:.2f} m = "
-                  f"{e['mesh']['chamfer_pct_extent']:.2f} % of {e['mesh']['extent_m']:.0f} m")  # fmt: skip
+            m = e["mesh"]
+            print(f"{scene:12s} mesh Chamfer-L1 {m['chamfer_l1_m']:.2f} m = {m['chamfer_pct_extent']:.2f} % of "
+                  f"{m['extent_m']:.0f} m (without visibility culling {m['chamfer_pct_extent_unculled']:.2f} %)")  # fmt: skip
     print(f"peak RSS {report['peak_rss_bytes'] / 2**20:.0f} MiB")
 
 

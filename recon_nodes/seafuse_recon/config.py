@@ -87,9 +87,15 @@ class LossConfig:
     """Weight of the LiDAR / depth-map loss (L1 on ray termination distance, relative to scene scale)."""
     eikonal_weight: float = 0.05
     """Weight of the Eikonal loss (|grad phi| - 1)^2 in SDF mode."""
-    sdf_depth_weight: float = 1.0
+    sdf_depth_weight: float = 3.0
     """SDF mode with depth: weight of the direct SDF prior at measured points (phi = 0 at the hit,
-    0 < phi <= distance in front of it; relative to scene scale). 0 disables."""
+    0 < phi <= distance in front of it; relative to scene scale). 0 disables. tidal_flat, 456 steps:
+    mesh Chamfer 0.94 -> 0.73 % of the extent going from 1 to 3 (with free_space_weight 3)."""
+    free_space_weight: float = 3.0
+    """Relative weight of a second free-space sample per measured ray, uniform between the sensor and
+    the hit (0 < phi <= distance to the hit): removes floaters near the sensor. 0 disables.
+    tidal_flat, 456 steps: without it 17 % of the visible mesh area floated > 3 m above the ground;
+    weight 1 took the mesh Chamfer from 2.29 to 1.18 % of the extent."""
     ambient_weight: float = 0.5
     """Weight of the LiDAR ambient image loss."""
     chamfer_weight: float = 0.0
@@ -98,7 +104,8 @@ class LossConfig:
     """Rays per frame of the consecutive pair used by the Chamfer loss."""
 
     def validate(self) -> None:
-        for name in ("depth_weight", "eikonal_weight", "sdf_depth_weight", "ambient_weight", "chamfer_weight"):
+        weights = ("depth_weight", "eikonal_weight", "sdf_depth_weight", "free_space_weight", "ambient_weight")
+        for name in (*weights, "chamfer_weight"):
             require(getattr(self, name) >= 0, f"loss.{name} must be >= 0")
         require(self.chamfer_rays >= 8, "loss.chamfer_rays must be >= 8")
 
@@ -166,6 +173,8 @@ class ReconConfig:
     """Rays per chunk when rendering whole images."""
     mesh_resolution: int = 96
     """Grid cells per axis for marching tetrahedra."""
+    mesh_visibility_cull: bool = True
+    """Keep only mesh faces that some training pixel's ray hits first (drops surfaces no image sees)."""
     export_voxel_m: float = 0.02
     """Voxel size of the exported surface cloud, metres (paper 002)."""
 

@@ -97,6 +97,31 @@ def _orient(vertices, faces, values, origin, spacing) -> np.ndarray:
     return faces
 
 
+def visible_faces(vertices: np.ndarray, faces: np.ndarray, cameras: list[tuple[np.ndarray, np.ndarray, int, int]],
+                  *, stride: int = 1) -> np.ndarray:  # fmt: skip
+    """[F] bool: the triangle is the first surface hit by at least one pixel ray of some camera.
+
+    cameras: (intrinsics fx fy cx cy, camera-to-world [4 x 4] with OpenCV axes, width, height).
+    Surfaces no camera can see (the far side of a thin SDF shell, zero crossings under the ground,
+    closed pockets) cannot be constrained by the images; culling them is what mesh evaluations of
+    image-based reconstructions do (visibility culling), and what a user wants exported.
+    """
+    import open3d as o3d
+
+    keep = np.zeros(len(faces), dtype=bool)
+    if len(faces) == 0 or not cameras:
+        return keep
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(np.asarray(vertices, dtype=np.float32), np.asarray(faces, dtype=np.uint32))
+    for (fx, fy, cx, cy), c2w, width, height in cameras:
+        v, u = np.mgrid[0:height:stride, 0:width:stride].reshape(2, -1) + 0.5
+        dirs = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], axis=-1) @ np.asarray(c2w)[:3, :3].T
+        rays = np.concatenate([np.broadcast_to(np.asarray(c2w)[:3, 3], dirs.shape), dirs], axis=1)
+        hit = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["primitive_ids"].numpy()
+        keep[hit[hit != scene.INVALID_ID]] = True
+    return keep
+
+
 def clean_cloud(points: np.ndarray, colors: np.ndarray | None, *, voxel: float, nb_neighbors: int = 20,
                 std_ratio: float = 2.0) -> tuple[np.ndarray, np.ndarray | None]:  # fmt: skip
     """Statistical outlier removal then voxel down-sampling (paper 002's export)."""

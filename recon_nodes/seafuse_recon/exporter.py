@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from seafuse_recon.export import clean_cloud, marching_tetrahedra, write_cloud_ply, write_mesh_ply
+from seafuse_recon.export import clean_cloud, marching_tetrahedra, visible_faces, write_cloud_ply, write_mesh_ply
 
 
 def surface_cloud(trainer, *, stride: int = 2, max_frames: int = 30) -> tuple[np.ndarray, np.ndarray]:
@@ -31,9 +31,10 @@ def surface_cloud(trainer, *, stride: int = 2, max_frames: int = 30) -> tuple[np
 
 
 @torch.no_grad()
-def extract_mesh(trainer, *, resolution: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def extract_mesh(trainer, *, resolution: int | None = None, cull: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Marching tetrahedra on the SDF zero level (or the density at alpha 0.5 over one cell),
-    restricted to cells the occupancy grid marks and to space some training camera sees."""
+    restricted to cells the occupancy grid marks and to space some training camera sees; with
+    `cull` (default: config.mesh_visibility_cull) also to faces some training pixel's ray hits first."""
     model = trainer.model
     field = model.field
     res = resolution or trainer.config.mesh_resolution
@@ -55,6 +56,9 @@ def extract_mesh(trainer, *, resolution: int | None = None) -> tuple[np.ndarray,
         centroids = torch.from_numpy(verts[faces].mean(axis=1).astype(np.float32))
         keep = model.occupancy.occupied(centroids).numpy() & _seen(trainer, verts[faces].mean(axis=1))
         faces = faces[keep]
+    if len(faces) and (trainer.config.mesh_visibility_cull if cull is None else cull):
+        cameras = [(f.intrinsics, trainer.frame_pose(s), f.size[1], f.size[0]) for s, f in trainer.frames.items()]
+        faces = faces[visible_faces(verts, faces, cameras)]
     used, inverse = np.unique(faces.reshape(-1), return_inverse=True)
     return verts[used], inverse.reshape(-1, 3)
 

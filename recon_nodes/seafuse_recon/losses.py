@@ -13,29 +13,34 @@ def depth_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> 
 
 
 def sdf_depth_loss(field, origins: torch.Tensor, directions: torch.Tensor, hit_t: torch.Tensor,
-                   generator: torch.Generator | None = None) -> torch.Tensor:  # fmt: skip
+                   generator: torch.Generator | None = None, *, free_space_weight: float = 0.0) -> torch.Tensor:  # fmt: skip
     """Measured depth as a direct constraint on the SDF (metres): rays [R x 3] that hit a surface at hit_t [R].
 
     The hit point lies on the zero level (|phi| -> 0), and a point a distance delta in front of it on the
     same ray is free space no farther than delta from that surface (0 < phi <= delta; the bound of
     iSDF). The rendered-depth loss alone only asks for the expected termination, which a zero level
     floating metres above the terrain still satisfies. delta = hit_t * u^2 puts most samples near
-    the surface, where the bound is tight. Samples outside the field's box are left out.
+    the surface, where the bound is tight. With free_space_weight > 0 a second point per ray, uniform
+    over the whole segment, gets the same bound with that weight: floaters metres in front of the
+    surface (near the sensor) are otherwise almost never sampled. Samples outside the field's box
+    are left out.
     """
-    delta = hit_t * torch.rand(hit_t.shape, generator=generator) ** 2
+    deltas = [hit_t * torch.rand(hit_t.shape, generator=generator) ** 2]
+    if free_space_weight > 0:
+        deltas.append(hit_t * torch.rand(hit_t.shape, generator=generator))
     hit = origins + hit_t[:, None] * directions
-    front = hit - delta[:, None] * directions
-    pts = torch.cat([hit, front])
+    pts = torch.cat([hit] + [hit - d[:, None] * directions for d in deltas])
     inside = ((pts >= field.aabb[0]) & (pts <= field.aabb[1])).all(-1)
     phi, _ = field.geometry(pts)
     n = hit_t.shape[0]
-    hit_in, front_in = inside[:n], inside[n:]
     terms = []
-    if bool(hit_in.any()):
-        terms.append(phi[:n][hit_in].abs().mean())
-    if bool(front_in.any()):
-        f, d = phi[n:][front_in], delta[front_in]
-        terms.append((torch.relu(-f) + torch.relu(f - d)).mean())
+    if bool(inside[:n].any()):
+        terms.append(phi[:n][inside[:n]].abs().mean())
+    for k, (delta, weight) in enumerate(zip(deltas, (1.0, free_space_weight))):
+        ok = inside[(k + 1) * n : (k + 2) * n]
+        if bool(ok.any()):
+            f, d = phi[(k + 1) * n : (k + 2) * n][ok], delta[ok]
+            terms.append(weight * (torch.relu(-f) + torch.relu(f - d)).mean())
     return sum(terms) if terms else phi.sum() * 0.0
 
 

@@ -225,7 +225,14 @@ class Trainer:
         ok = z > 0
         rays = self._rays(pick[ok], uv[ok])
         ray_len = ray_lengths(store.intrinsics[pick[ok]], uv[ok])
-        return sdf_depth_loss(self.model.field, rays.origins, rays.directions, z[ok] * ray_len, self.generator) / extent
+        hit_t = z[ok] * ray_len
+        free = self.config.loss.free_space_weight
+        return (
+            sdf_depth_loss(
+                self.model.field, rays.origins, rays.directions, hit_t, self.generator, free_space_weight=free
+            )
+            / extent
+        )
 
     def _chamfer_term(self, extent: float) -> torch.Tensor:
         """Paper 004 eq. 11 between two consecutive training frames' back-projected depth."""

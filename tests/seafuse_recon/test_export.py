@@ -3,7 +3,7 @@
 import numpy as np
 import open3d as o3d
 
-from seafuse_recon.export import clean_cloud, marching_tetrahedra, write_cloud_ply, write_mesh_ply
+from seafuse_recon.export import clean_cloud, marching_tetrahedra, visible_faces, write_cloud_ply, write_mesh_ply
 
 
 def test_marching_tetrahedra_sphere(tmp_path):
@@ -33,3 +33,25 @@ def test_clean_cloud_removes_outliers_and_downsamples(tmp_path):
     assert len(pts) < 1000 and np.abs(pts[:, 2]).max() < 0.01
     write_cloud_ply(tmp_path / "c.ply", pts, np.ones_like(pts) * 0.5)
     assert len(o3d.io.read_point_cloud(str(tmp_path / "c.ply")).points) == len(pts)
+
+
+def _square(z: float, x0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Two triangles of a 2 m square in the plane at depth z, x from x0 to x0 + 2."""
+    v = np.array([[x0, -1, z], [x0 + 2, -1, z], [x0 + 2, 1, z], [x0, 1, z]], dtype=np.float64)
+    return v, np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def test_visible_faces_keeps_the_first_surface_only():
+    # A camera at the origin looking down +z (OpenCV axes), 60 x 60 px, f = 30 (90 deg field of view):
+    # a square at z = 2 in view, a hidden one right behind it at z = 3, one outside the view at x = 10.
+    parts = [_square(2.0, -1.0), _square(3.0, -1.0), _square(2.0, 10.0)]
+    verts = np.concatenate([v for v, _ in parts])
+    faces = np.concatenate([f + 4 * i for i, (_, f) in enumerate(parts)])
+    camera = ((30.0, 30.0, 30.0, 30.0), np.eye(4), 60, 60)
+    keep = visible_faces(verts, faces, [camera])
+    assert keep.tolist() == [True, True, False, False, False, False]
+    # Seen from behind (camera at z = 5 looking down -z), the other square is the first surface.
+    back = np.diag([1.0, -1.0, -1.0, 1.0])
+    back[2, 3] = 5.0
+    assert visible_faces(verts, faces, [(camera[0], back, 60, 60)]).tolist() == [False, False, True, True, False, False]
+    assert not visible_faces(verts, faces, []).any()

@@ -40,6 +40,26 @@ def test_sdf_depth_loss_is_zero_for_the_true_surface_and_measures_an_offset():
     assert 3.5 < sunk < 4.0
 
 
+class SlabFloaterField(PlaneField):
+    """The ground plane z = 0 plus a solid 4 m slab floating at 5 < z < 9 (a floater below a sensor at 10 m)."""
+
+    def geometry(self, x: torch.Tensor):
+        return torch.minimum(x[:, 2], (x[:, 2] - 7.0).abs() - 2.0), None
+
+
+def test_free_space_sample_penalises_a_floater_near_the_sensor():
+    origins, d, hit_t = _down_rays(4096)
+    assert sdf_depth_loss(PlaneField(0.0), origins, d, hit_t, torch.Generator().manual_seed(0),
+                          free_space_weight=1.0).item() < 1e-5  # fmt: skip
+    floater = SlabFloaterField(0.0)
+    near = sdf_depth_loss(floater, origins, d, hit_t, torch.Generator().manual_seed(0)).item()
+    both = sdf_depth_loss(floater, origins, d, hit_t, torch.Generator().manual_seed(0), free_space_weight=1.0).item()
+    # Same seed: the near-surface samples are identical, so the difference is the uniform sample's
+    # term. A point a fraction s of the way back from the hit sits at z = 10 s, and inside the slab
+    # phi = |z - 7| - 2 < 0 < delta: E = int_0^1 relu(2 - |10 s - 7|) ds = 0.4.
+    assert abs((both - near) - 0.4) < 0.05
+
+
 def test_sdf_depth_loss_pulls_a_hash_field_onto_the_measured_surface():
     torch.manual_seed(0)
     field = ReconField(FieldConfig(mode="sdf", num_levels=4, log2_hashmap_size=10, max_resolution=32),
