@@ -98,10 +98,12 @@ def _orient(vertices, faces, values, origin, spacing) -> np.ndarray:
 
 
 def visible_faces(vertices: np.ndarray, faces: np.ndarray, cameras: list[tuple[np.ndarray, np.ndarray, int, int]],
-                  *, stride: int = 1) -> np.ndarray:  # fmt: skip
+                  *, max_rays_per_camera: int = 1 << 15) -> np.ndarray:  # fmt: skip
     """[F] bool: the triangle is the first surface hit by at least one pixel ray of some camera.
 
-    cameras: (intrinsics fx fy cx cy, camera-to-world [4 x 4] with OpenCV axes, width, height).
+    cameras: (intrinsics fx fy cx cy, camera-to-world [4 x 4] with OpenCV axes, width, height). Every
+    pixel casts a ray, or every stride-th pixel of larger images so that a camera casts at most
+    max_rays_per_camera (bounded time in the node, which holds the training lock meanwhile).
     Surfaces no camera can see (the far side of a thin SDF shell, zero crossings under the ground,
     closed pockets) cannot be constrained by the images; culling them is what mesh evaluations of
     image-based reconstructions do (visibility culling), and what a user wants exported.
@@ -114,6 +116,7 @@ def visible_faces(vertices: np.ndarray, faces: np.ndarray, cameras: list[tuple[n
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(np.asarray(vertices, dtype=np.float32), np.asarray(faces, dtype=np.uint32))
     for (fx, fy, cx, cy), c2w, width, height in cameras:
+        stride = max(1, int(np.ceil(np.sqrt(width * height / max_rays_per_camera))))
         v, u = np.mgrid[0:height:stride, 0:width:stride].reshape(2, -1) + 0.5
         dirs = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], axis=-1) @ np.asarray(c2w)[:3, :3].T
         rays = np.concatenate([np.broadcast_to(np.asarray(c2w)[:3, 3], dirs.shape), dirs], axis=1)

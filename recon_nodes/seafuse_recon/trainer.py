@@ -225,14 +225,10 @@ class Trainer:
         ok = z > 0
         rays = self._rays(pick[ok], uv[ok])
         ray_len = ray_lengths(store.intrinsics[pick[ok]], uv[ok])
-        hit_t = z[ok] * ray_len
         free = self.config.loss.free_space_weight
-        return (
-            sdf_depth_loss(
-                self.model.field, rays.origins, rays.directions, hit_t, self.generator, free_space_weight=free
-            )
-            / extent
-        )
+        loss = sdf_depth_loss(self.model.field, rays.origins, rays.directions, z[ok] * ray_len, self.generator,
+                              free_space_weight=free)  # fmt: skip
+        return loss / extent
 
     def _chamfer_term(self, extent: float) -> torch.Tensor:
         """Paper 004 eq. 11 between two consecutive training frames' back-projected depth."""
