@@ -189,7 +189,7 @@ class ReconConfig:
 
 PRESETS: dict[str, dict[str, object]] = {
     "density": {"field.mode": "density", "loss.depth_weight": 0.0, "field.ambient_head": False},
-    "sdf": {"field.mode": "sdf", "loss.depth_weight": 0.0, "field.ambient_head": False},
+    "sdf": {"field.mode": "sdf", "loss.depth_weight": 0.0, "loss.sdf_depth_weight": 0.0, "field.ambient_head": False},
     "sdf_lidar": {"field.mode": "sdf", "field.ambient_head": False},
     "full": {"field.mode": "sdf", "loss.chamfer_weight": 0.05, "pose.refine": True},
 }

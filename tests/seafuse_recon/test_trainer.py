@@ -107,6 +107,15 @@ def test_pose_refinement_changes_poses(frames):
     assert not np.allclose(trainer.frame_pose(0), train[0].c2w)
 
 
+def test_ablation_presets_without_lidar_use_no_depth():
+    """Paper 000 Table 3: 'density' and '+SDF' train on images alone; LiDAR enters at 'sdf_lidar'."""
+    for name in ("density", "sdf"):
+        cfg = from_flat(ReconConfig, PRESETS[name])
+        assert cfg.loss.depth_weight == 0 and (cfg.field.mode == "density" or cfg.loss.sdf_depth_weight == 0)
+    lidar = from_flat(ReconConfig, PRESETS["sdf_lidar"])
+    assert lidar.loss.depth_weight > 0 and lidar.loss.sdf_depth_weight > 0
+
+
 def test_build_config_presets_and_overrides():
     cfg = build_config("full", ["batch_rays=128", "field.mode=density"])
     assert cfg.batch_rays == 128 and cfg.field.mode == "density" and cfg.pose.refine
