@@ -79,10 +79,11 @@ def time_to_psnr(rows: list[dict], target: float) -> float | None:
 
 def mesh_chamfer(trainer, mesh_path: Path) -> dict:
     """Chamfer-L1 of the extracted mesh vs the GT mesh, both restricted to space the cameras see;
-    the mesh as exported (visibility-culled, config.mesh_visibility_cull) and without the culling."""
+    the mesh as exported (visibility-culled when config.mesh_visibility_cull) and without the culling."""
     import open3d as o3d
 
-    from seafuse_recon.exporter import _seen, extract_mesh
+    from seafuse_recon.export import visible_faces
+    from seafuse_recon.exporter import _seen, extract_mesh, training_cameras
 
     gt = o3d.io.read_triangle_mesh(str(mesh_path))
     gt_pts = sample_mesh(np.asarray(gt.vertices), np.asarray(gt.triangles), 60000)
@@ -90,18 +91,16 @@ def mesh_chamfer(trainer, mesh_path: Path) -> dict:
     box = trainer.model_aabb.double().numpy()
     gt_pts = gt_pts[((gt_pts >= box[0]) & (gt_pts <= box[1])).all(axis=1)]
     extent = float(np.ptp(gt_pts, axis=0).max()) if len(gt_pts) else float("nan")
+    verts, unculled = extract_mesh(trainer, cull=False)  # one marching pass; the culling is a face mask on it
+    exported = unculled
+    if len(unculled) and trainer.config.mesh_visibility_cull:
+        exported = unculled[visible_faces(verts, unculled, training_cameras(trainer))]
     out: dict = {"extent_m": extent}
-    for suffix, cull in (("", None), ("_unculled", False)):
-        verts, faces = extract_mesh(trainer, cull=cull)
+    for suffix, faces in (("", exported), ("_unculled", unculled)):
         pred = sample_mesh(verts, faces, 30000) if len(faces) else np.zeros((0, 3))
         cd = chamfer_l1(pred, gt_pts)
-        out.update(
-            {
-                f"chamfer_l1_m{suffix}": cd,
-                f"chamfer_pct_extent{suffix}": 100 * cd / extent,
-                f"faces{suffix}": len(faces),
-            }
-        )
+        out.update({f"chamfer_l1_m{suffix}": cd, f"chamfer_pct_extent{suffix}": 100 * cd / extent})
+        out[f"faces{suffix}"] = len(faces)
     return out
 
 

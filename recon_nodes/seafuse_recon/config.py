@@ -104,8 +104,8 @@ class LossConfig:
     """Rays per frame of the consecutive pair used by the Chamfer loss."""
 
     def validate(self) -> None:
-        weights = ("depth_weight", "eikonal_weight", "sdf_depth_weight", "free_space_weight", "ambient_weight")
-        for name in (*weights, "chamfer_weight"):
+        for name in ("depth_weight", "eikonal_weight", "sdf_depth_weight", "free_space_weight", "ambient_weight",
+                     "chamfer_weight"):  # fmt: skip
             require(getattr(self, name) >= 0, f"loss.{name} must be >= 0")
         require(self.chamfer_rays >= 8, "loss.chamfer_rays must be >= 8")
 

@@ -57,10 +57,14 @@ def extract_mesh(trainer, *, resolution: int | None = None, cull: bool | None = 
         keep = model.occupancy.occupied(centroids).numpy() & _seen(trainer, verts[faces].mean(axis=1))
         faces = faces[keep]
     if len(faces) and (trainer.config.mesh_visibility_cull if cull is None else cull):
-        cameras = [(f.intrinsics, trainer.frame_pose(s), f.size[1], f.size[0]) for s, f in trainer.frames.items()]
-        faces = faces[visible_faces(verts, faces, cameras)]
+        faces = faces[visible_faces(verts, faces, training_cameras(trainer))]
     used, inverse = np.unique(faces.reshape(-1), return_inverse=True)
     return verts[used], inverse.reshape(-1, 3)
+
+
+def training_cameras(trainer) -> list[tuple]:
+    """(intrinsics, refined camera-to-world, width, height) of every training frame, for `visible_faces`."""
+    return [(f.intrinsics, trainer.frame_pose(s), f.size[1], f.size[0]) for s, f in trainer.frames.items()]
 
 
 def _seen(trainer, points: np.ndarray) -> np.ndarray:
