@@ -5,6 +5,8 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
+import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -81,3 +83,31 @@ def test_ros_init_failure_is_one_line_not_a_traceback(tmp_path):
     )
     assert proc.returncode == 1, proc.stderr
     assert "cannot initialise ROS" in proc.stderr and "Traceback" not in proc.stderr
+
+
+HUNG_TEARDOWN = """
+import sys, time
+from seafuse_bags.ros import node as base
+
+class HungTeardown(base.SeaFuseNode):
+    def __init__(self):
+        super().__init__("hung_teardown")
+        self.create_timer(0.1, lambda: print("spinning", flush=True))
+
+    def destroy_node(self):
+        time.sleep(60)  # stands in for a middleware teardown that never returns
+
+base.TEARDOWN_TIMEOUT_S = 1.0
+sys.exit(base.run_node(HungTeardown))
+"""
+
+
+def test_hung_teardown_is_bounded_and_reports_where_it_hung():
+    proc = start_process([sys.executable, "-c", HUNG_TEARDOWN])
+    assert proc.stdout.readline().strip() == "spinning"
+    proc.send_signal(signal.SIGINT)
+    t0 = time.monotonic()
+    out, _ = proc.communicate(timeout=30)
+    assert time.monotonic() - t0 < 20.0, out  # not the 60 s of the hang
+    assert proc.returncode == 1, out
+    assert "Timeout (0:00:01)!" in out and "in destroy_node" in out, out

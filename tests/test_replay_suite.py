@@ -37,7 +37,7 @@ def replay(scene, tmp_path, name, labels):
         settle_s=20.0 if "recon" in labels else 2.0,
         log_dir=tmp_path / f"{name}_logs",
     )
-    assert result.launcher_exit == 0, result.log[-3000:]
+    assert result.launcher_exit == 0, result.log[-8000:]
     assert result.play.acks_missing == 0, result.play.missing
     return result
 

@@ -182,6 +182,28 @@ def test_node_ignoring_sigint_is_escalated_to_sigterm(tmp_path):
     assert re.search(r"stubborn +FAILED .*killed by SIGTERM", launch.output)
 
 
+def test_hung_node_dumps_its_stacks_before_sigkill(tmp_path):
+    # Ignores SIGINT and SIGTERM like a node stuck in native code; registers the same SIGUSR1
+    # stack dump as seafuse_bags.ros.node.run_node.
+    hung = (
+        "import faulthandler, signal, time\n"
+        "for s in (signal.SIGINT, signal.SIGTERM): signal.signal(s, signal.SIG_IGN)\n"
+        "faulthandler.register(signal.SIGUSR1, all_threads=True)\n"
+        "def stuck_in_shutdown():\n    time.sleep(60)\n"
+        "print('ready', flush=True); stuck_in_shutdown()"
+    )
+    suite = write_suite(tmp_path, {"hung": python_node(hung)}, shutdown_timeout_s=0.5)
+    launch = LaunchProcess(str(suite))
+    launch.wait_for(r"^\[hung\] ready")
+    code = launch.stop(signal.SIGINT)
+    out = launch.output
+    assert code == 1, out
+    asked = out.index("hung ignored SIGTERM: asking for its stacks (SIGUSR1) before SIGKILL")
+    assert asked < out.index("sending SIGKILL"), out
+    assert re.search(r"\[hung\] .*line \d+ in stuck_in_shutdown", out), out
+    assert re.search(r"hung +FAILED .*killed by SIGKILL", out), out
+
+
 def test_required_node_ending_shuts_the_suite_down(tmp_path):
     sleeper = (
         "import time\ntry:\n    print('up', flush=True); time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')"

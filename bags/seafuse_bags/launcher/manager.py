@@ -22,6 +22,7 @@ from seafuse_bags.launcher.process import LineSink, ManagedProcess, describe_exi
 from seafuse_bags.launcher.suite import NodeSpec, Suite
 
 CONFIG_ERROR_EXIT = 2  # SeaFuse nodes exit 2 on invalid parameters: respawning cannot help
+STACK_DUMP_WAIT_S = 1.0  # time a hung node gets to print its stacks before SIGKILL
 
 
 @dataclass
@@ -166,6 +167,8 @@ class Launcher:
             alive = [n for n in self.nodes if not n.done and n.proc.running()]
             if not alive:
                 break
+            if sig == signal.SIGKILL:
+                self._dump_stacks(alive)
             if escalated:
                 self.log(f"{', '.join(n.spec.label for n in alive)} still running: sending {sig.name}")
             for node in alive:
@@ -181,6 +184,15 @@ class Launcher:
                 code = node.proc.poll()
                 clean = code in (0, -signal.SIGINT)
                 self._end(node, f"stopped, {describe_exit(code)}", failed=node.failed or not clean)
+
+    def _dump_stacks(self, nodes: list[NodeState]) -> None:
+        """Ask hung nodes for their Python stacks (SIGUSR1, see seafuse_bags.ros.node.run_node)
+        so the log says where they were stuck before SIGKILL erases the evidence. A program
+        without that handler just ends on SIGUSR1, which is what SIGKILL would do next anyway."""
+        for node in nodes:
+            self.log(f"{node.spec.label} ignored SIGTERM: asking for its stacks (SIGUSR1) before SIGKILL")
+            node.proc.send(signal.SIGUSR1)
+        self._wait_all(nodes, STACK_DUMP_WAIT_S)
 
     @staticmethod
     def _wait_all(nodes: list[NodeState], timeout_s: float) -> None:

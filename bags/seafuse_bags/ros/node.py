@@ -20,6 +20,8 @@ re-sends a stamp).
 
 from __future__ import annotations
 
+import faulthandler
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -38,6 +40,8 @@ from seafuse_bags.ros.params import declare_config
 from seafuse_bags.stamps import StampGuard, StampVerdict
 
 ACK_TOPIC = "/seafuse/ack"
+TEARDOWN_TIMEOUT_S = 8.0
+"""Longest the middleware teardown (destroy_node, try_shutdown) may take in run_node."""
 # Acks must not be lost: reliable, deep enough for a burst of inputs.
 ACK_QOS = QoSProfile(
     history=QoSHistoryPolicy.KEEP_LAST,
@@ -212,6 +216,9 @@ def run_node(node_cls, args=None, *, threads: int = 1) -> int:
     1 when ROS itself cannot start the node (e.g. a missing SROS2 enclave), with one line saying so.
     """
     label = getattr(node_cls, "NODE_NAME", node_cls.__name__)
+    # A node that hangs (e.g. ignores SIGINT/SIGTERM at shutdown) can be asked where it is:
+    # SIGUSR1 prints every thread's Python stack to stderr. The launcher does so before SIGKILL.
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     try:
         rclpy.init(args=args)
     except RCLError as exc:
@@ -242,7 +249,12 @@ def run_node(node_cls, args=None, *, threads: int = 1) -> int:
         if node is not None:
             close = getattr(node, "close", None)
             if callable(close):
-                close()
+                close()  # the node's own work (joins, a last checkpoint) is not bounded here
+        # Middleware teardown can hang (rare, seen once in CI as a node deaf to SIGTERM): bound it, so
+        # the process ends with its stacks on stderr (exit code 1) instead of waiting for SIGKILL.
+        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT_S, exit=True)
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return code
