@@ -99,15 +99,22 @@ class LossConfig:
     ambient_weight: float = 0.5
     """Weight of the LiDAR ambient image loss."""
     chamfer_weight: float = 0.0
-    """Weight of the Chamfer loss between consecutive frames' back-projected depth (0 disables)."""
-    chamfer_rays: int = 128
-    """Rays per frame of the consecutive pair used by the Chamfer loss."""
+    """Weight of the point-to-plane Chamfer loss between consecutive frames' measured (LiDAR / depth
+    map) clouds moved by their current poses (paper 004 eq. 11; relative to scene scale; 0 disables)."""
+    chamfer_points: int = 1024
+    """Measured points per frame used by the Chamfer loss (a fixed random subset when it has more)."""
+    chamfer_pairs: int = 2
+    """Consecutive frame pairs (in stamp order) drawn per step for the Chamfer loss."""
+    chamfer_point_to_plane: bool = True
+    """Residual of the Chamfer loss: distance to the neighbour's tangent plane (True) or to the
+    neighbour itself (False, paper 004's form, which also pulls different LiDAR samples together)."""
 
     def validate(self) -> None:
         for name in ("depth_weight", "eikonal_weight", "sdf_depth_weight", "free_space_weight", "ambient_weight",
                      "chamfer_weight"):  # fmt: skip
             require(getattr(self, name) >= 0, f"loss.{name} must be >= 0")
-        require(self.chamfer_rays >= 8, "loss.chamfer_rays must be >= 8")
+        require(self.chamfer_points >= 8, "loss.chamfer_points must be >= 8")
+        require(self.chamfer_pairs >= 1, "loss.chamfer_pairs must be >= 1")
 
 
 @dataclass
@@ -120,10 +127,31 @@ class PoseConfig:
     """Learning rate of the pose corrections (rotation in radians, translation in units of the scene box's largest side)."""
     coarse_to_fine_steps: int = 300
     """Steps over which the hash levels are enabled coarse to fine (BARF-style); 0 disables."""
+    warmup_steps: int = 0
+    """Steps during which the poses stay as given while the field starts to fit them: on a field that
+    has learned nothing the pose gradient is noise, which Adam turns into lr-sized steps."""
+    decay_steps: int = 0
+    """Steps (after the warm-up) over which the pose learning rate decays exponentially from `lr` to
+    `lr_final`, then stays there (BARF's schedule); 0 keeps `lr` constant."""
+    lr_final: float = 1e-5
+    """Pose learning rate at the end of the decay."""
+
+    def lr_at(self, step: int) -> float:
+        """Pose learning rate at this optimisation step."""
+        if step < self.warmup_steps:
+            return 0.0
+        if self.decay_steps <= 0:
+            return self.lr
+        progress = min(1.0, (step - self.warmup_steps) / self.decay_steps)
+        return self.lr * (self.lr_final / self.lr) ** progress
 
     def validate(self) -> None:
         require(self.lr > 0, "pose.lr must be > 0")
         require(self.coarse_to_fine_steps >= 0, "pose.coarse_to_fine_steps must be >= 0")
+        require(self.warmup_steps >= 0, "pose.warmup_steps must be >= 0")
+        require(self.decay_steps >= 0, "pose.decay_steps must be >= 0")
+        if self.decay_steps:
+            require(0 < self.lr_final <= self.lr, "pose.lr_final must be in (0, pose.lr] when pose.decay_steps > 0")
 
 
 @dataclass

@@ -59,3 +59,24 @@ def chamfer_loss(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         return (a.sum() + b.sum()) * 0.0
     d = torch.cdist(a, b)
     return 0.5 * (d.min(dim=1).values.mean() + d.min(dim=0).values.mean())
+
+
+def plane_chamfer_loss(a: torch.Tensor, normals_a: torch.Tensor, b: torch.Tensor, normals_b: torch.Tensor,
+                       *, outlier_factor: float = 3.0) -> torch.Tensor:  # fmt: skip
+    """Symmetric point-to-plane Chamfer between clouds [N x 3] and [M x 3] with unit normals (metres).
+
+    Each point's nearest neighbour in the other cloud is found in 3D; the residual is the distance to
+    that neighbour's tangent plane, |n . (p - q)|, because two LiDAR scans sample different points of
+    the same surface (paper 004's point-to-point form would also pull the samples onto each other).
+    Pairs farther apart than outlier_factor x the median neighbour distance lie outside the overlap
+    and are left out. 0 if either cloud is empty."""
+    if a.shape[0] == 0 or b.shape[0] == 0:
+        return (a.sum() + b.sum()) * 0.0
+    d = torch.cdist(a.detach(), b.detach())
+    terms = []
+    for src, dst, dst_normals, dist in ((a, b, normals_b, d), (b, a, normals_a, d.T)):
+        nn_dist, nn = dist.min(dim=1)
+        keep = nn_dist <= outlier_factor * nn_dist.median()
+        offset = src[keep] - dst[nn[keep]]
+        terms.append((offset * dst_normals[nn[keep]]).sum(dim=1).abs().mean())
+    return 0.5 * (terms[0] + terms[1])

@@ -16,7 +16,8 @@ import torch
 from seafuse_recon.cameras import generate_rays, ray_lengths, se3_exp
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import Frame, PixelStore, scene_box
-from seafuse_recon.losses import chamfer_loss, depth_loss, eikonal_loss, sdf_depth_loss
+from seafuse_recon.frame_clouds import CameraCloud, camera_cloud
+from seafuse_recon.losses import chamfer_loss, depth_loss, eikonal_loss, plane_chamfer_loss, sdf_depth_loss
 from seafuse_recon.metrics import psnr, ssim
 from seafuse_recon.models import HashModel, VanillaModel
 
@@ -75,6 +76,8 @@ class Trainer:
         self.optimizer = torch.optim.Adam(groups, eps=1e-15)
         self.frames: dict[int, Frame] = {}
         self._store: PixelStore | None = None
+        self._clouds: dict[int, CameraCloud | None] = {}
+        """Measured cloud per slot for the Chamfer loss, built on first use."""
         self.store_bytes = 0
         """Bytes of the pixel store as last built (0 before the first): readable without building it."""
         self.step_count = 0
@@ -103,11 +106,13 @@ class Trainer:
                 app.weight[slot].zero_()
         self.frames[slot] = frame
         self._store = None
+        self._clouds.pop(slot, None)
         return slot
 
     def remove_frame(self, slot: int) -> None:
         self.frames.pop(slot, None)
         self._store = None
+        self._clouds.pop(slot, None)
 
     @property
     def store(self) -> PixelStore:
@@ -167,12 +172,13 @@ class Trainer:
         if self.model.is_sdf and cfg.loss.eikonal_weight > 0:
             surf = (rays.origins + out.depth.detach()[:, None] * rays.directions)[:256]
             losses["eikonal"] = cfg.loss.eikonal_weight * eikonal_loss(self.model.field, surf, self.generator)
-        if cfg.loss.chamfer_weight > 0 and len(store.rgb_frames) >= 2:
+        if cfg.loss.chamfer_weight > 0 and len(self._cloud_order()) >= 2:
             losses["chamfer"] = cfg.loss.chamfer_weight * self._chamfer_term(extent)
-            rays_used += 2 * cfg.loss.chamfer_rays
         total = sum(losses.values())
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
+        if cfg.pose.refine:
+            self.optimizer.param_groups[-1]["lr"] = cfg.pose.lr_at(self.step_count)
         self.optimizer.step()
         self.step_count += 1
         sc = cfg.sampler
@@ -230,19 +236,39 @@ class Trainer:
                               free_space_weight=free)  # fmt: skip
         return loss / extent
 
+    def _cloud(self, slot: int) -> CameraCloud | None:
+        if slot not in self._clouds:
+            frame = self.frames[slot]
+            usable = frame.modality == "rgb" and frame.depth is not None
+            points = self.config.loss.chamfer_points
+            self._clouds[slot] = camera_cloud(frame, max_points=points, seed=self.config.seed) if usable else None
+        return self._clouds[slot]
+
+    def _cloud_order(self) -> list[int]:
+        """Slots of the frames with a measured cloud, in stamp order (the 'consecutive' of eq. 11)."""
+        slots = [s for s in self.frames if self._cloud(s) is not None]
+        return sorted(slots, key=lambda s: (self.frames[s].stamp_ns, s))
+
     def _chamfer_term(self, extent: float) -> torch.Tensor:
-        """Paper 004 eq. 11 between two consecutive training frames' back-projected depth."""
-        store = self.store
-        rgb = store.rgb_frames
-        i = int(torch.randint(len(rgb) - 1, (1,), generator=self.generator))
-        clouds = []
-        for f in (rgb[i : i + 1], rgb[i + 1 : i + 2]):
-            pick, uv, _ = store.sample(self.config.loss.chamfer_rays, frames=f, generator=self.generator)
-            rays = self._rays(pick, uv)
-            out = self.model.render(rays, train=True)
-            ok = out.acc.detach() > 0.5
-            clouds.append((rays.origins + out.depth[:, None] * rays.directions)[ok])
-        return chamfer_loss(clouds[0], clouds[1]) / extent
+        """Paper 004 eq. 11: consecutive frames' measured clouds, moved by their current (refined)
+        poses, should describe the same surface; point-to-plane (see losses.plane_chamfer_loss)."""
+        order = self._cloud_order()
+        firsts = torch.randint(len(order) - 1, (self.config.loss.chamfer_pairs,), generator=self.generator)
+        terms = []
+        for i in firsts.tolist():
+            slots = torch.tensor(order[i : i + 2])
+            base = torch.tensor(np.stack([self.frames[s].c2w for s in order[i : i + 2]]), dtype=torch.float32)
+            c2w = self.refined_c2w(slots, base)
+            world = []
+            for k, slot in enumerate(order[i : i + 2]):
+                cloud = self._clouds[slot]
+                rot, trans = c2w[k, :3, :3], c2w[k, :3, 3]
+                world.append((cloud.points @ rot.T + trans, cloud.normals @ rot.detach().T))
+            if self.config.loss.chamfer_point_to_plane:
+                terms.append(plane_chamfer_loss(world[0][0], world[0][1], world[1][0], world[1][1]))
+            else:
+                terms.append(chamfer_loss(world[0][0], world[1][0]))
+        return torch.stack(terms).mean() / extent
 
     def fit(self, *, seconds: float, max_steps: int | None = None, checkpoints=(), on_checkpoint=None) -> None:
         """Train for `seconds` of optimisation time (evaluation excluded); call on_checkpoint(t) as

@@ -107,6 +107,25 @@ def test_pose_refinement_changes_poses(frames):
     assert not np.allclose(trainer.frame_pose(0), train[0].c2w)
 
 
+def test_pose_learning_rate_warms_up_then_decays(frames):
+    train, _ = frames
+    values = {
+        "pose.refine": True,
+        "pose.lr": 1e-2,
+        "pose.warmup_steps": 2,
+        "pose.decay_steps": 4,
+        "pose.lr_final": 1e-4,
+    }
+    trainer = Trainer.from_frames(small_config(**values), train)
+    lrs, moved = [], []
+    for _ in range(8):
+        trainer.step()
+        lrs.append(trainer.optimizer.param_groups[-1]["lr"])
+        moved.append(float(trainer.pose_xi.detach().abs().sum()))
+    assert moved[:2] == [0.0, 0.0] and moved[2] > 0  # still during the warm-up, moving after it
+    np.testing.assert_allclose(lrs, [0, 0, 1e-2, 1e-2 * 0.01**0.25, 1e-3, 1e-2 * 0.01**0.75, 1e-4, 1e-4], rtol=1e-9)
+
+
 def test_ablation_presets_without_lidar_use_no_depth():
     """Paper 000 Table 3: 'density' and '+SDF' train on images alone; LiDAR enters at 'sdf_lidar'."""
     for name in ("density", "sdf"):
