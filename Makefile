@@ -7,14 +7,14 @@ ENV := source ros_ws/env.sh &&
 BENCH_ENV := OMP_NUM_THREADS=2 MKL_NUM_THREADS=2 SEAFUSE_THREADS=2
 PYTEST_ARGS ?=
 
-.PHONY: help setup test lint format demo clean bench-sim bench-recon bench-matcher bench-detector bench-icp bench-suite soak
+.PHONY: help setup test lint format demo clean bench-sim bench-recon bench-matcher bench-detector bench-icp bench-suite bench-stream soak
 
 help:
 	@echo "make setup    create .venv, install pinned packages, build ros_ws (idempotent)"
 	@echo "make test     set up if needed, then run the test suite"
 	@echo "make demo     set up if needed, then run the end-to-end demo"
 	@echo "make lint     ruff check + format check"
-	@echo "make bench-{sim,recon,matcher,detector,icp,suite}, make soak: benchmarks (tables + JSON)"
+	@echo "make bench-{sim,recon,matcher,detector,icp,suite,stream}, make soak: benchmarks (tables + JSON)"
 
 setup:
 	@bash ros_ws/setup.sh
@@ -48,6 +48,12 @@ bench-icp: setup
 
 bench-suite: setup
 	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.ros.bench_suite
+
+# The trainer alone on tidal_flat's camera played at 2 Hz (3 Hz bag at rate 2/3), one pass: images
+# taken / sent. (A looped bag resets the session at every loop, which costs ~6 images each.)
+bench-stream: setup
+	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.ros.bench_suite --bag bags/data/tidal_flat --rate 0.6667 \
+		--loops 1 --runs trainer_alone --out out/bench_stream.json
 
 soak: setup
 	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.ros.soak

@@ -2,7 +2,7 @@
 ablation (density / +SDF / +LiDAR / full), pose recovery from injected noise, peak RSS; baseline:
 vanilla PE NeRF (8 x 256, coarse + fine) in the same harness and budget.
 
-    python -m seafuse_recon.bench [--budgets 30,120,600] [--ablation-budget 30] [--pose-budget 120]
+    python -m seafuse_recon.bench [--budgets 30,120,600] [--ablation-budget 30] [--pose-budgets 120,300]
                                   [--mesh-budget 120] [--eval-frames 2] [--quick] [--out F]
 
 The hash model is also evaluated at the finer `EARLY` times, which resolve when it first reaches the
@@ -126,16 +126,29 @@ def perturb(frames: list[Frame], *, rot_deg: float, trans_frac: float, seed: int
     return out
 
 
-def pose_recovery(train, *, budget, threads) -> dict:
+POSE_RECIPES = {
+    "default": {},
+    "no_chamfer_constant_lr": {"loss.chamfer_weight": 0.0, "pose.decay_steps": 0},
+}
+"""Pose refinement configurations of the bench (on top of MAIN + pose.refine): the shipped defaults,
+and the recipe before the measured-cloud Chamfer and the learning-rate decay, as the baseline."""
+
+
+def pose_recovery(train, *, budgets: list[float], threads: int, recipe: str = "default") -> dict:
+    """RPE of the refined poses after each training budget (seconds), from 1 deg / 2 % noise."""
     noisy = perturb(train, rot_deg=1.0, trans_frac=0.02, seed=0)
     gt = np.stack([f.gt_c2w for f in noisy])
     before = relative_pose_error(np.stack([f.c2w for f in noisy]), gt)
-    values = {**MAIN, "pose.refine": True, "loss.chamfer_weight": 0.05}
+    values = {**MAIN, "pose.refine": True, **POSE_RECIPES[recipe]}
     trainer = Trainer.from_frames(config(values, threads), noisy)
-    trainer.fit(seconds=budget)
-    after = relative_pose_error(np.stack([trainer.frame_pose(s) for s in sorted(trainer.frames)]), gt)
-    return {"rpe_rot_deg_before": before[0], "rpe_trans_m_before": before[1], "rpe_rot_deg_after": after[0],
-            "rpe_trans_m_after": after[1], "budget_s": budget, "steps": trainer.step_count}  # fmt: skip
+    rows = []
+
+    def record(t: float) -> None:
+        rot, trans = relative_pose_error(np.stack([trainer.frame_pose(s) for s in sorted(trainer.frames)]), gt)
+        rows.append({"budget_s": t, "steps": trainer.step_count, "rpe_rot_deg_after": rot, "rpe_trans_m_after": trans})
+
+    trainer.fit(seconds=max(budgets), checkpoints=budgets, on_checkpoint=record)
+    return {"recipe": recipe, "rpe_rot_deg_before": before[0], "rpe_trans_m_before": before[1], "rows": rows}
 
 
 def keyframe_memory(train) -> dict:
@@ -154,7 +167,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--budgets", default="30,120,600", help="comma-separated training budgets, seconds")
     parser.add_argument("--ablation-budget", type=float, default=30.0)
-    parser.add_argument("--pose-budget", type=float, default=120.0, help="training time of the pose recovery")
+    parser.add_argument("--pose-budgets", default="120,300", help="comma-separated training times of the pose recovery")
     parser.add_argument("--mesh-budget", type=float, default=120.0, help="training time of the meshed SDF model")
     parser.add_argument("--eval-frames", type=int, default=2, help="held-out views rendered per evaluation")
     parser.add_argument("--threads", type=int, default=2)
@@ -164,7 +177,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     budgets = [5.0] if args.quick else [float(b) for b in args.budgets.split(",")]
     ab_budget = 5.0 if args.quick else args.ablation_budget
-    pose_budget = 5.0 if args.quick else args.pose_budget
+    pose_budgets = [5.0] if args.quick else [float(b) for b in args.pose_budgets.split(",")]
     mesh_budget = 5.0 if args.quick else args.mesh_budget
     torch.set_num_threads(args.threads)
     report: dict = {"threads": args.threads, "budgets_s": budgets, "device": "cpu", "scenes": {}}
@@ -201,9 +214,11 @@ def main(argv=None) -> int:
                 sdf, rows = run(train, test, dict(PRESETS["sdf_lidar"]), budgets=[mesh_budget], **common)
                 entry["mesh"] = {**mesh_chamfer(sdf, mesh), **rows[-1]}
                 print(f"    mesh {entry['mesh']}", flush=True)
-                print("  pose recovery", flush=True)
-                entry["pose"] = pose_recovery(train, budget=pose_budget, threads=args.threads)
-                print(f"    {entry['pose']}", flush=True)
+                entry["pose"] = {}
+                for recipe, budgets_s in (("default", pose_budgets), ("no_chamfer_constant_lr", pose_budgets[:1])):
+                    print(f"  pose recovery: {recipe}", flush=True)
+                    entry["pose"][recipe] = pose_recovery(train, budgets=budgets_s, threads=args.threads, recipe=recipe)
+                    print(f"    {entry['pose'][recipe]}", flush=True)
                 entry["memory_200_keyframes"] = keyframe_memory(train)
             report["scenes"][scene] = entry
     report["peak_rss_bytes"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
@@ -237,10 +252,11 @@ def print_table(report: dict) -> None:
                 ratio = f"  (vanilla / hash {'>' if t['vanilla'] is None else '~'} "
                 ratio += f"{(t['vanilla'] or van_max) / t['hash']:.0f}x)"
             print(f"{scene:12s} time to {db}: hash {hash_t}, vanilla {van_t}{ratio}")
-        if "pose" in e:
-            p = e["pose"]
-            print(f"{scene:12s} pose RPE {p['rpe_rot_deg_before']:.2f} -> {p['rpe_rot_deg_after']:.2f} deg, "
-                  f"{p['rpe_trans_m_before']:.2f} -> {p['rpe_trans_m_after']:.2f} m ({p['budget_s']:.0f} s)")  # fmt: skip
+        for recipe, p in e.get("pose", {}).items():
+            for r in p["rows"]:
+                print(f"{scene:12s} pose RPE ({recipe}, {r['budget_s']:.0f} s, {r['steps']} steps) "
+                      f"{p['rpe_rot_deg_before']:.2f} -> {r['rpe_rot_deg_after']:.3f} deg, "
+                      f"{p['rpe_trans_m_before']:.2f} -> {r['rpe_trans_m_after']:.3f} m")  # fmt: skip
         if "mesh" in e:
             m = e["mesh"]
             print(f"{scene:12s} mesh Chamfer-L1 {m['chamfer_l1_m']:.2f} m = {m['chamfer_pct_extent']:.2f} % of "

@@ -98,9 +98,11 @@ class LossConfig:
     weight 1 took the mesh Chamfer from 2.29 to 1.18 % of the extent."""
     ambient_weight: float = 0.5
     """Weight of the LiDAR ambient image loss."""
-    chamfer_weight: float = 0.0
+    chamfer_weight: float = 5.0
     """Weight of the point-to-plane Chamfer loss between consecutive frames' measured (LiDAR / depth
-    map) clouds moved by their current poses (paper 004 eq. 11; relative to scene scale; 0 disables)."""
+    map) clouds moved by their current poses (paper 004 eq. 11; relative to scene scale; 0 disables;
+    only with pose.refine). tidal_flat, 1 deg / 2 % pose noise, 400 steps: RPE 0.119 / 0.120 / 0.103
+    deg at 0.5 / 5 / 20, 1.01 deg without it."""
     chamfer_points: int = 1024
     """Measured points per frame used by the Chamfer loss (a fixed random subset when it has more)."""
     chamfer_pairs: int = 2
@@ -130,9 +132,10 @@ class PoseConfig:
     warmup_steps: int = 0
     """Steps during which the poses stay as given while the field starts to fit them: on a field that
     has learned nothing the pose gradient is noise, which Adam turns into lr-sized steps."""
-    decay_steps: int = 0
+    decay_steps: int = 1000
     """Steps (after the warm-up) over which the pose learning rate decays exponentially from `lr` to
-    `lr_final`, then stays there (BARF's schedule); 0 keeps `lr` constant."""
+    `lr_final`, then stays there (BARF's schedule); 0 keeps `lr` constant. At a constant 1e-3 Adam's
+    noise kept tidal_flat's RPE at 0.3-0.4 deg; decaying over 1000 steps: 0.12 deg at 400 steps."""
     lr_final: float = 1e-5
     """Pose learning rate at the end of the decay."""
 
@@ -219,6 +222,6 @@ PRESETS: dict[str, dict[str, object]] = {
     "density": {"field.mode": "density", "loss.depth_weight": 0.0, "field.ambient_head": False},
     "sdf": {"field.mode": "sdf", "loss.depth_weight": 0.0, "loss.sdf_depth_weight": 0.0, "field.ambient_head": False},
     "sdf_lidar": {"field.mode": "sdf", "field.ambient_head": False},
-    "full": {"field.mode": "sdf", "loss.chamfer_weight": 0.05, "pose.refine": True},
+    "full": {"field.mode": "sdf", "pose.refine": True},
 }
 """Ablation configurations (paper 000 Table 3): density / +SDF / +LiDAR / full."""

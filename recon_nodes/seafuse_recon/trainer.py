@@ -172,7 +172,8 @@ class Trainer:
         if self.model.is_sdf and cfg.loss.eikonal_weight > 0:
             surf = (rays.origins + out.depth.detach()[:, None] * rays.directions)[:256]
             losses["eikonal"] = cfg.loss.eikonal_weight * eikonal_loss(self.model.field, surf, self.generator)
-        if cfg.loss.chamfer_weight > 0 and len(self._cloud_order()) >= 2:
+        # The Chamfer term involves the poses only (measured clouds, no field): without refinement it is moot.
+        if cfg.pose.refine and cfg.loss.chamfer_weight > 0 and len(self._cloud_order()) >= 2:
             losses["chamfer"] = cfg.loss.chamfer_weight * self._chamfer_term(extent)
         total = sum(losses.values())
         self.optimizer.zero_grad(set_to_none=True)

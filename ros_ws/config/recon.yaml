@@ -33,7 +33,7 @@ recon_trainer:
     recon.sampler.occupancy_resolution: 64
     recon.loss.depth_weight: 0.1
     recon.loss.eikonal_weight: 0.05
-    recon.loss.chamfer_weight: 0.0
+    recon.loss.chamfer_weight: 5.0     # consecutive-frame Chamfer on the LiDAR clouds: only acts with pose.refine
     recon.pose.refine: false
     recon.frames.max_keyframes: 200
     recon.frames.holdout_every: 8

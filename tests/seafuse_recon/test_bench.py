@@ -29,3 +29,13 @@ def test_summary_bounds_the_ratio_when_the_baseline_never_reaches_the_target(cap
     out = capsys.readouterr().out
     assert "time to 25dB: hash <= 30 s, vanilla > 600 s  (vanilla / hash > 20x)" in out
     assert "1.80" in out  # PSNR ratio hash / vanilla at 600 s: 29.3 / 16.3 (hash-only budgets print nan)
+
+
+def test_summary_prints_every_pose_recovery_checkpoint(capsys):
+    row = {"budget_s": 120.0, "steps": 275, "rpe_rot_deg_after": 0.1734, "rpe_trans_m_after": 0.2}
+    pose = {"default": {"rpe_rot_deg_before": 1.38, "rpe_trans_m_before": 1.23, "rows": [row]}}
+    print_table(
+        {"scenes": {"tidal_flat": {"hash": [], "vanilla": [], "time_to_psnr_s": {}, "pose": pose}}, "peak_rss_bytes": 1}
+    )
+    out = capsys.readouterr().out
+    assert "pose RPE (default, 120 s, 275 steps) 1.38 -> 0.173 deg, 1.23 -> 0.200 m" in out

@@ -46,6 +46,9 @@ RUNS = {
     "baseline": (REALTIME, None),
     "trainer_nice0": ([*REALTIME, "recon"], 0),
     "trainer_suite": ([*REALTIME, "recon"], None),
+    # The trainer by itself on a keyframe stream (issue 4: "a 2 Hz keyframe stream is kept up
+    # with"): `make bench-stream` plays tidal_flat's 3 Hz camera at rate 2/3.
+    "trainer_alone": (["recon"], None),
 }
 
 
@@ -131,8 +134,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     overrides = parse_overrides(args.set)
     chosen = [r for r in args.runs.split(",") if r]
-    if "baseline" not in chosen or not set(chosen) <= set(RUNS):
-        raise SystemExit(f"--runs must include baseline and name only {', '.join(RUNS)}")
+    needs_baseline = set(chosen) - {"baseline", "trainer_alone"}
+    if not chosen or not set(chosen) <= set(RUNS) or (needs_baseline and "baseline" not in chosen):
+        raise SystemExit(f"--runs: a subset of {', '.join(RUNS)}; the trainer_nice* / trainer_suite runs need baseline")
     work, bag = Path(tempfile.mkdtemp(prefix="seafuse_bench_suite_")), Path(args.bag)
     try:
         runs = {
@@ -142,12 +146,13 @@ def main(argv: list[str] | None = None) -> int:
         }
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    base = runs["baseline"]["nodes"]
+    base = runs["baseline"]["nodes"] if "baseline" in runs else {}
     ratios = {
         f"{run_name}.{n}_p95_ratio": runs[run_name]["nodes"][n]["p95_ms"] / base[n]["p95_ms"]
         for run_name in runs
         if run_name != "baseline"
         for n in base
+        if n in runs[run_name]["nodes"]
         if base[n]["p95_ms"] > 0
     }
     print(
@@ -161,7 +166,8 @@ def main(argv: list[str] | None = None) -> int:
         for label, row in run["nodes"].items():
             print(f"{run_name:<15}{label:<10}{row['p50_ms']:>9.1f}{row['p95_ms']:>9.1f}{row['sent']:>6}{row['accepted']:>6}"
                   f"{row['dropped_pct']:>8.1f}{row['cpu_pct_mean']:>8.0f}{row['rss_mb_peak']:>9.0f}")  # fmt: skip
-    print("p95 / baseline: " + ", ".join(f"{k} {v:.2f}" for k, v in ratios.items()))
+    if ratios:
+        print("p95 / baseline: " + ", ".join(f"{k} {v:.2f}" for k, v in ratios.items()))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     report = {"runs": runs, "ratios": ratios, "targets": TARGETS, "overrides": overrides}
     Path(args.out).write_text(json.dumps(report, indent=2))
