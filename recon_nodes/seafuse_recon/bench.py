@@ -3,7 +3,7 @@ ablation (density / +SDF / +LiDAR / full), pose recovery from injected noise, pe
 vanilla PE NeRF (8 x 256, coarse + fine) in the same harness and budget.
 
     python -m seafuse_recon.bench [--budgets 30,120,600] [--ablation-budget 30] [--pose-budgets 120,300]
-                                  [--mesh-budget 120] [--eval-frames 2] [--quick] [--out F]
+                                  [--mesh-budgets 120,300] [--eval-frames 2] [--quick] [--out F]
 
 The hash model is also evaluated at the finer `EARLY` times, which resolve when it first reaches the
 issue's 25 dB; the vanilla baseline (whose held-out renders take minutes each) only at the budgets.
@@ -54,8 +54,11 @@ def load_scene(name: str, tmp: Path):
     return train, test, BAGS / name / "scene_mesh.ply"
 
 
-def run(train, test, values, *, budgets, threads, model="hash", eval_frames=2) -> tuple[Trainer, list[dict]]:
-    """Train for max(budgets) seconds, evaluating held-out views as each budget passes."""
+def run(
+    train, test, values, *, budgets, threads, model="hash", eval_frames=2, mesh_path=None
+) -> tuple[Trainer, list[dict]]:
+    """Train for max(budgets) seconds, evaluating held-out views (and with mesh_path the mesh
+    Chamfer, `mesh_chamfer`) as each budget passes."""
     trainer = Trainer.from_frames(config(values, threads), train, model=model)
     rows = []
 
@@ -63,6 +66,8 @@ def run(train, test, values, *, budgets, threads, model="hash", eval_frames=2) -
         ev = trainer.evaluate(test, max_frames=eval_frames)
         rows.append({"budget_s": t, "psnr": ev.psnr, "ssim": ev.ssim, "depth_error_m": ev.depth_error_m,
                      "steps": trainer.step_count, "rays_per_second": trainer.rays_per_second})  # fmt: skip
+        if mesh_path is not None:
+            rows[-1].update(mesh_chamfer(trainer, mesh_path))
         print(f"    {model:7s} t={t:5.0f}s steps={trainer.step_count:5d} PSNR={ev.psnr:6.2f} SSIM={ev.ssim:.3f} "
               f"depth={ev.depth_error_m:6.2f} m rays/s={trainer.rays_per_second:7.0f}", flush=True)  # fmt: skip
 
@@ -168,7 +173,9 @@ def main(argv=None) -> int:
     parser.add_argument("--budgets", default="30,120,600", help="comma-separated training budgets, seconds")
     parser.add_argument("--ablation-budget", type=float, default=30.0)
     parser.add_argument("--pose-budgets", default="120,300", help="comma-separated training times of the pose recovery")
-    parser.add_argument("--mesh-budget", type=float, default=120.0, help="training time of the meshed SDF model")
+    parser.add_argument(
+        "--mesh-budgets", default="120,300", help="comma-separated training times of the meshed SDF model"
+    )
     parser.add_argument("--eval-frames", type=int, default=2, help="held-out views rendered per evaluation")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--scenes", default="tidal_flat,underwater,synthetic")
@@ -178,7 +185,7 @@ def main(argv=None) -> int:
     budgets = [5.0] if args.quick else [float(b) for b in args.budgets.split(",")]
     ab_budget = 5.0 if args.quick else args.ablation_budget
     pose_budgets = [5.0] if args.quick else [float(b) for b in args.pose_budgets.split(",")]
-    mesh_budget = 5.0 if args.quick else args.mesh_budget
+    mesh_budgets = [5.0] if args.quick else [float(b) for b in args.mesh_budgets.split(",")]
     torch.set_num_threads(args.threads)
     report: dict = {"threads": args.threads, "budgets_s": budgets, "device": "cpu", "scenes": {}}
     t_start = time.time()
@@ -210,9 +217,9 @@ def main(argv=None) -> int:
                     if name == "sdf_lidar":
                         entry["mesh_ablation"] = mesh_chamfer(abl, mesh)
                         print(f"    mesh {entry['mesh_ablation']}", flush=True)
-                print(f"  mesh: sdf_lidar for {mesh_budget:.0f} s", flush=True)
-                sdf, rows = run(train, test, dict(PRESETS["sdf_lidar"]), budgets=[mesh_budget], **common)
-                entry["mesh"] = {**mesh_chamfer(sdf, mesh), **rows[-1]}
+                print(f"  mesh: sdf_lidar for {', '.join(f'{b:.0f}' for b in mesh_budgets)} s", flush=True)
+                _, rows = run(train, test, dict(PRESETS["sdf_lidar"]), budgets=mesh_budgets, mesh_path=mesh, **common)
+                entry["mesh"] = rows
                 print(f"    mesh {entry['mesh']}", flush=True)
                 entry["pose"] = {}
                 for recipe, budgets_s in (("default", pose_budgets), ("no_chamfer_constant_lr", pose_budgets[:1])):
@@ -257,10 +264,10 @@ def print_table(report: dict) -> None:
                 print(f"{scene:12s} pose RPE ({recipe}, {r['budget_s']:.0f} s, {r['steps']} steps) "
                       f"{p['rpe_rot_deg_before']:.2f} -> {r['rpe_rot_deg_after']:.3f} deg, "
                       f"{p['rpe_trans_m_before']:.2f} -> {r['rpe_trans_m_after']:.3f} m")  # fmt: skip
-        if "mesh" in e:
-            m = e["mesh"]
-            print(f"{scene:12s} mesh Chamfer-L1 {m['chamfer_l1_m']:.2f} m = {m['chamfer_pct_extent']:.2f} % of "
-                  f"{m['extent_m']:.0f} m (without visibility culling {m['chamfer_pct_extent_unculled']:.2f} %)")  # fmt: skip
+        for m in e.get("mesh", []):
+            print(f"{scene:12s} mesh Chamfer-L1 ({m['budget_s']:.0f} s, {m['steps']} steps) {m['chamfer_l1_m']:.2f} m = "
+                  f"{m['chamfer_pct_extent']:.2f} % of {m['extent_m']:.0f} m (without visibility culling "
+                  f"{m['chamfer_pct_extent_unculled']:.2f} %)")  # fmt: skip
     print(f"peak RSS {report['peak_rss_bytes'] / 2**20:.0f} MiB")
 
 

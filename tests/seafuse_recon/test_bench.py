@@ -31,11 +31,23 @@ def test_summary_bounds_the_ratio_when_the_baseline_never_reaches_the_target(cap
     assert "1.80" in out  # PSNR ratio hash / vanilla at 600 s: 29.3 / 16.3 (hash-only budgets print nan)
 
 
-def test_summary_prints_every_pose_recovery_checkpoint(capsys):
+def test_summary_prints_every_pose_and_mesh_checkpoint(capsys):
     row = {"budget_s": 120.0, "steps": 275, "rpe_rot_deg_after": 0.1734, "rpe_trans_m_after": 0.2}
     pose = {"default": {"rpe_rot_deg_before": 1.38, "rpe_trans_m_before": 1.23, "rows": [row]}}
-    print_table(
-        {"scenes": {"tidal_flat": {"hash": [], "vanilla": [], "time_to_psnr_s": {}, "pose": pose}}, "peak_rss_bytes": 1}
-    )
+    mesh = [
+        {
+            "budget_s": b,
+            "steps": n,
+            "chamfer_l1_m": c,
+            "chamfer_pct_extent": c / 1.3,
+            "extent_m": 130.0,
+            "chamfer_pct_extent_unculled": 1.5,
+        }
+        for b, n, c in ((120.0, 300, 1.5), (300.0, 750, 0.91))
+    ]
+    entry = {"hash": [], "vanilla": [], "time_to_psnr_s": {}, "pose": pose, "mesh": mesh}
+    print_table({"scenes": {"tidal_flat": entry}, "peak_rss_bytes": 1})
     out = capsys.readouterr().out
     assert "pose RPE (default, 120 s, 275 steps) 1.38 -> 0.173 deg, 1.23 -> 0.200 m" in out
+    assert "mesh Chamfer-L1 (120 s, 300 steps) 1.50 m = 1.15 % of 130 m" in out
+    assert "mesh Chamfer-L1 (300 s, 750 steps) 0.91 m = 0.70 % of 130 m (without visibility culling 1.50 %)" in out
