@@ -217,20 +217,26 @@ def load_transforms(
     return train, test
 
 
+def back_project(frame: Frame) -> np.ndarray:
+    """Depth pixels (z-depth > 0) of a frame as camera-frame points [M x 3] (pixel centres), row-major."""
+    if frame.depth is None:
+        return np.zeros((0, 3))
+    v, u = np.nonzero(frame.depth > 0)
+    z = frame.depth[v, u].astype(np.float64)
+    fx, fy, cx, cy = frame.intrinsics
+    return np.stack([(u + 0.5 - cx) / fx * z, (v + 0.5 - cy) / fy * z, z], axis=1)
+
+
 def scene_box(frames: list[Frame], *, margin: float = 0.1, max_points: int = 200000) -> np.ndarray:
     """Axis-aligned box [2 x 3] around the cameras and the points their depth maps see."""
     pts = [f.c2w[:3, 3][None] for f in frames]
     for f in frames:
         if f.depth is None:
             continue
-        v, u = np.nonzero(f.depth > 0)
-        if u.size == 0:
+        cam = back_project(f)
+        if len(cam) == 0:
             continue
-        step = max(1, u.size * len(frames) // max_points)
-        u, v = u[::step], v[::step]
-        z = f.depth[v, u]
-        fx, fy, cx, cy = f.intrinsics
-        cam = np.stack([(u + 0.5 - cx) / fx * z, (v + 0.5 - cy) / fy * z, z], axis=-1)
+        cam = cam[:: max(1, len(cam) * len(frames) // max_points)]
         pts.append(cam @ f.c2w[:3, :3].T + f.c2w[:3, 3])
     allp = np.concatenate(pts)
     lo, hi = allp.min(axis=0), allp.max(axis=0)

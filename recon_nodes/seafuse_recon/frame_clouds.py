@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from seafuse_recon.data import Frame
+from seafuse_recon.data import Frame, back_project
 
 NORMAL_NEIGHBOURS = 8
 """Points in the PCA neighbourhood of a normal (LiDAR samples ~1.3 m apart on tidal_flat's ground)."""
@@ -30,16 +30,6 @@ class CameraCloud:
     """[M x 3]"""
     normals: torch.Tensor
     """[M x 3], sign arbitrary (the loss uses |n . d|)."""
-
-
-def back_project(frame: Frame) -> np.ndarray:
-    """Depth pixels (z-depth > 0) of a frame as camera-frame points [M x 3] (pixel centres)."""
-    if frame.depth is None:
-        return np.zeros((0, 3))
-    v, u = np.nonzero(frame.depth > 0)
-    z = frame.depth[v, u].astype(np.float64)
-    fx, fy, cx, cy = frame.intrinsics
-    return np.stack([(u + 0.5 - cx) / fx * z, (v + 0.5 - cy) / fy * z, z], axis=1)
 
 
 def estimate_normals(points: np.ndarray, k: int = NORMAL_NEIGHBOURS) -> np.ndarray:

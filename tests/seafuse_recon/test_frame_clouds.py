@@ -8,8 +8,8 @@ import torch
 from seafuse_bags.config import from_flat
 from seafuse_recon.cameras import relative_pose_error, se3_exp
 from seafuse_recon.config import ReconConfig
-from seafuse_recon.data import Frame
-from seafuse_recon.frame_clouds import back_project, camera_cloud, estimate_normals
+from seafuse_recon.data import Frame, back_project
+from seafuse_recon.frame_clouds import camera_cloud, estimate_normals
 from seafuse_recon.losses import chamfer_loss, plane_chamfer_loss
 
 K = np.array([20.0, 20.0, 16.0, 12.0])  # fx fy cx cy of a 32 x 24 image
