@@ -11,7 +11,9 @@ Exit codes: 0 clean run, 1 a node failed, 2 invalid suite file or usage.
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import os
+import signal
 import sys
 
 from seafuse_bags.launcher.command import (
@@ -56,6 +58,9 @@ def _processes(suite: Suite, *, dry_run: bool, log_dir: str | None) -> int:
         return 0
     from seafuse_bags.launcher.manager import Launcher
 
+    # SIGUSR1 prints the launcher's own stacks (as for the nodes): a launcher that does not end
+    # after Ctrl-C can be asked where it is stuck.
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     return Launcher(suite, log_dir=log_dir).run()
 
 

@@ -72,6 +72,16 @@ class LaunchProcess:
             self.proc.send_signal(sig)
         try:
             code = self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            # The launcher registers faulthandler on SIGUSR1: its stacks say where it hung.
+            self.proc.send_signal(signal.SIGUSR1)
+            time.sleep(2.0)
+            self.proc.kill()
+            self.proc.wait()
+            self._reader.join(timeout=5.0)
+            raise AssertionError(
+                f"launcher still running {timeout_s:g} s after {sig!r}:\n{self.output[-12000:]}"
+            ) from None
         finally:
             if self.proc.poll() is None:
                 self.proc.kill()
@@ -202,6 +212,35 @@ def test_hung_node_dumps_its_stacks_before_sigkill(tmp_path):
     assert asked < out.index("sending SIGKILL"), out
     assert re.search(r"\[hung\] .*line \d+ in stuck_in_shutdown", out), out
     assert re.search(r"hung +FAILED .*killed by SIGKILL", out), out
+
+
+def test_second_ctrl_c_during_shutdown_kills_every_node_now(tmp_path):
+    deaf = (
+        "import signal, time\n"
+        "for s in (signal.SIGINT, signal.SIGTERM): signal.signal(s, signal.SIG_IGN)\n"
+        "print('ready', flush=True); time.sleep(120)"
+    )
+    suite = write_suite(tmp_path, {"deaf": python_node(deaf)}, shutdown_timeout_s=60.0)
+    launch = LaunchProcess(str(suite))
+    launch.wait_for(r"^\[deaf\] ready")
+    launch.proc.send_signal(signal.SIGINT)
+    launch.wait_for(r"shutting down \(received SIGINT\)", 10.0)
+    second_at = time.monotonic()
+    code = launch.stop(signal.SIGINT, timeout_s=20.0)  # the budget without the second Ctrl-C: 60 s per step
+    out = launch.output
+    assert time.monotonic() - second_at < 20.0 and code == 1, out
+    assert "SIGINT again: killing all nodes now" in out, out
+    assert re.search(r"deaf +FAILED .*killed by SIGKILL", out), out
+
+
+def test_launcher_prints_its_own_stacks_on_sigusr1(tmp_path):
+    suite = write_suite(tmp_path, {"sleeper": python_node("import time; print('up', flush=True); time.sleep(60)")})
+    launch = LaunchProcess(str(suite))
+    launch.wait_for(r"^\[sleeper\] up")
+    launch.proc.send_signal(signal.SIGUSR1)
+    launch.wait_for(r'File ".*manager\.py", line \d+ in run', 10.0)
+    assert launch.proc.poll() is None  # a stack dump, not an exit
+    assert launch.stop(signal.SIGINT) == 0, launch.output
 
 
 def test_required_node_ending_shuts_the_suite_down(tmp_path):

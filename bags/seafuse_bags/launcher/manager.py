@@ -8,6 +8,7 @@ at shutdown).
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -23,6 +24,7 @@ from seafuse_bags.launcher.suite import NodeSpec, Suite
 
 CONFIG_ERROR_EXIT = 2  # SeaFuse nodes exit 2 on invalid parameters: respawning cannot help
 STACK_DUMP_WAIT_S = 1.0  # time a hung node gets to print its stacks before SIGKILL
+SHUTDOWN_MARGIN_S = 15.0  # past its own shutdown budget plus this, the launcher prints its stacks
 
 
 @dataclass
@@ -64,6 +66,11 @@ class Launcher:
         self.poll_s = poll_s
         self._stop = threading.Event()
         self._stop_reason = ""
+        # Filled by the signal handler, read by the main loop: the handler itself takes no lock and
+        # writes nothing (a handler runs between two bytecodes of the main thread, which may hold
+        # the log lock or the stop event's lock at that moment).
+        self._signals: list[int] = []
+        self._signals_seen = 0
         if log_dir:
             os.makedirs(log_dir, exist_ok=True)
         self.dds = choose_dds(suite.dds_profile, os.environ, profiles=profile_dir())
@@ -82,12 +89,19 @@ class Launcher:
         self._stop.set()
 
     def _on_signal(self, signum, _frame) -> None:
-        name = signal.Signals(signum).name
-        if self._stop.is_set():
-            self.log(f"{name} again: killing all nodes now")
-            for node in self.nodes:
-                node.proc.kill_group()
-        self.request_stop(f"received {name}")
+        self._signals.append(signum)  # list.append is atomic; everything else happens in _take_signals
+
+    def _take_signals(self) -> None:
+        """Act on the signals received since the last call: the first stops the suite, a second
+        one kills every node now."""
+        while self._signals_seen < len(self._signals):
+            name = signal.Signals(self._signals[self._signals_seen]).name
+            self._signals_seen += 1
+            if self._stop.is_set():
+                self.log(f"{name} again: killing all nodes now")
+                for node in self.nodes:
+                    node.proc.kill_group()
+            self.request_stop(f"received {name}")
 
     # -- main loop -----------------------------------------------------------------------------
     def run(self, *, install_signal_handlers: bool = True) -> int:
@@ -106,12 +120,23 @@ class Launcher:
                     self.request_stop("all nodes have ended")
                     break
                 self._stop.wait(self.poll_s)
+                self._take_signals()
             self.log(f"shutting down ({self._stop_reason})")
+            if install_signal_handlers:
+                # A launcher stuck past its own shutdown budget prints where (stderr), as a node does.
+                faulthandler.dump_traceback_later(self.shutdown_budget_s() + SHUTDOWN_MARGIN_S)
             self._shutdown()
         finally:
+            if install_signal_handlers:
+                faulthandler.cancel_dump_traceback_later()
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
         return self._summary()
+
+    def shutdown_budget_s(self) -> float:
+        """The longest an orderly shutdown can take: SIGINT, SIGTERM and SIGKILL each wait the
+        suite's timeout, plus the stack dump."""
+        return 3 * self.suite.shutdown_timeout_s + STACK_DUMP_WAIT_S
 
     def _start(self, node: NodeState) -> None:
         node.proc.start()
@@ -194,11 +219,11 @@ class Launcher:
             node.proc.send(signal.SIGUSR1)
         self._wait_all(nodes, STACK_DUMP_WAIT_S)
 
-    @staticmethod
-    def _wait_all(nodes: list[NodeState], timeout_s: float) -> None:
+    def _wait_all(self, nodes: list[NodeState], timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline and any(n.proc.running() for n in nodes):
             time.sleep(0.05)
+            self._take_signals()  # a second Ctrl-C during shutdown kills everything now
         for node in nodes:
             node.proc.poll()  # joins the log reader so the last lines are out
 
