@@ -111,3 +111,34 @@ def test_hung_teardown_is_bounded_and_reports_where_it_hung():
     assert time.monotonic() - t0 < 20.0, out  # not the 60 s of the hang
     assert proc.returncode == 1, out
     assert "Timeout (0:00:01)!" in out and "in destroy_node" in out, out
+
+
+BUSY_CALLBACK = """
+import sys, time
+from seafuse_bags.ros import node as base
+
+class BusyCallback(base.SeaFuseNode):
+    def __init__(self):
+        super().__init__("busy_callback")
+        self.create_timer(0.2, self.work)
+
+    def work(self):
+        print("busy", flush=True)
+        time.sleep(1.5)
+        print("done", flush=True)
+
+sys.exit(base.run_node(BusyCallback))
+"""
+
+
+def test_sigint_ends_the_node_between_callbacks_not_inside_one():
+    # Python's default SIGINT handler would raise KeyboardInterrupt inside work(): "done" never
+    # printed (or, inside an executor lock, a deadlocked teardown). rclpy's handler ends spin()
+    # once the callback has returned.
+    proc = start_process([sys.executable, "-c", BUSY_CALLBACK])
+    assert proc.stdout.readline().strip() == "busy"
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert "done" in out.splitlines() and "Traceback" not in out, out

@@ -23,6 +23,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from seafuse_bags.config import ConfigError
 from seafuse_bags.launcher.command import import_node_class
 from seafuse_bags.launcher.suite import SuiteError
+from seafuse_bags.ros.node import GracefulSigint
 
 
 def run_classes(classes: list[type], *, ros_args: list[str], threads: int = 0) -> int:
@@ -32,6 +33,7 @@ def run_classes(classes: list[type], *, ros_args: list[str], threads: int = 0) -
     `-p node:name:=value`) so each applies only to its node. threads: executor threads
     (0 = one per node, at least 2). Returns 0 on a clean shutdown, 2 on invalid parameters.
     """
+    GracefulSigint.install()  # as in run_node: spin() ends between callbacks, not inside one
     rclpy.init(args=["seafuse_multi_node", "--ros-args", *ros_args])
     nodes = []
     code = 0

@@ -209,6 +209,32 @@ def _ack_type():
     return ProcessedAck
 
 
+class GracefulSigint:
+    """The Python-level SIGINT handler of a SeaFuse node process, installed before rclpy.init().
+
+    rclpy's own handler (installed by init, chaining to this one) shuts the context down on SIGINT,
+    so spin() ends at its next wait with ExternalShutdownException, between two callbacks. Python's
+    default handler would in addition raise KeyboardInterrupt wherever the main thread is: inside a
+    callback, or between taking and releasing one of the executor's locks, which then deadlocks the
+    teardown. So the first SIGINT raises nothing; a second one (someone insists) raises
+    KeyboardInterrupt as usual.
+    """
+
+    def __init__(self) -> None:
+        self.received = 0
+
+    def __call__(self, _signum, _frame) -> None:
+        self.received += 1
+        if self.received > 1:
+            raise KeyboardInterrupt
+
+    @classmethod
+    def install(cls) -> GracefulSigint:
+        handler = cls()
+        signal.signal(signal.SIGINT, handler)
+        return handler
+
+
 def run_node(node_cls, args=None, *, threads: int = 1) -> int:
     """Jazzy-style main: rclpy.init(), spin, clean shutdown on SIGINT/SIGTERM.
 
@@ -219,11 +245,15 @@ def run_node(node_cls, args=None, *, threads: int = 1) -> int:
     # A node that hangs (e.g. ignores SIGINT/SIGTERM at shutdown) can be asked where it is:
     # SIGUSR1 prints every thread's Python stack to stderr. The launcher does so before SIGKILL.
     faulthandler.register(signal.SIGUSR1, all_threads=True)
+    sigint = GracefulSigint.install()  # before init: rclpy's handler chains to the one it finds
     try:
         rclpy.init(args=args)
     except RCLError as exc:
         print(f"[{label}] cannot initialise ROS: {exc}", file=sys.stderr)
         return 1
+    if sigint.received:  # came before rclpy's handler was there to shut the context down
+        rclpy.try_shutdown()
+        return 0
     node = None
     code = 0
     try:
