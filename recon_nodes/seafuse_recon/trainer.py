@@ -173,8 +173,9 @@ class Trainer:
             surf = (rays.origins + out.depth.detach()[:, None] * rays.directions)[:256]
             losses["eikonal"] = cfg.loss.eikonal_weight * eikonal_loss(self.model.field, surf, self.generator)
         # The Chamfer term involves the poses only (measured clouds, no field): without refinement it is moot.
-        if cfg.pose.refine and cfg.loss.chamfer_weight > 0 and len(self._cloud_order()) >= 2:
-            losses["chamfer"] = cfg.loss.chamfer_weight * self._chamfer_term(extent)
+        cloud_order = self._cloud_order() if cfg.pose.refine and cfg.loss.chamfer_weight > 0 else []
+        if len(cloud_order) >= 2:
+            losses["chamfer"] = cfg.loss.chamfer_weight * self._chamfer_term(cloud_order, extent)
         total = sum(losses.values())
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
@@ -250,18 +251,18 @@ class Trainer:
         slots = [s for s in self.frames if self._cloud(s) is not None]
         return sorted(slots, key=lambda s: (self.frames[s].stamp_ns, s))
 
-    def _chamfer_term(self, extent: float) -> torch.Tensor:
+    def _chamfer_term(self, order: list[int], extent: float) -> torch.Tensor:
         """Paper 004 eq. 11: consecutive frames' measured clouds, moved by their current (refined)
-        poses, should describe the same surface; point-to-plane (see losses.plane_chamfer_loss)."""
-        order = self._cloud_order()
+        poses, should describe the same surface; point-to-plane (see losses.plane_chamfer_loss).
+        order: `_cloud_order()` of this step."""
         firsts = torch.randint(len(order) - 1, (self.config.loss.chamfer_pairs,), generator=self.generator)
         terms = []
         for i in firsts.tolist():
-            slots = torch.tensor(order[i : i + 2])
-            base = torch.tensor(np.stack([self.frames[s].c2w for s in order[i : i + 2]]), dtype=torch.float32)
-            c2w = self.refined_c2w(slots, base)
+            pair = order[i : i + 2]
+            base = torch.tensor(np.stack([self.frames[s].c2w for s in pair]), dtype=torch.float32)
+            c2w = self.refined_c2w(torch.tensor(pair), base)
             world = []
-            for k, slot in enumerate(order[i : i + 2]):
+            for k, slot in enumerate(pair):
                 cloud = self._clouds[slot]
                 rot, trans = c2w[k, :3, :3], c2w[k, :3, 3]
                 world.append((cloud.points @ rot.T + trans, cloud.normals @ rot.detach().T))

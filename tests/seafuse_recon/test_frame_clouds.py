@@ -85,7 +85,7 @@ def test_chamfer_term_pulls_a_tilted_frame_back_onto_its_neighbour():
     optimiser = torch.optim.Adam([trainer.pose_xi], lr=2e-3)
     for _ in range(80):
         optimiser.zero_grad()
-        trainer._chamfer_term(extent=20.0).backward()
+        trainer._chamfer_term(trainer._cloud_order(), extent=20.0).backward()
         optimiser.step()
     after = relative_pose_error(np.stack([trainer.frame_pose(s) for s in (0, 1)]), np.stack(gt))[0]
     assert before == pytest.approx(2.0, abs=1e-6)
