@@ -90,6 +90,12 @@ class LaunchProcess:
         return code
 
 
+# The first lines of a program that stands in for a node deaf to the launcher's SIGINT and SIGTERM.
+IGNORE_STOP_SIGNALS = (
+    "import signal, time\nfor s in (signal.SIGINT, signal.SIGTERM): signal.signal(s, signal.SIG_IGN)\n"
+)
+
+
 def process_gone(pid: int) -> bool:
     return not Path(f"/proc/{pid}").exists()
 
@@ -196,8 +202,7 @@ def test_hung_node_dumps_its_stacks_before_sigkill(tmp_path):
     # Ignores SIGINT and SIGTERM like a node stuck in native code; registers the same SIGUSR1
     # stack dump as seafuse_bags.ros.node.run_node.
     hung = (
-        "import faulthandler, signal, time\n"
-        "for s in (signal.SIGINT, signal.SIGTERM): signal.signal(s, signal.SIG_IGN)\n"
+        IGNORE_STOP_SIGNALS + "import faulthandler\n"
         "faulthandler.register(signal.SIGUSR1, all_threads=True)\n"
         "def stuck_in_shutdown():\n    time.sleep(60)\n"
         "print('ready', flush=True); stuck_in_shutdown()"
@@ -215,11 +220,7 @@ def test_hung_node_dumps_its_stacks_before_sigkill(tmp_path):
 
 
 def test_second_ctrl_c_during_shutdown_kills_every_node_now(tmp_path):
-    deaf = (
-        "import signal, time\n"
-        "for s in (signal.SIGINT, signal.SIGTERM): signal.signal(s, signal.SIG_IGN)\n"
-        "print('ready', flush=True); time.sleep(120)"
-    )
+    deaf = IGNORE_STOP_SIGNALS + "print('ready', flush=True); time.sleep(120)"
     suite = write_suite(tmp_path, {"deaf": python_node(deaf)}, shutdown_timeout_s=60.0)
     launch = LaunchProcess(str(suite))
     launch.wait_for(r"^\[deaf\] ready")
