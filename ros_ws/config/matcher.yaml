@@ -9,14 +9,19 @@ cross_modal_matcher:
     matching.checkpoint: ""         # empty = shipped seafuse_fusion/matcher/checkpoints/matcher.pt
     matching.max_side: 256          # images resized so the longer side is this (px, multiple of 16)
     matching.max_keypoints: 768
-    matching.rotations: [0]         # rigid mount: rotation known from the extrinsic guess; [0, 90, 180, 270] if unknown
+    matching.rotations: [0.0]       # rigid mount: rotation known from the extrinsic guess; [345.0, 0.0, 15.0] for +-20 deg of mount error (3x time)
     matching.rotation_candidates: 0   # 0 = run matcher + fit on every rotation (a raw-descriptor pre-selection of N is cheaper but less reliable)
+    matching.sources: [attention, descriptor]   # match sources fitted per rotation
+    matching.models: [similarity]   # motion models fitted per source: homography and/or similarity
     matching.match_threshold: 0.0   # minimum dual-softmax probability of a mutual-nearest match
     matching.semantic: trained      # trained | none | plain_cnn (ablation)
     matching.threads: 1             # 1 beats 2 on a shared CPU (OpenMP barrier stalls)
-    matching.homography.threshold_px: 4.0
-    matching.homography.min_matches: 12
-    matching.homography.min_inliers: 10
+    matching.homography.threshold_px: 4.0             # px of image 1 at the processing size (max_side)
+    matching.homography.similarity_threshold_px: 8.0  # one keypoint cell
+    matching.homography.min_matches: 4
+    matching.homography.min_inliers: 4
+    matching.verify.enabled: true   # the dense CFOG score picks the fit (false: most inliers wins)
+    matching.verify.side: 128       # px, longer side of image 0 for the score
     pairing.tolerance_s: 0.05       # camera/ambient stamps further apart do not pair
     pairing.stale_s: 1.0            # unpaired images older than this are dropped and counted
     pairing.queue: 8

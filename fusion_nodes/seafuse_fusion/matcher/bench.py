@@ -28,10 +28,21 @@ from .train import SRIF_ROOT
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 
+def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> MatchingConfig:
+    """The unverified paper-000 pipeline: attention matches, MAGSAC homography, most inliers wins."""
+    homography = dataclasses.replace(base.homography, min_matches=12, min_inliers=10)
+    verify = dataclasses.replace(base.verify, enabled=False)
+    return dataclasses.replace(base, rotations=rotations, sources=("attention",), models=("homography",),
+                               homography=homography, verify=verify)  # fmt: skip
+
+
 def _methods(net, base: MatchingConfig) -> dict:
     return {
-        "ours (trained semantic)": CrossModalPipeline(base, net=net),
-        "ours, 0 deg only (node)": CrossModalPipeline(dataclasses.replace(base, rotations=(0,)), net=net),
+        "ours (24 rot., verified)": CrossModalPipeline(base, net=net),
+        "ours, 0 deg only (node)": CrossModalPipeline(dataclasses.replace(base, rotations=(0.0,)), net=net),
+        "ours, -15/0/15 deg": CrossModalPipeline(dataclasses.replace(base, rotations=(345.0, 0.0, 15.0)), net=net),
+        "unverified paper pipe, 4 rot": CrossModalPipeline(paper_pipeline(base, (0.0, 90.0, 180.0, 270.0)), net=net),
+        "unverified paper pipe, 0 deg": CrossModalPipeline(paper_pipeline(base, (0.0,)), net=net),
         "ablation: no semantic": CrossModalPipeline(dataclasses.replace(base, semantic="none"), net=net),
         "ablation: plain CNN": CrossModalPipeline(dataclasses.replace(base, semantic="plain_cnn"), net=net),
         "SIFT+MAGSAC": ClassicalMatcher("sift"),
@@ -42,17 +53,18 @@ def _methods(net, base: MatchingConfig) -> dict:
 def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
     rows = []
     variants = [
-        ("ours, 4 rotations, 1 thread", base),
-        ("ours, 4 rotations, 2 threads", dataclasses.replace(base, threads=2)),
-        ("ours, 1 rotation, 1 thread", dataclasses.replace(base, rotations=(0,))),
-        ("ours, 4 rot. preselect 2, 1 thr", dataclasses.replace(base, rotation_candidates=2)),
+        ("ours, 24 rotations, 1 thread", base),
+        ("ours, 1 rotation, 2 threads", dataclasses.replace(base, rotations=(0.0,), threads=2)),
+        ("ours, -15/0/15 deg, 1 thread", dataclasses.replace(base, rotations=(345.0, 0.0, 15.0))),
+        ("ours, 1 rotation, 1 thread", dataclasses.replace(base, rotations=(0.0,))),
+        ("unverified paper pipe, 0 deg", paper_pipeline(base, (0.0,))),
     ]
     for side in (256, 512, 1024):
         im0 = cv2.resize(sample.image0, (side, side), interpolation=cv2.INTER_LINEAR)
         im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
         for name, cfg in [
             *variants,
-            ("ours native res, 1 rot, 1 thr", dataclasses.replace(base, max_side=min(side, 512), rotations=(0,))),
+            ("ours native res, 1 rot, 1 thr", dataclasses.replace(base, max_side=min(side, 512), rotations=(0.0,))),
         ]:
             pipe = CrossModalPipeline(cfg, net=net)
             pipe.match(im0, im1)  # warm-up

@@ -20,10 +20,11 @@ from seafuse_bags.paths import cli_output_path
 def _pipeline(args):
     from .pipeline import CrossModalPipeline, MatchingConfig
 
-    rotations = tuple(int(r) for r in args.rotations.split(",")) if args.rotations else MatchingConfig.rotations
+    rotations = tuple(float(r) for r in args.rotations.split(",")) if args.rotations else MatchingConfig.rotations
     cfg = MatchingConfig(
         checkpoint=args.checkpoint or "", max_side=args.max_side, rotations=rotations, semantic=args.semantic
     )
+    cfg.verify.enabled = not args.no_verify
     return CrossModalPipeline(cfg)
 
 
@@ -32,7 +33,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--checkpoint", default="", help="checkpoint (default: the shipped one)")
     p.add_argument("--max-side", type=int, default=MatchingConfig.max_side, help="resize longer side to this")
-    p.add_argument("--rotations", default="", help="rotations of image 2 to try, e.g. 0,90,180,270")
+    p.add_argument("--rotations", default="", help="rotations of image 2 to try, deg (default: every 15 deg)")
+    p.add_argument("--no-verify", action="store_true", help="most inliers wins instead of the dense score")
     p.add_argument("--semantic", default="trained", choices=["trained", "none", "plain_cnn"], help="ablation")
 
 

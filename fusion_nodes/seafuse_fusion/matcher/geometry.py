@@ -119,12 +119,51 @@ def estimate_homography(
         H, mask = None, None
     if H is None or mask is None:
         return HomographyResult(eye, FitStatus.DEGENERATE, np.zeros(n, bool))
-    inliers = mask.reshape(-1).astype(bool)
-    H = H / H[2, 2]
+    return _checked(H / H[2, 2], mask.reshape(-1).astype(bool), kpts0, kpts1, size0, min_inliers)
+
+
+def estimate_similarity(
+    kpts0: np.ndarray,
+    kpts1: np.ndarray,
+    *,
+    size0: tuple[int, int],
+    threshold_px: float = 3.0,
+    min_matches: int = 8,
+    min_inliers: int = 8,
+    confidence: float = 0.999,
+    max_iters: int = 2000,
+    seed: int = 0,
+) -> HomographyResult:
+    """Fit p1 ~ s R p0 + t (4 DOF) with RANSAC on matches [N x 2] / [N x 2]; never raises on bad data.
+
+    A 2-point minimal sample instead of the homography's 4: at the 10-20 % inlier ratios of
+    cross-modal matches the right model is drawn about 100x more often. Returned as a 3x3 homography.
+    """
+    kpts0 = np.asarray(kpts0, np.float64).reshape(-1, 2)
+    kpts1 = np.asarray(kpts1, np.float64).reshape(-1, 2)
+    n = len(kpts0)
+    eye = np.eye(3)
+    if n < max(min_matches, 2):
+        return HomographyResult(eye, FitStatus.TOO_FEW_MATCHES, np.zeros(n, bool))
+    cv2.setRNGSeed(seed)
+    try:
+        M, mask = cv2.estimateAffinePartial2D(
+            kpts0, kpts1, method=cv2.RANSAC, ransacReprojThreshold=float(threshold_px),
+            maxIters=int(max_iters), confidence=float(confidence), refineIters=10,
+        )  # fmt: skip
+    except cv2.error:
+        M, mask = None, None
+    if M is None or mask is None:
+        return HomographyResult(eye, FitStatus.DEGENERATE, np.zeros(n, bool))
+    return _checked(np.vstack([M, [0.0, 0.0, 1.0]]), mask.reshape(-1).astype(bool), kpts0, kpts1, size0, min_inliers)
+
+
+def _checked(H, inliers, kpts0, kpts1, size0, min_inliers) -> HomographyResult:
+    """Status of a fitted model: enough inliers, not degenerate; RMS transfer error of the inliers."""
     if inliers.sum() < min_inliers:
-        return HomographyResult(eye, FitStatus.TOO_FEW_MATCHES, inliers)
+        return HomographyResult(np.eye(3), FitStatus.TOO_FEW_MATCHES, inliers)
     if is_degenerate(H, size0):
-        return HomographyResult(eye, FitStatus.DEGENERATE, inliers)
+        return HomographyResult(np.eye(3), FitStatus.DEGENERATE, inliers)
     err = np.linalg.norm(warp_points(H, kpts0[inliers]) - kpts1[inliers], axis=1)
     return HomographyResult(H, FitStatus.OK, inliers, float(np.sqrt(np.mean(err**2))))
 

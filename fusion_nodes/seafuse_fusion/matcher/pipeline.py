@@ -1,9 +1,11 @@
 """Inference: two images in, matches + robust homography out (`CrossModalPipeline.match`).
 
 Handles any image sizes (resized so the longer side is `max_side`, coordinates mapped back to the
-input pixels), in-plane rotations up to 180 deg by testing image 1 at 0/90/180/270 deg and keeping
-the fit with the most inliers (the network itself is trained for +-45 deg), and the semantic
-backbone ablation of paper 000 Table 4.
+input pixels), in-plane rotations up to 180 deg by testing image 1 under a list of rotations (the
+network itself is trained for +-45 deg and is accurate within about +-10 deg), and the semantic
+backbone ablation of paper 000 Table 4. Every rotation gives hypotheses from two match sources
+(the attention matcher, mutual nearest neighbours of the raw local descriptors) and two motion
+models (homography by MAGSAC, similarity by RANSAC); the dense verifier (verify.py) picks one.
 """
 
 from __future__ import annotations
@@ -21,22 +23,27 @@ import torch
 from seafuse_bags.config import require
 
 from .data import normalize, to_gray
-from .geometry import FitStatus, HomographyResult, estimate_homography
+from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
 from .model import MatcherNet, ModelConfig, SemanticNet, keypoint_set
+from .verify import DenseVerifier, VerifyConfig
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "matcher.pt"
 
 
 @dataclass
 class HomographyConfig:
-    """Robust homography fit (cv2.USAC_MAGSAC)."""
+    """Robust fits: homography (cv2.USAC_MAGSAC) and similarity (RANSAC)."""
 
     threshold_px: float = 4.0
-    """MAGSAC inlier threshold in pixels of image 1 (as received)."""
-    min_matches: int = 12
+    """MAGSAC inlier threshold of the homography, pixels of image 1 at the processing size (`max_side`)."""
+    similarity_threshold_px: float = 8.0
+    """RANSAC inlier threshold of the similarity, pixels of image 1 at the processing size: one
+    keypoint cell (the cell-centre keypoints are off by up to half a cell in each image)."""
+    min_matches: int = 4
     """Fewer matches than this -> status TOO_FEW_MATCHES."""
-    min_inliers: int = 10
-    """Fewer inliers than this -> status TOO_FEW_MATCHES."""
+    min_inliers: int = 4
+    """Fewer inliers than this -> status TOO_FEW_MATCHES (the dense verification, not the inlier
+    count, decides between fits: right fits with 4-9 inliers exist on real pairs)."""
     confidence: float = 0.999
     """RANSAC confidence."""
     max_iters: int = 2000
@@ -44,6 +51,7 @@ class HomographyConfig:
 
     def validate(self) -> None:
         require(self.threshold_px > 0, "homography.threshold_px must be > 0")
+        require(self.similarity_threshold_px > 0, "homography.similarity_threshold_px must be > 0")
         require(self.min_matches >= 4, "homography.min_matches must be >= 4")
         require(self.min_inliers >= 4, "homography.min_inliers must be >= 4")
         require(0 < self.confidence < 1, "homography.confidence must be in (0, 1)")
@@ -60,8 +68,9 @@ class MatchingConfig:
     """Images are resized so that their longer side is this many pixels (multiple of 16)."""
     max_keypoints: int = 768
     """Keypoints kept per image (highest reliability scores)."""
-    rotations: tuple[int, ...] = (0, 90, 180, 270)
-    """In-plane rotations of image 1 tried, degrees (multiples of 90); the best fit wins."""
+    rotations: tuple[float, ...] = tuple(range(0, 360, 15))
+    """In-plane rotations of image 1 tried, degrees (any angle; multiples of 90 are exact pixel
+    rotations, others rotate onto a larger canvas); the best verified fit wins."""
     rotation_candidates: int = 0
     """The attention matcher and fit run only on this many rotations, those with the most mutual
     nearest neighbours of the raw local descriptors (cheap pre-selection); 0 = all rotations."""
@@ -73,17 +82,28 @@ class MatchingConfig:
     """torch intra-op threads (1 is much faster than 2 when other jobs share the cores: OpenMP barriers)."""
     seed: int = 0
     """Seed of the robust estimator (and of the plain-CNN ablation weights)."""
+    sources: tuple[str, ...] = ("attention", "descriptor")
+    """Match sources fitted per rotation: the attention matcher (paper 000) and/or mutual nearest
+    neighbours of the raw local descriptors (no positional input, so no position prior)."""
+    models: tuple[str, ...] = ("similarity",)
+    """Motion models fitted per source: homography (MAGSAC, 4-point) and/or similarity (RANSAC,
+    2-point: far more likely to draw the right model at low inlier ratios)."""
     homography: HomographyConfig = field(default_factory=HomographyConfig)
+    verify: VerifyConfig = field(default_factory=VerifyConfig)
 
     def validate(self) -> None:
         require(self.max_side >= 64 and self.max_side % 16 == 0, "max_side must be >= 64 and a multiple of 16")
         require(self.max_keypoints >= 8, "max_keypoints must be >= 8")
         require(len(self.rotations) >= 1, "rotations must not be empty")
-        require(all(r % 90 == 0 for r in self.rotations), "rotations must be multiples of 90")
+        require(all(-360 < r < 360 for r in self.rotations), "rotations must be in (-360, 360) deg")
         require(self.rotation_candidates >= 0, "rotation_candidates must be >= 0")
         require(0 <= self.match_threshold < 1, "match_threshold must be in [0, 1)")
         require(self.semantic in ("trained", "none", "plain_cnn"), "semantic must be trained, none or plain_cnn")
         require(self.threads >= 1, "threads must be >= 1")
+        require(set(self.sources) <= {"attention", "descriptor"} and self.sources, "sources: attention/descriptor")
+        require(set(self.models) <= {"homography", "similarity"} and self.models, "models: homography/similarity")
+        self.homography.validate()
+        self.verify.validate()
 
 
 @dataclass
@@ -97,8 +117,10 @@ class MatchResult:
     scores: np.ndarray
     """[N] assignment probabilities in [0, 1]."""
     homography: HomographyResult
-    rotation_deg: int = 0
+    rotation_deg: float = 0.0
     """Rotation of image 1 under which the best fit was found."""
+    verify_score: float = float("nan")
+    """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off)."""
     ms: float = 0.0
     """Wall time of `match`, milliseconds."""
 
@@ -113,6 +135,24 @@ def rot90_matrix(k: int, width: int, height: int) -> np.ndarray:
     if k == 2:
         return np.array([[-1, 0, width - 1], [0, -1, height - 1], [0, 0, 1.0]])
     return np.array([[0, 1, 0], [-1, 0, height - 1], [0, 0, 1.0]])
+
+
+def rotate_canvas(gray: np.ndarray, deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rotate [h x w] counter-clockwise by deg -> (rotated image, [3 x 3] rotated px -> input px).
+
+    Multiples of 90 deg are exact pixel rotations (np.rot90); other angles rotate about the centre
+    onto the smallest canvas (sides rounded up to multiples of 16) that holds the whole image.
+    """
+    if float(deg) % 90 == 0:
+        k = round(deg / 90) % 4
+        return np.ascontiguousarray(np.rot90(gray, k)), rot90_matrix(k, gray.shape[1], gray.shape[0])
+    h, w = gray.shape
+    fwd = cv2.getRotationMatrix2D((w / 2 - 0.5, h / 2 - 0.5), float(deg), 1.0)
+    c, s = abs(fwd[0, 0]), abs(fwd[0, 1])
+    nw, nh = (int(np.ceil(v / 16) * 16) for v in (w * c + h * s, w * s + h * c))
+    fwd[:, 2] += [nw / 2 - w / 2, nh / 2 - h / 2]
+    rotated = cv2.warpAffine(gray, fwd, (nw, nh), flags=cv2.INTER_LINEAR, borderValue=0)
+    return rotated, np.linalg.inv(np.vstack([fwd, [0.0, 0.0, 1.0]]))
 
 
 def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
@@ -187,17 +227,41 @@ class CrossModalPipeline:
         keep = (best0[best1] == idx0) & (prob[idx0, best1] > self.config.match_threshold)
         return idx0[keep].numpy(), best1[keep].numpy(), prob[idx0, best1][keep].numpy()
 
-    def _rotated_keypoints(self, k0, g1: np.ndarray) -> list[tuple[int, dict]]:
-        """Keypoints of image 1 under each tried rotation, best `rotation_candidates` first."""
-        rotated = [
-            (deg, self._keypoints(np.ascontiguousarray(np.rot90(g1, (deg // 90) % 4)))) for deg in self.config.rotations
-        ]
+    def _rotated_keypoints(self, k0, g1: np.ndarray) -> list[tuple[float, dict, np.ndarray]]:
+        """(deg, keypoints, rotated px -> resized px) of image 1 per rotation, best `rotation_candidates`."""
+        rotated = []
+        for deg in self.config.rotations:
+            image, back = rotate_canvas(g1, deg)
+            rotated.append((float(deg), self._keypoints(image), back))
         keep = self.config.rotation_candidates
         if keep <= 0 or keep >= len(rotated):
             return rotated
-        votes = [_mutual_nn(k0["desc"][0], k1["desc"][0]) for _, k1 in rotated]
+        votes = [len(_mutual_nn(k0["desc"][0], k1["desc"][0])[0]) for _, k1, _ in rotated]
         order = np.argsort(votes)[::-1][:keep]
         return [rotated[i] for i in order]
+
+    def _sources(self, k0, k1) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """(idx0 [N], idx1 [N], confidence [N]) per configured match source."""
+        out = []
+        if "attention" in self.config.sources:
+            out.append(self._assign(k0, k1))
+        if "descriptor" in self.config.sources:
+            i0, i1, cos = _mutual_nn(k0["desc"][0], k1["desc"][0])
+            out.append((i0, i1, np.clip(cos, 0, 1)))
+        return out
+
+    def _fits(self, p0: np.ndarray, p1: np.ndarray, size0: tuple[int, int], scale1: float) -> list[HomographyResult]:
+        """One robust fit per configured motion model, matches [N x 2] in input pixels; scale1 =
+        processing / input size of image 1 (the thresholds are set at the processing size)."""
+        cfg = self.config.homography
+        kwargs = {"size0": size0, "seed": self.config.seed, "min_matches": cfg.min_matches,
+                  "min_inliers": cfg.min_inliers, "confidence": cfg.confidence, "max_iters": cfg.max_iters}  # fmt: skip
+        fits = []
+        if "homography" in self.config.models:
+            fits.append(estimate_homography(p0, p1, threshold_px=cfg.threshold_px / scale1, **kwargs))
+        if "similarity" in self.config.models:
+            fits.append(estimate_similarity(p0, p1, threshold_px=cfg.similarity_threshold_px / scale1, **kwargs))
+        return fits
 
     def match(self, image0: np.ndarray, image1: np.ndarray) -> MatchResult:
         """Match image 0 (camera / optical) to image 1 (LiDAR ambient / other modality)."""
@@ -208,34 +272,39 @@ class CrossModalPipeline:
         k0 = self._keypoints(g0)
         p0 = (k0["xy_px"][0].numpy() + 0.5) / [sx0, sy0] - 0.5  # resized -> input pixels of image 0
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
+        verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
         best: MatchResult | None = None
-        for deg, k1 in self._rotated_keypoints(k0, g1):
-            k = (deg // 90) % 4
-            i0, i1, prob = self._assign(k0, k1)
-            back = rot90_matrix(k, g1.shape[1], g1.shape[0])  # rotated -> resized image 1
-            q = k1["xy_px"][0].numpy()[i1] @ back[:2, :2].T + back[:2, 2]
-            p1 = (q + 0.5) / [sx1, sy1] - 0.5
-            fit = estimate_homography(p0[i0], p1, size0=size0, seed=self.config.seed, **vars(self.config.homography))
-            result = MatchResult(
-                p0[i0].astype(np.float32), p1.astype(np.float32), prob.astype(np.float32), fit, int(deg)
-            )
-            if best is None or _better(result, best):
-                best = result
+        for deg, k1, back in self._rotated_keypoints(k0, g1):
+            q = k1["xy_px"][0].numpy() @ back[:2, :2].T + back[:2, 2]  # rotated -> resized image 1
+            p1_all = (q + 0.5) / [sx1, sy1] - 0.5
+            for i0, i1, conf in self._sources(k0, k1):
+                for fit in self._fits(p0[i0], p1_all[i1], size0, max(sx1, sy1)):
+                    result = MatchResult(
+                        p0[i0].astype(np.float32), p1_all[i1].astype(np.float32), conf.astype(np.float32), fit, deg
+                    )
+                    if verifier is not None and fit.status == FitStatus.OK:
+                        result.verify_score = verifier.score(fit.H)
+                    if best is None or _better(result, best):
+                        best = result
         best.ms = (time.perf_counter() - start) * 1e3
         return best
 
 
 @torch.inference_mode()
-def _mutual_nn(d0: torch.Tensor, d1: torch.Tensor) -> int:
-    """Number of mutual nearest neighbours between descriptor sets [N x D] and [M x D]."""
+def _mutual_nn(d0: torch.Tensor, d1: torch.Tensor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mutual nearest neighbours of descriptor sets [N x D] / [M x D] -> (idx0, idx1, cosine)."""
     sim = d0 @ d1.T
     nn01, nn10 = sim.argmax(1), sim.argmax(0)
-    return int((nn10[nn01] == torch.arange(len(d0))).sum())
+    idx0 = torch.arange(len(d0))
+    keep = nn10[nn01] == idx0
+    return idx0[keep].numpy(), nn01[keep].numpy(), sim[idx0, nn01][keep].numpy()
 
 
 def _better(a: MatchResult, b: MatchResult) -> bool:
-    """An OK fit beats any other status; then more inliers wins."""
+    """An OK fit beats any other status; then the higher dense score (when verified), then more inliers."""
     a_ok, b_ok = a.homography.status == FitStatus.OK, b.homography.status == FitStatus.OK
     if a_ok != b_ok:
         return a_ok
+    if a_ok and np.isfinite(a.verify_score) and np.isfinite(b.verify_score) and a.verify_score != b.verify_score:
+        return a.verify_score > b.verify_score
     return a.homography.num_inliers > b.homography.num_inliers

@@ -4,6 +4,7 @@ import pytest
 from seafuse_fusion.matcher.geometry import (
     FitStatus,
     estimate_homography,
+    estimate_similarity,
     is_degenerate,
     pck,
     to_homography,
@@ -67,3 +68,19 @@ def test_status_too_few_and_degenerate():
     p0 = rng.uniform(0, 100, (50, 2))
     collapsed = estimate_homography(p0, np.tile([[5.0, 5.0]], (50, 1)), size0=(100, 100))
     assert collapsed.status != FitStatus.OK
+
+
+def test_estimate_similarity_recovers_transform_with_80_percent_outliers():
+    rng = np.random.default_rng(3)
+    a, s = np.radians(-74.0), 1.2
+    S = np.array([[s * np.cos(a), -s * np.sin(a), 47.0], [s * np.sin(a), s * np.cos(a), 350.0], [0, 0, 1]])
+    p0 = rng.uniform(0, 256, (150, 2))
+    p1 = warp_points(S, p0) + rng.normal(0, 0.5, (150, 2))
+    p1[:120] = rng.uniform(0, 512, (120, 2))  # 80 % outliers: a 4-point homography sample is clean 0.16 % of the time
+    fit = estimate_similarity(p0, p1, size0=(256, 256), threshold_px=3.0)
+    assert fit.status == FitStatus.OK
+    assert fit.inliers[120:].mean() > 0.9 and fit.inliers[:120].mean() < 0.05
+    assert pck(fit.H, S, size0=(256, 256), size1=(512, 512))["pck1"] == 100.0
+    np.testing.assert_array_equal(estimate_similarity(p0, p1, size0=(256, 256), threshold_px=3.0).H, fit.H)
+    few = estimate_similarity(p0[:1], p1[:1], size0=(256, 256))
+    assert few.status == FitStatus.TOO_FEW_MATCHES
