@@ -40,4 +40,6 @@ class ClassicalMatcher:
             p1 = np.array([kp1[m.trainIdx].pt for m in good]).reshape(-1, 2)
         fit = estimate_homography(p0, p1, size0=(g0.shape[1], g0.shape[0]), threshold_px=self.threshold_px)
         ms = (time.perf_counter() - start) * 1e3
-        return MatchResult(p0.astype(np.float32), p1.astype(np.float32), np.ones(len(p0), np.float32), fit, 0, ms)
+        return MatchResult(
+            p0.astype(np.float32), p1.astype(np.float32), np.ones(len(p0), np.float32), fit, rotation_deg=0.0, ms=ms
+        )

@@ -119,10 +119,10 @@ class MatchResult:
     homography: HomographyResult
     rotation_deg: float = 0.0
     """Rotation of image 1 under which the best fit was found."""
-    verify_score: float = float("nan")
-    """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off)."""
     ms: float = 0.0
     """Wall time of `match`, milliseconds."""
+    verify_score: float = float("nan")
+    """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off)."""
 
 
 def rot90_matrix(k: int, width: int, height: int) -> np.ndarray:
@@ -280,8 +280,9 @@ class CrossModalPipeline:
             for i0, i1, conf in self._sources(k0, k1):
                 for fit in self._fits(p0[i0], p1_all[i1], size0, max(sx1, sy1)):
                     result = MatchResult(
-                        p0[i0].astype(np.float32), p1_all[i1].astype(np.float32), conf.astype(np.float32), fit, deg
-                    )
+                        p0[i0].astype(np.float32), p1_all[i1].astype(np.float32), conf.astype(np.float32), fit,
+                        rotation_deg=deg,
+                    )  # fmt: skip
                     if verifier is not None and fit.status == FitStatus.OK:
                         result.verify_score = verifier.score(fit.H)
                     if best is None or _better(result, best):
