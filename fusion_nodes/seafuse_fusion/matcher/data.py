@@ -156,6 +156,7 @@ def make_training_pair(
     max_rot_deg: float = 45.0,
     scale_range: tuple[float, float] = (0.6, 1.6),
     same_modality_prob: float = 0.25,
+    max_shift: float = 0.15,
 ) -> TrainPair:
     """Random crops of a registered pair with exact GT: crop0 = H0(image0), crop1 = H1(image1),
     H1 = H_rel H0 A^-1 so that crop0 -> crop1 is the random relative homography H_rel.
@@ -179,7 +180,7 @@ def make_training_pair(
         rng, (size, size), max_rot_deg=180.0, scale_range=(0.8, 1.5), perspective=0.0, max_shift=0.0
     )
     H0 = spin @ centre @ base @ shift
-    H_rel = random_homography(rng, (size, size), max_rot_deg=max_rot_deg, scale_range=scale_range)
+    H_rel = random_homography(rng, (size, size), max_rot_deg=max_rot_deg, scale_range=scale_range, max_shift=max_shift)
     H1 = H_rel @ H0 @ np.linalg.inv(A)
     c0, v0 = warp_crop(g0, H0, size)
     c1, v1 = warp_crop(g1, H1, size)

@@ -47,6 +47,9 @@ class TrainConfig:
     """Seed of numpy and torch."""
     max_rot_deg: float = 45.0
     """Max relative in-plane rotation of a crop pair (larger ones are handled by test-time rotations)."""
+    max_shift: float = 0.15
+    """Max relative shift of a crop pair per axis, fraction of the crop side: larger shifts leave the
+    matcher's positional embeddings less of a "same place" prior to learn (docs/matcher.md)."""
     threads: int = 2
     """torch threads."""
     pairs: tuple[int, ...] = tuple(range(1, 41))
@@ -64,6 +67,7 @@ class TrainConfig:
         require(self.steps >= 1, "steps must be >= 1")
         require(self.batch >= 1, "batch must be >= 1")
         require(self.crop >= 64 and self.crop % 16 == 0, "crop must be >= 64 and a multiple of 16")
+        require(0 <= self.max_shift < 0.5, "max_shift must be in [0, 0.5)")
         require(not set(self.pairs) & set(range(41, 61)), "pairs 41-60 are the test split: do not train on them")
 
 
@@ -161,7 +165,13 @@ def train(cfg: TrainConfig, *, samples: list[PairSample], out: Path | None = Non
     history.append({"samples": len(samples)})
     for step in range(cfg.steps):
         pairs = [
-            make_training_pair(rng, samples[rng.integers(len(samples))], size=cfg.crop, max_rot_deg=cfg.max_rot_deg)
+            make_training_pair(
+                rng,
+                samples[rng.integers(len(samples))],
+                size=cfg.crop,
+                max_rot_deg=cfg.max_rot_deg,
+                max_shift=cfg.max_shift,
+            )
             for _ in range(cfg.batch)
         ]
         losses = compute_losses(net.train(), batch_tensors(pairs), cfg.crop)
@@ -201,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=TrainConfig.seed)
     p.add_argument("--threads", type=int, default=TrainConfig.threads)
     p.add_argument("--init", default="", help="start from this checkpoint")
+    p.add_argument("--max-rot-deg", type=float, default=TrainConfig.max_rot_deg)
+    p.add_argument("--max-shift", type=float, default=TrainConfig.max_shift)
     p.add_argument("--sim-pairs", type=int, default=TrainConfig.sim_pairs)
     p.add_argument("--srif-root", type=Path, default=SRIF_ROOT)
     p.add_argument("--out", type=Path, default=None)
@@ -214,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
         threads=args.threads,
         sim_pairs=args.sim_pairs,
         init=args.init,
+        max_rot_deg=args.max_rot_deg,
+        max_shift=args.max_shift,
     )
     train(cfg, samples=load_training_samples(cfg, args.srif_root), out=args.out)
     return 0
