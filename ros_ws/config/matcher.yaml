@@ -21,7 +21,8 @@ cross_modal_matcher:
     matching.homography.min_matches: 4
     matching.homography.min_inliers: 4
     matching.verify.enabled: true   # the dense CFOG score picks the fit (false: most inliers wins)
-    matching.verify.side: 128       # px, longer side of image 0 for the score
+    matching.verify.side: 256       # px, longer side of image 0 for the score
+    matching.verify.sigma_px: 3.0   # smoothing of the oriented-gradient channels, px at verify.side
     pairing.tolerance_s: 0.05       # camera/ambient stamps further apart do not pair
     pairing.stale_s: 1.0            # unpaired images older than this are dropped and counted
     pairing.queue: 8

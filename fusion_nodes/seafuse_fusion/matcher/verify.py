@@ -29,9 +29,10 @@ class VerifyConfig:
 
     enabled: bool = True
     """Rank the hypotheses by the dense CFOG score; false = most inliers wins (paper 000 pipeline)."""
-    side: int = 128
-    """Longer side of image 0 at which the score is computed, pixels."""
-    sigma_px: float = 1.5
+    side: int = 256
+    """Longer side of image 0 at which the score is computed, pixels (256 beat 128 on the validation
+    pairs: SRIF infrared 1-20 PCK@5 25.1 -> 29.0, depth 1-20 42.3 -> 42.6, sim seeds 200/300 +2.3/+1.0)."""
+    sigma_px: float = 3.0
     """Gaussian smoothing of the oriented-gradient channels, pixels at `side`."""
     bins: int = 9
     """Orientation channels over [0, 180) deg."""
