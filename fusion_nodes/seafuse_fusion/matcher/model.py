@@ -36,6 +36,10 @@ class ModelConfig:
     """Base channel width of the CNN backbones."""
     temperature: float = 0.1
     """Dual-softmax temperature."""
+    positions: str = "absolute"
+    """"absolute": an MLP embedding of the coordinates added to queries and keys of self- and
+    cross-attention (paper 000 eqs. 9-11); "rotary": rotary encoding of the coordinates in
+    self-attention only (LightGlue), so that no "same place in both images" prior can form."""
 
     def validate(self) -> None:
         from seafuse_bags.config import require
@@ -46,6 +50,7 @@ class ModelConfig:
         require(self.top_k >= 1, "model.top_k must be >= 1")
         require(self.width >= 4, "model.width must be >= 4")
         require(self.temperature > 0, "model.temperature must be > 0")
+        require(self.positions in ("absolute", "rotary"), "model.positions must be absolute or rotary")
 
 
 def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
@@ -115,6 +120,27 @@ class PositionalEncoder(nn.Module):
         return self.mlp(xy)
 
 
+class RotaryEncoder(nn.Module):
+    """Coordinates [B x N x 2] -> (cos, sin) [B x 1 x N x Dh] of learned Fourier frequencies (LightGlue):
+    q.k of rotated queries and keys depends on the relative position of two keypoints of one image only."""
+
+    def __init__(self, head_dim: int) -> None:
+        super().__init__()
+        self.freqs = nn.Linear(2, head_dim // 2, bias=False)
+        nn.init.normal_(self.freqs.weight, std=1.0)
+
+    def forward(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        angle = self.freqs(xy).repeat_interleave(2, dim=-1)[:, None]
+        return torch.cos(angle), torch.sin(angle)
+
+
+def apply_rotary(t: torch.Tensor, rot: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+    """Rotate feature pairs of t [B x H x N x Dh] by the angles in rot."""
+    pairs = t.unflatten(-1, (-1, 2))
+    half = torch.stack([-pairs[..., 1], pairs[..., 0]], dim=-1).flatten(-2)
+    return t * rot[0] + half * rot[1]
+
+
 def xavier_linear(din: int, dout: int) -> nn.Linear:
     layer = nn.Linear(din, dout)
     nn.init.xavier_uniform_(layer.weight)  # paper: Xavier uniform initialisation of W^q, W^k, W^v
@@ -143,11 +169,14 @@ class SelfBlock(nn.Module):
         self.out = xavier_linear(dim, dim)
         self.update = ResidualUpdate(dim)
 
-    def forward(self, h: torch.Tensor, p: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
-        """h, p [B x N x D], mask [B x N] (True = valid keypoint) -> h [B x N x D]."""
+    def forward(self, h: torch.Tensor, p, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """h [B x N x D]; p: embeddings [B x N x D] or rotary (cos, sin); mask [B x N] (True = valid)."""
         b, n, d = h.shape
         split = lambda t: t.view(b, n, self.heads, d // self.heads).transpose(1, 2)  # noqa: E731
-        q, k, v = split(self.q(h + p)), split(self.k(h + p)), split(self.v(h))
+        if isinstance(p, tuple):
+            q, k, v = apply_rotary(split(self.q(h)), p), apply_rotary(split(self.k(h)), p), split(self.v(h))
+        else:
+            q, k, v = split(self.q(h + p)), split(self.k(h + p)), split(self.v(h))
         attn_mask = None if mask is None else mask[:, None, None, :]
         dh = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask)
         return self.update(h, self.out(dh.transpose(1, 2).reshape(b, n, d)))
@@ -170,8 +199,8 @@ class CandidateCross(nn.Module):
         """
         b, n, k = cand.shape
         d = h_a.shape[-1]
-        q = self.q(h_a + p_a)  # [B x N x D]
-        keys = self.k(h_b + p_b)  # project once per keypoint of B, then gather: [B x M x D]
+        q = self.q(h_a if p_a is None else h_a + p_a)  # [B x N x D]; p None: no positions (rotary model)
+        keys = self.k(h_b if p_b is None else h_b + p_b)  # project once per keypoint of B, then gather: [B x M x D]
         values = self.v(h_b)
         idx = cand.reshape(b, n * k, 1).expand(-1, -1, d)
         k_s = torch.gather(keys, 1, idx).view(b, n, k, d)
@@ -206,7 +235,8 @@ class CrossModalMatcher(nn.Module):
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         self.cfg = cfg
-        self.posenc = PositionalEncoder(cfg.dim)
+        rotary = cfg.positions == "rotary"
+        self.posenc = RotaryEncoder(cfg.dim // cfg.heads) if rotary else PositionalEncoder(cfg.dim)
         self.self_blocks = nn.ModuleList(SelfBlock(cfg.dim, cfg.heads) for _ in range(cfg.layers))
         self.cross_blocks = nn.ModuleList(CandidateCross(cfg.dim) for _ in range(cfg.layers))
         self.final = nn.Linear(cfg.dim, cfg.dim)
@@ -215,11 +245,12 @@ class CrossModalMatcher(nn.Module):
         """a, b hold desc [B x N x D], sem [B x N x Ds], xy [B x N x 2] in [-1, 1], mask [B x N] (bool)."""
         h_a, h_b = a["desc"], b["desc"]
         p_a, p_b = self.posenc(a["xy"]), self.posenc(b["xy"])
+        c_a, c_b = (None, None) if isinstance(p_a, tuple) else (p_a, p_b)  # positions in cross-attention
         cand_ab = select_candidates(a["sem"], b["sem"], self.cfg.top_k, b.get("mask"))
         cand_ba = select_candidates(b["sem"], a["sem"], self.cfg.top_k, a.get("mask"))
         for self_blk, cross_blk in zip(self.self_blocks, self.cross_blocks):
             h_a, h_b = self_blk(h_a, p_a, a.get("mask")), self_blk(h_b, p_b, b.get("mask"))
-            h_a, h_b = cross_blk(h_a, p_a, h_b, p_b, cand_ab), cross_blk(h_b, p_b, h_a, p_a, cand_ba)
+            h_a, h_b = cross_blk(h_a, c_a, h_b, c_b, cand_ab), cross_blk(h_b, c_b, h_a, c_a, cand_ba)
         f_a = F.normalize(self.final(h_a), dim=-1)
         f_b = F.normalize(self.final(h_b), dim=-1)
         sim = torch.einsum("bnd,bmd->bnm", f_a, f_b)

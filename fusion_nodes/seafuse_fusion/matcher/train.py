@@ -214,10 +214,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-rot-deg", type=float, default=TrainConfig.max_rot_deg)
     p.add_argument("--max-shift", type=float, default=TrainConfig.max_shift)
     p.add_argument("--sim-pairs", type=int, default=TrainConfig.sim_pairs)
+    p.add_argument("--positions", default=ModelConfig.positions, choices=["absolute", "rotary"])
     p.add_argument("--srif-root", type=Path, default=SRIF_ROOT)
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     cfg = TrainConfig(
+        model=ModelConfig(positions=args.positions),
         steps=args.steps,
         batch=args.batch,
         crop=args.crop,

@@ -5,6 +5,7 @@ from seafuse_fusion.matcher.model import (
     CandidateCross,
     MatcherNet,
     ModelConfig,
+    RotaryEncoder,
     SelfBlock,
     dual_softmax,
     keypoint_set,
@@ -38,6 +39,25 @@ def test_attention_shapes_and_positional_separation():
     one = cand[..., :1]
     np.testing.assert_allclose(cross(h_a, p_a, h_b, p_b, one), cross(h_a, p_a, h_b, p_b + 5.0, one), atol=1e-5)
     assert not torch.allclose(cross(h_a, p_a, h_b, p_b, cand), cross(h_a, p_a, h_b, p_b + 5.0, cand))
+
+
+@torch.no_grad()
+def test_rotary_positions_are_relative_and_absent_from_cross_attention():
+    torch.manual_seed(0)
+    block, enc = SelfBlock(16, 2), RotaryEncoder(8)
+    h, xy = torch.randn(1, 7, 16), torch.rand(1, 7, 2) * 2 - 1
+    moved = block(h, enc(xy + torch.tensor([0.4, -0.3])))  # the whole image shifted: no absolute position
+    np.testing.assert_allclose(block(h, enc(xy)), moved, atol=1e-5)
+    assert not torch.allclose(block(h, enc(xy)), block(h, enc(xy.flip(1))), atol=1e-3)  # relative layout counts
+    # the rotary matcher gives identical matches when image B's keypoints all move (no "same place" prior)
+    net = MatcherNet(ModelConfig(layers=1, positions="rotary")).eval()
+    a = {"desc": torch.randn(1, 6, 64), "sem": torch.nn.functional.normalize(torch.randn(1, 6, 32), dim=-1)}
+    b = {"desc": torch.randn(1, 8, 64), "sem": torch.nn.functional.normalize(torch.randn(1, 8, 32), dim=-1)}
+    a["xy"], b["xy"] = torch.rand(1, 6, 2) - 0.5, torch.rand(1, 8, 2) - 0.5
+    shifted = {**b, "xy": b["xy"] + 0.45}
+    np.testing.assert_allclose(net.matcher(a, b), net.matcher(a, shifted), atol=1e-4)
+    absolute = MatcherNet(ModelConfig(layers=1)).eval()
+    assert not torch.allclose(absolute.matcher(a, b), absolute.matcher(a, shifted), atol=1e-3)
 
 
 def test_dual_softmax_is_log_probability():
