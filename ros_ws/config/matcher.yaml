@@ -7,6 +7,7 @@ cross_modal_matcher:
     publish_overlay: false          # /matcher/overlay: side-by-side matches, inliers green
     saturated_fraction: 0.5         # reject images with more pixels than this at the dtype maximum
     matching.checkpoint: ""         # empty = shipped seafuse_fusion/matcher/checkpoints/matcher.pt
+    matching.extra_checkpoints: []  # [matcher_rotary.pt]: the second shipped network joins the pool (2x time)
     matching.max_side: 256          # images resized so the longer side is this (px, multiple of 16)
     matching.max_keypoints: 768
     matching.rotations: [0.0]       # rigid mount: rotation known from the extrinsic guess; [345.0, 0.0, 15.0] for +-20 deg of mount error (3x time)

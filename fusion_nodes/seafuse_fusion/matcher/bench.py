@@ -21,11 +21,15 @@ import numpy as np
 from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
 from .evaluate import evaluate_samples
-from .pipeline import CrossModalPipeline, MatchingConfig, load_net
+from .pipeline import CHECKPOINT_DIR, ROTARY_CHECKPOINT, CrossModalPipeline, MatchingConfig, load_net
 from .sim_pairs import tidal_flat_pairs
 from .train import SRIF_ROOT
 
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
+
+
+# The node's default (MatcherNodeConfig.matching; the core does not import the node): 0 deg, primary network only.
+NODE_MATCHING = MatchingConfig(rotations=(0.0,), extra_checkpoints=())
 
 
 def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> MatchingConfig:
@@ -33,13 +37,17 @@ def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> Matchi
     homography = dataclasses.replace(base.homography, min_matches=12, min_inliers=10)
     verify = dataclasses.replace(base.verify, enabled=False)
     return dataclasses.replace(base, rotations=rotations, sources=("attention",), models=("homography",),
-                               homography=homography, verify=verify)  # fmt: skip
+                               homography=homography, verify=verify, extra_checkpoints=())  # fmt: skip
 
 
 def _methods(net, base: MatchingConfig) -> dict:
     return {
-        "ours (24 rot., verified)": CrossModalPipeline(base, net=net),
-        "ours, 0 deg only (node)": CrossModalPipeline(dataclasses.replace(base, rotations=(0.0,)), net=net),
+        "ours (2 nets, 24 rot., verified)": CrossModalPipeline(base, net=net),
+        "ours, primary net only": CrossModalPipeline(dataclasses.replace(base, extra_checkpoints=()), net=net),
+        "ours, rotary net only": CrossModalPipeline(
+            dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())
+        ),
+        "ours, 0 deg only (node)": CrossModalPipeline(NODE_MATCHING, net=net),
         "ours, -15/0/15 deg": CrossModalPipeline(dataclasses.replace(base, rotations=(345.0, 0.0, 15.0)), net=net),
         "unverified paper pipe, 4 rot": CrossModalPipeline(paper_pipeline(base, (0.0, 90.0, 180.0, 270.0)), net=net),
         "unverified paper pipe, 0 deg": CrossModalPipeline(paper_pipeline(base, (0.0,)), net=net),
@@ -54,9 +62,9 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
     rows = []
     variants = [
         ("ours, 24 rotations, 1 thread", base),
-        ("ours, 1 rotation, 2 threads", dataclasses.replace(base, rotations=(0.0,), threads=2)),
+        ("ours, 1 rotation, 2 threads", dataclasses.replace(NODE_MATCHING, threads=2)),
         ("ours, -15/0/15 deg, 1 thread", dataclasses.replace(base, rotations=(345.0, 0.0, 15.0))),
-        ("ours, 1 rotation, 1 thread", dataclasses.replace(base, rotations=(0.0,))),
+        ("ours, 1 rotation (node), 1 thread", NODE_MATCHING),
         ("unverified paper pipe, 0 deg", paper_pipeline(base, (0.0,))),
     ]
     for side in (256, 512, 1024):
@@ -64,7 +72,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
         for name, cfg in [
             *variants,
-            ("ours native res, 1 rot, 1 thr", dataclasses.replace(base, max_side=min(side, 512), rotations=(0.0,))),
+            ("ours native res, 1 rot, 1 thr", dataclasses.replace(NODE_MATCHING, max_side=min(side, 512))),
         ]:
             pipe = CrossModalPipeline(cfg, net=net)
             pipe.match(im0, im1)  # warm-up

@@ -27,7 +27,9 @@ from .geometry import FitStatus, HomographyResult, estimate_homography, estimate
 from .model import MatcherNet, ModelConfig, SemanticNet, keypoint_set
 from .verify import DenseVerifier, VerifyConfig
 
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "matcher.pt"
+CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
+DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "matcher.pt"
+ROTARY_CHECKPOINT = "matcher_rotary.pt"
 
 
 @dataclass
@@ -64,6 +66,10 @@ class MatchingConfig:
 
     checkpoint: str = ""
     """Path of the trained checkpoint; empty = the shipped matcher/checkpoints/matcher.pt."""
+    extra_checkpoints: tuple[str, ...] = (ROTARY_CHECKPOINT,)
+    """Further networks whose hypotheses join the verified pool (a bare file name is looked up in the
+    shipped checkpoints folder); empty = the primary network only. The shipped one uses rotary
+    positions (no "same place" prior) and is right on other pairs than the primary one."""
     max_side: int = 256
     """Images are resized so that their longer side is this many pixels (multiple of 16)."""
     max_keypoints: int = 768
@@ -191,6 +197,8 @@ class CrossModalPipeline:
         self.config.validate()
         net = net or load_net(self.config.checkpoint or DEFAULT_CHECKPOINT)
         self.net = fuse_batchnorm(copy.deepcopy(net).eval())
+        extras = [load_net(_resolve(path)) for path in self.config.extra_checkpoints]
+        self.nets = [self.net, *(fuse_batchnorm(extra) for extra in extras)]
         self._plain = None
         if self.config.semantic == "plain_cnn":
             torch.manual_seed(self.config.seed)
@@ -206,9 +214,9 @@ class CrossModalPipeline:
         return normalize(resized), nw / w, nh / h
 
     @torch.inference_mode()
-    def _keypoints(self, gray: np.ndarray) -> dict[str, torch.Tensor]:
+    def _keypoints(self, gray: np.ndarray, net: MatcherNet) -> dict[str, torch.Tensor]:
         image = torch.from_numpy(np.ascontiguousarray(gray))[None, None]
-        feats = self.net.features(image)
+        feats = net.features(image)
         if self._plain is not None:
             feats["sem"] = self._plain(image)
         n = min(self.config.max_keypoints, feats["score"].numel())
@@ -219,20 +227,20 @@ class CrossModalPipeline:
         return kp
 
     @torch.inference_mode()
-    def _assign(self, k0, k1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _assign(self, k0, k1, net: MatcherNet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Mutual-nearest matches above the threshold -> (idx0 [N], idx1 [N], prob [N])."""
-        prob = self.net.matcher(k0, k1)[0].exp()
+        prob = net.matcher(k0, k1)[0].exp()
         best1, best0 = prob.argmax(1), prob.argmax(0)
         idx0 = torch.arange(prob.shape[0])
         keep = (best0[best1] == idx0) & (prob[idx0, best1] > self.config.match_threshold)
         return idx0[keep].numpy(), best1[keep].numpy(), prob[idx0, best1][keep].numpy()
 
-    def _rotated_keypoints(self, k0, g1: np.ndarray) -> list[tuple[float, dict, np.ndarray]]:
+    def _rotated_keypoints(self, k0, g1: np.ndarray, net: MatcherNet) -> list[tuple[float, dict, np.ndarray]]:
         """(deg, keypoints, rotated px -> resized px) of image 1 per rotation, best `rotation_candidates`."""
         rotated = []
         for deg in self.config.rotations:
             image, back = rotate_canvas(g1, deg)
-            rotated.append((float(deg), self._keypoints(image), back))
+            rotated.append((float(deg), self._keypoints(image, net), back))
         keep = self.config.rotation_candidates
         if keep <= 0 or keep >= len(rotated):
             return rotated
@@ -240,11 +248,11 @@ class CrossModalPipeline:
         order = np.argsort(votes)[::-1][:keep]
         return [rotated[i] for i in order]
 
-    def _sources(self, k0, k1) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    def _sources(self, k0, k1, net: MatcherNet) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """(idx0 [N], idx1 [N], confidence [N]) per configured match source."""
         out = []
         if "attention" in self.config.sources:
-            out.append(self._assign(k0, k1))
+            out.append(self._assign(k0, k1, net))
         if "descriptor" in self.config.sources:
             i0, i1, cos = _mutual_nn(k0["desc"][0], k1["desc"][0])
             out.append((i0, i1, np.clip(cos, 0, 1)))
@@ -269,26 +277,32 @@ class CrossModalPipeline:
         torch.set_num_threads(self.config.threads)
         g0, sx0, sy0 = self._prepare(image0)
         g1, sx1, sy1 = self._prepare(image1)
-        k0 = self._keypoints(g0)
-        p0 = (k0["xy_px"][0].numpy() + 0.5) / [sx0, sy0] - 0.5  # resized -> input pixels of image 0
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
         verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
         best: MatchResult | None = None
-        for deg, k1, back in self._rotated_keypoints(k0, g1):
-            q = k1["xy_px"][0].numpy() @ back[:2, :2].T + back[:2, 2]  # rotated -> resized image 1
-            p1_all = (q + 0.5) / [sx1, sy1] - 0.5
-            for i0, i1, conf in self._sources(k0, k1):
-                for fit in self._fits(p0[i0], p1_all[i1], size0, max(sx1, sy1)):
-                    result = MatchResult(
-                        p0[i0].astype(np.float32), p1_all[i1].astype(np.float32), conf.astype(np.float32), fit,
-                        rotation_deg=deg,
-                    )  # fmt: skip
-                    if verifier is not None and fit.status == FitStatus.OK:
-                        result.verify_score = verifier.score(fit.H)
-                    if best is None or _better(result, best):
-                        best = result
+        for net in self.nets:
+            k0 = self._keypoints(g0, net)
+            p0 = (k0["xy_px"][0].numpy() + 0.5) / [sx0, sy0] - 0.5  # resized -> input pixels of image 0
+            for deg, k1, back in self._rotated_keypoints(k0, g1, net):
+                q = k1["xy_px"][0].numpy() @ back[:2, :2].T + back[:2, 2]  # rotated -> resized image 1
+                p1_all = (q + 0.5) / [sx1, sy1] - 0.5
+                for i0, i1, conf in self._sources(k0, k1, net):
+                    for fit in self._fits(p0[i0], p1_all[i1], size0, max(sx1, sy1)):
+                        result = MatchResult(
+                            p0[i0].astype(np.float32), p1_all[i1].astype(np.float32), conf.astype(np.float32),
+                            fit, rotation_deg=deg,
+                        )  # fmt: skip
+                        if verifier is not None and fit.status == FitStatus.OK:
+                            result.verify_score = verifier.score(fit.H)
+                        if best is None or _better(result, best):
+                            best = result
         best.ms = (time.perf_counter() - start) * 1e3
         return best
+
+
+def _resolve(path: str) -> Path:
+    """A bare checkpoint file name -> the shipped checkpoints folder; anything else as given."""
+    return CHECKPOINT_DIR / path if Path(path).name == path and not Path(path).exists() else Path(path)
 
 
 @torch.inference_mode()

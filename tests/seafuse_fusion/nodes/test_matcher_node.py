@@ -114,3 +114,10 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
     assert np.mean(scores) > REPLAY_MIN_PCK5, scores
     assert h.counter("last_rotation_deg", "0"), h.diag  # the node default tries 0 deg only
     assert -1.0 <= float(h.diag["last_verify_score"]) <= 1.0, h.diag  # the dense score that chose the fit
+
+
+def test_bench_measures_the_node_default():
+    from seafuse_fusion.matcher.bench import NODE_MATCHING
+    from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig
+
+    assert MatcherNodeConfig().matching == NODE_MATCHING
