@@ -3,9 +3,10 @@
 Handles any image sizes (resized so the longer side is `max_side`, coordinates mapped back to the
 input pixels), in-plane rotations up to 180 deg by testing image 1 under a list of rotations (the
 network itself is trained for +-45 deg and is accurate within about +-10 deg), and the semantic
-backbone ablation of paper 000 Table 4. Every rotation gives hypotheses from two match sources
-(the attention matcher, mutual nearest neighbours of the raw local descriptors) and two motion
-models (homography by MAGSAC, similarity by RANSAC); the dense verifier (verify.py) picks one.
+backbone ablation of paper 000 Table 4. Every network (`checkpoint` + `extra_checkpoints`) and
+rotation gives hypotheses from two match sources (the attention matcher, mutual nearest neighbours
+of the raw local descriptors), each fitted by the configured motion models (similarity by RANSAC by
+default, homography by MAGSAC optional); the dense verifier (verify.py) picks one.
 """
 
 from __future__ import annotations
