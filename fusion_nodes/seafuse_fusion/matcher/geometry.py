@@ -98,13 +98,6 @@ def estimate_homography(
     seed: int = 0,
 ) -> HomographyResult:
     """Fit p1 ~ H p0 with cv2.USAC_MAGSAC on matches [N x 2] / [N x 2]; never raises on bad data."""
-    kpts0 = np.asarray(kpts0, np.float64).reshape(-1, 2)
-    kpts1 = np.asarray(kpts1, np.float64).reshape(-1, 2)
-    n = len(kpts0)
-    eye = np.eye(3)
-    if n < max(min_matches, 4):
-        return HomographyResult(eye, FitStatus.TOO_FEW_MATCHES, np.zeros(n, bool))
-    cv2.setRNGSeed(seed)  # USAC draws its samples from OpenCV's RNG: fixed seed = repeatable fits
     params = cv2.UsacParams()
     params.sampler = cv2.SAMPLING_UNIFORM
     params.score = cv2.SCORE_METHOD_MAGSAC
@@ -113,13 +106,14 @@ def estimate_homography(
     params.confidence = float(confidence)
     params.maxIterations = int(max_iters)
     params.randomGeneratorState = int(seed)
-    try:
-        H, mask = cv2.findHomography(kpts0, kpts1, params)
-    except cv2.error:
-        H, mask = None, None
-    if H is None or mask is None:
-        return HomographyResult(eye, FitStatus.DEGENERATE, np.zeros(n, bool))
-    return _checked(H / H[2, 2], mask.reshape(-1).astype(bool), kpts0, kpts1, size0, min_inliers)
+
+    def solve(p0, p1):
+        H, mask = cv2.findHomography(p0, p1, params)
+        return (None, None) if H is None else (H / H[2, 2], mask)
+
+    return _robust_fit(
+        kpts0, kpts1, solve, size0=size0, min_matches=max(min_matches, 4), min_inliers=min_inliers, seed=seed
+    )
 
 
 def estimate_similarity(
@@ -139,23 +133,37 @@ def estimate_similarity(
     A 2-point minimal sample instead of the homography's 4: at the 10-20 % inlier ratios of
     cross-modal matches the right model is drawn about 100x more often. Returned as a 3x3 homography.
     """
+
+    def solve(p0, p1):
+        M, mask = cv2.estimateAffinePartial2D(
+            p0, p1, method=cv2.RANSAC, ransacReprojThreshold=float(threshold_px),
+            maxIters=int(max_iters), confidence=float(confidence), refineIters=10,
+        )  # fmt: skip
+        return (None, None) if M is None else (np.vstack([M, [0.0, 0.0, 1.0]]), mask)
+
+    return _robust_fit(
+        kpts0, kpts1, solve, size0=size0, min_matches=max(min_matches, 2), min_inliers=min_inliers, seed=seed
+    )
+
+
+def _robust_fit(kpts0, kpts1, solve, *, size0, min_matches: int, min_inliers: int, seed: int) -> HomographyResult:
+    """Shared frame of the robust fits: too few matches, seeded OpenCV RNG, failed solve, checks.
+
+    solve(p0 [N x 2], p1 [N x 2]) -> (3x3 model, inlier mask) or (None, None); may raise cv2.error.
+    """
     kpts0 = np.asarray(kpts0, np.float64).reshape(-1, 2)
     kpts1 = np.asarray(kpts1, np.float64).reshape(-1, 2)
     n = len(kpts0)
-    eye = np.eye(3)
-    if n < max(min_matches, 2):
-        return HomographyResult(eye, FitStatus.TOO_FEW_MATCHES, np.zeros(n, bool))
-    cv2.setRNGSeed(seed)
+    if n < min_matches:
+        return HomographyResult(np.eye(3), FitStatus.TOO_FEW_MATCHES, np.zeros(n, bool))
+    cv2.setRNGSeed(seed)  # USAC and RANSAC draw their samples from OpenCV's RNG: fixed seed = repeatable fits
     try:
-        M, mask = cv2.estimateAffinePartial2D(
-            kpts0, kpts1, method=cv2.RANSAC, ransacReprojThreshold=float(threshold_px),
-            maxIters=int(max_iters), confidence=float(confidence), refineIters=10,
-        )  # fmt: skip
+        H, mask = solve(kpts0, kpts1)
     except cv2.error:
-        M, mask = None, None
-    if M is None or mask is None:
-        return HomographyResult(eye, FitStatus.DEGENERATE, np.zeros(n, bool))
-    return _checked(np.vstack([M, [0.0, 0.0, 1.0]]), mask.reshape(-1).astype(bool), kpts0, kpts1, size0, min_inliers)
+        H, mask = None, None
+    if H is None or mask is None:
+        return HomographyResult(np.eye(3), FitStatus.DEGENERATE, np.zeros(n, bool))
+    return _checked(H, mask.reshape(-1).astype(bool), kpts0, kpts1, size0, min_inliers)
 
 
 def _checked(H, inliers, kpts0, kpts1, size0, min_inliers) -> HomographyResult:
