@@ -236,12 +236,10 @@ class CrossModalPipeline:
         keep = (best0[best1] == idx0) & (prob[idx0, best1] > self.config.match_threshold)
         return idx0[keep].numpy(), best1[keep].numpy(), prob[idx0, best1][keep].numpy()
 
-    def _rotated_keypoints(self, k0, g1: np.ndarray, net: MatcherNet) -> list[tuple[float, dict, np.ndarray]]:
-        """(deg, keypoints, rotated px -> resized px) of image 1 per rotation, best `rotation_candidates`."""
-        rotated = []
-        for deg in self.config.rotations:
-            image, back = rotate_canvas(g1, deg)
-            rotated.append((float(deg), self._keypoints(image, net), back))
+    def _rotated_keypoints(self, k0, canvases: list, net: MatcherNet) -> list[tuple[float, dict, np.ndarray]]:
+        """(deg, keypoints, rotated px -> resized px) of image 1 per rotated canvas (deg, image, back),
+        best `rotation_candidates`."""
+        rotated = [(deg, self._keypoints(image, net), back) for deg, image, back in canvases]
         keep = self.config.rotation_candidates
         if keep <= 0 or keep >= len(rotated):
             return rotated
@@ -280,11 +278,12 @@ class CrossModalPipeline:
         g1, sx1, sy1 = self._prepare(image1)
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
         verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
+        canvases = [(float(deg), *rotate_canvas(g1, deg)) for deg in self.config.rotations]  # shared by the nets
         best: MatchResult | None = None
         for net in self.nets:
             k0 = self._keypoints(g0, net)
             p0 = (k0["xy_px"][0].numpy() + 0.5) / [sx0, sy0] - 0.5  # resized -> input pixels of image 0
-            for deg, k1, back in self._rotated_keypoints(k0, g1, net):
+            for deg, k1, back in self._rotated_keypoints(k0, canvases, net):
                 q = k1["xy_px"][0].numpy() @ back[:2, :2].T + back[:2, 2]  # rotated -> resized image 1
                 p1_all = (q + 0.5) / [sx1, sy1] - 0.5
                 for i0, i1, conf in self._sources(k0, k1, net):
