@@ -86,7 +86,7 @@ def test_ros_init_failure_is_one_line_not_a_traceback(tmp_path):
 
 
 HUNG_TEARDOWN = """
-import sys, time
+import re, sys, time
 from seafuse_bags.ros import node as base
 
 class HungTeardown(base.SeaFuseNode):
@@ -95,21 +95,32 @@ class HungTeardown(base.SeaFuseNode):
         self.create_timer(0.1, lambda: print("spinning", flush=True))
 
     def destroy_node(self):
-        time.sleep(60)  # stands in for a middleware teardown that never returns
+        # Stands in for a middleware teardown that never returns. {hang}
+        {statement}
 
 base.TEARDOWN_TIMEOUT_S = 1.0
 sys.exit(base.run_node(HungTeardown))
 """
+HANGS = {
+    "releases_gil": ("time.sleep releases the GIL", "time.sleep(60)"),
+    # Catastrophic backtracking runs for hours inside the C regex engine without releasing the
+    # GIL, as a hang inside rclpy's destroy_node does: no Python thread could end it.
+    "holds_gil": ("The regex engine holds the GIL", 're.match("(a+)+$", "a" * 64 + "b")'),
+}
 
 
-def test_hung_teardown_is_bounded_and_reports_where_it_hung():
-    proc = start_process([sys.executable, "-c", HUNG_TEARDOWN])
+@pytest.mark.parametrize("hang", sorted(HANGS))
+def test_hung_teardown_is_bounded_and_reports_where_it_hung(hang):
+    comment, statement = HANGS[hang]
+    script = HUNG_TEARDOWN.format(hang=comment, statement=statement)
+    proc = start_process([sys.executable, "-c", script])
     assert proc.stdout.readline().strip() == "spinning"
     proc.send_signal(signal.SIGINT)
     t0 = time.monotonic()
     out, _ = proc.communicate(timeout=30)
-    assert time.monotonic() - t0 < 20.0, out  # not the 60 s of the hang
-    assert proc.returncode == 1, out
+    assert time.monotonic() - t0 < 20.0, out  # not the 60 s (or hours) of the hang
+    # The run itself was clean (SIGINT): the deadline keeps its exit code, with the stacks.
+    assert proc.returncode == 0, out
     assert "Timeout (0:00:01)!" in out and "in destroy_node" in out, out
 
 

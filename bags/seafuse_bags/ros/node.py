@@ -37,6 +37,7 @@ from seafuse_bags.config import ConfigError, format_config, require
 from seafuse_bags.diagnostics import NodeDiagnostics, WarnThrottle
 from seafuse_bags.ros.convert import make_header
 from seafuse_bags.ros.params import declare_config
+from seafuse_bags.ros.teardown import TeardownDeadline
 from seafuse_bags.stamps import StampGuard, StampVerdict
 
 ACK_TOPIC = "/seafuse/ack"
@@ -280,11 +281,11 @@ def run_node(node_cls, args=None, *, threads: int = 1) -> int:
             close = getattr(node, "close", None)
             if callable(close):
                 close()  # the node's own work (joins, a last checkpoint) is not bounded here
-        # Middleware teardown can hang (rare, seen once in CI as a node deaf to SIGTERM): bound it, so
-        # the process ends with its stacks on stderr (exit code 1) instead of waiting for SIGKILL.
-        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT_S, exit=True)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        faulthandler.cancel_dump_traceback_later()
+        # Middleware teardown can hang (rare; seen in CI inside destroy_node after a clean spin): bound
+        # it, so the process ends with its stacks on stderr and the exit code of its run instead of
+        # waiting for SIGKILL (teardown.py says why the deadline is native).
+        with TeardownDeadline(timeout_s=TEARDOWN_TIMEOUT_S, exit_code=code):
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code
