@@ -64,6 +64,10 @@ def main(argv: list[str] | None = None) -> int:
         res = evaluate_model(m, dataclasses.replace(m.cfg, post=cfg.post), frames)
         results["methods"][name] = res
         lines.append(row(name, res, base))
+    # The shipped decoding without its last step (refine.py), to measure what the refinement gives.
+    unrefined = dataclasses.replace(cfg, post=dataclasses.replace(cfg.post, radar_refine_classes=()))
+    results["methods"]["RCF-Free no radar refinement"] = evaluate_model(model, unrefined, frames)
+    lines.append(row("RCF-Free, no radar refinement", results["methods"]["RCF-Free no radar refinement"], base))
     empty = evaluate_model(model, cfg, frames, empty_radar=True)
     results["methods"]["RCF-Free empty radar"] = empty
     lines.append(row("RCF-Free, empty radar (camera only)", empty, base))

@@ -110,9 +110,21 @@ class PostConfig:
     score (weighted NMS); 0 = plain NMS. Val split, stage-1 network: mAP_BEV@0.5 16.7 -> 21.5 with nms_iou 0.2."""
     max_boxes: int = 64
     """Maximum boxes per frame after NMS."""
+    radar_refine_classes: tuple[str, ...] = ("buoy",)
+    """Classes whose box centres move onto their radar returns after NMS (refine.py); empty = off."""
+    radar_refine_radius_m: float = 1.5
+    """Radar points within this distance of a box centre refine it, metres."""
+    radar_refine_offset_m: float = 0.4
+    """The refined centre lies this far beyond the points' centroid along the line of sight, metres
+    (returns come from the near surface; val split: buoy returns lie 0.32 m short of the centre)."""
+    radar_position_m: tuple[float, float] = (1.0, 0.0)
+    """Nominal (x, y) of the radar in base_link, metres: the mounting translation the network was
+    trained with (harbor rig), used to place radar points for the refinement; not a calibration."""
 
     def validate(self) -> None:
         require(0.0 <= self.score_threshold <= 1.0, "post.score_threshold must be in [0, 1]")
+        require(self.radar_refine_radius_m > 0, "post.radar_refine_radius_m must be > 0")
+        require(len(self.radar_position_m) == 2, "post.radar_position_m must be (x, y)")
         require(0.0 < self.nms_iou <= 1.0, "post.nms_iou must be in (0, 1]")
         require(0.0 <= self.fuse_iou <= 1.0, "post.fuse_iou must be in [0, 1]")
         require(self.max_boxes >= 1, "post.max_boxes must be >= 1")
@@ -131,6 +143,8 @@ class DetectorConfig:
 
     def validate(self) -> None:
         require(len(self.classes) >= 1, "classes must not be empty")
+        unknown = sorted(set(self.post.radar_refine_classes) - set(self.classes))
+        require(not unknown, f"post.radar_refine_classes not in classes: {unknown}")
         require(self.grid.x_max <= self.encoder.range_m, "grid.x_max must be <= encoder.range_m")
         require(self.grid.y_half <= self.encoder.range_m, "grid.y_half must be <= encoder.range_m")
 

@@ -8,6 +8,8 @@ per scene under out/detector_data/<split>/ (not committed) at the network image 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import zipfile
 from pathlib import Path
 
 import cv2
@@ -103,7 +105,34 @@ def frame_record(frame, cfg: DetectorConfig) -> dict:
     }
 
 
-def save_scene(path: Path, records: list[dict], recipe: dict) -> None:
+def render_key(recipe: dict, frames_per_scene: int, rate_hz: float, cfg: DetectorConfig) -> str:
+    """Digest of everything a cached scene depends on: the simulator's source, the scene recipe,
+    the sampling and the cached image size.
+
+    A cache written by an older simulator must not be reused silently: the shipped checkpoint of
+    2026-12-14 08:52 was trained and benchmarked on scenes rendered by the simulator of 12-13 ~20:45
+    (the cache skipped existing files), and the same test seeds rendered by today's simulator score
+    17.2 instead of 21.7 mAP_BEV@0.5.
+    """
+    from seafuse_bags import sim
+
+    digest = hashlib.sha256()
+    for source in sorted(Path(sim.__file__).parent.glob("*.py")):
+        digest.update(source.name.encode() + source.read_bytes())
+    digest.update(repr((recipe, frames_per_scene, rate_hz, cfg.model.image_width, cfg.model.image_height)).encode())
+    return digest.hexdigest()[:16]
+
+
+def cached_render_key(path: Path) -> str | None:
+    """The render key stored in a cached scene, None for a missing, unreadable or unkeyed file."""
+    try:
+        with np.load(path) as z:
+            return str(z["render_key"]) if "render_key" in z.files else None
+    except (OSError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def save_scene(path: Path, records: list[dict], recipe: dict, key: str) -> None:
     """Stack per-frame records into one .npz (radar points concatenated with offsets, boxes padded)."""
     n = len(records)
     boxes = np.zeros((n, MAX_BOXES, 8), np.float32)
@@ -120,24 +149,29 @@ def save_scene(path: Path, records: list[dict], recipe: dict) -> None:
         box_counts=counts, camera_k=np.stack([r["camera_k"] for r in records]),
         ext_camera=np.stack([r["ext_camera"] for r in records]), ext_radar=np.stack([r["ext_radar"] for r in records]),
         stamp_ns=np.array([r["stamp_ns"] for r in records]), recipe=np.array(repr(recipe)),
+        render_key=np.array(key),
     )  # fmt: skip
     tmp.rename(path)
 
 
 def generate_split(split: str, scenes: int, frames_per_scene: int, *, cfg: DetectorConfig, root: Path = DEFAULT_ROOT,
                    rate_hz: float = 1.0, log=print) -> list[Path]:  # fmt: skip
-    """Render (or reuse cached) scenes 0..scenes-1 of a split; returns the .npz paths."""
+    """Render (or reuse cached) scenes 0..scenes-1 of a split; returns the .npz paths.
+
+    A cached scene is reused only when its render key (`render_key`) matches, else it is rendered again.
+    """
     paths = []
     for i in range(scenes):
         path = Path(root) / split / f"scene_{i:04d}.npz"
         paths.append(path)
-        if path.exists():
-            continue
         recipe = scene_recipe(split, i)
+        key = render_key(recipe, frames_per_scene, rate_hz, cfg)
+        if cached_render_key(path) == key:
+            continue
         scene = make_harbor(recipe)
         frames = scene.frames(seconds=frames_per_scene / rate_hz, rate_hz=rate_hz, start_s=recipe["start_s"],
                               sensors=("camera", "radar"))  # fmt: skip
-        save_scene(path, [frame_record(f, cfg) for f in frames], recipe)
+        save_scene(path, [frame_record(f, cfg) for f in frames], recipe, key)
         log(f"[{split}] scene {i + 1}/{scenes} -> {path}")
     return paths
 

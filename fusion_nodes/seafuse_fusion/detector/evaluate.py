@@ -46,7 +46,8 @@ def evaluate_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, e
             ras = np.stack([encode(f["radar"], cfg.encoder) for f in chunk])
         img, ras_t = to_tensors(np.stack([f["image"] for f in chunk]), ras)
         head = model(img, ras_t if model.radar is not None else None)["head"]
-        for f, pred in zip(chunk, postprocess(head, cfg, score_threshold=score_threshold)):
+        points = None if empty_radar or model.radar is None else [f["radar"] for f in chunk]
+        for f, pred in zip(chunk, postprocess(head, cfg, score_threshold=score_threshold, radar_points=points)):
             ev.add(pred, gt_boxes(f["boxes"]))
             ev25.add(pred, gt_boxes(f["boxes"]))
     res = ev.result()
@@ -63,7 +64,8 @@ def time_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, empty
         t0 = time.perf_counter()
         ras = encode(np.zeros((0, 5)) if empty_radar else f["radar"], cfg.encoder)
         img, ras_t = to_tensors(f["image"][None], ras[None])
-        postprocess(model(img, ras_t if model.radar is not None else None)["head"], cfg)
+        points = None if empty_radar or model.radar is None else [f["radar"]]
+        postprocess(model(img, ras_t if model.radar is not None else None)["head"], cfg, radar_points=points)
         times.append(1000 * (time.perf_counter() - t0))
     return float(np.median(times)) if times else 0.0
 

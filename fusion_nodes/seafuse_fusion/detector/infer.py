@@ -15,6 +15,7 @@ from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.geometry import fuse_boxes, rotated_nms
 from seafuse_fusion.detector.model import RCFFree, decode
+from seafuse_fusion.detector.refine import refine_centers_with_radar
 from seafuse_fusion.detector.types import Boxes, Detections
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "rcf_free.pt"
@@ -35,8 +36,13 @@ def to_tensors(images: np.ndarray, rasters: np.ndarray | None) -> tuple[torch.Te
     return img, ras
 
 
-def postprocess(head: torch.Tensor, cfg: DetectorConfig, *, score_threshold: float | None = None) -> list[Boxes]:
-    """Raw head [B x ch x Gx x Gy] -> one Boxes per frame (score threshold, rotated NMS per class)."""
+def postprocess(head: torch.Tensor, cfg: DetectorConfig, *, score_threshold: float | None = None,
+                radar_points: list[np.ndarray] | None = None) -> list[Boxes]:  # fmt: skip
+    """Raw head [B x ch x Gx x Gy] -> one Boxes per frame (score threshold, rotated NMS per class).
+
+    radar_points: B arrays [P x 5] in the radar frame; given, the boxes of `post.radar_refine_classes`
+    get their centres refined on them (refine.py).
+    """
     thr = cfg.post.score_threshold if score_threshold is None else score_threshold
     dec = {k: v.detach().cpu().numpy() for k, v in decode(head, cfg).items()}
     out = []
@@ -58,16 +64,17 @@ def postprocess(head: torch.Tensor, cfg: DetectorConfig, *, score_threshold: flo
         all_boxes = np.concatenate(fused) if fused else np.zeros((0, 5))
         order = np.argsort(-score[sel])[: cfg.post.max_boxes]
         sel, bx = sel[order], all_boxes[order]
-        out.append(
-            Boxes(
-                centers=np.stack([bx[:, 0], bx[:, 1], dec["z"][b, sel]], 1).astype(np.float32),
-                sizes=np.stack([bx[:, 2], bx[:, 3], dec["h"][b, sel]], 1).astype(np.float32),
-                yaw=bx[:, 4].astype(np.float32),
-                class_id=cls[sel].astype(np.int64),
-                score=score[sel].astype(np.float32),
-                velocity=np.zeros((len(sel), 3), np.float32),
-            )
+        boxes = Boxes(
+            centers=np.stack([bx[:, 0], bx[:, 1], dec["z"][b, sel]], 1).astype(np.float32),
+            sizes=np.stack([bx[:, 2], bx[:, 3], dec["h"][b, sel]], 1).astype(np.float32),
+            yaw=bx[:, 4].astype(np.float32),
+            class_id=cls[sel].astype(np.int64),
+            score=score[sel].astype(np.float32),
+            velocity=np.zeros((len(sel), 3), np.float32),
         )
+        if radar_points is not None:
+            boxes = refine_centers_with_radar(boxes, radar_points[b], cfg.post, cfg.classes)
+        out.append(boxes)
     return out
 
 
@@ -109,7 +116,7 @@ class Detector:
         raster = encode(pts, self.cfg.encoder)
         img, ras = to_tensors(prepare_image(rgb, self.cfg)[None], raster[None])
         head = self.model(img, ras if self.model.radar is not None else None)["head"]
-        boxes = postprocess(head, self.cfg)[0]
+        boxes = postprocess(head, self.cfg, radar_points=None if camera_only or self.model.radar is None else [pts])[0]
         return Detections(
             boxes=boxes, camera_only=camera_only, bev_raster=raster.transpose(1, 2, 0) if keep_raster else None
         )

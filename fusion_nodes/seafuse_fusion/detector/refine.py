@@ -1,0 +1,59 @@
+"""Radar centre refinement of small-object boxes (a post-processing step after NMS).
+
+The network sees the radar only through the BEV-Point raster: 1 m cells blurred by the 5 x 5
+Gaussian diffusion (sigma 1.5 cells), so its box centres of a 1 m buoy keep about half a metre of
+error (val split, shipped network: median 0.54 m) while IoU >= 0.5 on a 1 x 1 m footprint needs
+less than 0.33 m. The radar points themselves are better than that: every point within
+`radar_refine_radius_m` of a box of a refined class moves the box centre to their centroid, pushed
+`radar_refine_offset_m` away from the radar along the line of sight, because the returns come from
+the near surface of the object (val split: buoy returns lie 0.32 m short of the buoy centre on
+average).
+
+Uses only the nominal radar mounting position (`radar_position_m`, the translation the network was
+trained with), not a calibrated extrinsic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from seafuse_fusion.detector.config import PostConfig
+from seafuse_fusion.detector.types import Boxes
+
+
+def refine_centers_with_radar(
+    boxes: Boxes, radar_points: np.ndarray, post: PostConfig, classes: tuple[str, ...]
+) -> Boxes:
+    """Boxes with the centres of the refined classes moved onto their radar returns.
+
+    Args:
+        boxes: detections in base_link (N boxes).
+        radar_points: [P x >=2] radar points (x, y, ...) in the radar frame; non-finite rows ignored.
+        post: decoding config (refined classes, radius, offset, nominal radar position).
+        classes: the detector's class labels (class_id indexes them).
+
+    Returns:
+        A new Boxes; boxes of other classes, or without a radar point in reach, are unchanged.
+    """
+    refined_ids = [classes.index(name) for name in post.radar_refine_classes if name in classes]
+    if len(boxes) == 0 or radar_points is None or len(radar_points) == 0 or not refined_ids:
+        return boxes
+    pts = np.asarray(radar_points, np.float64)[:, :2]
+    pts = pts[np.isfinite(pts).all(axis=1)] + np.asarray(post.radar_position_m, np.float64)
+    candidates = np.nonzero(np.isin(boxes.class_id, refined_ids))[0]
+    if len(pts) == 0 or len(candidates) == 0:
+        return boxes
+    centers = boxes.centers.copy()
+    # [C x P] distances from every candidate centre to every radar point, metres.
+    dist = np.linalg.norm(centers[candidates, None, :2] - pts[None], axis=2)
+    near = dist < post.radar_refine_radius_m
+    counts = near.sum(axis=1)
+    has_points = counts > 0
+    centroids = (near.astype(np.float64) @ pts)[has_points] / counts[has_points, None]
+    # The line of sight starts at the radar, not at base_link.
+    ray = centroids - np.asarray(post.radar_position_m, np.float64)
+    ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-6)
+    centers[candidates[has_points], :2] = centroids + post.radar_refine_offset_m * ray
+    return dataclasses.replace(boxes, centers=centers.astype(boxes.centers.dtype))

@@ -1,0 +1,67 @@
+"""Radar centre refinement of small-object boxes (refine.py) on hand-computed cases."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from seafuse_bags.config import ConfigError, validate
+from seafuse_fusion.detector.config import DetectorConfig, PostConfig
+from seafuse_fusion.detector.refine import refine_centers_with_radar
+from seafuse_fusion.detector.types import Boxes
+
+CLASSES = ("boat", "buoy", "debris")
+
+
+def boxes(centers_xy, class_ids) -> Boxes:
+    n = len(class_ids)
+    centers = np.concatenate([np.asarray(centers_xy, np.float32), np.full((n, 1), 0.8, np.float32)], 1)
+    return Boxes(
+        centers=centers,
+        sizes=np.ones((n, 3), np.float32),
+        yaw=np.zeros(n, np.float32),
+        class_id=np.asarray(class_ids, np.int64),
+        score=np.full(n, 0.9, np.float32),
+        velocity=np.zeros((n, 3), np.float32),
+    )
+
+
+def radar(xy) -> np.ndarray:
+    pts = np.zeros((len(xy), 5), np.float32)
+    pts[:, :2] = xy
+    return pts
+
+
+def test_buoy_centre_moves_to_the_centroid_pushed_along_the_line_of_sight():
+    post = PostConfig(radar_refine_radius_m=1.5, radar_refine_offset_m=0.4, radar_position_m=(1.0, 0.0))
+    # Radar frame points at x 29 and 29.2 (y +-0.2): base_link x 30 / 30.2, centroid (30.1, 0).
+    pts = radar([[29.0, 0.2], [29.2, -0.2], [10.0, 5.0]])
+    out = refine_centers_with_radar(boxes([[30.6, 0.5]], [1]), pts, post, CLASSES)
+    # Line of sight from the radar (1, 0) to (30.1, 0) is +x: the centre is 0.4 m beyond.
+    np.testing.assert_allclose(out.centers[0], [30.5, 0.0, 0.8], atol=1e-5)
+
+
+def test_other_classes_far_points_and_nan_points_leave_boxes_unchanged():
+    post = PostConfig(radar_position_m=(1.0, 0.0))
+    before = boxes([[20.0, 3.0], [40.0, -5.0]], [0, 1])  # a boat beside its points; a buoy with none near
+    pts = radar([[19.0, 3.0], [np.nan, np.nan], [30.0, -5.0]])
+    out = refine_centers_with_radar(before, pts, post, CLASSES)
+    np.testing.assert_array_equal(out.centers, before.centers)
+    off = dataclasses.replace(post, radar_refine_classes=())
+    buoy_near = boxes([[20.0, 3.0]], [1])
+    np.testing.assert_array_equal(refine_centers_with_radar(buoy_near, pts, off, CLASSES).centers, buoy_near.centers)
+    assert refine_centers_with_radar(buoy_near, np.zeros((0, 5)), post, CLASSES) is buoy_near
+
+
+def test_diagonal_line_of_sight():
+    post = PostConfig(radar_refine_offset_m=1.0, radar_position_m=(0.0, 0.0))
+    out = refine_centers_with_radar(boxes([[10.0, 10.0]], [1]), radar([[10.0, 10.0]]), post, CLASSES)
+    np.testing.assert_allclose(out.centers[0, :2], [10.0 + np.sqrt(0.5), 10.0 + np.sqrt(0.5)], atol=1e-5)
+
+
+def test_unknown_refined_class_is_a_config_error():
+    cfg = DetectorConfig(post=PostConfig(radar_refine_classes=("kayak",)))
+    with pytest.raises(ConfigError, match="radar_refine_classes"):
+        validate(cfg)
