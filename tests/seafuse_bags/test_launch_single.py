@@ -42,11 +42,21 @@ def test_single_process_runs_nodes_in_one_executor_with_scoped_parameters(ros_no
         assert spin_until(executor, lambda: want <= set(statuses), 90.0), (statuses, launch.output)
         # Both nodes live in the launcher's own process: no child was started.
         assert "started, pid" not in launch.output
-        names = {(ns, n) for n, ns in node.get_node_names_and_namespaces()}
-        assert {("/boat", "odometry"), ("/", "recon_trainer")} <= names
+        # The graph (node names, publishers) is discovered separately from the data and can lag
+        # behind it on a loaded machine (CI once saw the statuses but no names yet): wait for it.
+        want_names = {("/boat", "odometry"), ("/", "recon_trainer")}
+
+        def names():
+            return {(ns, n) for n, ns in node.get_node_names_and_namespaces()}
+
+        assert spin_until(executor, lambda: want_names <= names(), 30.0), names()
         # Node-scoped rules: the remap moved only icp's diagnostics, the parameters stayed per node.
-        publishers = {i.node_name for i in node.get_publishers_info_by_topic("/diagnostics")}
-        assert "recon_trainer" in publishers and "odometry" not in publishers
+
+        def publishers():
+            return {i.node_name for i in node.get_publishers_info_by_topic("/diagnostics")}
+
+        assert spin_until(executor, lambda: "recon_trainer" in publishers(), 30.0), publishers()
+        assert "odometry" not in publishers()
     finally:
         code = launch.stop(signal.SIGINT)
     assert code == 0, launch.output
