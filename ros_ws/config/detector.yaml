@@ -4,6 +4,7 @@ bev_detector:
     node.diagnostics_period_s: 1.0
     checkpoint: ""            # empty = shipped seafuse_fusion/detector/checkpoints/rcf_free.pt
     score_threshold: 0.3
+    radar_refine: true        # buoy centres onto their radar returns (detector/refine.py)
     pair_max_dt_s: 0.05       # camera/radar stamps further apart than this do not pair
     radar_wait_s: 0.3         # an image without radar after this is processed camera-only
     publish_bev_image: false

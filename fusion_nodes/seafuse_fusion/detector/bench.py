@@ -44,6 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint", default=str(DEFAULT_CHECKPOINT))
     parser.add_argument("--scenes", type=int, default=RECIPE["test"][0])
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--previous", action="append", default=[], metavar="CKPT",
+                        help="also evaluate this checkpoint (e.g. the one shipped before), decoded alike")  # fmt: skip
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     frames = load_frames(generate_split("test", args.scenes, RECIPE["test"][1], cfg=DetectorConfig()))
@@ -51,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     results: dict = {"frames": len(frames), "threads": args.threads, "checkpoint": args.checkpoint, "meta": meta}
     base = evaluate_baseline("radar_dbscan", cfg, frames)
     models = {"RCF-Free (full)": model}
+    for path in args.previous:
+        models[f"previous: {Path(path).stem}"] = load_checkpoint(path)[0]
     for path in sorted(ABLATIONS.glob("*.pt")):
         models[f"ablation: {path.stem}"] = load_checkpoint(path)[0]
     lines = [f"{'method':<36} {'mAP50':>6} {'vs radar':>8} {'mIoU':>7} {'mAP25':>6} {'ms/frame':>8}   AP50 per class"]

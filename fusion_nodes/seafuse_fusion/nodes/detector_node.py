@@ -41,6 +41,9 @@ class DetectorNodeConfig:
     """Checkpoint (.pt); empty = the shipped seafuse_fusion/detector/checkpoints/rcf_free.pt."""
     score_threshold: float = 0.3
     """Minimum published box score."""
+    radar_refine: bool = True
+    """Move buoy box centres onto their radar returns after NMS (the checkpoint's
+    post.radar_refine_* settings, detector/refine.py); false = the network's own centres."""
     pair_max_dt_s: float = 0.05
     """Largest camera-radar stamp difference of a pair, seconds."""
     radar_wait_s: float = 0.3
@@ -127,7 +130,10 @@ class DetectorNode(SeaFuseNode):
 
         torch.set_num_threads(self.config.threads)
         path = Path(self.config.checkpoint) if self.config.checkpoint else DEFAULT_CHECKPOINT
-        self.detector = Detector.from_checkpoint(path, post={"score_threshold": self.config.score_threshold})
+        post = {"score_threshold": self.config.score_threshold}
+        if not self.config.radar_refine:
+            post["radar_refine_classes"] = ()
+        self.detector = Detector.from_checkpoint(path, post=post)
         self.get_logger().info(f"loaded detector checkpoint {path}")
         self.pending_image: tuple[int, np.ndarray, float] | None = None  # stamp, rgb, arrival (monotonic)
         self.pending_radar: tuple[int, np.ndarray] | None = None
