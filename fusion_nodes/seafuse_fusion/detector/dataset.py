@@ -8,6 +8,7 @@ per scene under out/detector_data/<split>/ (not committed) at the network image 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import zipfile
 from pathlib import Path
@@ -109,18 +110,25 @@ def render_key(recipe: dict, frames_per_scene: int, rate_hz: float, cfg: Detecto
     """Digest of everything a cached scene depends on: the simulator's source, the scene recipe,
     the sampling and the cached image size.
 
-    A cache written by an older simulator must not be reused silently: the shipped checkpoint of
-    2026-12-14 08:52 was trained and benchmarked on scenes rendered by the simulator of 12-13 ~20:45
-    (the cache skipped existing files), and the same test seeds rendered by today's simulator score
-    17.2 instead of 21.7 mAP_BEV@0.5.
+    A cache written by an older simulator must not be reused silently: the checkpoint shipped on
+    2026-12-14 08:52 was trained and benchmarked on scenes rendered by the simulator of 12-13 20:29
+    (commit 0590ffc; the cache skipped existing files), and the same test seeds rendered by the
+    simulator of 12-13 21:04 score 17.2 instead of 21.7 mAP_BEV@0.5 with that network.
     """
+    digest = hashlib.sha256(_simulator_source_digest().encode())
+    digest.update(repr((recipe, frames_per_scene, rate_hz, cfg.model.image_width, cfg.model.image_height)).encode())
+    return digest.hexdigest()[:16]
+
+
+@functools.cache
+def _simulator_source_digest() -> str:
+    """sha256 of the simulator package's Python sources (names and bytes), read once per process."""
     from seafuse_bags import sim
 
     digest = hashlib.sha256()
     for source in sorted(Path(sim.__file__).parent.glob("*.py")):
         digest.update(source.name.encode() + source.read_bytes())
-    digest.update(repr((recipe, frames_per_scene, rate_hz, cfg.model.image_width, cfg.model.image_height)).encode())
-    return digest.hexdigest()[:16]
+    return digest.hexdigest()
 
 
 def cached_render_key(path: Path) -> str | None:
