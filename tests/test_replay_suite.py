@@ -62,7 +62,8 @@ def test_harbor_outputs_meet_thresholds(harbor_runs):
     results = evaluate_scene("harbor", BAGS / "harbor", first.output_bag, tmp / "figs")
     det, icp = results["detector"]["metrics"], results["icp"]["metrics"]
     assert det["frames"] >= 30
-    # Today's shipped detector reaches ~9 % mAP_BEV@0.5 here (issue 6); guard against regressions.
+    # `seafuse detect eval` gives the shipped detector 34.4 % mAP_BEV@0.5 on this bag (score threshold 0.05;
+    # the node publishes from 0.3, issue 6); guard against regressions.
     assert det["map_bev50"] >= 3.0, det
     assert icp["frames"] >= 30
     assert icp["ate_rmse_m"] < 3.0, icp
