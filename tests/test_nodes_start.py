@@ -87,6 +87,7 @@ def test_ros_init_failure_is_one_line_not_a_traceback(tmp_path):
 
 HUNG_TEARDOWN = """
 import re, sys, time
+from seafuse_bags.ros import multi_node
 from seafuse_bags.ros import node as base
 
 class HungTeardown(base.SeaFuseNode):
@@ -98,9 +99,13 @@ class HungTeardown(base.SeaFuseNode):
         # Stands in for a middleware teardown that never returns. {hang}
         {statement}
 
-base.TEARDOWN_TIMEOUT_S = 1.0
-sys.exit(base.run_node(HungTeardown))
+base.TEARDOWN_TIMEOUT_S = multi_node.TEARDOWN_TIMEOUT_S = 1.0
+sys.exit({run})
 """
+RUNNERS = {
+    "run_node": "base.run_node(HungTeardown)",
+    "single_process": "multi_node.run_classes([HungTeardown], ros_args=[])",
+}
 HANGS = {
     "releases_gil": ("time.sleep releases the GIL", "time.sleep(60)"),
     # Catastrophic backtracking runs for hours inside the C regex engine without releasing the
@@ -109,10 +114,11 @@ HANGS = {
 }
 
 
+@pytest.mark.parametrize("runner", sorted(RUNNERS))
 @pytest.mark.parametrize("hang", sorted(HANGS))
-def test_hung_teardown_is_bounded_and_reports_where_it_hung(hang):
+def test_hung_teardown_is_bounded_and_reports_where_it_hung(hang, runner):
     comment, statement = HANGS[hang]
-    script = HUNG_TEARDOWN.format(hang=comment, statement=statement)
+    script = HUNG_TEARDOWN.format(hang=comment, statement=statement, run=RUNNERS[runner])
     proc = start_process([sys.executable, "-c", script])
     assert proc.stdout.readline().strip() == "spinning"
     proc.send_signal(signal.SIGINT)

@@ -23,7 +23,8 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from seafuse_bags.config import ConfigError
 from seafuse_bags.launcher.command import import_node_class
 from seafuse_bags.launcher.suite import SuiteError
-from seafuse_bags.ros.node import GracefulSigint
+from seafuse_bags.ros.node import TEARDOWN_TIMEOUT_S, GracefulSigint
+from seafuse_bags.ros.teardown import TeardownDeadline
 
 
 def run_classes(classes: list[type], *, ros_args: list[str], threads: int = 0) -> int:
@@ -64,8 +65,11 @@ def run_classes(classes: list[type], *, ros_args: list[str], threads: int = 0) -
             close = getattr(node, "close", None)
             if callable(close):
                 close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        # The same middleware teardown, and the same bound on it, as run_node (teardown.py).
+        with TeardownDeadline(timeout_s=TEARDOWN_TIMEOUT_S, exit_code=code):
+            for node in reversed(nodes):
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code
 
 

@@ -42,7 +42,7 @@ from seafuse_bags.stamps import StampGuard, StampVerdict
 
 ACK_TOPIC = "/seafuse/ack"
 TEARDOWN_TIMEOUT_S = 8.0
-"""Longest the middleware teardown (destroy_node, try_shutdown) may take in run_node."""
+"""Longest the middleware teardown (destroy_node, try_shutdown) may take in run_node and multi_node."""
 # Acks must not be lost: reliable, deep enough for a burst of inputs.
 ACK_QOS = QoSProfile(
     history=QoSHistoryPolicy.KEEP_LAST,
