@@ -40,8 +40,9 @@ def refine_centers_with_radar(
     refined_ids = [classes.index(name) for name in post.radar_refine_classes if name in classes]
     if len(boxes) == 0 or radar_points is None or len(radar_points) == 0 or not refined_ids:
         return boxes
+    radar_xy = np.asarray(post.radar_position_m, np.float64)
     pts = np.asarray(radar_points, np.float64)[:, :2]
-    pts = pts[np.isfinite(pts).all(axis=1)] + np.asarray(post.radar_position_m, np.float64)
+    pts = pts[np.isfinite(pts).all(axis=1)] + radar_xy
     candidates = np.nonzero(np.isin(boxes.class_id, refined_ids))[0]
     if len(pts) == 0 or len(candidates) == 0:
         return boxes
@@ -53,7 +54,7 @@ def refine_centers_with_radar(
     has_points = counts > 0
     centroids = (near.astype(np.float64) @ pts)[has_points] / counts[has_points, None]
     # The line of sight starts at the radar, not at base_link.
-    ray = centroids - np.asarray(post.radar_position_m, np.float64)
+    ray = centroids - radar_xy
     ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-6)
     centers[candidates[has_points], :2] = centroids + post.radar_refine_offset_m * ray
     return dataclasses.replace(boxes, centers=centers.astype(boxes.centers.dtype))

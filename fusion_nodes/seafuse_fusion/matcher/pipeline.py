@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -281,23 +282,29 @@ class CrossModalPipeline:
         canvases = [(float(deg), *rotate_canvas(g1, deg)) for deg in self.config.rotations]  # shared by the nets
         best: MatchResult | None = None
         for net in self.nets:
-            k0 = self._keypoints(g0, net)
-            p0 = (k0["xy_px"][0].numpy() + 0.5) / [sx0, sy0] - 0.5  # resized -> input pixels of image 0
-            for deg, k1, back in self._rotated_keypoints(k0, canvases, net):
-                q = k1["xy_px"][0].numpy() @ back[:2, :2].T + back[:2, 2]  # rotated -> resized image 1
-                p1_all = (q + 0.5) / [sx1, sy1] - 0.5
-                for i0, i1, conf in self._sources(k0, k1, net):
-                    for fit in self._fits(p0[i0], p1_all[i1], size0, max(sx1, sy1)):
-                        result = MatchResult(
-                            p0[i0].astype(np.float32), p1_all[i1].astype(np.float32), conf.astype(np.float32),
-                            fit, rotation_deg=deg,
-                        )  # fmt: skip
-                        if verifier is not None and fit.status == FitStatus.OK:
-                            result.verify_score = verifier.score(fit.H)
-                        if best is None or _better(result, best):
-                            best = result
+            for result in self._hypotheses(net, g0, (sx0, sy0), canvases, (sx1, sy1), size0):
+                if verifier is not None and result.homography.status == FitStatus.OK:
+                    result.verify_score = verifier.score(result.homography.H)
+                if best is None or _better(result, best):
+                    best = result
         best.ms = (time.perf_counter() - start) * 1e3
         return best
+
+    def _hypotheses(
+        self, net: MatcherNet, g0: np.ndarray, scale0, canvases: list, scale1, size0
+    ) -> Iterator[MatchResult]:
+        """Every (rotation, match source, motion model) fit of one network, in input pixels, unscored."""
+        k0 = self._keypoints(g0, net)
+        p0 = (k0["xy_px"][0].numpy() + 0.5) / scale0 - 0.5  # resized -> input pixels of image 0
+        for deg, k1, back in self._rotated_keypoints(k0, canvases, net):
+            q = k1["xy_px"][0].numpy() @ back[:2, :2].T + back[:2, 2]  # rotated -> resized image 1
+            p1_all = (q + 0.5) / scale1 - 0.5
+            for i0, i1, conf in self._sources(k0, k1, net):
+                for fit in self._fits(p0[i0], p1_all[i1], size0, max(scale1)):
+                    yield MatchResult(
+                        p0[i0].astype(np.float32), p1_all[i1].astype(np.float32), conf.astype(np.float32), fit,
+                        rotation_deg=deg,
+                    )  # fmt: skip
 
 
 def _resolve(path: str) -> Path:
