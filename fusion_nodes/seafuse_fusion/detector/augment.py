@@ -6,6 +6,16 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+PAPER_STD_PER_LEVEL = 1.0 / 3.0
+"""Paper 003 Sec. 4.3.3: theta = x * n_range with x ~ N(0, sigma^2), sigma = 1/3 (the text extraction
+reads "sigma = 13": a stacked fraction), so a noise level n_range in degrees is a per-axis std of
+n_range / 3 and the level bounds the angle at 3 sigma ("noise within 0.5 degrees")."""
+
+
+def paper_noise_std(level_deg: float) -> float:
+    """Per-axis rotation std, degrees, of the paper's calibration-noise level `level_deg`."""
+    return level_deg * PAPER_STD_PER_LEVEL
+
 
 def rotation_noise(sigma_deg: float, rng: np.random.Generator) -> np.ndarray:
     """[3 x 3] rotation with Gaussian roll/pitch/yaw errors of std sigma_deg (paper 003 Sec. 4.3.3)."""

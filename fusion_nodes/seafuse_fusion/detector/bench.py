@@ -5,7 +5,8 @@ python -m seafuse_fusion.detector.bench [--out out/bench_detector.json] [--scene
 Same run, same frames: the shipped checkpoint, the ablation checkpoints found in
 checkpoints/ablations/, the radar-only DBSCAN baseline and the calibration-dependent projection
 late fusion; the calibration-noise table (Gaussian rotation noise on the real camera mounting,
-the extrinsics the baseline uses stay nominal); an empty-radar run; latency; checkpoint size.
+the extrinsics the baseline uses stay nominal; paper 003's protocol and a 3x harsher one); an
+empty-radar run; latency; checkpoint size.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import torch
 
+from seafuse_fusion.detector.augment import paper_noise_std
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.dataset import generate_split, load_frames
 from seafuse_fusion.detector.evaluate import evaluate_baseline, evaluate_model, perturbed_frames
@@ -25,7 +27,8 @@ from seafuse_fusion.detector.gen_data import RECIPE
 from seafuse_fusion.detector.infer import DEFAULT_CHECKPOINT, load_checkpoint
 
 ABLATIONS = DEFAULT_CHECKPOINT.parent / "ablations"
-NOISE_DEG = (0.0, 0.1, 0.5, 1.0, 2.0, 5.0)
+NOISE_DEG = (0.0, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
+"""Noise levels of paper 003 Table 7, degrees."""
 DEFAULT_OUT = Path(__file__).resolve().parents[3] / "out" / "bench_detector.json"
 
 
@@ -36,6 +39,30 @@ def row(name: str, res: dict, base: dict) -> str:
         f"{name:<36} {res['map_bev50']:6.1f} {ratio:7.2f}x {res['miou_bev']:7.1f} {res.get('map_bev25', float('nan')):6.1f} "
         f"{res['ms_per_frame']:8.1f}   {ap}"
     )
+
+
+def calibration_noise_table(model, cfg: DetectorConfig, frames: list[dict], clean_ours: float,
+                            clean_late: float) -> tuple[list[str], dict]:  # fmt: skip
+    """mAP_BEV@0.5 of RCF-Free and of the projection late fusion under rotation noise on the real
+    camera mounting (the extrinsics the late fusion uses stay nominal), for every level of NOISE_DEG
+    under two protocols: the paper's (per-axis std = level / 3, `paper_noise_std`) and a 3x harsher
+    one (per-axis std = level)."""
+    lines = ["", "calibration noise on the real camera mounting, per-axis Gaussian roll/pitch/yaw; "
+             "'paper': paper 003 Sec. 4.3.3, std = level/3 deg; 'std=level': std = level deg (3x harsher)",
+             f"{'level deg':>9} {'protocol':>10} {'std deg':>8} {'RCF-Free mAP50':>15} {'delta':>7} "
+             f"{'late fusion mAP50':>18} {'delta':>7}"]  # fmt: skip
+    table: dict = {}
+    for protocol, std_of in (("paper", paper_noise_std), ("std=level", float)):
+        table[protocol] = {}
+        for level in NOISE_DEG:
+            std = std_of(level)
+            noisy = perturbed_frames(frames, std, seed=123)
+            ours = evaluate_model(model, cfg, noisy)["map_bev50"] if std else clean_ours
+            late = evaluate_baseline("late_fusion_projection", cfg, noisy)["map_bev50"] if std else clean_late
+            table[protocol][str(level)] = {"std_deg": std, "rcf_free": ours, "late_fusion_projection": late}
+            lines.append(f"{level:9.1f} {protocol:>10} {std:8.2f} {ours:15.1f} {ours - clean_ours:+7.1f} "
+                         f"{late:18.1f} {late - clean_late:+7.1f}")  # fmt: skip
+    return lines, table
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,23 +102,10 @@ def main(argv: list[str] | None = None) -> int:
     empty = evaluate_model(model, cfg, frames, empty_radar=True)
     results["methods"]["RCF-Free empty radar"] = empty
     lines.append(row("RCF-Free, empty radar (camera only)", empty, base))
-    lines += ["", "calibration noise (Gaussian rotation std per axis on the real camera mounting)",
-              f"{'sigma deg':>9} {'RCF-Free mAP50':>15} {'delta':>7} {'late fusion mAP50':>18} {'delta':>7}"]  # fmt: skip
-    noise = {}
-    for sigma in NOISE_DEG:
-        noisy = perturbed_frames(frames, sigma, seed=123)
-        ours = (
-            evaluate_model(model, cfg, noisy)["map_bev50"]
-            if sigma
-            else results["methods"]["RCF-Free (full)"]["map_bev50"]
-        )
-        proj = evaluate_baseline("late_fusion_projection", cfg, noisy)["map_bev50"] if sigma else late["map_bev50"]
-        noise[str(sigma)] = {"rcf_free": ours, "late_fusion_projection": proj}
-        d0 = noise["0.0"]
-        lines.append(
-            f"{sigma:9.1f} {ours:15.1f} {ours - d0['rcf_free']:+7.1f} {proj:18.1f} {proj - d0['late_fusion_projection']:+7.1f}"
-        )
-    results["calibration_noise"] = noise
+    noise_lines, results["calibration_noise"] = calibration_noise_table(
+        model, cfg, frames, results["methods"]["RCF-Free (full)"]["map_bev50"], late["map_bev50"]
+    )
+    lines += noise_lines
     size_mb = os.path.getsize(args.checkpoint) / 2**20
     results["checkpoint_mb"] = size_mb
     lines += ["", f"checkpoint {size_mb:.2f} MB; latency {results['methods']['RCF-Free (full)']['ms_per_frame']:.1f} ms/frame "

@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from seafuse_fusion.detector.augment import paper_noise_std, rotation_noise
 from seafuse_fusion.detector.baselines import ProjectionLateFusion, RadarClusterBaseline, dbscan
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.evaluate import perturbed_frames, rotate_camera
@@ -39,3 +40,16 @@ def test_rotation_noise_warps_the_image():
     noisy = perturbed_frames([frame], 5.0, seed=0)[0]
     assert not np.array_equal(noisy["image"], frame["image"])
     np.testing.assert_array_equal(noisy["radar"], frame["radar"])
+
+
+def test_paper_noise_level_is_a_three_sigma_bound():
+    """Paper 003 Sec. 4.3.3: theta = x * level, x ~ N(0, 1/3^2): per-axis std level / 3."""
+    rng = np.random.default_rng(0)
+    std = paper_noise_std(6.0)
+    angles = []
+    for _ in range(2000):
+        rot = rotation_noise(std, rng)
+        angles.append(np.degrees(np.arcsin(np.clip(-rot[2, 0], -1, 1))))  # pitch of R = Rz Ry Rx
+    assert std == 2.0
+    assert abs(np.std(angles) - 2.0) < 0.1
+    assert np.mean(np.abs(angles) <= 6.0) > 0.99
