@@ -12,7 +12,7 @@ cross_modal_matcher:
     matching.max_keypoints: 768
     matching.rotations: [0.0]       # rigid mount: rotation known from the extrinsic guess; [345.0, 0.0, 15.0] for +-20 deg of mount error (3x time)
     matching.rotation_candidates: 0   # 0 = run matcher + fit on every rotation (a raw-descriptor pre-selection of N is cheaper but less reliable)
-    matching.sources: [attention, descriptor]   # match sources fitted per rotation
+    matching.sources: [attention, descriptor]   # match sources fitted per rotation; + attention_local (candidates from the local descriptors) at 1.5x the time
     matching.models: [similarity]   # motion models fitted per source: homography and/or similarity
     matching.match_threshold: 0.0   # minimum dual-softmax probability of a mutual-nearest match
     matching.semantic: trained      # trained | none | plain_cnn (ablation)

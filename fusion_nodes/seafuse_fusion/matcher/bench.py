@@ -29,7 +29,7 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 
 # The node's default (MatcherNodeConfig.matching; the core does not import the node): 0 deg, primary network only.
-NODE_MATCHING = MatchingConfig(rotations=(0.0,), extra_checkpoints=())
+NODE_MATCHING = MatchingConfig(rotations=(0.0,), extra_checkpoints=(), sources=("attention", "descriptor"))
 
 
 def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> MatchingConfig:
@@ -43,6 +43,9 @@ def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> Matchi
 def _methods(net, base: MatchingConfig) -> dict:
     return {
         "ours (2 nets, 24 rot., verified)": CrossModalPipeline(base, net=net),
+        "ours, no attention_local source": CrossModalPipeline(
+            dataclasses.replace(base, sources=("attention", "descriptor")), net=net
+        ),
         "ours, primary net only": CrossModalPipeline(dataclasses.replace(base, extra_checkpoints=()), net=net),
         "ours, rotary net only": CrossModalPipeline(
             dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())

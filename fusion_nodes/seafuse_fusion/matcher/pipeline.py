@@ -4,9 +4,10 @@ Handles any image sizes (resized so the longer side is `max_side`, coordinates m
 input pixels), in-plane rotations up to 180 deg by testing image 1 under a list of rotations (the
 network itself is trained for +-45 deg and is accurate within about +-10 deg), and the semantic
 backbone ablation of paper 000 Table 4. Every network (`checkpoint` + `extra_checkpoints`) and
-rotation gives hypotheses from two match sources (the attention matcher, mutual nearest neighbours
-of the raw local descriptors), each fitted by the configured motion models (similarity by RANSAC by
-default, homography by MAGSAC optional); the dense verifier (verify.py) picks one.
+rotation gives hypotheses from up to three match sources (`SOURCES`: the attention matcher with
+semantic or with local-descriptor candidate sets, mutual nearest neighbours of the raw local
+descriptors), each fitted by the configured motion models (similarity by RANSAC by default,
+homography by MAGSAC optional); the dense verifier (verify.py) picks one.
 """
 
 from __future__ import annotations
@@ -32,6 +33,9 @@ from .verify import DenseVerifier, VerifyConfig
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "matcher.pt"
 ROTARY_CHECKPOINT = "matcher_rotary.pt"
+SOURCES = ("attention", "attention_local", "descriptor")
+"""Match sources: the attention matcher with semantic candidate sets (paper 000), the same matcher with
+candidate sets from the local descriptors, mutual nearest neighbours of the raw local descriptors."""
 
 
 @dataclass
@@ -90,9 +94,11 @@ class MatchingConfig:
     """torch intra-op threads (1 is much faster than 2 when other jobs share the cores: OpenMP barriers)."""
     seed: int = 0
     """Seed of the robust estimator (and of the plain-CNN ablation weights)."""
-    sources: tuple[str, ...] = ("attention", "descriptor")
-    """Match sources fitted per rotation: the attention matcher (paper 000) and/or mutual nearest
-    neighbours of the raw local descriptors (no positional input, so no position prior)."""
+    sources: tuple[str, ...] = SOURCES
+    """Match sources fitted per rotation, any of: attention (the attention matcher with semantic
+    candidate sets, paper 000), attention_local (the same matcher, candidate sets from the local
+    descriptors), descriptor (mutual nearest neighbours of the raw local descriptors: no positional
+    input, so no position prior)."""
     models: tuple[str, ...] = ("similarity",)
     """Motion models fitted per source: homography (MAGSAC, 4-point) and/or similarity (RANSAC,
     2-point: far more likely to draw the right model at low inlier ratios)."""
@@ -108,7 +114,7 @@ class MatchingConfig:
         require(0 <= self.match_threshold < 1, "match_threshold must be in [0, 1)")
         require(self.semantic in ("trained", "none", "plain_cnn"), "semantic must be trained, none or plain_cnn")
         require(self.threads >= 1, "threads must be >= 1")
-        require(set(self.sources) <= {"attention", "descriptor"} and self.sources, "sources: attention/descriptor")
+        require(set(self.sources) <= set(SOURCES) and self.sources, f"sources: any of {', '.join(SOURCES)}")
         require(set(self.models) <= {"homography", "similarity"} and self.models, "models: homography/similarity")
         self.homography.validate()
         self.verify.validate()
@@ -131,6 +137,8 @@ class MatchResult:
     """Wall time of `match`, milliseconds."""
     verify_score: float = float("nan")
     """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off)."""
+    source: str = ""
+    """Match source of the chosen fit (one of SOURCES)."""
 
 
 def rot90_matrix(k: int, width: int, height: int) -> np.ndarray:
@@ -248,15 +256,15 @@ class CrossModalPipeline:
         order = np.argsort(votes)[::-1][:keep]
         return [rotated[i] for i in order]
 
-    def _sources(self, k0, k1, net: MatcherNet) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """(idx0 [N], idx1 [N], confidence [N]) per configured match source."""
-        out = []
+    def _sources(self, k0, k1, net: MatcherNet) -> Iterator[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+        """(source name, idx0 [N], idx1 [N], confidence [N]) per configured match source."""
         if "attention" in self.config.sources:
-            out.append(self._assign(k0, k1, net))
+            yield "attention", *self._assign(k0, k1, net)
+        if "attention_local" in self.config.sources:  # the same matcher, candidate sets from the local descriptors
+            yield "attention_local", *self._assign({**k0, "sem": k0["desc"]}, {**k1, "sem": k1["desc"]}, net)
         if "descriptor" in self.config.sources:
             i0, i1, cos = _mutual_nn(k0["desc"][0], k1["desc"][0])
-            out.append((i0, i1, np.clip(cos, 0, 1)))
-        return out
+            yield "descriptor", i0, i1, np.clip(cos, 0, 1)
 
     def _fits(self, p0: np.ndarray, p1: np.ndarray, size0: tuple[int, int], scale1: float) -> list[HomographyResult]:
         """One robust fit per configured motion model, matches [N x 2] in input pixels; scale1 =
@@ -299,11 +307,11 @@ class CrossModalPipeline:
         for deg, k1, back in self._rotated_keypoints(k0, canvases, net):
             q = k1["xy_px"][0].numpy() @ back[:2, :2].T + back[:2, 2]  # rotated -> resized image 1
             p1_all = (q + 0.5) / scale1 - 0.5
-            for i0, i1, conf in self._sources(k0, k1, net):
+            for source, i0, i1, conf in self._sources(k0, k1, net):
                 for fit in self._fits(p0[i0], p1_all[i1], size0, max(scale1)):
                     yield MatchResult(
                         p0[i0].astype(np.float32), p1_all[i1].astype(np.float32), conf.astype(np.float32), fit,
-                        rotation_deg=deg,
+                        rotation_deg=deg, source=source,
                     )  # fmt: skip
 
 

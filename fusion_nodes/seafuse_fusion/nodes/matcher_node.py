@@ -47,11 +47,16 @@ class MatcherNodeConfig:
     """Publish /matcher/overlay (side-by-side matches, inliers green)."""
     saturated_fraction: float = 0.5
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
-    matching: MatchingConfig = field(default_factory=lambda: MatchingConfig(rotations=(0.0,), extra_checkpoints=()))
+    matching: MatchingConfig = field(
+        default_factory=lambda: MatchingConfig(
+            rotations=(0.0,), extra_checkpoints=(), sources=("attention", "descriptor")
+        )
+    )
     """Camera and LiDAR are rigidly mounted: the extrinsic guess fixes the in-plane rotation, so only 0 deg
     is tried by default ([345.0, 0.0, 15.0] covers a mount error of +-20 deg at 3x the time; every 15 deg
     for an unknown orientation), by the primary network only (matching.extra_checkpoints:
-    [matcher_rotary.pt] adds the second one at 2x the time)."""
+    [matcher_rotary.pt] adds the second one at 2x the time), with two of the three match sources
+    (attention_local adds 1.5x the time: 115 -> 175 ms per 512 px pair, over the 150 ms budget)."""
     pairing: PairingConfig = field(default_factory=PairingConfig)
     panorama: PanoramaConfig = field(default_factory=PanoramaConfig)
 

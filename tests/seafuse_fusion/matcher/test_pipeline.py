@@ -40,3 +40,26 @@ def test_two_shipped_networks_share_one_verified_pool():
     assert result.homography.status == FitStatus.OK
     score = pck(result.homography.H, sample.H, size0=sample.image0.shape[1::-1], size1=sample.image1.shape[1::-1])
     assert score["pck5"] > 90.0
+
+
+@pytest.mark.skipif(not (INFRARED / "gt_18.txt").exists(), reason="needs ../shared/data/real/srif")
+def test_local_descriptor_candidates_find_the_fit_semantic_candidates_miss():
+    """SRIF infrared pair 18 at 0 deg: the attention matcher restricted to semantic candidates and the
+    raw mutual nearest neighbours give wrong fits; the same matcher with candidate sets from the local
+    descriptors gives the right one, and the dense score prefers it."""
+    sample = load_pair(INFRARED, 18)
+    size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
+    scores, chosen = {}, {}
+    for sources in (("attention", "descriptor"), ("attention", "attention_local", "descriptor")):
+        cfg = MatchingConfig(rotations=(0.0,), extra_checkpoints=(), sources=sources)
+        result = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
+        assert result.homography.status == FitStatus.OK
+        scores[len(sources)] = pck(result.homography.H, sample.H, size0=size0, size1=size1)["pck5"]
+        chosen[len(sources)] = result.source
+    assert scores[2] < 10.0 and chosen[2] in ("attention", "descriptor")
+    assert scores[3] > 90.0 and chosen[3] == "attention_local"
+
+
+def test_unknown_match_source_is_refused():
+    with pytest.raises(ValueError, match="sources"):
+        MatchingConfig(sources=("attention", "sift")).validate()
