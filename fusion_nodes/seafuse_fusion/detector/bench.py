@@ -22,7 +22,7 @@ import torch
 from seafuse_fusion.detector.augment import paper_noise_std
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.dataset import generate_split, load_frames
-from seafuse_fusion.detector.evaluate import evaluate_baseline, evaluate_model, perturbed_frames
+from seafuse_fusion.detector.evaluate import evaluate_baseline, evaluate_model, perturbed_extrinsics, perturbed_frames
 from seafuse_fusion.detector.gen_data import RECIPE
 from seafuse_fusion.detector.infer import DEFAULT_CHECKPOINT, load_checkpoint
 
@@ -43,24 +43,28 @@ def row(name: str, res: dict, base: dict) -> str:
 
 def calibration_noise_table(model, cfg: DetectorConfig, frames: list[dict], clean_ours: float,
                             clean_late: float) -> tuple[list[str], dict]:  # fmt: skip
-    """mAP_BEV@0.5 of RCF-Free and of the projection late fusion under rotation noise on the real
-    camera mounting (the extrinsics the late fusion uses stay nominal), for every level of NOISE_DEG
-    under two protocols: the paper's (per-axis std = level / 3, `paper_noise_std`) and a 3x harsher
-    one (per-axis std = level)."""
-    lines = ["", "calibration noise on the real camera mounting, per-axis Gaussian roll/pitch/yaw; "
-             "'paper': paper 003 Sec. 4.3.3, std = level/3 deg; 'std=level': std = level deg (3x harsher)",
-             f"{'level deg':>9} {'protocol':>10} {'std deg':>8} {'RCF-Free mAP50':>15} {'delta':>7} "
+    """mAP_BEV@0.5 of RCF-Free and of the projection late fusion under per-axis Gaussian rotation noise,
+    every level of NOISE_DEG, three protocols: on the extrinsic calibration only (paper 003 Sec. 4.3.3:
+    per-axis std = level / 3, `paper_noise_std`; image and mounting untouched), on the real camera
+    mounting with the paper's std (the image is what the rotated camera sees; the late fusion keeps
+    the nominal extrinsics), and on the mounting with a 3x harsher std = level."""
+    lines = ["", "calibration noise, per-axis Gaussian roll/pitch/yaw; 'paper calib': on the extrinsics only, "
+             "std = level/3 deg (paper 003 Sec. 4.3.3); 'paper mount': on the real camera mounting, same std; "
+             "'std=level': on the mounting, std = level deg (3x harsher)",
+             f"{'level deg':>9} {'protocol':>11} {'std deg':>8} {'RCF-Free mAP50':>15} {'delta':>7} "
              f"{'late fusion mAP50':>18} {'delta':>7}"]  # fmt: skip
     table: dict = {}
-    for protocol, std_of in (("paper", paper_noise_std), ("std=level", float)):
+    protocols = (("paper calib", paper_noise_std, perturbed_extrinsics),
+                 ("paper mount", paper_noise_std, perturbed_frames), ("std=level", float, perturbed_frames))  # fmt: skip
+    for protocol, std_of, perturb in protocols:
         table[protocol] = {}
         for level in NOISE_DEG:
             std = std_of(level)
-            noisy = perturbed_frames(frames, std, seed=123)
+            noisy = perturb(frames, std, seed=123)
             ours = evaluate_model(model, cfg, noisy)["map_bev50"] if std else clean_ours
             late = evaluate_baseline("late_fusion_projection", cfg, noisy)["map_bev50"] if std else clean_late
             table[protocol][str(level)] = {"std_deg": std, "rcf_free": ours, "late_fusion_projection": late}
-            lines.append(f"{level:9.1f} {protocol:>10} {std:8.2f} {ours:15.1f} {ours - clean_ours:+7.1f} "
+            lines.append(f"{level:9.1f} {protocol:>11} {std:8.2f} {ours:15.1f} {ours - clean_ours:+7.1f} "
                          f"{late:18.1f} {late - clean_late:+7.1f}")  # fmt: skip
     return lines, table
 

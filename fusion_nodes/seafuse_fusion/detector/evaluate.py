@@ -29,6 +29,20 @@ def perturbed_frames(frames: list[dict], sigma_deg: float, seed: int) -> list[di
     return out
 
 
+def perturbed_extrinsics(frames: list[dict], sigma_deg: float, seed: int) -> list[dict]:
+    """Frames whose camera extrinsic (the calibration a projection method uses) is rotated by noise in
+    the camera frame; the image, the radar and the real mounting stay as they are (paper 003 Sec. 4.3.3)."""
+    if sigma_deg <= 0:
+        return frames
+    rng = np.random.default_rng(seed)
+    out = []
+    for f in frames:
+        ext = np.array(f["ext_camera"], dtype=np.float64, copy=True)
+        ext[:3, :3] = ext[:3, :3] @ rotation_noise(sigma_deg, rng)
+        out.append({**f, "ext_camera": ext})
+    return out
+
+
 @torch.no_grad()
 def evaluate_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, empty_radar: bool = False,
                    batch_size: int = 16, rasters: list | None = None, score_threshold: float = 0.05) -> dict:  # fmt: skip

@@ -5,7 +5,7 @@ import numpy as np
 from seafuse_fusion.detector.augment import paper_noise_std, rotation_noise
 from seafuse_fusion.detector.baselines import ProjectionLateFusion, RadarClusterBaseline, dbscan
 from seafuse_fusion.detector.config import DetectorConfig
-from seafuse_fusion.detector.evaluate import perturbed_frames, rotate_camera
+from seafuse_fusion.detector.evaluate import perturbed_extrinsics, perturbed_frames, rotate_camera
 from seafuse_fusion.detector.geometry import iou_matrix
 from tests.seafuse_fusion.detector.synthetic import synthetic_frames
 
@@ -53,3 +53,20 @@ def test_paper_noise_level_is_a_three_sigma_bound():
     assert std == 2.0
     assert abs(np.std(angles) - 2.0) < 0.1
     assert np.mean(np.abs(angles) <= 6.0) > 0.99
+
+
+def test_extrinsic_noise_moves_the_calibration_only():
+    frame = synthetic_frames(1, DetectorConfig(), seed=2)[0]
+    noisy = perturbed_extrinsics([frame], 2.0, seed=0)[0]
+    np.testing.assert_array_equal(noisy["image"], frame["image"])
+    np.testing.assert_array_equal(noisy["radar"], frame["radar"])
+    np.testing.assert_array_equal(noisy["ext_camera"][:3, 3], frame["ext_camera"][:3, 3])
+    rot = noisy["ext_camera"][:3, :3]
+    np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-9)
+    assert not np.allclose(rot, frame["ext_camera"][:3, :3])
+    assert perturbed_extrinsics([frame], 0.0, seed=0)[0] is frame
+    # the projection late fusion depends on that calibration: its boat is gone under the noisy one
+    late = ProjectionLateFusion(RadarClusterBaseline())
+    args = ("radar", "image", "camera_k", "ext_camera", "ext_radar")
+    assert len(late.detect(*(frame[k] for k in args))) == 1
+    assert len(late.detect(*(noisy[k] for k in args))) == 0
