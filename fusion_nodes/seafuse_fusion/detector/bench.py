@@ -4,8 +4,8 @@ python -m seafuse_fusion.detector.bench [--out out/bench_detector.json] [--scene
 
 Same run, same frames: the shipped checkpoint, the ablation checkpoints found in
 checkpoints/ablations/, the radar-only DBSCAN baseline and the calibration-dependent projection
-late fusion; the calibration-noise table (Gaussian rotation noise on the real camera mounting,
-the extrinsics the baseline uses stay nominal; paper 003's protocol and a 3x harsher one); an
+late fusion; the calibration-noise table (Gaussian rotation noise on the extrinsics, as paper 003
+Sec. 4.3.3 does, and on the real camera mounting at the paper's std and at a 3x harsher one); an
 empty-radar run; latency; checkpoint size.
 """
 

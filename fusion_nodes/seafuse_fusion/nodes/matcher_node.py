@@ -148,6 +148,7 @@ class MatcherNode(SeaFuseNode):
         self.diag.set_value("last_match_ms", f"{res.ms:.1f}")
         self.diag.set_value("last_verify_score", f"{res.verify_score:.3f}")  # dense CFOG score of the fit, [-1, 1]
         self.diag.set_value("last_rotation_deg", f"{res.rotation_deg:g}")
+        self.diag.set_value("last_source", res.source)  # match source of the published fit
         self.diag.timing("inference", res.ms / 1000.0)
         if self.overlay_pub is not None:
             canvas = draw_overlay(cam.image, ambient, res.kpts0, res.kpts1, fit.inliers)

@@ -113,6 +113,7 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
         scores.append(_pck5(np.array(hom.h).reshape(3, 3), H_gt, size0, size1))
     assert np.mean(scores) > REPLAY_MIN_PCK5, scores
     assert h.counter("last_rotation_deg", "0"), h.diag  # the node default tries 0 deg only
+    assert h.diag["last_source"] in ("attention", "descriptor"), h.diag  # the node default's two sources
     assert -1.0 <= float(h.diag["last_verify_score"]) <= 1.0, h.diag  # the dense score that chose the fit
 
 
