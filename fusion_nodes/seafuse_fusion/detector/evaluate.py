@@ -17,16 +17,18 @@ from seafuse_fusion.detector.metrics import BevEvaluator
 from seafuse_fusion.detector.model import RCFFree
 
 
+def noise_rotations(count: int, sigma_deg: float, seed: int) -> list[np.ndarray]:
+    """`count` [3 x 3] rotations with Gaussian roll/pitch/yaw noise of std sigma_deg, one per frame, seeded."""
+    rng = np.random.default_rng(seed)
+    return [rotation_noise(sigma_deg, rng) for _ in range(count)]
+
+
 def perturbed_frames(frames: list[dict], sigma_deg: float, seed: int) -> list[dict]:
     """Frames whose real camera mounting is rotated by noise (the extrinsics stay nominal)."""
     if sigma_deg <= 0:
         return frames
-    rng = np.random.default_rng(seed)
-    out = []
-    for f in frames:
-        rot = rotation_noise(sigma_deg, rng)
-        out.append({**f, "image": rotate_camera(f["image"], f["camera_k"], rot)})
-    return out
+    rotations = noise_rotations(len(frames), sigma_deg, seed)
+    return [{**f, "image": rotate_camera(f["image"], f["camera_k"], rot)} for f, rot in zip(frames, rotations)]
 
 
 def perturbed_extrinsics(frames: list[dict], sigma_deg: float, seed: int) -> list[dict]:
@@ -34,11 +36,10 @@ def perturbed_extrinsics(frames: list[dict], sigma_deg: float, seed: int) -> lis
     the camera frame; the image, the radar and the real mounting stay as they are (paper 003 Sec. 4.3.3)."""
     if sigma_deg <= 0:
         return frames
-    rng = np.random.default_rng(seed)
     out = []
-    for f in frames:
+    for f, rot in zip(frames, noise_rotations(len(frames), sigma_deg, seed)):
         ext = np.array(f["ext_camera"], dtype=np.float64, copy=True)
-        ext[:3, :3] = ext[:3, :3] @ rotation_noise(sigma_deg, rng)
+        ext[:3, :3] = ext[:3, :3] @ rot
         out.append({**f, "ext_camera": ext})
     return out
 

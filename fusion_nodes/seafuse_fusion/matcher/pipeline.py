@@ -260,7 +260,11 @@ class CrossModalPipeline:
         """(source name, idx0 [N], idx1 [N], confidence [N]) per configured match source."""
         if "attention" in self.config.sources:
             yield "attention", *self._assign(k0, k1, net)
-        if "attention_local" in self.config.sources:  # the same matcher, candidate sets from the local descriptors
+        # The same matcher, candidate sets from the local descriptors; with semantic "none" the
+        # attention source already uses them, and a second run would repeat its hypotheses exactly.
+        if "attention_local" in self.config.sources and not (
+            "attention" in self.config.sources and self.config.semantic == "none"
+        ):
             yield "attention_local", *self._assign({**k0, "sem": k0["desc"]}, {**k1, "sem": k1["desc"]}, net)
         if "descriptor" in self.config.sources:
             i0, i1, cos = _mutual_nn(k0["desc"][0], k1["desc"][0])
