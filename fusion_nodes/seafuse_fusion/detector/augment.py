@@ -46,3 +46,17 @@ def mount_jitter(image: np.ndarray, mask: np.ndarray, camera_k: np.ndarray, sigm
     h = rotation_homography(camera_k, rot)
     warped_mask = cv2.warpPerspective(mask, h, (mask.shape[1], mask.shape[0]), flags=cv2.INTER_NEAREST)
     return rotate_camera(image, camera_k, rot), warped_mask
+
+
+def camera_projection(camera_k: np.ndarray, ext_camera: np.ndarray) -> np.ndarray:
+    """[3 x 4] float32 P = K [R^T | -R^T t]: base_link points -> pixels, from the intrinsics K and the
+    camera pose (R, t) in base_link (the extrinsic). Only the calibration-dependent baseline reads it."""
+    rot, t = np.asarray(ext_camera, np.float64)[:3, :3], np.asarray(ext_camera, np.float64)[:3, 3]
+    return (np.asarray(camera_k, np.float64) @ np.hstack([rot.T, -(rot.T @ t)[:, None]])).astype(np.float32)
+
+
+def flipped_projection(projection: np.ndarray, width: int) -> np.ndarray:
+    """The projection that goes with the left-right mirror augmentation (image columns u -> W - 1 - u,
+    world y -> -y): P' = F_img P F_world, exact for any camera pose."""
+    f_img = np.array([[-1.0, 0.0, width - 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    return (f_img @ np.asarray(projection, np.float64) @ np.diag([1.0, -1.0, 1.0, 1.0])).astype(np.float32)

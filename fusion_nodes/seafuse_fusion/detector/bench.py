@@ -27,6 +27,8 @@ from seafuse_fusion.detector.gen_data import RECIPE
 from seafuse_fusion.detector.infer import DEFAULT_CHECKPOINT, load_checkpoint
 
 ABLATIONS = DEFAULT_CHECKPOINT.parent / "ablations"
+CALIBRATED = DEFAULT_CHECKPOINT.parent / "baselines" / "calibrated_lift.pt"
+"""The calibration-dependent network baseline: RCF-Free's layers, the image lifted with the extrinsics."""
 NOISE_DEG = (0.0, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
 """Noise levels of paper 003 Table 7, degrees."""
 DEFAULT_OUT = Path(__file__).resolve().parents[3] / "out" / "bench_detector.json"
@@ -41,18 +43,19 @@ def row(name: str, res: dict, base: dict) -> str:
     )
 
 
-def calibration_noise_table(model, cfg: DetectorConfig, frames: list[dict], clean_ours: float,
-                            clean_late: float) -> tuple[list[str], dict]:  # fmt: skip
-    """mAP_BEV@0.5 of RCF-Free and of the projection late fusion under per-axis Gaussian rotation noise,
-    every level of NOISE_DEG, three protocols: on the extrinsic calibration only (paper 003 Sec. 4.3.3:
-    per-axis std = level / 3, `paper_noise_std`; image and mounting untouched), on the real camera
-    mounting with the paper's std (the image is what the rotated camera sees; the late fusion keeps
-    the nominal extrinsics), and on the mounting with a 3x harsher std = level."""
+def calibration_noise_table(model, cfg: DetectorConfig, frames: list[dict], clean: dict,
+                            calibrated=None) -> tuple[list[str], dict]:  # fmt: skip
+    """mAP_BEV@0.5 of RCF-Free, of the projection late fusion and (given) of the calibrated-lift network
+    under per-axis Gaussian rotation noise, every level of NOISE_DEG, three protocols: on the extrinsic
+    calibration only (paper 003 Sec. 4.3.3: per-axis std = level / 3, `paper_noise_std`; image and
+    mounting untouched), on the real camera mounting with the paper's std (the image is what the
+    rotated camera sees; the calibration stays nominal), and on the mounting with a 3x harsher std = level.
+    `clean`: the noise-free mAP50 per method ('rcf_free', 'late_fusion_projection', 'calibrated_lift')."""
     lines = ["", "calibration noise, per-axis Gaussian roll/pitch/yaw; 'paper calib': on the extrinsics only, "
              "std = level/3 deg (paper 003 Sec. 4.3.3); 'paper mount': on the real camera mounting, same std; "
              "'std=level': on the mounting, std = level deg (3x harsher)",
              f"{'level deg':>9} {'protocol':>11} {'std deg':>8} {'RCF-Free mAP50':>15} {'delta':>7} "
-             f"{'late fusion mAP50':>18} {'delta':>7}"]  # fmt: skip
+             f"{'late fusion mAP50':>18} {'delta':>7}" + (f" {'calib. lift mAP50':>18} {'delta':>7}" if calibrated else "")]  # fmt: skip
     table: dict = {}
     protocols = (("paper calib", paper_noise_std, perturbed_extrinsics),
                  ("paper mount", paper_noise_std, perturbed_frames), ("std=level", float, perturbed_frames))  # fmt: skip
@@ -61,11 +64,16 @@ def calibration_noise_table(model, cfg: DetectorConfig, frames: list[dict], clea
         for level in NOISE_DEG:
             std = std_of(level)
             noisy = perturb(frames, std, seed=123)
-            ours = evaluate_model(model, cfg, noisy)["map_bev50"] if std else clean_ours
-            late = evaluate_baseline("late_fusion_projection", cfg, noisy)["map_bev50"] if std else clean_late
-            table[protocol][str(level)] = {"std_deg": std, "rcf_free": ours, "late_fusion_projection": late}
-            lines.append(f"{level:9.1f} {protocol:>11} {std:8.2f} {ours:15.1f} {ours - clean_ours:+7.1f} "
-                         f"{late:18.1f} {late - clean_late:+7.1f}")  # fmt: skip
+            res = {"rcf_free": evaluate_model(model, cfg, noisy)["map_bev50"] if std else clean["rcf_free"],
+                   "late_fusion_projection": evaluate_baseline("late_fusion_projection", cfg, noisy)["map_bev50"]
+                   if std else clean["late_fusion_projection"]}  # fmt: skip
+            if calibrated is not None:
+                res["calibrated_lift"] = (
+                    evaluate_model(calibrated, cfg, noisy)["map_bev50"] if std else clean["calibrated_lift"]
+                )
+            table[protocol][str(level)] = {"std_deg": std, **res}
+            lines.append(f"{level:9.1f} {protocol:>11} {std:8.2f} "
+                         + " ".join(f"{v:{15 if k == 'rcf_free' else 18}.1f} {v - clean[k]:+7.1f}" for k, v in res.items()))  # fmt: skip
     return lines, table
 
 
@@ -94,6 +102,11 @@ def main(argv: list[str] | None = None) -> int:
     late = evaluate_baseline("late_fusion_projection", cfg, frames)
     results["methods"]["late_fusion_projection"] = late
     lines.append(row("baseline: projection late fusion", late, base))
+    calibrated = load_checkpoint(CALIBRATED)[0] if CALIBRATED.exists() else None
+    if calibrated is not None:
+        res = evaluate_model(calibrated, dataclasses.replace(calibrated.cfg, post=cfg.post), frames)
+        results["methods"]["calibrated_lift"] = res
+        lines.append(row("baseline: calibrated-lift network", res, base))
     for name, m in models.items():
         # One decoding for every model (the shipped checkpoint's), so the table compares networks.
         res = evaluate_model(m, dataclasses.replace(m.cfg, post=cfg.post), frames)
@@ -106,9 +119,13 @@ def main(argv: list[str] | None = None) -> int:
     empty = evaluate_model(model, cfg, frames, empty_radar=True)
     results["methods"]["RCF-Free empty radar"] = empty
     lines.append(row("RCF-Free, empty radar (camera only)", empty, base))
-    noise_lines, results["calibration_noise"] = calibration_noise_table(
-        model, cfg, frames, results["methods"]["RCF-Free (full)"]["map_bev50"], late["map_bev50"]
-    )
+    clean = {
+        "rcf_free": results["methods"]["RCF-Free (full)"]["map_bev50"],
+        "late_fusion_projection": late["map_bev50"],
+    }
+    if calibrated is not None:
+        clean["calibrated_lift"] = results["methods"]["calibrated_lift"]["map_bev50"]
+    noise_lines, results["calibration_noise"] = calibration_noise_table(model, cfg, frames, clean, calibrated)
     lines += noise_lines
     size_mb = os.path.getsize(args.checkpoint) / 2**20
     results["checkpoint_mb"] = size_mb

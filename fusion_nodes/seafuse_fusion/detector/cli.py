@@ -44,6 +44,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     tr.add_argument("--no-mam", action="store_true", help="ablation: without MAM")
     tr.add_argument("--fusion", choices=("triple", "concat"), default="triple", help="concat = without fusion module")
     tr.add_argument("--camera-only", action="store_true", help="ablation: no radar branch")
+    tr.add_argument("--lift", choices=("nominal", "calibrated"), default="nominal",
+                    help="calibrated = the calibration-dependent baseline (image features lifted with the extrinsics)")  # fmt: skip
     tr.set_defaults(func=run_train)
     parser.set_defaults(func=lambda _a: parser.print_help() or 2)
 
@@ -88,7 +90,7 @@ def run_train(args) -> int:
 
     cfg = DetectorConfig()
     cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_mam=not args.no_mam, fusion=args.fusion,
-                                                             use_radar=not args.camera_only))  # fmt: skip
+                                                             use_radar=not args.camera_only, lift=args.lift))  # fmt: skip
     cfg.validate()
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=args.threads,
                        max_minutes=args.max_minutes, max_iters=args.max_iters, mount_noise_deg=args.mount_noise_deg,

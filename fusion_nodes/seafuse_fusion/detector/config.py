@@ -88,6 +88,12 @@ class ModelConfig:
     """'triple' = cross-attention + SCF (paper); 'concat' = ablation 'without fusion module'."""
     use_radar: bool = True
     """False = camera-only ablation (radar branch removed)."""
+    lift: Literal["nominal", "calibrated"] = "nominal"
+    """Image -> BEV lift. 'nominal' = RCF-Free (view-decoupling MLPs, nominal FOV only, no calibration);
+    'calibrated' = the calibration-dependent baseline of the bench: every BEV cell is projected into the
+    image with the camera intrinsics and extrinsic (ImVoxelNet / BEVFusion style), so it needs them."""
+    lift_heights_m: tuple[float, ...] = (-0.3, 0.5, 1.5)
+    """Heights above base_link of the cell points the calibrated lift projects, metres (water at -0.3)."""
 
     def validate(self) -> None:
         require(self.image_width % 8 == 0 and self.image_height % 8 == 0, "model.image_* must be multiples of 8")
@@ -95,6 +101,8 @@ class ModelConfig:
         require(self.fv_rows >= 1 and self.depth_bins >= 2, "model.fv_rows >= 1 and model.depth_bins >= 2")
         require(10.0 <= self.nominal_hfov_deg < 170.0, "model.nominal_hfov_deg must be in [10, 170)")
         require(self.fusion in ("triple", "concat"), "model.fusion must be 'triple' or 'concat'")
+        require(self.lift in ("nominal", "calibrated"), "model.lift must be 'nominal' or 'calibrated'")
+        require(len(self.lift_heights_m) >= 1, "model.lift_heights_m needs at least one height")
 
 
 @dataclass

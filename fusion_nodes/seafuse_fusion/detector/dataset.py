@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import torch
 
-from seafuse_fusion.detector.augment import mount_jitter
+from seafuse_fusion.detector.augment import camera_projection, flipped_projection, mount_jitter
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.geometry import rasterize_boxes
@@ -237,10 +237,13 @@ class DetectionDataset(torch.utils.data.Dataset):
     def __getitem__(self, i: int) -> dict:
         f, g = self.frames[i], self.cfg.grid
         image, raster, mask, boxes = f["image"], self.raster(i), f["mask"], f["boxes"].copy()
+        # The calibration (only the calibrated-lift baseline reads it): mount jitter leaves it nominal.
+        projection = camera_projection(f["camera_k"], f["ext_camera"])
         if self.mount_noise_deg > 0:
             image, mask = mount_jitter(image, mask, f["camera_k"], self.mount_noise_deg, self.rng)
         if self.flip and self.rng.random() < 0.5:
             image, raster, mask = image[:, ::-1], raster[:, :, ::-1], mask[:, ::-1]
+            projection = flipped_projection(projection, image.shape[1])
             boxes[:, 1] *= -1
             boxes[:, 6] *= -1
         index, boxes = assign_targets(boxes, self.cfg)
@@ -251,6 +254,7 @@ class DetectionDataset(torch.utils.data.Dataset):
         return {
             "image": torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float() / 255.0,
             "raster": torch.from_numpy(np.ascontiguousarray(raster)),
+            "projection": torch.from_numpy(projection),
             "index": torch.from_numpy(index),
             "boxes": torch.from_numpy(padded),
             "fv_label": torch.from_numpy(fv_label(np.ascontiguousarray(mask), self.cfg)),

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import torch
 
-from seafuse_fusion.detector.augment import rotate_camera, rotation_noise
+from seafuse_fusion.detector.augment import camera_projection, rotate_camera, rotation_noise
 from seafuse_fusion.detector.baselines import ProjectionLateFusion, RadarClusterBaseline
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
@@ -44,6 +44,11 @@ def perturbed_extrinsics(frames: list[dict], sigma_deg: float, seed: int) -> lis
     return out
 
 
+def projections(frames: list[dict]) -> torch.Tensor:
+    """[B x 3 x 4] camera projections of the frames' calibration (read by the calibrated-lift baseline only)."""
+    return torch.from_numpy(np.stack([camera_projection(f["camera_k"], f["ext_camera"]) for f in frames]))
+
+
 @torch.no_grad()
 def evaluate_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, empty_radar: bool = False,
                    batch_size: int = 16, rasters: list | None = None, score_threshold: float = 0.05) -> dict:  # fmt: skip
@@ -60,7 +65,7 @@ def evaluate_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, e
         else:
             ras = np.stack([encode(f["radar"], cfg.encoder) for f in chunk])
         img, ras_t = to_tensors(np.stack([f["image"] for f in chunk]), ras)
-        head = model(img, ras_t if model.radar is not None else None)["head"]
+        head = model(img, ras_t if model.radar is not None else None, projections(chunk))["head"]
         points = None if empty_radar or model.radar is None else [f["radar"] for f in chunk]
         for f, pred in zip(chunk, postprocess(head, cfg, score_threshold=score_threshold, radar_points=points)):
             ev.add(pred, gt_boxes(f["boxes"]))
@@ -80,7 +85,8 @@ def time_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, empty
         ras = encode(np.zeros((0, 5)) if empty_radar else f["radar"], cfg.encoder)
         img, ras_t = to_tensors(f["image"][None], ras[None])
         points = None if empty_radar or model.radar is None else [f["radar"]]
-        postprocess(model(img, ras_t if model.radar is not None else None)["head"], cfg, radar_points=points)
+        head = model(img, ras_t if model.radar is not None else None, projections([f]))["head"]
+        postprocess(head, cfg, radar_points=points)
         times.append(1000 * (time.perf_counter() - t0))
     return float(np.median(times)) if times else 0.0
 

@@ -109,13 +109,16 @@ class Detector:
         return cls(model, cfg)
 
     @torch.no_grad()
-    def detect(self, rgb: np.ndarray, radar_points: np.ndarray | None, *, keep_raster: bool = False) -> Detections:
-        """rgb [H x W x 3] uint8; radar_points [N x 5] (x, y, z, doppler, rcs) in the radar frame or None."""
+    def detect(self, rgb: np.ndarray, radar_points: np.ndarray | None, *, keep_raster: bool = False,
+               projection: np.ndarray | None = None) -> Detections:  # fmt: skip
+        """rgb [H x W x 3] uint8; radar_points [N x 5] (x, y, z, doppler, rcs) in the radar frame or None;
+        projection [3 x 4] base_link -> network-input pixels, needed only by a calibrated-lift baseline."""
         camera_only = radar_points is None or len(radar_points) == 0
         pts = np.zeros((0, 5)) if camera_only else radar_points
         raster = encode(pts, self.cfg.encoder)
         img, ras = to_tensors(prepare_image(rgb, self.cfg)[None], raster[None])
-        head = self.model(img, ras if self.model.radar is not None else None)["head"]
+        proj = None if projection is None else torch.from_numpy(np.asarray(projection, np.float32))[None]
+        head = self.model(img, ras if self.model.radar is not None else None, proj)["head"]
         boxes = postprocess(head, self.cfg, radar_points=None if camera_only or self.model.radar is None else [pts])[0]
         return Detections(
             boxes=boxes, camera_only=camera_only, bev_raster=raster.transpose(1, 2, 0) if keep_raster else None

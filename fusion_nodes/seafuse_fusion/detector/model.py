@@ -3,7 +3,8 @@
 Shapes use B = batch, C = channels, Hf x Wf = image feature map, Zf = FV rows, D = range bins,
 Gx x Gy = output BEV grid (rows along x forward, columns along y left-to-right), K = classes.
 The only geometry the network knows is the nominal co-located mounting (camera looking along +x
-with a nominal horizontal FOV): no extrinsic calibration enters the forward pass.
+with a nominal horizontal FOV): no extrinsic calibration enters the forward pass. The one exception
+is `model.lift = 'calibrated'` (`CalibratedLift`), the calibration-dependent baseline of the bench.
 """
 
 from __future__ import annotations
@@ -101,6 +102,45 @@ def polar_sampling_grid(cfg: DetectorConfig, *, with_range: bool = True) -> torc
     return torch.stack([u, v], dim=-1)[None].float()
 
 
+class CalibratedLift(nn.Module):
+    """Calibration-dependent image -> BEV lift: the bench's projection baseline, not RCF-Free.
+
+    Every BEV cell centre, at each height of `model.lift_heights_m`, is projected into the image
+    with P = K [R^T | -R^T t] (`augment.camera_projection`: base_link -> network-input pixels) and
+    the image features there are sampled (ImVoxelNet / BEVFusion style; zeros outside the image or
+    behind the camera); a 1x1 conv mixes the heights. A wrong calibration samples the wrong pixels.
+    """
+
+    def __init__(self, cfg: DetectorConfig) -> None:
+        super().__init__()
+        g, m = cfg.grid, cfg.model
+        xs = g.x_max - (torch.arange(g.cells_x) + 0.5) * g.cell
+        ys = g.y_half - (torch.arange(g.cells_y) + 0.5) * g.cell
+        gx, gy = torch.meshgrid(xs, ys, indexing="ij")
+        pts = [torch.stack([gx, gy, torch.full_like(gx, z), torch.ones_like(gx)], -1) for z in m.lift_heights_m]
+        self.register_buffer("points", torch.stack(pts).float(), persistent=False)  # [Nh x Gx x Gy x 4]
+        self.size = (m.image_width, m.image_height)
+        self.mix = conv_bn(m.channels * len(m.lift_heights_m), m.channels, k=1)
+
+    def sample_grid(self, projection: torch.Tensor) -> torch.Tensor:
+        """projection [B x 3 x 4] -> grid_sample coordinates [B x Nh x Gx x Gy x 2] (2 = off-image)."""
+        uvw = torch.einsum("bij,hxyj->bhxyi", projection, self.points)
+        depth = uvw[..., 2]
+        w, h = self.size
+        u = (uvw[..., 0] / depth.clamp(min=1e-3) + 0.5) / w * 2 - 1
+        v = (uvw[..., 1] / depth.clamp(min=1e-3) + 0.5) / h * 2 - 1
+        grid = torch.stack([u, v], -1)
+        return torch.where((depth > 0.1)[..., None], grid, torch.full_like(grid, 2.0))
+
+    def forward(self, feat: torch.Tensor, projection: torch.Tensor) -> torch.Tensor:
+        """feat [B x C x Hf x Wf], projection [B x 3 x 4] -> image BEV [B x C x Gx x Gy]."""
+        grid = self.sample_grid(projection)
+        b, nh, gx, gy, _ = grid.shape
+        sampled = F.grid_sample(feat, grid.reshape(b, nh * gx, gy, 2), mode="bilinear", padding_mode="zeros",
+                                align_corners=False)  # fmt: skip
+        return self.mix(sampled.reshape(b, feat.shape[1] * nh, gx, gy))
+
+
 class RadarBranch(nn.Module):
     """CNN on the BEV-Point raster: [B x 3 x S x S] over [-R, R]^2 -> [B x C x Gx x Gy] (forward area).
 
@@ -184,9 +224,10 @@ class SimilarityCrossFusion(nn.Module):
         self.fuse = nn.Sequential(conv_bn(2 * c, c), conv_bn(c, c))
         self.scale = c**-0.5
 
-    def forward(self, fv: torch.Tensor, bev: torch.Tensor) -> torch.Tensor:
+    def forward(self, fv: torch.Tensor, bev: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
+        """grid [B x Gx x Gy x 2]: the FV column of each cell; None = the nominal mounting's."""
         f_c = fv.mean(dim=2, keepdim=True)  # [B x C x 1 x Wf]
-        grid = self.grid.expand(bev.shape[0], -1, -1, -1)
+        grid = self.grid.expand(bev.shape[0], -1, -1, -1) if grid is None else grid
         f_c = F.grid_sample(f_c, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
         s = torch.sigmoid((f_c * bev).sum(dim=1, keepdim=True) * self.scale)  # [B x 1 x Gx x Gy]
         return self.fuse(torch.cat([bev, s * f_c], dim=1))
@@ -215,8 +256,11 @@ class RCFFree(nn.Module):
         c, hf = m.channels, m.image_height // 8
         self.backbone = ImageBackbone(c)
         self.to_fv = ColumnMLP(hf, m.fv_rows, c)
-        self.to_polar_bev = ColumnMLP(hf, m.depth_bins, c)
-        self.register_buffer("polar_grid", polar_sampling_grid(cfg), persistent=False)
+        if m.lift == "calibrated":
+            self.lift = CalibratedLift(cfg)
+        else:
+            self.to_polar_bev = ColumnMLP(hf, m.depth_bins, c)
+            self.register_buffer("polar_grid", polar_sampling_grid(cfg), persistent=False)
         self.mam = MobileSelfAttention(c) if m.use_mam else nn.Identity()
         self.fv_mask = nn.Conv2d(c, k + 1, 1)
         self.bev_mask = nn.Conv2d(c, k + 1, 1)
@@ -230,21 +274,31 @@ class RCFFree(nn.Module):
             self.concat = conv_bn(2 * c if m.use_radar else c, c)
         self.head = DetectionHead(c, k)
 
-    def image_views(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def image_views(
+        self, image: torch.Tensor, projection: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """[B x 3 x H x W] in [0, 1] -> FV features [B x C x Zf x Wf], image BEV [B x C x Gx x Gy]."""
         feat = self.backbone(image - 0.5)
         fv = self.mam(self.to_fv(feat))
+        if self.cfg.model.lift == "calibrated":
+            return fv, self.lift(feat, projection)
         polar = self.to_polar_bev(feat)  # [B x C x D x Wf]: range bins x azimuth columns
         grid = self.polar_grid.expand(image.shape[0], -1, -1, -1)
         bev = F.grid_sample(polar, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
         return fv, bev
 
-    def forward(self, image: torch.Tensor, raster: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-        """image [B x 3 x H x W] in [0, 1], raster [B x 3 x S x S] BEV-Point channels in [0, 1].
+    def forward(self, image: torch.Tensor, raster: torch.Tensor | None = None,
+                projection: torch.Tensor | None = None) -> dict[str, torch.Tensor]:  # fmt: skip
+        """image [B x 3 x H x W] in [0, 1], raster [B x 3 x S x S] BEV-Point channels in [0, 1],
+        projection [B x 3 x 4] base_link -> pixels: read only by the calibrated-lift baseline
+        (`model.lift = 'calibrated'`, which requires it); RCF-Free ignores it.
 
         Returns head [B x (1+K+8) x Gx x Gy], fv_mask [B x (K+1) x Zf x Wf], bev_mask [B x (K+1) x Gx x Gy].
         """
-        fv, img_bev = self.image_views(image)
+        calibrated = self.cfg.model.lift == "calibrated"
+        if calibrated and projection is None:
+            raise ValueError("model.lift 'calibrated' needs the camera projection [B x 3 x 4]")
+        fv, img_bev = self.image_views(image, projection)
         out = {"fv_mask": self.fv_mask(fv), "bev_mask": self.bev_mask(img_bev)}
         if self.radar is not None:
             if raster is None:
@@ -252,7 +306,12 @@ class RCFFree(nn.Module):
             radar_bev = self.radar(raster)
         if self.cfg.model.fusion == "triple":
             bev = self.cross(radar_bev, img_bev) if self.radar is not None else img_bev
-            bev = self.scf(fv, bev)
+            # The calibrated baseline finds a cell's FV column by projecting it (water level) too.
+            column = None
+            if calibrated:
+                column = self.lift.sample_grid(projection)[:, 0].clone()
+                column[..., 1] = torch.where(column[..., 0].abs() <= 1, 0.0, 2.0)
+            bev = self.scf(fv, bev, column)
         else:
             bev = self.concat(torch.cat([radar_bev, img_bev], 1) if self.radar is not None else img_bev)
         out["head"] = self.head(bev)

@@ -46,7 +46,9 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     for epoch in range(tcfg.epochs):
         model.train()
         for batch in loader:
-            losses = detection_loss(model(batch["image"], batch["raster"]), batch, cfg, mask_weight=tcfg.mask_weight)
+            losses = detection_loss(
+                model(batch["image"], batch["raster"], batch["projection"]), batch, cfg, mask_weight=tcfg.mask_weight
+            )
             opt.zero_grad(set_to_none=True)
             losses["total"].backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from seafuse_fusion.detector.augment import camera_projection
 from seafuse_fusion.detector.config import DetectorConfig, TrainConfig
 from seafuse_fusion.detector.dataset import DetectionDataset
 from seafuse_fusion.detector.infer import Detector, load_checkpoint
@@ -21,6 +22,7 @@ VARIANTS = {
     "no_mam": {"use_mam": False},
     "concat_fusion": {"fusion": "concat"},
     "camera_only": {"use_radar": False},
+    "calibrated_lift": {"lift": "calibrated"},  # the bench's calibration-dependent baseline
 }
 
 
@@ -47,10 +49,15 @@ def test_two_iteration_training(name, tmp_path):
     loaded, cfg2, meta = load_checkpoint(out)
     assert cfg2 == cfg and meta["steps"] == 2
     det = Detector(loaded, cfg2)
-    res = det.detect(np.zeros((240, 320, 3), np.uint8), frames[0]["radar"])
+    calib = (
+        {"projection": camera_projection(frames[0]["camera_k"], frames[0]["ext_camera"])}
+        if name == "calibrated_lift"
+        else {}
+    )
+    res = det.detect(np.zeros((240, 320, 3), np.uint8), frames[0]["radar"], **calib)
     assert res.camera_only is False
     if cfg.model.use_radar:
-        assert Detector(loaded, cfg2).detect(np.zeros((240, 320, 3), np.uint8), None).camera_only
+        assert Detector(loaded, cfg2).detect(np.zeros((240, 320, 3), np.uint8), None, **calib).camera_only
 
 
 def test_training_is_deterministic(tmp_path):
