@@ -83,3 +83,24 @@ def test_rcf_free_ignores_the_calibration_and_the_baseline_does_not():
         assert not torch.allclose(c, baseline(image, raster, projections([noisy]))["head"])
         with pytest.raises(ValueError, match="needs the camera projection"):
             baseline(image, raster)
+
+
+def test_committed_calibrated_baseline_loads_and_reads_its_calibration():
+    from seafuse_fusion.detector.bench import CALIBRATED
+    from seafuse_fusion.detector.infer import Detector, load_checkpoint
+
+    model, cfg, meta = load_checkpoint(CALIBRATED)  # weights_only=True inside
+    assert cfg.model.lift == "calibrated" and meta["steps"] == 9000
+    frame = synthetic_frames(1, cfg)[0]
+    noisy = perturbed_extrinsics([frame], 2.0, seed=0)[0]
+    image = torch.from_numpy(frame["image"]).permute(2, 0, 1)[None].float() / 255
+    raster = torch.rand(1, 3, cfg.encoder.size, cfg.encoder.size)
+    with torch.no_grad():
+        right = model(image, raster, projections([frame]))["head"]
+        wrong = model(image, raster, projections([noisy]))["head"]
+    assert torch.isfinite(right).all() and not torch.allclose(right, wrong)
+    det = Detector(model, cfg)
+    proj = camera_projection(frame["camera_k"], frame["ext_camera"])
+    assert det.detect(frame["image"], frame["radar"], projection=proj).camera_only is False
+    with pytest.raises(ValueError, match="needs the camera projection"):
+        det.detect(frame["image"], frame["radar"])
