@@ -3,11 +3,11 @@
 python -m seafuse_fusion.detector.bench [--out out/bench_detector.json] [--scenes N]
 
 Same run, same frames: the shipped checkpoint, the ablation checkpoints found in
-checkpoints/ablations/, the radar-only DBSCAN baseline, the calibration-dependent projection
-late fusion and the calibration-dependent network (checkpoints/baselines/calibrated_lift.pt, the
-image lifted into BEV with the extrinsics); the calibration-noise table (Gaussian rotation noise on the extrinsics, as paper 003
-Sec. 4.3.3 does, and on the real camera mounting at the paper's std and at a 3x harsher one); an
-empty-radar run; latency; checkpoint size.
+checkpoints/ablations/, the radar-only DBSCAN baseline, the calibration-dependent projection late
+fusion and the calibration-dependent network (checkpoints/baselines/calibrated_lift.pt: the image
+lifted into BEV with the extrinsics); the calibration-noise table (Gaussian rotation noise on the
+extrinsics, as paper 003 Sec. 4.3.3 does, and on the real camera mounting at the paper's std and at
+a 3x harsher one); an empty-radar run; latency; checkpoint size.
 """
 
 from __future__ import annotations
