@@ -40,6 +40,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     tr.add_argument("--val-scenes", type=int, default=0)
     tr.add_argument("--frames-per-scene", type=int, default=0)
     tr.add_argument("--mount-noise-deg", type=float, default=0.0, help="camera mount jitter of the training images")
+    tr.add_argument("--radar-dropout", type=float, default=0.0,
+                    help="probability of emptying a training sample's radar (camera-only frames)")  # fmt: skip
     tr.add_argument("--init", default="", help="start from this checkpoint (fine-tuning)")
     tr.add_argument("--no-mam", action="store_true", help="ablation: without MAM")
     tr.add_argument("--fusion", choices=("triple", "concat"), default="triple", help="concat = without fusion module")
@@ -94,7 +96,7 @@ def run_train(args) -> int:
     cfg.validate()
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=args.threads,
                        max_minutes=args.max_minutes, max_iters=args.max_iters, mount_noise_deg=args.mount_noise_deg,
-                       init=args.init)  # fmt: skip
+                       radar_dropout=args.radar_dropout, init=args.init)  # fmt: skip
     tcfg.validate()
     root = Path(args.data_root) if args.data_root else DEFAULT_ROOT
     splits = {}

@@ -182,6 +182,9 @@ class TrainConfig:
     mount_noise_deg: float = 0.0
     """Std of a random roll/pitch/yaw of the camera mount applied to each training image, degrees
     (0 = off): the network must not learn the one exact extrinsic of the simulated rig."""
+    radar_dropout: float = 0.0
+    """Probability that a training sample's radar is emptied, so the image branch also learns to detect
+    alone (paper 003 Table 8: empty point clouds); 0 = never (the recipes before 2026-12-15)."""
     init: str = ""
     """Checkpoint to start from (fine-tuning); empty = random initialisation."""
 
@@ -190,3 +193,4 @@ class TrainConfig:
         require(self.lr > 0 and self.weight_decay >= 0, "train.lr > 0 and train.weight_decay >= 0")
         require(self.threads >= 1 and self.max_minutes > 0, "train.threads >= 1 and train.max_minutes > 0")
         require(self.mount_noise_deg >= 0, "train.mount_noise_deg must be >= 0")
+        require(0 <= self.radar_dropout < 1, "train.radar_dropout must be in [0, 1)")

@@ -219,9 +219,11 @@ class DetectionDataset(torch.utils.data.Dataset):
     `mount_noise_deg` > 0 warps image and mask as a camera with a randomly rotated mount sees them."""
 
     def __init__(self, frames: list[dict], cfg: DetectorConfig, *, flip: bool = False, seed: int = 0,
-                 mount_noise_deg: float = 0.0) -> None:  # fmt: skip
+                 mount_noise_deg: float = 0.0, radar_dropout: float = 0.0) -> None:  # fmt: skip
         self.frames, self.cfg, self.flip = frames, cfg, flip
         self.mount_noise_deg = mount_noise_deg
+        self.radar_dropout = radar_dropout
+        self._empty_raster = encode(np.zeros((0, 5), np.float32), cfg.encoder).astype(np.float32)
         self.rng = np.random.default_rng(seed)
         # Rasters are cached as uint8: the encoder output is in [0, 1] and 1/255 steps are plenty.
         self._rasters: dict[int, np.ndarray] = {}
@@ -237,6 +239,9 @@ class DetectionDataset(torch.utils.data.Dataset):
     def __getitem__(self, i: int) -> dict:
         f, g = self.frames[i], self.cfg.grid
         image, raster, mask, boxes = f["image"], self.raster(i), f["mask"], f["boxes"].copy()
+        # Drawn only when enabled, so the random sequence of the recipes without it stays the same.
+        if self.radar_dropout > 0 and self.rng.random() < self.radar_dropout:
+            raster = self._empty_raster  # what the encoder makes of an empty cloud (camera-only frame)
         # The calibration (only the calibrated-lift baseline reads it): mount jitter leaves it nominal.
         projection = camera_projection(f["camera_k"], f["ext_camera"])
         if self.mount_noise_deg > 0:

@@ -32,7 +32,14 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
         if dataclasses.replace(start_cfg, post=cfg.post) != cfg:
             raise ValueError(f"--init {tcfg.init}: its detector config differs from this run's")
         model.load_state_dict(start.state_dict())
-    data = DetectionDataset(train_frames, cfg, flip=True, seed=tcfg.seed, mount_noise_deg=tcfg.mount_noise_deg)
+    data = DetectionDataset(
+        train_frames,
+        cfg,
+        flip=True,
+        seed=tcfg.seed,
+        mount_noise_deg=tcfg.mount_noise_deg,
+        radar_dropout=tcfg.radar_dropout,
+    )
     gen = torch.Generator().manual_seed(tcfg.seed)
     loader = torch.utils.data.DataLoader(
         data, batch_size=tcfg.batch_size, shuffle=True, generator=gen, drop_last=len(data) > tcfg.batch_size

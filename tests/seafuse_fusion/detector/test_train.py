@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from seafuse_bags.config import ConfigError
 from seafuse_fusion.detector.augment import camera_projection
 from seafuse_fusion.detector.config import DetectorConfig, TrainConfig
 from seafuse_fusion.detector.dataset import DetectionDataset
@@ -158,3 +159,21 @@ def test_training_starts_from_an_init_checkpoint(tmp_path):
             assert torch.allclose(v, start.state_dict()[k], atol=1e-6), k
     with pytest.raises(ValueError, match="config differs"):
         train(frames, [], cfg=variant("no_mam"), tcfg=tiny, log=lambda _m: None)
+
+
+def test_radar_dropout_empties_the_radar_only():
+    cfg = variant("full")
+    frame = synthetic_frames(1, cfg)[0]
+    plain = DetectionDataset([frame], cfg)[0]
+    assert plain["raster"].abs().sum() > 0
+    dropped = DetectionDataset([frame], cfg, radar_dropout=0.999, seed=2)[0]
+    assert torch.equal(dropped["raster"], torch.zeros_like(plain["raster"]))  # an empty cloud's encoding
+    assert torch.equal(plain["image"], dropped["image"]) and torch.equal(plain["boxes"], dropped["boxes"])
+    # Off (the default), it draws nothing: a seeded dataset flips exactly when its generator's
+    # successive draws say so, as before the option existed (the shipped recipes replay unchanged).
+    data = DetectionDataset([frame], cfg, flip=True, seed=5)
+    flipped = [torch.equal(data[0]["image"], plain["image"].flip(-1)) for _ in range(12)]
+    draws = np.random.default_rng(5).random(12) < 0.5
+    assert flipped == draws.tolist() and 0 < sum(flipped) < 12
+    with pytest.raises(ConfigError, match="radar_dropout"):
+        TrainConfig(radar_dropout=1.0).validate()
