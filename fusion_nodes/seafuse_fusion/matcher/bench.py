@@ -43,9 +43,7 @@ def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> Matchi
 def _methods(net, base: MatchingConfig) -> dict:
     return {
         "ours (2 nets, 24 rot., verified)": CrossModalPipeline(base, net=net),
-        "ours, no attention_local source": CrossModalPipeline(
-            dataclasses.replace(base, sources=("attention", "descriptor")), net=net
-        ),
+        "ours, fit canvas only (prev.)": CrossModalPipeline(dataclasses.replace(base, rotation_canvas="fit"), net=net),
         "ours, primary net only": CrossModalPipeline(dataclasses.replace(base, extra_checkpoints=()), net=net),
         "ours, rotary net only": CrossModalPipeline(
             dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())

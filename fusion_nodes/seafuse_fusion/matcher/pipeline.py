@@ -82,7 +82,13 @@ class MatchingConfig:
     """Keypoints kept per image (highest reliability scores)."""
     rotations: tuple[float, ...] = tuple(range(0, 360, 15))
     """In-plane rotations of image 1 tried, degrees (any angle; multiples of 90 are exact pixel
-    rotations, others rotate onto a larger canvas); the best verified fit wins."""
+    rotations, others are interpolated; canvas: `rotation_canvas`); the best verified fit wins."""
+    rotation_canvas: Literal["fit", "same", "both"] = "both"
+    """Canvas of a rotated image 1: 'fit' = the smallest that holds all of it (another aspect ratio
+    for non-square images at 90 deg), 'same' = its own size about its centre (corners cut), 'both' =
+    one hypothesis per canvas (up to twice the time; validation PCK@5 fit -> both: SRIF depth 1-20
+    49.8 -> 66.8, infrared 1-20 67.3 -> 82.8, sim seeds 200 76.2 -> 78.1; 'same' alone: 67.3 /
+    78.9 / 46.0). Rotations where both canvases are the same exact pixel rotation run once."""
     rotation_candidates: int = 0
     """The attention matcher and fit run only on this many rotations, those with the most mutual
     nearest neighbours of the raw local descriptors (cheap pre-selection); 0 = all rotations."""
@@ -111,6 +117,7 @@ class MatchingConfig:
         require(len(self.rotations) >= 1, "rotations must not be empty")
         require(all(-360 < r < 360 for r in self.rotations), "rotations must be in (-360, 360) deg")
         require(self.rotation_candidates >= 0, "rotation_candidates must be >= 0")
+        require(self.rotation_canvas in ("fit", "same", "both"), "rotation_canvas must be fit, same or both")
         require(0 <= self.match_threshold < 1, "match_threshold must be in [0, 1)")
         require(self.semantic in ("trained", "none", "plain_cnn"), "semantic must be trained, none or plain_cnn")
         require(self.threads >= 1, "threads must be >= 1")
@@ -153,22 +160,38 @@ def rot90_matrix(k: int, width: int, height: int) -> np.ndarray:
     return np.array([[0, 1, 0], [-1, 0, height - 1], [0, 0, 1.0]])
 
 
-def rotate_canvas(gray: np.ndarray, deg: float) -> tuple[np.ndarray, np.ndarray]:
+def rotate_canvas(gray: np.ndarray, deg: float, *, keep_size: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Rotate [h x w] counter-clockwise by deg -> (rotated image, [3 x 3] rotated px -> input px).
 
     Multiples of 90 deg are exact pixel rotations (np.rot90); other angles rotate about the centre
-    onto the smallest canvas (sides rounded up to multiples of 16) that holds the whole image.
+    onto the smallest canvas (sides rounded up to multiples of 16) that holds the whole image. With
+    keep_size the canvas is the input's own h x w (corners cut): a rotation about the centre then
+    leaves the content where it was in normalised coordinates, as the matcher's position prior expects,
+    where a fitted canvas of another aspect ratio (a 16:9 image turned by 90 deg) moves it.
     """
-    if float(deg) % 90 == 0:
-        k = round(deg / 90) % 4
-        return np.ascontiguousarray(np.rot90(gray, k)), rot90_matrix(k, gray.shape[1], gray.shape[0])
     h, w = gray.shape
+    if float(deg) % 90 == 0 and (not keep_size or h == w or round(deg / 90) % 2 == 0):
+        k = round(deg / 90) % 4
+        return np.ascontiguousarray(np.rot90(gray, k)), rot90_matrix(k, w, h)
     fwd = cv2.getRotationMatrix2D((w / 2 - 0.5, h / 2 - 0.5), float(deg), 1.0)
     c, s = abs(fwd[0, 0]), abs(fwd[0, 1])
-    nw, nh = (int(np.ceil(v / 16) * 16) for v in (w * c + h * s, w * s + h * c))
+    nw, nh = (w, h) if keep_size else (int(np.ceil(v / 16) * 16) for v in (w * c + h * s, w * s + h * c))
     fwd[:, 2] += [nw / 2 - w / 2, nh / 2 - h / 2]
     rotated = cv2.warpAffine(gray, fwd, (nw, nh), flags=cv2.INTER_LINEAR, borderValue=0)
     return rotated, np.linalg.inv(np.vstack([fwd, [0.0, 0.0, 1.0]]))
+
+
+def rotated_canvases(gray: np.ndarray, rotations, canvas: str) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """(deg, rotated image, rotated px -> input px) per rotation and per canvas kind of `rotation_canvas`."""
+    sizes = {"fit": (False,), "same": (True,), "both": (False, True)}[canvas]
+    out = []
+    for deg in rotations:
+        for keep in sizes:
+            image, back = rotate_canvas(gray, deg, keep_size=keep)
+            if keep and len(sizes) > 1 and np.array_equal(back, out[-1][2]):
+                continue  # an exact pixel rotation that is the same on both canvases
+            out.append((float(deg), image, back))
+    return out
 
 
 def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
@@ -291,7 +314,7 @@ class CrossModalPipeline:
         g1, sx1, sy1 = self._prepare(image1)
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
         verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
-        canvases = [(float(deg), *rotate_canvas(g1, deg)) for deg in self.config.rotations]  # shared by the nets
+        canvases = rotated_canvases(g1, self.config.rotations, self.config.rotation_canvas)  # shared by the nets
         best: MatchResult | None = None
         for net in self.nets:
             for result in self._hypotheses(net, g0, (sx0, sy0), canvases, (sx1, sy1), size0):

@@ -1,11 +1,12 @@
 """The verified pipeline on a real cross-modal pair: the dense score picks the right rotation where
 counting inliers picks the attention matcher's position prior (docs/matcher.md)."""
 
+import numpy as np
 import pytest
 
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.geometry import FitStatus, pck
-from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig, rotated_canvases
 from seafuse_fusion.matcher.verify import VerifyConfig
 from tests.helpers import REAL_DATA
 
@@ -19,7 +20,9 @@ def test_dense_verification_picks_the_rotation_inlier_counting_misses():
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
     results = {}
     for verify in (True, False):
-        cfg = MatchingConfig(rotations=(0.0, 300.0), verify=VerifyConfig(enabled=verify), extra_checkpoints=())
+        # On the fitted canvas (on the image's own canvas the right fit also has the most inliers).
+        cfg = MatchingConfig(rotations=(0.0, 300.0), verify=VerifyConfig(enabled=verify), extra_checkpoints=(),
+                             rotation_canvas="fit")  # fmt: skip
         results[verify] = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
     verified, counted = results[True], results[False]
     assert verified.homography.status == FitStatus.OK and verified.rotation_deg == 300.0
@@ -63,3 +66,40 @@ def test_local_descriptor_candidates_find_the_fit_semantic_candidates_miss():
 def test_unknown_match_source_is_refused():
     with pytest.raises(ValueError, match="sources"):
         MatchingConfig(sources=("attention", "sift")).validate()
+
+
+DEPTH = REAL_DATA / "srif" / "Optical-Depth"
+
+
+@pytest.mark.skipif(not (DEPTH / "gt_7.txt").exists(), reason="needs ../shared/data/real/srif")
+def test_same_size_canvas_finds_the_fit_the_fitted_canvas_misses():
+    """SRIF depth pair 7 (16:9) under the 315 deg rotation: on the canvas that holds all of the rotated
+    image (another aspect ratio, so the content moves in normalised coordinates) the attention matcher
+    with local candidates is wrong; on the image's own canvas it is right, and 'both' keeps that fit."""
+    sample = load_pair(DEPTH, 7)
+    size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
+    scores = {}
+    for canvas in ("fit", "same", "both"):
+        cfg = MatchingConfig(rotations=(315.0,), extra_checkpoints=(), sources=("attention_local",),
+                             rotation_canvas=canvas)  # fmt: skip
+        result = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
+        ok = result.homography.status == FitStatus.OK
+        scores[canvas] = pck(result.homography.H, sample.H, size0=size0, size1=size1)["pck5"] if ok else 0.0
+    assert scores["fit"] < 10.0 and scores["same"] > 90.0 and scores["both"] > 90.0
+
+
+def test_both_canvases_run_an_exact_pixel_rotation_once():
+    wide, square = np.zeros((48, 80), np.float32), np.zeros((64, 64), np.float32)
+    assert [d for d, *_ in rotated_canvases(wide, (0.0, 90.0, 180.0, 30.0), "both")] == [
+        0.0,
+        90.0,
+        90.0,
+        180.0,
+        30.0,
+        30.0,
+    ]
+    assert [d for d, *_ in rotated_canvases(square, (0.0, 90.0, 30.0), "both")] == [0.0, 90.0, 30.0, 30.0]
+    shapes = [img.shape for _, img, _ in rotated_canvases(wide, (90.0,), "both")]
+    assert shapes == [(80, 48), (48, 80)]
+    with pytest.raises(ValueError, match="rotation_canvas"):
+        MatchingConfig(rotation_canvas="crop").validate()

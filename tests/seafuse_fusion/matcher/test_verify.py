@@ -53,12 +53,17 @@ def test_true_hypothesis_outscores_wrong_ones_across_modalities():
         VerifyConfig(min_overlap=0.0).validate()
 
 
+@pytest.mark.parametrize("keep_size", [False, True])
 @pytest.mark.parametrize("deg", [30.0, 90.0, 200.0])
-def test_rotate_canvas_maps_rotated_pixels_back(deg):
+def test_rotate_canvas_maps_rotated_pixels_back(deg, keep_size):
     img = np.zeros((48, 80), np.float32)
-    img[10, 60] = 1.0
-    rotated, back = rotate_canvas(img, deg)
-    assert rotated.shape[0] % 16 == 0 or deg % 90 == 0
+    img[20, 50] = 1.0
+    rotated, back = rotate_canvas(img, deg, keep_size=keep_size)
+    if keep_size:  # the input's own canvas, corners cut: the centre stays the centre
+        assert rotated.shape == img.shape
+        np.testing.assert_allclose(back @ [39.5, 23.5, 1.0], [39.5, 23.5, 1.0], atol=1e-6)
+    else:
+        assert rotated.shape[0] % 16 == 0 or deg % 90 == 0
     y, x = np.unravel_index(np.argmax(rotated), rotated.shape)
     src = back @ [x, y, 1.0]
-    assert np.hypot(src[0] - 60, src[1] - 10) < 1.0
+    assert np.hypot(src[0] - 50, src[1] - 20) < 1.0
