@@ -15,12 +15,18 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 
+from seafuse_bags.ros.node import TEARDOWN_TIMEOUT_S
 from tests.helpers import PYTHON, ROOT, spin_until, start_process
+
+# Above the nodes' own bound on a hung middleware teardown (ros/node.py): a real node that hits that
+# rare hang (seen in CI: destroy_node after a respawn) still ends by itself, with its exit code, before
+# the launcher escalates to SIGTERM and marks it failed. Only a hang costs the wait.
+SHUTDOWN_TIMEOUT_S = TEARDOWN_TIMEOUT_S + 4.0
 
 
 def write_suite(tmp_path: Path, nodes: dict, **top) -> Path:
     path = tmp_path / "suite.yaml"
-    path.write_text(yaml.safe_dump({"suite": "test", "shutdown_timeout_s": 5.0, **top, "nodes": nodes}))
+    path.write_text(yaml.safe_dump({"suite": "test", "shutdown_timeout_s": SHUTDOWN_TIMEOUT_S, **top, "nodes": nodes}))
     return path
 
 
