@@ -85,6 +85,14 @@ class MobileSelfAttention(nn.Module):
         return y.transpose(1, 2).reshape(b, c, h, w)
 
 
+def cell_centres(cfg: DetectorConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """x and y of every output BEV cell centre, base_link metres: two [Gx x Gy] tensors."""
+    g = cfg.grid
+    xs = g.x_max - (torch.arange(g.cells_x) + 0.5) * g.cell
+    ys = g.y_half - (torch.arange(g.cells_y) + 0.5) * g.cell
+    return torch.meshgrid(xs, ys, indexing="ij")
+
+
 def polar_sampling_grid(cfg: DetectorConfig, *, with_range: bool = True) -> torch.Tensor:
     """[1 x Gx x Gy x 2] grid_sample coordinates of each BEV cell in a (range bin, image column) map.
 
@@ -92,9 +100,7 @@ def polar_sampling_grid(cfg: DetectorConfig, *, with_range: bool = True) -> torc
     row coordinate = range / range_max in [-1, 1]. Cells outside the FOV sample zeros.
     """
     g = cfg.grid
-    xs = g.x_max - (torch.arange(g.cells_x) + 0.5) * g.cell
-    ys = g.y_half - (torch.arange(g.cells_y) + 0.5) * g.cell
-    gx, gy = torch.meshgrid(xs, ys, indexing="ij")
+    gx, gy = cell_centres(cfg)
     u = -(gy / gx) / math.tan(math.radians(cfg.model.nominal_hfov_deg) / 2)
     rng = torch.sqrt(gx**2 + gy**2)
     r_max = math.hypot(g.x_max, g.y_half)
@@ -113,10 +119,8 @@ class CalibratedLift(nn.Module):
 
     def __init__(self, cfg: DetectorConfig) -> None:
         super().__init__()
-        g, m = cfg.grid, cfg.model
-        xs = g.x_max - (torch.arange(g.cells_x) + 0.5) * g.cell
-        ys = g.y_half - (torch.arange(g.cells_y) + 0.5) * g.cell
-        gx, gy = torch.meshgrid(xs, ys, indexing="ij")
+        m = cfg.model
+        gx, gy = cell_centres(cfg)
         pts = [torch.stack([gx, gy, torch.full_like(gx, z), torch.ones_like(gx)], -1) for z in m.lift_heights_m]
         self.register_buffer("points", torch.stack(pts).float(), persistent=False)  # [Nh x Gx x Gy x 4]
         self.size = (m.image_width, m.image_height)
@@ -132,9 +136,8 @@ class CalibratedLift(nn.Module):
         grid = torch.stack([u, v], -1)
         return torch.where((depth > 0.1)[..., None], grid, torch.full_like(grid, 2.0))
 
-    def forward(self, feat: torch.Tensor, projection: torch.Tensor) -> torch.Tensor:
-        """feat [B x C x Hf x Wf], projection [B x 3 x 4] -> image BEV [B x C x Gx x Gy]."""
-        grid = self.sample_grid(projection)
+    def forward(self, feat: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
+        """feat [B x C x Hf x Wf], grid [B x Nh x Gx x Gy x 2] (`sample_grid`) -> image BEV [B x C x Gx x Gy]."""
         b, nh, gx, gy, _ = grid.shape
         sampled = F.grid_sample(feat, grid.reshape(b, nh * gx, gy, 2), mode="bilinear", padding_mode="zeros",
                                 align_corners=False)  # fmt: skip
@@ -275,13 +278,14 @@ class RCFFree(nn.Module):
         self.head = DetectionHead(c, k)
 
     def image_views(
-        self, image: torch.Tensor, projection: torch.Tensor | None = None
+        self, image: torch.Tensor, lift_grid: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """[B x 3 x H x W] in [0, 1] -> FV features [B x C x Zf x Wf], image BEV [B x C x Gx x Gy]."""
+        """[B x 3 x H x W] in [0, 1] -> FV features [B x C x Zf x Wf], image BEV [B x C x Gx x Gy].
+        lift_grid: the calibrated lift's `sample_grid` (that baseline only)."""
         feat = self.backbone(image - 0.5)
         fv = self.mam(self.to_fv(feat))
-        if self.cfg.model.lift == "calibrated":
-            return fv, self.lift(feat, projection)
+        if lift_grid is not None:
+            return fv, self.lift(feat, lift_grid)
         polar = self.to_polar_bev(feat)  # [B x C x D x Wf]: range bins x azimuth columns
         grid = self.polar_grid.expand(image.shape[0], -1, -1, -1)
         bev = F.grid_sample(polar, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
@@ -295,10 +299,12 @@ class RCFFree(nn.Module):
 
         Returns head [B x (1+K+8) x Gx x Gy], fv_mask [B x (K+1) x Zf x Wf], bev_mask [B x (K+1) x Gx x Gy].
         """
-        calibrated = self.cfg.model.lift == "calibrated"
-        if calibrated and projection is None:
-            raise ValueError("model.lift 'calibrated' needs the camera projection [B x 3 x 4]")
-        fv, img_bev = self.image_views(image, projection)
+        lift_grid = None
+        if self.cfg.model.lift == "calibrated":
+            if projection is None:
+                raise ValueError("model.lift 'calibrated' needs the camera projection [B x 3 x 4]")
+            lift_grid = self.lift.sample_grid(projection)  # [B x Nh x Gx x Gy x 2], used twice below
+        fv, img_bev = self.image_views(image, lift_grid)
         out = {"fv_mask": self.fv_mask(fv), "bev_mask": self.bev_mask(img_bev)}
         if self.radar is not None:
             if raster is None:
@@ -308,8 +314,8 @@ class RCFFree(nn.Module):
             bev = self.cross(radar_bev, img_bev) if self.radar is not None else img_bev
             # The calibrated baseline finds a cell's FV column by projecting it (water level) too.
             column = None
-            if calibrated:
-                column = self.lift.sample_grid(projection)[:, 0].clone()
+            if lift_grid is not None:
+                column = lift_grid[:, 0].clone()
                 column[..., 1] = torch.where(column[..., 0].abs() <= 1, 0.0, 2.0)
             bev = self.scf(fv, bev, column)
         else:
@@ -327,9 +333,7 @@ def decode(head: torch.Tensor, cfg: DetectorConfig) -> dict[str, torch.Tensor]:
     g = cfg.grid
     b = head.shape[0]
     flat = head.flatten(2).transpose(1, 2)  # [B x G x ch]
-    xs = g.x_max - (torch.arange(g.cells_x, device=head.device) + 0.5) * g.cell
-    ys = g.y_half - (torch.arange(g.cells_y, device=head.device) + 0.5) * g.cell
-    cx, cy = (t.reshape(1, -1) for t in torch.meshgrid(xs, ys, indexing="ij"))
+    cx, cy = (t.to(head.device).reshape(1, -1) for t in cell_centres(cfg))
     t = flat[..., 1 + k :]
     # Offsets in cells, unbounded: interior cells of a boat regress a centre several cells away.
     x = cx + t[..., 0] * g.cell
