@@ -35,6 +35,22 @@ NOISE_DEG = (0.0, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
 DEFAULT_OUT = Path(__file__).resolve().parents[3] / "out" / "bench_detector.json"
 
 
+class TestFrames:
+    """The test scenes at each network's input size: every network is evaluated on the same scenes and
+    the same noise draws, its images rendered at its own resolution (the cache holds one folder per size)."""
+
+    def __init__(self, scenes: int) -> None:
+        self.scenes = scenes
+        self._frames: dict[tuple[int, int], list[dict]] = {}
+
+    def at(self, cfg: DetectorConfig) -> list[dict]:
+        size = (cfg.model.image_width, cfg.model.image_height)
+        if size not in self._frames:
+            sized = DetectorConfig().with_image_size(*size)
+            self._frames[size] = load_frames(generate_split("test", self.scenes, RECIPE["test"][1], cfg=sized))
+        return self._frames[size]
+
+
 def row(name: str, res: dict, base: dict) -> str:
     ratio = res["map_bev50"] / base["map_bev50"] if base["map_bev50"] > 0 else float("inf")
     ap = " ".join(f"{k}={v:5.1f}" for k, v in res["ap_per_class"].items())
@@ -44,7 +60,7 @@ def row(name: str, res: dict, base: dict) -> str:
     )
 
 
-def calibration_noise_table(model, cfg: DetectorConfig, frames: list[dict], clean: dict,
+def calibration_noise_table(model, cfg: DetectorConfig, test: TestFrames, clean: dict,
                             calibrated=None) -> tuple[list[str], dict]:  # fmt: skip
     """mAP_BEV@0.5 of RCF-Free, of the projection late fusion and (given) of the calibrated-lift network
     under per-axis Gaussian rotation noise, every level of NOISE_DEG, three protocols: on the extrinsic
@@ -64,13 +80,15 @@ def calibration_noise_table(model, cfg: DetectorConfig, frames: list[dict], clea
         table[protocol] = {}
         for level in NOISE_DEG:
             std = std_of(level)
-            noisy = perturb(frames, std, seed=123)
+            noisy = perturb(test.at(cfg), std, seed=123)  # one draw per frame, the same for every network
             res = {"rcf_free": evaluate_model(model, cfg, noisy)["map_bev50"] if std else clean["rcf_free"],
                    "late_fusion_projection": evaluate_baseline("late_fusion_projection", cfg, noisy)["map_bev50"]
                    if std else clean["late_fusion_projection"]}  # fmt: skip
             if calibrated is not None:
+                calib_cfg = dataclasses.replace(calibrated.cfg, post=cfg.post)
+                noisy_calib = perturb(test.at(calib_cfg), std, seed=123)
                 res["calibrated_lift"] = (
-                    evaluate_model(calibrated, cfg, noisy)["map_bev50"] if std else clean["calibrated_lift"]
+                    evaluate_model(calibrated, calib_cfg, noisy_calib)["map_bev50"] if std else clean["calibrated_lift"]
                 )
             table[protocol][str(level)] = {"std_deg": std, **res}
             lines.append(f"{level:9.1f} {protocol:>11} {std:8.2f} "
@@ -88,8 +106,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="also evaluate this checkpoint (e.g. the one shipped before), decoded alike")  # fmt: skip
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
-    frames = load_frames(generate_split("test", args.scenes, RECIPE["test"][1], cfg=DetectorConfig()))
     model, cfg, meta = load_checkpoint(args.checkpoint)
+    test = TestFrames(args.scenes)
+    frames = test.at(cfg)  # the shipped network's input size; the baselines see the same images
     results: dict = {"frames": len(frames), "threads": args.threads, "checkpoint": args.checkpoint, "meta": meta}
     base = evaluate_baseline("radar_dbscan", cfg, frames)
     models = {"RCF-Free (full)": model}
@@ -105,12 +124,14 @@ def main(argv: list[str] | None = None) -> int:
     lines.append(row("baseline: projection late fusion", late, base))
     calibrated = load_checkpoint(CALIBRATED)[0] if CALIBRATED.exists() else None
     if calibrated is not None:
-        res = evaluate_model(calibrated, dataclasses.replace(calibrated.cfg, post=cfg.post), frames)
+        calib_cfg = dataclasses.replace(calibrated.cfg, post=cfg.post)
+        res = evaluate_model(calibrated, calib_cfg, test.at(calib_cfg))
         results["methods"]["calibrated_lift"] = res
         lines.append(row("baseline: calibrated-lift network", res, base))
     for name, m in models.items():
         # One decoding for every model (the shipped checkpoint's), so the table compares networks.
-        res = evaluate_model(m, dataclasses.replace(m.cfg, post=cfg.post), frames)
+        m_cfg = dataclasses.replace(m.cfg, post=cfg.post)
+        res = evaluate_model(m, m_cfg, test.at(m_cfg))
         results["methods"][name] = res
         lines.append(row(name, res, base))
     # The shipped decoding without its last step (refine.py), to measure what the refinement gives.
@@ -126,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     if calibrated is not None:
         clean["calibrated_lift"] = results["methods"]["calibrated_lift"]["map_bev50"]
-    noise_lines, results["calibration_noise"] = calibration_noise_table(model, cfg, frames, clean, calibrated)
+    noise_lines, results["calibration_noise"] = calibration_noise_table(model, cfg, test, clean, calibrated)
     lines += noise_lines
     size_mb = os.path.getsize(args.checkpoint) / 2**20
     results["checkpoint_mb"] = size_mb

@@ -12,6 +12,14 @@ import numpy as np
 from seafuse_bags.paths import cli_output_path
 
 
+def image_size(text: str) -> tuple[int, int]:
+    """'320x240' -> (320, 240); argparse type of --image-size."""
+    width, sep, height = text.lower().partition("x")
+    if not sep or not width.isdigit() or not height.isdigit() or int(width) < 8 or int(height) < 8:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 320x240, got {text!r}")
+    return int(width), int(height)
+
+
 def add_parser(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="detect_command", metavar="ACTION")
     ev = sub.add_parser("eval", help="mAP_BEV@0.5 / mIoU_BEV / ms_per_frame on a bag with /gt/boxes")
@@ -28,7 +36,9 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
         required=True,
         help="checkpoint path (.pt); curves .png and .history.json beside it",
     )
-    tr.add_argument("--data-root", default="", help="dataset cache (default out/detector_data)")
+    tr.add_argument(
+        "--data-root", default="", help="dataset cache (default out/detector_data, a folder per image size)"
+    )
     tr.add_argument("--epochs", type=int, default=30)
     tr.add_argument("--batch-size", type=int, default=16)
     tr.add_argument("--lr", type=float, default=2e-3)
@@ -48,6 +58,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     tr.add_argument("--camera-only", action="store_true", help="ablation: no radar branch")
     tr.add_argument("--lift", choices=("nominal", "calibrated"), default="nominal",
                     help="calibrated = the calibration-dependent baseline (image features lifted with the extrinsics)")  # fmt: skip
+    tr.add_argument("--image-size", type=image_size, default=None, metavar="WxH",
+                    help="network input image size (default: model.image_width x model.image_height, 160x120)")  # fmt: skip
     tr.set_defaults(func=run_train)
     parser.set_defaults(func=lambda _a: parser.print_help() or 2)
 
@@ -93,6 +105,8 @@ def run_train(args) -> int:
     cfg = DetectorConfig()
     cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_mam=not args.no_mam, fusion=args.fusion,
                                                              use_radar=not args.camera_only, lift=args.lift))  # fmt: skip
+    if args.image_size is not None:
+        cfg = cfg.with_image_size(*args.image_size)
     cfg.validate()
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=args.threads,
                        max_minutes=args.max_minutes, max_iters=args.max_iters, mount_noise_deg=args.mount_noise_deg,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from seafuse_bags.config import require
@@ -155,6 +155,10 @@ class DetectorConfig:
         require(not unknown, f"post.radar_refine_classes not in classes: {unknown}")
         require(self.grid.x_max <= self.encoder.range_m, "grid.x_max must be <= encoder.range_m")
         require(self.grid.y_half <= self.encoder.range_m, "grid.y_half must be <= encoder.range_m")
+
+    def with_image_size(self, width: int, height: int) -> DetectorConfig:
+        """This config with another network input image size, pixels (the rest unchanged)."""
+        return replace(self, model=replace(self.model, image_width=width, image_height=height))
 
 
 @dataclass

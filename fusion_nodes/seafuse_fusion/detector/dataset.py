@@ -2,7 +2,8 @@
 
 Splits are disjoint by scene seed (train 1000+, val 5000+, test 9000+); every scene draws its sea
 state, lighting, exposure and object mix/counts from its own seed. Frames are cached as one .npz
-per scene under out/detector_data/<split>/ (not committed) at the network image resolution.
+per scene under out/detector_data/<W>x<H>/<split>/ (not committed) at the network image resolution,
+so networks of different input sizes are trained and benchmarked on the same scenes side by side.
 """
 
 from __future__ import annotations
@@ -162,6 +163,11 @@ def save_scene(path: Path, records: list[dict], recipe: dict, key: str) -> None:
     tmp.rename(path)
 
 
+def split_dir(root: str | Path, split: str, cfg: DetectorConfig) -> Path:
+    """The cache folder of a split at the network image size of cfg: root/<W>x<H>/<split>."""
+    return Path(root) / f"{cfg.model.image_width}x{cfg.model.image_height}" / split
+
+
 def generate_split(split: str, scenes: int, frames_per_scene: int, *, cfg: DetectorConfig, root: Path = DEFAULT_ROOT,
                    rate_hz: float = 1.0, log=print) -> list[Path]:  # fmt: skip
     """Render (or reuse cached) scenes 0..scenes-1 of a split; returns the .npz paths.
@@ -170,7 +176,7 @@ def generate_split(split: str, scenes: int, frames_per_scene: int, *, cfg: Detec
     """
     paths = []
     for i in range(scenes):
-        path = Path(root) / split / f"scene_{i:04d}.npz"
+        path = split_dir(root, split, cfg) / f"scene_{i:04d}.npz"
         paths.append(path)
         recipe = scene_recipe(split, i)
         key = render_key(recipe, frames_per_scene, rate_hz, cfg)

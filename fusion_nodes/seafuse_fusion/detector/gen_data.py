@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from seafuse_fusion.detector.cli import image_size
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.dataset import DEFAULT_ROOT, generate_split
 
@@ -16,8 +17,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--root", default=str(DEFAULT_ROOT))
     parser.add_argument("--splits", nargs="+", default=["test", "val", "train"])
     parser.add_argument("--scenes", type=int, default=0, help="override the scene count of every split")
+    parser.add_argument("--image-size", type=image_size, default=None, metavar="WxH",
+                        help="network input image size of the cache (default 160x120)")  # fmt: skip
     args = parser.parse_args(argv)
     cfg = DetectorConfig()
+    if args.image_size is not None:
+        cfg = cfg.with_image_size(*args.image_size)
     for split in args.splits:
         scenes, frames = RECIPE[split]
         generate_split(split, args.scenes or scenes, frames, cfg=cfg, root=args.root)

@@ -24,6 +24,7 @@ VARIANTS = {
     "concat_fusion": {"fusion": "concat"},
     "camera_only": {"use_radar": False},
     "calibrated_lift": {"lift": "calibrated"},  # the bench's calibration-dependent baseline
+    "full_320x240": {"image_width": 320, "image_height": 240},  # the shipped checkpoint's input size
 }
 
 
