@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[3]
 OUT = ROOT / "docs" / "parameters.md"
 # node name -> (executable, "module:ConfigClass")
 NODES = {
-    "recon_trainer": ("recon_trainer", "seafuse_recon.nodes.trainer_node:TrainerNodeConfig"),
+    "recon_trainer": ("recon_trainer", "seafuse_recon.nodes.trainer_config:TrainerNodeConfig"),
     "cross_modal_matcher": ("matcher_node", "seafuse_fusion.nodes.matcher_node:MatcherNodeConfig"),
     "bev_detector": ("detector_node", "seafuse_fusion.nodes.detector_node:DetectorNodeConfig"),
     "icp_aligner": ("icp_node", "seafuse_fusion.icp.config:IcpNodeConfig"),
