@@ -29,7 +29,9 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 
 # The node's default (MatcherNodeConfig.matching; the core does not import the node): 0 deg, primary network only.
-NODE_MATCHING = MatchingConfig(rotations=(0.0,), extra_checkpoints=(), sources=("attention", "descriptor"))
+NODE_MATCHING = MatchingConfig(
+    rotations=(0.0,), extra_checkpoints=(), sources=("attention", "descriptor"), refine_top=0
+)
 
 
 def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> MatchingConfig:
@@ -43,7 +45,7 @@ def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> Matchi
 def _methods(net, base: MatchingConfig) -> dict:
     return {
         "ours (2 nets, 24 rot., verified)": CrossModalPipeline(base, net=net),
-        "ours, fit canvas only (prev.)": CrossModalPipeline(dataclasses.replace(base, rotation_canvas="fit"), net=net),
+        "ours, no refinement (prev.)": CrossModalPipeline(dataclasses.replace(base, refine_top=0), net=net),
         "ours, primary net only": CrossModalPipeline(dataclasses.replace(base, extra_checkpoints=()), net=net),
         "ours, rotary net only": CrossModalPipeline(
             dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())
@@ -89,6 +91,9 @@ def run(args) -> dict:
     net = load_net(args.checkpoint) if args.checkpoint else load_net()
     base = MatchingConfig(checkpoint=args.checkpoint or "")
     methods = _methods(net, base)
+    if args.methods:  # a subset (by name substring); SIFT stays: the ratios are taken against it
+        wanted = [w.strip() for w in args.methods.split(",")]
+        methods = {k: v for k, v in methods.items() if k == "SIFT+MAGSAC" or any(w in k for w in wanted)}
     datasets = {}
     parts = set(args.parts.split(","))
     test_pairs = list(range(41, 61)) if not args.quick else list(range(41, 46))
@@ -134,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", default="")
     p.add_argument("--quick", action="store_true", help="5 SRIF pairs per folder, 4 sim pairs")
     p.add_argument("--parts", default="depth,infrared,sim,timing", help="comma list of depth,infrared,sim,timing")
+    p.add_argument("--methods", default="", help="comma list of method-name substrings to run (default: all)")
     args = p.parse_args(argv)
     report = run(args)
     print_table(report)

@@ -22,8 +22,9 @@ def _pipeline(args):
 
     rotations = tuple(float(r) for r in args.rotations.split(",")) if args.rotations else MatchingConfig.rotations
     cfg = MatchingConfig(
-        checkpoint=args.checkpoint or "", max_side=args.max_side, rotations=rotations, semantic=args.semantic
-    )
+        checkpoint=args.checkpoint or "", max_side=args.max_side, rotations=rotations, semantic=args.semantic,
+        refine_top=args.refine_top,
+    )  # fmt: skip
     cfg.verify.enabled = not args.no_verify
     return CrossModalPipeline(cfg)
 
@@ -35,6 +36,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-side", type=int, default=MatchingConfig.max_side, help="resize longer side to this")
     p.add_argument("--rotations", default="", help="rotations of image 2 to try, deg (default: every 15 deg)")
     p.add_argument("--no-verify", action="store_true", help="most inliers wins instead of the dense score")
+    p.add_argument("--refine-top", type=int, default=MatchingConfig.refine_top,
+                   help="refine the best N distinct fits on aligned canvases (0 = off)")  # fmt: skip
     p.add_argument("--semantic", default="trained", choices=["trained", "none", "plain_cnn"], help="ablation")
 
 

@@ -25,11 +25,15 @@ import torch
 
 from seafuse_bags.config import require
 
+from .canvas import aligned_canvas, rotated_canvases, rotation_deg
 from .data import normalize, to_gray
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
 from .model import MatcherNet, ModelConfig, SemanticNet, keypoint_set
 from .verify import DenseVerifier, VerifyConfig
 
+REFINE_CANVASES = ("rotation", "aligned")
+DISTINCT_PX = 8.0
+"""Refined fits differ by more than this at some image-0 corner (input pixels of image 1)."""
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "matcher.pt"
 ROTARY_CHECKPOINT = "matcher_rotary.pt"
@@ -89,6 +93,15 @@ class MatchingConfig:
     one hypothesis per canvas (up to twice the time; validation PCK@5 fit -> both: SRIF depth 1-20
     49.8 -> 66.8, infrared 1-20 67.3 -> 82.8, sim seeds 200 76.2 -> 78.1; 'same' alone: 67.3 /
     78.9 / 46.0). Rotations where both canvases are the same exact pixel rotation run once."""
+    refine_top: int = 2
+    """Coarse-to-fine: the best this many distinct verified fits (image-0 corners > 8 px apart) are
+    refined: image 1 is turned by each one's own angle (both canvases) and warped onto image 0 by it
+    (`refine_canvases`), matched again by every network, and the new fits join the verified pool
+    (needs verify.enabled; 0 = off). Validation PCK@5 (SRIF 1-20, sim seeds 200), 0 -> 2: depth
+    66.8 -> 74.4, infrared 82.8 -> 98.5, sim 78.1 -> 82.0; about 10 % more time."""
+    refine_canvases: tuple[str, ...] = ("rotation", "aligned")
+    """Canvases of a refinement: rotation (image 1 turned by the fit's angle on both canvas kinds)
+    and/or aligned (image 1 warped onto image 0 by the fit: rotation, scale and shift undone)."""
     rotation_candidates: int = 0
     """The attention matcher and fit run only on this many rotations, those with the most mutual
     nearest neighbours of the raw local descriptors (cheap pre-selection); 0 = all rotations."""
@@ -117,6 +130,10 @@ class MatchingConfig:
         require(len(self.rotations) >= 1, "rotations must not be empty")
         require(all(-360 < r < 360 for r in self.rotations), "rotations must be in (-360, 360) deg")
         require(self.rotation_candidates >= 0, "rotation_candidates must be >= 0")
+        require(self.refine_top >= 0, "refine_top must be >= 0")
+        require(
+            set(self.refine_canvases) <= set(REFINE_CANVASES), f"refine_canvases: any of {', '.join(REFINE_CANVASES)}"
+        )
         require(self.rotation_canvas in ("fit", "same", "both"), "rotation_canvas must be fit, same or both")
         require(0 <= self.match_threshold < 1, "match_threshold must be in [0, 1)")
         require(self.semantic in ("trained", "none", "plain_cnn"), "semantic must be trained, none or plain_cnn")
@@ -146,52 +163,6 @@ class MatchResult:
     """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off)."""
     source: str = ""
     """Match source of the chosen fit (one of SOURCES)."""
-
-
-def rot90_matrix(k: int, width: int, height: int) -> np.ndarray:
-    """[3 x 3] mapping pixels of np.rot90(img, k) (img is height x width) back to pixels of img."""
-    k %= 4
-    if k == 0:
-        return np.eye(3)
-    if k == 1:  # new(x, y) = old(W-1-y, x)
-        return np.array([[0, -1, width - 1], [1, 0, 0], [0, 0, 1.0]])
-    if k == 2:
-        return np.array([[-1, 0, width - 1], [0, -1, height - 1], [0, 0, 1.0]])
-    return np.array([[0, 1, 0], [-1, 0, height - 1], [0, 0, 1.0]])
-
-
-def rotate_canvas(gray: np.ndarray, deg: float, *, keep_size: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Rotate [h x w] counter-clockwise by deg -> (rotated image, [3 x 3] rotated px -> input px).
-
-    Multiples of 90 deg are exact pixel rotations (np.rot90); other angles rotate about the centre
-    onto the smallest canvas (sides rounded up to multiples of 16) that holds the whole image. With
-    keep_size the canvas is the input's own h x w (corners cut): a rotation about the centre then
-    leaves the content where it was in normalised coordinates, as the matcher's position prior expects,
-    where a fitted canvas of another aspect ratio (a 16:9 image turned by 90 deg) moves it.
-    """
-    h, w = gray.shape
-    if float(deg) % 90 == 0 and (not keep_size or h == w or round(deg / 90) % 2 == 0):
-        k = round(deg / 90) % 4
-        return np.ascontiguousarray(np.rot90(gray, k)), rot90_matrix(k, w, h)
-    fwd = cv2.getRotationMatrix2D((w / 2 - 0.5, h / 2 - 0.5), float(deg), 1.0)
-    c, s = abs(fwd[0, 0]), abs(fwd[0, 1])
-    nw, nh = (w, h) if keep_size else (int(np.ceil(v / 16) * 16) for v in (w * c + h * s, w * s + h * c))
-    fwd[:, 2] += [nw / 2 - w / 2, nh / 2 - h / 2]
-    rotated = cv2.warpAffine(gray, fwd, (nw, nh), flags=cv2.INTER_LINEAR, borderValue=0)
-    return rotated, np.linalg.inv(np.vstack([fwd, [0.0, 0.0, 1.0]]))
-
-
-def rotated_canvases(gray: np.ndarray, rotations, canvas: str) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """(deg, rotated image, rotated px -> input px) per rotation and per canvas kind of `rotation_canvas`."""
-    sizes = {"fit": (False,), "same": (True,), "both": (False, True)}[canvas]
-    out = []
-    for deg in rotations:
-        for keep in sizes:
-            image, back = rotate_canvas(gray, deg, keep_size=keep)
-            if keep and len(sizes) > 1 and np.array_equal(back, out[-1][2]):
-                continue  # an exact pixel rotation that is the same on both canvases
-            out.append((float(deg), image, back))
-    return out
 
 
 def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
@@ -268,12 +239,12 @@ class CrossModalPipeline:
         keep = (best0[best1] == idx0) & (prob[idx0, best1] > self.config.match_threshold)
         return idx0[keep].numpy(), best1[keep].numpy(), prob[idx0, best1][keep].numpy()
 
-    def _rotated_keypoints(self, k0, canvases: list, net: MatcherNet) -> list[tuple[float, dict, np.ndarray]]:
-        """(deg, keypoints, rotated px -> resized px) of image 1 per rotated canvas (deg, image, back),
-        best `rotation_candidates`."""
+    def _rotated_keypoints(self, k0, canvases: list, net: MatcherNet, *, preselect: bool = True) -> list:
+        """(deg, keypoints, canvas px -> resized px) of image 1 per canvas (deg, image, back), the best
+        `rotation_candidates` of them when preselect."""
         rotated = [(deg, self._keypoints(image, net), back) for deg, image, back in canvases]
         keep = self.config.rotation_candidates
-        if keep <= 0 or keep >= len(rotated):
+        if not preselect or keep <= 0 or keep >= len(rotated):
             return rotated
         votes = [len(_mutual_nn(k0["desc"][0], k1["desc"][0])[0]) for _, k1, _ in rotated]
         order = np.argsort(votes)[::-1][:keep]
@@ -315,24 +286,48 @@ class CrossModalPipeline:
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
         verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
         canvases = rotated_canvases(g1, self.config.rotations, self.config.rotation_canvas)  # shared by the nets
-        best: MatchResult | None = None
-        for net in self.nets:
-            for result in self._hypotheses(net, g0, (sx0, sy0), canvases, (sx1, sy1), size0):
-                if verifier is not None and result.homography.status == FitStatus.OK:
-                    result.verify_score = verifier.score(result.homography.H)
-                if best is None or _better(result, best):
-                    best = result
+        pool = self._scored(g0, (sx0, sy0), canvases, (sx1, sy1), size0, verifier, preselect=True)
+        if verifier is not None and self.config.refine_top > 0:
+            seeds = _distinct_best(pool, self.config.refine_top, size0)
+            refined = self.refine_canvases(g1, g0.shape, [r.homography.H for r in seeds], (sx0, sy0), (sx1, sy1))
+            pool += self._scored(g0, (sx0, sy0), refined, (sx1, sy1), size0, verifier, preselect=False)
+        best = pool[0]
+        for result in pool[1:]:
+            if _better(result, best):
+                best = result
         best.ms = (time.perf_counter() - start) * 1e3
         return best
 
+    def refine_canvases(self, g1: np.ndarray, shape0, fits: list[np.ndarray], scale0, scale1) -> list:
+        """(deg, canvas, canvas px -> resized image-1 px) per fit H [3 x 3] and `refine_canvases` kind."""
+        out = []
+        for H in fits:
+            deg = rotation_deg(H)
+            if "rotation" in self.config.refine_canvases:
+                out += rotated_canvases(g1, (deg,), "both")
+            if "aligned" in self.config.refine_canvases:
+                out.append((deg, *aligned_canvas(g1, shape0, H, scale0, scale1)))
+        return out
+
+    def _scored(self, g0, scale0, canvases: list, scale1, size0, verifier, *, preselect: bool) -> list[MatchResult]:
+        """Every network's fits on the canvases, each OK one with its dense score (when verifying)."""
+        results = []
+        for net in self.nets:
+            for result in self._hypotheses(net, g0, scale0, canvases, scale1, size0, preselect=preselect):
+                if verifier is not None and result.homography.status == FitStatus.OK:
+                    result.verify_score = verifier.score(result.homography.H)
+                results.append(result)
+        return results
+
     def _hypotheses(
-        self, net: MatcherNet, g0: np.ndarray, scale0, canvases: list, scale1, size0
+        self, net: MatcherNet, g0: np.ndarray, scale0, canvases: list, scale1, size0, *, preselect: bool = True
     ) -> Iterator[MatchResult]:
-        """Every (rotation, match source, motion model) fit of one network, in input pixels, unscored."""
+        """Every (canvas, match source, motion model) fit of one network, in input pixels, unscored;
+        preselect: apply `rotation_candidates` to the canvases."""
         k0 = self._keypoints(g0, net)
         p0 = (k0["xy_px"][0].numpy() + 0.5) / scale0 - 0.5  # resized -> input pixels of image 0
-        for deg, k1, back in self._rotated_keypoints(k0, canvases, net):
-            q = k1["xy_px"][0].numpy() @ back[:2, :2].T + back[:2, 2]  # rotated -> resized image 1
+        for deg, k1, back in self._rotated_keypoints(k0, canvases, net, preselect=preselect):
+            q = _apply(back, k1["xy_px"][0].numpy())  # canvas -> resized image 1
             p1_all = (q + 0.5) / scale1 - 0.5
             for source, i0, i1, conf in self._sources(k0, k1, net):
                 for fit in self._fits(p0[i0], p1_all[i1], size0, max(scale1)):
@@ -355,6 +350,33 @@ def _mutual_nn(d0: torch.Tensor, d1: torch.Tensor) -> tuple[np.ndarray, np.ndarr
     idx0 = torch.arange(len(d0))
     keep = nn10[nn01] == idx0
     return idx0[keep].numpy(), nn01[keep].numpy(), sim[idx0, nn01][keep].numpy()
+
+
+def _apply(M: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """[3 x 3] map applied to points [N x 2] (exact for the affine canvases: their last row is 0 0 1)."""
+    q = xy @ M[:2, :2].T + M[:2, 2]
+    return q / (xy @ M[2, :2] + M[2, 2])[:, None]
+
+
+def _corners(H: np.ndarray, size0: tuple[int, int]) -> np.ndarray:
+    """Image-0 corners [4 x 2] mapped by H."""
+    w, h = size0
+    return _apply(np.asarray(H, np.float64), np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]]))
+
+
+def _distinct_best(pool: list[MatchResult], count: int, size0: tuple[int, int]) -> list[MatchResult]:
+    """The `count` best-scored OK fits of the pool that differ pairwise (DISTINCT_PX at some corner)."""
+    ranked = [r for r in pool if r.homography.status == FitStatus.OK and np.isfinite(r.verify_score)]
+    ranked.sort(key=lambda r: -r.verify_score)  # stable: ties keep the search order
+    chosen, corners = [], []
+    for r in ranked:
+        c = _corners(r.homography.H, size0)
+        if all(np.abs(c - other).max() > DISTINCT_PX for other in corners):
+            chosen.append(r)
+            corners.append(c)
+            if len(chosen) == count:
+                break
+    return chosen
 
 
 def _better(a: MatchResult, b: MatchResult) -> bool:

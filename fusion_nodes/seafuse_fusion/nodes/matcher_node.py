@@ -49,7 +49,7 @@ class MatcherNodeConfig:
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
     matching: MatchingConfig = field(
         default_factory=lambda: MatchingConfig(
-            rotations=(0.0,), extra_checkpoints=(), sources=("attention", "descriptor")
+            rotations=(0.0,), extra_checkpoints=(), sources=("attention", "descriptor"), refine_top=0
         )
     )
     """Camera and LiDAR are rigidly mounted: the extrinsic guess fixes the in-plane rotation, so only 0 deg

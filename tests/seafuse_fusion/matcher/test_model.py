@@ -1,6 +1,7 @@
 import numpy as np
 import torch
 
+from seafuse_fusion.matcher.canvas import rot90_matrix
 from seafuse_fusion.matcher.model import (
     CandidateCross,
     MatcherNet,
@@ -11,7 +12,6 @@ from seafuse_fusion.matcher.model import (
     keypoint_set,
     select_candidates,
 )
-from seafuse_fusion.matcher.pipeline import rot90_matrix
 
 
 def test_candidate_selection_shapes_and_content():

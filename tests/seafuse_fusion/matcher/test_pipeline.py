@@ -4,9 +4,11 @@ counting inliers picks the attention matcher's position prior (docs/matcher.md).
 import numpy as np
 import pytest
 
+from seafuse_bags.config import ConfigError
+from seafuse_fusion.matcher.canvas import rotated_canvases
 from seafuse_fusion.matcher.data import load_pair
-from seafuse_fusion.matcher.geometry import FitStatus, pck
-from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig, rotated_canvases
+from seafuse_fusion.matcher.geometry import FitStatus, HomographyResult, pck
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig, MatchResult, _distinct_best
 from seafuse_fusion.matcher.verify import VerifyConfig
 from tests.helpers import REAL_DATA
 
@@ -54,7 +56,8 @@ def test_local_descriptor_candidates_find_the_fit_semantic_candidates_miss():
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
     scores, chosen = {}, {}
     for sources in (("attention", "descriptor"), ("attention", "attention_local", "descriptor")):
-        cfg = MatchingConfig(rotations=(0.0,), extra_checkpoints=(), sources=sources)
+        # Without the refinement, which would lift the 2-source fit too (to 31 %): this is about the sources.
+        cfg = MatchingConfig(rotations=(0.0,), extra_checkpoints=(), sources=sources, refine_top=0)
         result = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
         assert result.homography.status == FitStatus.OK
         scores[len(sources)] = pck(result.homography.H, sample.H, size0=size0, size1=size1)["pck5"]
@@ -80,8 +83,9 @@ def test_same_size_canvas_finds_the_fit_the_fitted_canvas_misses():
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
     scores = {}
     for canvas in ("fit", "same", "both"):
+        # The canvases alone: no refinement.
         cfg = MatchingConfig(rotations=(315.0,), extra_checkpoints=(), sources=("attention_local",),
-                             rotation_canvas=canvas)  # fmt: skip
+                             rotation_canvas=canvas, refine_top=0)  # fmt: skip
         result = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
         ok = result.homography.status == FitStatus.OK
         scores[canvas] = pck(result.homography.H, sample.H, size0=size0, size1=size1)["pck5"] if ok else 0.0
@@ -103,3 +107,38 @@ def test_both_canvases_run_an_exact_pixel_rotation_once():
     assert shapes == [(80, 48), (48, 80)]
     with pytest.raises(ValueError, match="rotation_canvas"):
         MatchingConfig(rotation_canvas="crop").validate()
+
+
+@pytest.mark.skipif(not (INFRARED / "gt_19.txt").exists(), reason="needs ../shared/data/real/srif")
+def test_refinement_on_the_aligned_canvases_recovers_the_fit_the_grid_leaves_coarse():
+    """SRIF infrared pair 19 (training split), 0 deg only, primary network: the search's best fit is
+    coarse (PCK@5 62 %); matching again on image 1 turned by that fit's own angle and warped onto
+    image 0 by it gives a fit within 5 % everywhere, and the dense score prefers it."""
+    sample = load_pair(INFRARED, 19)
+    size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
+    results = {}
+    for refine_top in (0, 1):
+        cfg = MatchingConfig(rotations=(0.0,), extra_checkpoints=(), refine_top=refine_top)
+        results[refine_top] = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
+    coarse, refined = results[0], results[1]
+    assert coarse.rotation_deg == 0.0
+    assert pck(coarse.homography.H, sample.H, size0=size0, size1=size1)["pck5"] < 70.0
+    assert refined.homography.status == FitStatus.OK and refined.rotation_deg != 0.0
+    assert pck(refined.homography.H, sample.H, size0=size0, size1=size1)["pck5"] > 95.0
+    assert refined.verify_score > coarse.verify_score
+
+
+def test_refinement_seeds_are_the_best_distinct_fits():
+    def fit(tx: float, score: float, status=FitStatus.OK) -> MatchResult:
+        H = np.array([[1.0, 0.0, tx], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+        hom = HomographyResult(H=H, status=status, inliers=np.ones(9, bool))
+        empty = np.zeros((0, 2), np.float32)
+        return MatchResult(empty, empty, np.zeros(0, np.float32), hom, verify_score=score)
+
+    pool = [fit(0.0, 0.30), fit(3.0, 0.35), fit(50.0, 0.20), fit(80.0, 0.90, FitStatus.DEGENERATE), fit(20.0, 0.25)]
+    seeds = _distinct_best(pool, 2, (320, 240))
+    # 0.35 first; 0.30 is within 8 px of it; a degenerate fit is never a seed
+    assert [s.verify_score for s in seeds] == [0.35, 0.25]
+    assert [s.verify_score for s in _distinct_best(pool, 5, (320, 240))] == [0.35, 0.25, 0.20]
+    with pytest.raises(ConfigError):
+        MatchingConfig(refine_canvases=("rotation", "bogus")).validate()
