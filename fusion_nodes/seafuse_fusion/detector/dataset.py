@@ -191,17 +191,25 @@ def generate_split(split: str, scenes: int, frames_per_scene: int, *, cfg: Detec
 
 
 def load_frames(paths: list[Path]) -> list[dict]:
-    """Per-frame dicts (image, mask, radar [N x 5], boxes [M x 8], camera_k, ext_*) from scene .npz files."""
+    """Per-frame dicts (image, mask, radar [N x 5], boxes [M x 8], camera_k, ext_*) from scene .npz files.
+
+    Each array is read once per scene and every frame gets its own copy: indexing `z[name]` per frame
+    would decompress the whole array again each time and keep it alive behind the frame's view (20x
+    the memory: 16 GB for the 2400 training frames at 320 x 240).
+    """
     frames = []
     for path in paths:
         with np.load(path) as z:
-            offsets = np.concatenate([[0], np.cumsum(z["radar_counts"])])
-            for i in range(len(z["image"])):
-                frames.append({
-                    "image": z["image"][i], "mask": z["mask"][i], "radar": z["radar"][offsets[i] : offsets[i + 1]],
-                    "boxes": z["boxes"][i, : z["box_counts"][i]], "camera_k": z["camera_k"][i],
-                    "ext_camera": z["ext_camera"][i], "ext_radar": z["ext_radar"][i], "stamp_ns": int(z["stamp_ns"][i]),
-                })  # fmt: skip
+            arrays = {name: z[name] for name in z.files}
+        offsets = np.concatenate([[0], np.cumsum(arrays["radar_counts"])])
+        for i in range(len(arrays["image"])):
+            frames.append({
+                "image": arrays["image"][i].copy(), "mask": arrays["mask"][i].copy(),
+                "radar": arrays["radar"][offsets[i] : offsets[i + 1]].copy(),
+                "boxes": arrays["boxes"][i, : arrays["box_counts"][i]].copy(), "camera_k": arrays["camera_k"][i].copy(),
+                "ext_camera": arrays["ext_camera"][i].copy(), "ext_radar": arrays["ext_radar"][i].copy(),
+                "stamp_ns": int(arrays["stamp_ns"][i]),
+            })  # fmt: skip
     return frames
 
 

@@ -22,7 +22,7 @@ class PairReport:
     status: str
     num_matches: int
     num_inliers: int
-    rotation_deg: int
+    rotation_deg: float
     H: list[list[float]]
 
 
