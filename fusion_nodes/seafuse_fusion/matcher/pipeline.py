@@ -98,7 +98,8 @@ class MatchingConfig:
     refined: image 1 is turned by each one's own angle (both canvases) and warped onto image 0 by it
     (`refine_canvases`), matched again by every network, and the new fits join the verified pool
     (needs verify.enabled; 0 = off). Validation PCK@5 (SRIF 1-20, sim seeds 200), 0 -> 2: depth
-    66.8 -> 74.4, infrared 82.8 -> 98.5, sim 78.1 -> 82.0; about 10 % more time."""
+    66.8 -> 74.4, infrared 82.8 -> 98.5, sim 78.1 -> 82.0; 3 more canvases per refined fit (24 rotations
+    on both canvases: 46 -> 52)."""
     refine_canvases: tuple[str, ...] = ("rotation", "aligned")
     """Canvases of a refinement: rotation (image 1 turned by the fit's angle on both canvas kinds)
     and/or aligned (image 1 warped onto image 0 by the fit: rotation, scale and shift undone)."""
