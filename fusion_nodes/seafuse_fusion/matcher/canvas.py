@@ -83,5 +83,4 @@ def aligned_canvas(
     back = pixel_scaling(*scale1) @ np.asarray(H, np.float64) @ np.linalg.inv(pixel_scaling(*scale0))
     h0, w0 = shape0
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-    canvas = cv2.warpPerspective(gray1, back, (w0, h0), flags=flags, borderValue=0)
-    return canvas.astype(gray1.dtype, copy=False), back
+    return cv2.warpPerspective(gray1, back, (w0, h0), flags=flags, borderValue=0), back
