@@ -2,7 +2,7 @@
 
 Points (x, y, z, v) are projected onto an S x S grid over [-R, R]^2 (forward up, left on the
 left: row = S/2 - x/r, col = S/2 - y/r with r = 2R/S), each point diffuses its density (1),
-height (z) and value (|doppler| or rcs) into a 5 x 5 neighbourhood with weights
+height (z) and value (|doppler|, rcs, or both as two channels) into a 5 x 5 neighbourhood with weights
 w = exp(-(du^2 + dv^2) / (2 sigma^2)) (sigma = 1.5), and every channel is normalised with
 Clip((G - p2) / (p98 - p2), 0, 1). The CNN that follows lives in model.py (RadarBranch).
 """
@@ -31,32 +31,40 @@ def grid_indices(xy: np.ndarray, cfg: BevPointConfig) -> tuple[np.ndarray, np.nd
     return rows, cols, inside
 
 
+def value_columns(points: np.ndarray, cfg: BevPointConfig) -> list[np.ndarray]:
+    """The per-point values diffused after height and density: [|doppler|], [rcs] or [|doppler|, rcs].
+
+    points: [N x 5] (x, y, z, doppler, rcs); a cloud without an rcs column gives rcs 0.
+    """
+    rcs = points[:, 4] if points.shape[1] > 4 else np.zeros(len(points))
+    return {"doppler": [np.abs(points[:, 3])], "rcs": [rcs], "both": [np.abs(points[:, 3]), rcs]}[cfg.value_channel]
+
+
 def rasterize(points: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
-    """Diffused, unnormalised grids G = [height, density, value] of shape [3 x S x S] (float64).
+    """Diffused, unnormalised grids G = [height, density, value(s)] of shape [C x S x S] (float64),
+    C = cfg.channels (3, or 4 for value_channel 'both').
 
     points: [N x >=4] (x, y, z, doppler[, rcs]); non-finite rows are ignored.
     """
-    grids = np.zeros((3, cfg.size, cfg.size), np.float64)
+    grids = np.zeros((cfg.channels, cfg.size, cfg.size), np.float64)
     if points.size == 0:
         return grids
-    pts = points[np.isfinite(points[:, :4]).all(axis=1)]
-    if cfg.value_channel == "rcs" and pts.shape[1] > 4:
-        value = pts[:, 4]
-    else:
-        value = np.abs(pts[:, 3])
+    used = 4 if cfg.value_channel == "doppler" else 5  # the rcs column counts only when it is diffused
+    pts = points[np.isfinite(points[:, :used]).all(axis=1)]
     rows, cols, inside = grid_indices(pts[:, :2], cfg)
     rows, cols = rows[inside], cols[inside]
-    for ch, alpha in enumerate((pts[inside, 2], np.ones(len(rows)), value[inside])):
+    alphas = (pts[inside, 2], np.ones(len(rows)), *(v[inside] for v in value_columns(pts, cfg)))
+    for ch, alpha in enumerate(alphas):
         np.add.at(grids[ch], (rows, cols), alpha)
     kernel = gaussian_kernel(cfg.kernel, cfg.sigma)
-    for ch in range(3):
+    for ch in range(len(grids)):
         # Symmetric kernel: correlation == convolution; cells outside the grid contribute nothing.
         grids[ch] = correlate(grids[ch], kernel, mode="constant", cval=0.0)
     return grids
 
 
 def normalize(grids: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
-    """Per-channel Clip((G - p_low) / (p_high - p_low), 0, 1) -> [3 x S x S] float32.
+    """Per-channel Clip((G - p_low) / (p_high - p_low), 0, 1) -> [C x S x S] float32.
 
     Percentiles are taken over the cells the diffusion reached (density > 0): with sparse radar
     most cells are empty and would collapse p2 and p98 to 0. Empty cells stay 0.
@@ -65,7 +73,7 @@ def normalize(grids: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
     occupied = grids[1] > 0
     if not occupied.any():
         return out
-    for ch in range(3):
+    for ch in range(len(grids)):
         vals = grids[ch][occupied]
         lo, hi = np.percentile(vals, [cfg.clip_low_pct, cfg.clip_high_pct])
         span = hi - lo
@@ -79,7 +87,7 @@ def normalize(grids: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
 
 
 def encode(points: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
-    """BEV-Point raster I_BEV = [F_z, F_c, F_v] in [0, 1], shape [3 x S x S] float32."""
+    """BEV-Point raster I_BEV = [F_z, F_c, F_v(, F_rcs)] in [0, 1], shape [C x S x S] float32."""
     pts = np.asarray(points, np.float64)
     if pts.ndim != 2:
         pts = pts.reshape(-1, 5) if pts.size else np.zeros((0, 5))

@@ -58,6 +58,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     tr.add_argument("--camera-only", action="store_true", help="ablation: no radar branch")
     tr.add_argument("--lift", choices=("nominal", "calibrated"), default="nominal",
                     help="calibrated = the calibration-dependent baseline (image features lifted with the extrinsics)")  # fmt: skip
+    tr.add_argument("--value-channel", choices=("doppler", "rcs", "both"), default="doppler",
+                    help="radar raster value channel(s) after height and density (both: |doppler| and rcs)")  # fmt: skip
     tr.add_argument("--image-size", type=image_size, default=None, metavar="WxH",
                     help="network input image size (default: model.image_width x model.image_height, 160x120)")  # fmt: skip
     tr.set_defaults(func=run_train)
@@ -104,7 +106,8 @@ def run_train(args) -> int:
 
     cfg = DetectorConfig()
     cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_mam=not args.no_mam, fusion=args.fusion,
-                                                             use_radar=not args.camera_only, lift=args.lift))  # fmt: skip
+                                                             use_radar=not args.camera_only, lift=args.lift),
+                              encoder=dataclasses.replace(cfg.encoder, value_channel=args.value_channel))  # fmt: skip
     if args.image_size is not None:
         cfg = cfg.with_image_size(*args.image_size)
     cfg.validate()

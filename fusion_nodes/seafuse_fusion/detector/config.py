@@ -27,8 +27,14 @@ class BevPointConfig:
     """Lower percentile of the per-channel clip normalisation."""
     clip_high_pct: float = 98.0
     """Upper percentile of the per-channel clip normalisation."""
-    value_channel: Literal["doppler", "rcs"] = "doppler"
-    """Third raster channel: radial velocity (doppler, abs) or reflectivity (rcs)."""
+    value_channel: Literal["doppler", "rcs", "both"] = "doppler"
+    """Value channel(s) after height and density: radial velocity (doppler, abs), reflectivity (rcs, dBsm)
+    or both (a fourth channel, rcs after |doppler|: static buoys and sea clutter share a Doppler, not an RCS)."""
+
+    @property
+    def channels(self) -> int:
+        """Raster channels: height, density, then one value channel (two for 'both')."""
+        return 4 if self.value_channel == "both" else 3
 
     def validate(self) -> None:
         require(self.range_m > 0, "encoder.range_m must be > 0")
@@ -36,6 +42,7 @@ class BevPointConfig:
         require(self.sigma > 0, "encoder.sigma must be > 0")
         require(self.kernel >= 1 and self.kernel % 2 == 1, "encoder.kernel must be odd and >= 1")
         require(0 <= self.clip_low_pct < self.clip_high_pct <= 100, "encoder.clip_low_pct < clip_high_pct in [0, 100]")
+        require(self.value_channel in ("doppler", "rcs", "both"), "encoder.value_channel: doppler, rcs or both")
 
 
 @dataclass

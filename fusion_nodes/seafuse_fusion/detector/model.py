@@ -145,7 +145,7 @@ class CalibratedLift(nn.Module):
 
 
 class RadarBranch(nn.Module):
-    """CNN on the BEV-Point raster: [B x 3 x S x S] over [-R, R]^2 -> [B x C x Gx x Gy] (forward area).
+    """CNN on the BEV-Point raster: [B x C_r x S x S] (C_r = encoder.channels) over [-R, R]^2 -> [B x C x Gx x Gy] (forward area).
 
     Only the window of the raster under the detection grid (plus a margin for the receptive
     field) goes through the CNN: the rear half of [-R, R]^2 is never detected from.
@@ -161,7 +161,7 @@ class RadarBranch(nn.Module):
         n_down = round(math.log2(ratio))
         if n_down < 0 or not math.isclose(2**n_down, ratio, rel_tol=1e-6):
             raise ValueError(f"grid cell {cfg.grid.cell} m must be a power-of-two multiple of the raster cell")
-        layers, cin = [], 3
+        layers, cin = [], cfg.encoder.channels
         for i in range(n_down):
             cout = min(c, 24 * (i + 1))
             layers.append(conv_bn(cin, cout, 2))
@@ -293,7 +293,7 @@ class RCFFree(nn.Module):
 
     def forward(self, image: torch.Tensor, raster: torch.Tensor | None = None,
                 projection: torch.Tensor | None = None) -> dict[str, torch.Tensor]:  # fmt: skip
-        """image [B x 3 x H x W] in [0, 1], raster [B x 3 x S x S] BEV-Point channels in [0, 1],
+        """image [B x 3 x H x W] in [0, 1], raster [B x C_r x S x S] BEV-Point channels in [0, 1],
         projection [B x 3 x 4] base_link -> pixels: read only by the calibrated-lift baseline
         (`model.lift = 'calibrated'`, which requires it); RCF-Free ignores it.
 

@@ -28,10 +28,12 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     model = RCFFree(cfg)
     if tcfg.init:
         start, start_cfg, _ = load_checkpoint(tcfg.init)
-        # The decoding (post) may differ: it is not part of the weights.
-        if dataclasses.replace(start_cfg, post=cfg.post) != cfg:
+        # The decoding (post) may differ: it is not part of the weights. So may the radar value channels:
+        # the raster's added channel enters through zero weights (`load_grown`).
+        encoder = dataclasses.replace(start_cfg.encoder, value_channel=cfg.encoder.value_channel)
+        if dataclasses.replace(start_cfg, post=cfg.post, encoder=encoder) != cfg:
             raise ValueError(f"--init {tcfg.init}: its detector config differs from this run's")
-        model.load_state_dict(start.state_dict())
+        load_grown(model, start.state_dict())
     data = DetectionDataset(
         train_frames,
         cfg,
@@ -92,6 +94,33 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
         save_curves(hist, Path(out).with_suffix(".png"))
         Path(out).with_suffix(".history.json").write_text(json.dumps(hist))
     return model.eval(), hist
+
+
+def load_grown(model: torch.nn.Module, state: dict[str, torch.Tensor]) -> None:
+    """Load `state` into `model`, where a weight may have grown along its input channels (dim 1).
+
+    The grown input channels get zero weights, so the model computes what the loaded one did
+    until training uses them. Any other shape difference, or a missing/extra key, raises.
+    """
+    own = model.state_dict()
+    if own.keys() != state.keys():
+        raise ValueError(f"checkpoint keys differ: {sorted(own.keys() ^ state.keys())[:4]}")
+    merged = {}
+    for name, value in state.items():
+        target = own[name]
+        if value.shape == target.shape:
+            merged[name] = value
+        elif _grows_in_dim1(value.shape, target.shape):
+            grown = torch.zeros_like(target)
+            grown[:, : value.shape[1]] = value
+            merged[name] = grown
+        else:
+            raise ValueError(f"{name}: checkpoint shape {tuple(value.shape)} cannot grow into {tuple(target.shape)}")
+    model.load_state_dict(merged)
+
+
+def _grows_in_dim1(old: torch.Size, new: torch.Size) -> bool:
+    return len(old) >= 2 and len(old) == len(new) and old[0] == new[0] and old[2:] == new[2:] and old[1] < new[1]
 
 
 def save_curves(hist: dict, path: Path) -> None:

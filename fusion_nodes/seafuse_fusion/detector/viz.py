@@ -13,9 +13,13 @@ COLOURS = ((255, 80, 30), (255, 220, 0), (60, 230, 100), (150, 150, 255))
 
 
 def draw_bev(raster: np.ndarray | None, boxes: Boxes, cfg: DetectorConfig, *, gt: Boxes | None = None) -> np.ndarray:
-    """[S x S x 3] raster in [0, 1] (or None) -> [S x S x 3] uint8 RGB with boxes (GT in white)."""
+    """[S x S x C] raster in [0, 1] (or None; its first 3 channels are drawn) -> [S x S x 3] uint8 RGB with
+    boxes (GT in white)."""
     s, r = cfg.encoder.size, cfg.encoder.range_m
-    img = np.zeros((s, s, 3), np.uint8) if raster is None else (np.clip(raster, 0, 1) * 255).astype(np.uint8).copy()
+    if raster is None:
+        img = np.zeros((s, s, 3), np.uint8)
+    else:
+        img = (np.clip(raster[..., :3], 0, 1) * 255).astype(np.uint8).copy()
     scale = s / (2 * r)
 
     def to_px(xy):

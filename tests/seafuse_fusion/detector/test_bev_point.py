@@ -44,6 +44,22 @@ def test_two_points_accumulate_and_rcs_channel():
     assert g[2, 7, 7] == pytest.approx(4.0 + 2.0 * w1)
 
 
+def test_both_value_channels_stack_doppler_then_rcs():
+    pts = np.array([[0.5, 0.5, 1.0, -2.0, 4.0], [3.5, -0.5, 3.0, 1.5, -9.0]])
+    both = rasterize(pts, BevPointConfig(range_m=8.0, size=16, value_channel="both"))
+    doppler = rasterize(pts, CFG)
+    rcs = rasterize(pts, BevPointConfig(range_m=8.0, size=16, value_channel="rcs"))
+    assert both.shape == (4, 16, 16) and BevPointConfig(value_channel="both").channels == 4
+    np.testing.assert_array_equal(both[:3], doppler)
+    np.testing.assert_array_equal(both[3], rcs[2])
+    assert both[3, 7, 7] == pytest.approx(4.0) and both[3, 4, 8] == pytest.approx(-9.0)
+    # An rcs that is not finite drops the point when the rcs is diffused, not otherwise.
+    bad = np.vstack([pts, [[0.5, 0.5, 1.0, 0.0, np.nan]]])
+    np.testing.assert_array_equal(rasterize(bad, BevPointConfig(range_m=8.0, size=16, value_channel="both")), both)
+    assert rasterize(bad, CFG)[1, 7, 7] == pytest.approx(doppler[1, 7, 7] + 1.0)
+    assert encode(pts, BevPointConfig(range_m=8.0, size=16, value_channel="both")).shape == (4, 16, 16)
+
+
 def test_edge_points_lose_the_outside_part():
     g = rasterize(np.array([[7.9, 7.9, 1.0, 0.0, 0.0]]), CFG)  # cell (0, 0)
     assert g[1].sum() == pytest.approx(gaussian_kernel(5, 1.5)[2:, 2:].sum())

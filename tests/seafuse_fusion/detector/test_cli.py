@@ -20,3 +20,12 @@ def test_train_takes_the_image_size_option():
     args = parser.parse_args(["train", "--out", "out/x.pt", "--image-size", "320x240"])
     assert args.image_size == (320, 240)
     assert parser.parse_args(["train", "--out", "out/x.pt"]).image_size is None
+
+
+def test_train_takes_the_radar_value_channel_option():
+    parser = argparse.ArgumentParser()
+    add_parser(parser)
+    assert parser.parse_args(["train", "--out", "x.pt"]).value_channel == "doppler"
+    assert parser.parse_args(["train", "--out", "x.pt", "--value-channel", "both"]).value_channel == "both"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["train", "--out", "x.pt", "--value-channel", "intensity"])

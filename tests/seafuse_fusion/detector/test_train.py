@@ -10,12 +10,13 @@ import torch
 
 from seafuse_bags.config import ConfigError
 from seafuse_fusion.detector.augment import camera_projection
+from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig, TrainConfig
 from seafuse_fusion.detector.dataset import DetectionDataset
-from seafuse_fusion.detector.infer import Detector, load_checkpoint
+from seafuse_fusion.detector.infer import Detector, load_checkpoint, to_tensors
 from seafuse_fusion.detector.losses import box_loss, box_quality, ciou_loss
 from seafuse_fusion.detector.model import MobileSelfAttention, RCFFree
-from seafuse_fusion.detector.train import train
+from seafuse_fusion.detector.train import load_grown, train
 from tests.seafuse_fusion.detector.synthetic import synthetic_frames
 
 VARIANTS = {
@@ -160,6 +161,35 @@ def test_training_starts_from_an_init_checkpoint(tmp_path):
             assert torch.allclose(v, start.state_dict()[k], atol=1e-6), k
     with pytest.raises(ValueError, match="config differs"):
         train(frames, [], cfg=variant("no_mam"), tcfg=tiny, log=lambda _m: None)
+
+
+def test_init_grows_the_radar_input_for_an_rcs_channel(tmp_path):
+    """A doppler-raster checkpoint starts a doppler + rcs network: same outputs until the rcs weights train."""
+    torch.set_num_threads(1)
+    cfg = variant("full")
+    both = dataclasses.replace(cfg, encoder=dataclasses.replace(cfg.encoder, value_channel="both"))
+    frames = synthetic_frames(4, cfg)
+    first = tmp_path / "first.pt"
+    train(frames, [], cfg=cfg, tcfg=TrainConfig(epochs=1, batch_size=2, max_iters=2, threads=1), out=first,
+          log=lambda _m: None)  # fmt: skip
+    start, _, _ = load_checkpoint(first)
+    grown = RCFFree(both).eval()
+    load_grown(grown, start.state_dict())
+    image = frames[0]["image"][None]
+    with torch.no_grad():
+        old = start(*to_tensors(image, encode(frames[0]["radar"], cfg.encoder)[None]))
+        new = grown(*to_tensors(image, encode(frames[0]["radar"], both.encoder)[None]))
+    assert old.keys() == new.keys()
+    for key in old:
+        torch.testing.assert_close(new[key], old[key], atol=1e-5, rtol=1e-5)
+    first_conv = next(k for k, v in grown.state_dict().items() if k.startswith("radar.") and v.dim() == 4)
+    assert grown.state_dict()[first_conv].shape[1] == 4 and not grown.state_dict()[first_conv][:, 3].any()
+    # Two steps of the 4-channel configuration from that init train the rcs weights.
+    tcfg = TrainConfig(epochs=1, batch_size=2, max_iters=2, threads=1, init=str(first))
+    model, hist = train(frames, [], cfg=both, tcfg=tcfg, log=lambda _m: None)
+    assert hist["step"] == [1, 2] and model.state_dict()[first_conv][:, 3].abs().sum() > 0
+    with pytest.raises(ValueError, match="cannot grow"):
+        load_grown(start, grown.state_dict())  # 4 -> 3 input channels is not a growth
 
 
 def test_radar_dropout_empties_the_radar_only():
