@@ -132,6 +132,11 @@ class PostConfig:
     radar_refine_offset_m: float = 0.4
     """The refined centre lies this far beyond the points' centroid along the line of sight, metres
     (returns come from the near surface; val split: buoy returns lie 0.32 m short of the centre)."""
+    radar_refine_min_rcs_dbsm: float = -2.0
+    """Radar points below this RCS (dBsm) do not refine a box: sea clutter (about -15 dBsm in the
+    simulator, buoys 3) drags a buoy centre off. Val split, 4-channel network: buoy AP 20.1 without a
+    gate, 21.5 at -5, 22.1 at -2, 20.3 at 0. A cloud without an rcs column is not gated. RCS scales
+    differ between radars: set it for the sensor."""
     radar_position_m: tuple[float, float] = (1.0, 0.0)
     """Nominal (x, y) of the radar in base_link, metres: the mounting translation the network was
     trained with (harbor rig), used to place radar points for the refinement; not a calibration."""
@@ -139,6 +144,7 @@ class PostConfig:
     def validate(self) -> None:
         require(0.0 <= self.score_threshold <= 1.0, "post.score_threshold must be in [0, 1]")
         require(self.radar_refine_radius_m > 0, "post.radar_refine_radius_m must be > 0")
+        require(math.isfinite(self.radar_refine_min_rcs_dbsm), "post.radar_refine_min_rcs_dbsm must be finite")
         require(len(self.radar_position_m) == 2, "post.radar_position_m must be (x, y)")
         require(0.0 < self.nms_iou <= 1.0, "post.nms_iou must be in (0, 1]")
         require(0.0 <= self.fuse_iou <= 1.0, "post.fuse_iou must be in [0, 1]")

@@ -9,6 +9,9 @@ error (val split, the network shipped before 2026-12-14 20:35: median 0.54 m) wh
 the near surface of the object (val split: buoy returns lie 0.32 m short of the buoy centre on
 average).
 
+Points weaker than `radar_refine_min_rcs_dbsm` are left out: sea clutter near a buoy would pull its
+centre off (clutter returns are about 18 dB weaker than a buoy's in the simulator).
+
 Uses only the nominal radar mounting position (`radar_position_m`, the translation the network was
 trained with), not a calibrated extrinsic.
 """
@@ -30,8 +33,9 @@ def refine_centers_with_radar(
 
     Args:
         boxes: detections in base_link (N boxes).
-        radar_points: [P x >=2] radar points (x, y, ...) in the radar frame; non-finite rows ignored.
-        post: decoding config (refined classes, radius, offset, nominal radar position).
+        radar_points: [P x >=2] radar points (x, y, ...) in the radar frame, with the rcs (dBsm) in
+            column 4 when there are 5 columns (x, y, z, doppler, rcs); non-finite rows ignored.
+        post: decoding config (refined classes, radius, offset, RCS gate, nominal radar position).
         classes: the detector's class labels (class_id indexes them).
 
     Returns:
@@ -41,8 +45,9 @@ def refine_centers_with_radar(
     if len(boxes) == 0 or radar_points is None or len(radar_points) == 0 or not refined_ids:
         return boxes
     radar_xy = np.asarray(post.radar_position_m, np.float64)
-    pts = np.asarray(radar_points, np.float64)[:, :2]
-    pts = pts[np.isfinite(pts).all(axis=1)] + radar_xy
+    points = np.asarray(radar_points, np.float64)
+    strong = points[:, 4] >= post.radar_refine_min_rcs_dbsm if points.shape[1] > 4 else True  # NaN rcs: out
+    pts = points[:, :2][strong & np.isfinite(points[:, :2]).all(axis=1)] + radar_xy
     candidates = np.nonzero(np.isin(boxes.class_id, refined_ids))[0]
     if len(pts) == 0 or len(candidates) == 0:
         return boxes

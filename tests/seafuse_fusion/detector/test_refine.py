@@ -55,6 +55,22 @@ def test_other_classes_far_points_and_nan_points_leave_boxes_unchanged():
     assert refine_centers_with_radar(buoy_near, np.zeros((0, 5)), post, CLASSES) is buoy_near
 
 
+def test_weak_returns_do_not_refine():
+    post = PostConfig(radar_refine_offset_m=0.0, radar_refine_min_rcs_dbsm=-2.0, radar_position_m=(0.0, 0.0))
+    pts = radar([[20.0, 0.0], [20.0, 1.0], [20.0, -1.0]])
+    pts[:, 4] = [3.0, -15.0, np.nan]  # a buoy-strength return, sea clutter, an rcs that is not a number
+    out = refine_centers_with_radar(boxes([[20.5, 0.3]], [1]), pts, post, CLASSES)
+    np.testing.assert_allclose(out.centers[0, :2], [20.0, 0.0], atol=1e-6)  # only the 3 dBsm return counts
+    ungated = dataclasses.replace(post, radar_refine_min_rcs_dbsm=-100.0)
+    out = refine_centers_with_radar(boxes([[20.5, 0.3]], [1]), pts, ungated, CLASSES)
+    np.testing.assert_allclose(out.centers[0, :2], [20.0, 0.5], atol=1e-6)  # the NaN-rcs point stays out
+    # Without an rcs column (x, y, z, doppler) every point counts.
+    out = refine_centers_with_radar(boxes([[20.5, 0.3]], [1]), pts[:, :4], post, CLASSES)
+    np.testing.assert_allclose(out.centers[0, :2], [20.0, 0.0], atol=1e-6)
+    with pytest.raises(ConfigError, match="min_rcs"):
+        validate(DetectorConfig(post=PostConfig(radar_refine_min_rcs_dbsm=float("nan"))))
+
+
 def test_diagonal_line_of_sight():
     post = PostConfig(radar_refine_offset_m=1.0, radar_position_m=(0.0, 0.0))
     out = refine_centers_with_radar(boxes([[10.0, 10.0]], [1]), radar([[10.0, 10.0]]), post, CLASSES)
