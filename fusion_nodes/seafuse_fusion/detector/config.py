@@ -137,6 +137,11 @@ class PostConfig:
     simulator, buoys 3) drags a buoy centre off. Val split, 4-channel network: buoy AP 20.1 without a
     gate, 21.5 at -5, 22.1 at -2, 20.3 at 0. A cloud without an rcs column is not gated. RCS scales
     differ between radars: set it for the sensor."""
+    radar_refine_miss_score_scale: float = 0.5
+    """Score factor of a refined-class box with no return of at least radar_refine_min_rcs_dbsm within
+    radar_refine_radius_m: it keeps the network's centre, which misses a 1 m buoy by about half a metre,
+    so it should rank below the refined ones. Val split, 4-channel network: buoy AP 22.1 at 1 (off),
+    25.1 at 0.7, 25.2 at 0.5, 25.3 at 0.3."""
     radar_position_m: tuple[float, float] = (1.0, 0.0)
     """Nominal (x, y) of the radar in base_link, metres: the mounting translation the network was
     trained with (harbor rig), used to place radar points for the refinement; not a calibration."""
@@ -145,6 +150,9 @@ class PostConfig:
         require(0.0 <= self.score_threshold <= 1.0, "post.score_threshold must be in [0, 1]")
         require(self.radar_refine_radius_m > 0, "post.radar_refine_radius_m must be > 0")
         require(math.isfinite(self.radar_refine_min_rcs_dbsm), "post.radar_refine_min_rcs_dbsm must be finite")
+        require(
+            0.0 <= self.radar_refine_miss_score_scale <= 1.0, "post.radar_refine_miss_score_scale must be in [0, 1]"
+        )
         require(len(self.radar_position_m) == 2, "post.radar_position_m must be (x, y)")
         require(0.0 < self.nms_iou <= 1.0, "post.nms_iou must be in (0, 1]")
         require(0.0 <= self.fuse_iou <= 1.0, "post.fuse_iou must be in [0, 1]")

@@ -41,7 +41,7 @@ def postprocess(head: torch.Tensor, cfg: DetectorConfig, *, score_threshold: flo
     """Raw head [B x ch x Gx x Gy] -> one Boxes per frame (score threshold, rotated NMS per class).
 
     radar_points: B arrays [P x 5] in the radar frame; given, the boxes of `post.radar_refine_classes`
-    get their centres refined on them (refine.py).
+    get their centres refined on them, or a lower score without a strong return in reach (refine.py).
     """
     thr = cfg.post.score_threshold if score_threshold is None else score_threshold
     dec = {k: v.detach().cpu().numpy() for k, v in decode(head, cfg).items()}
@@ -74,6 +74,9 @@ def postprocess(head: torch.Tensor, cfg: DetectorConfig, *, score_threshold: flo
         )
         if radar_points is not None:
             boxes = refine_centers_with_radar(boxes, radar_points[b], cfg.post, cfg.classes)
+            # The refinement may lower scores: the threshold and the score order still hold after it.
+            ranked = np.argsort(-boxes.score, kind="stable")
+            boxes = boxes.select(ranked[boxes.score[ranked] >= thr])
         out.append(boxes)
     return out
 

@@ -9,7 +9,8 @@ error (val split, the network shipped before 2026-12-14 20:35: median 0.54 m) wh
 the near surface of the object (val split: buoy returns lie 0.32 m short of the buoy centre on
 average).
 
-Points weaker than `radar_refine_min_rcs_dbsm` are left out: sea clutter near a buoy would pull its
+A box with no strong return in reach ranks lower (`radar_refine_miss_score_scale`): it is either
+clutter or keeps the network's imprecise centre. Points weaker than `radar_refine_min_rcs_dbsm` are left out: sea clutter near a buoy would pull its
 centre off (clutter returns are about 18 dB weaker than a buoy's in the simulator).
 
 Uses only the nominal radar mounting position (`radar_position_m`, the translation the network was
@@ -39,7 +40,10 @@ def refine_centers_with_radar(
         classes: the detector's class labels (class_id indexes them).
 
     Returns:
-        A new Boxes; boxes of other classes, or without a radar point in reach, are unchanged.
+        A new Boxes. Boxes of other classes are unchanged; a refined-class box without a strong return
+        in reach keeps its centre and its score is scaled by `radar_refine_miss_score_scale` (its centre
+        is the network's, which misses a buoy by about half a metre). Without radar (None or an empty
+        cloud: the camera-only mode) nothing changes.
     """
     refined_ids = [classes.index(name) for name in post.radar_refine_classes if name in classes]
     if len(boxes) == 0 or radar_points is None or len(radar_points) == 0 or not refined_ids:
@@ -49,9 +53,9 @@ def refine_centers_with_radar(
     strong = points[:, 4] >= post.radar_refine_min_rcs_dbsm if points.shape[1] > 4 else True  # NaN rcs: out
     pts = points[:, :2][strong & np.isfinite(points[:, :2]).all(axis=1)] + radar_xy
     candidates = np.nonzero(np.isin(boxes.class_id, refined_ids))[0]
-    if len(pts) == 0 or len(candidates) == 0:
+    if len(candidates) == 0:
         return boxes
-    centers = boxes.centers.copy()
+    centers, score = boxes.centers.copy(), boxes.score.copy()
     # [C x P] distances from every candidate centre to every radar point, metres.
     dist = np.linalg.norm(centers[candidates, None, :2] - pts[None], axis=2)
     near = dist < post.radar_refine_radius_m
@@ -62,4 +66,5 @@ def refine_centers_with_radar(
     ray = centroids - radar_xy
     ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-6)
     centers[candidates[has_points], :2] = centroids + post.radar_refine_offset_m * ray
-    return dataclasses.replace(boxes, centers=centers.astype(boxes.centers.dtype))
+    score[candidates[~has_points]] *= post.radar_refine_miss_score_scale
+    return dataclasses.replace(boxes, centers=centers.astype(boxes.centers.dtype), score=score)

@@ -6,9 +6,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+import torch
 
 from seafuse_bags.config import ConfigError, validate
 from seafuse_fusion.detector.config import DetectorConfig, PostConfig
+from seafuse_fusion.detector.infer import postprocess
+from seafuse_fusion.detector.model import cell_centres
 from seafuse_fusion.detector.refine import refine_centers_with_radar
 from seafuse_fusion.detector.types import Boxes
 
@@ -69,6 +72,37 @@ def test_weak_returns_do_not_refine():
     np.testing.assert_allclose(out.centers[0, :2], [20.0, 0.0], atol=1e-6)
     with pytest.raises(ConfigError, match="min_rcs"):
         validate(DetectorConfig(post=PostConfig(radar_refine_min_rcs_dbsm=float("nan"))))
+
+
+def test_a_buoy_box_without_a_strong_return_ranks_lower():
+    post = PostConfig(radar_refine_miss_score_scale=0.5, radar_position_m=(0.0, 0.0))
+    before = boxes([[20.0, 0.0], [30.0, 0.0], [25.0, 4.0]], [1, 1, 0])
+    pts = radar([[20.2, 0.0], [30.0, 0.5]])
+    pts[:, 4] = [3.0, -15.0]  # the second buoy sees only clutter
+    out = refine_centers_with_radar(before, pts, post, CLASSES)
+    np.testing.assert_allclose(out.score, [0.9, 0.45, 0.9])  # boats are not refined, so not rescored
+    np.testing.assert_array_equal(out.centers[1], before.centers[1])
+    assert refine_centers_with_radar(before, None, post, CLASSES) is before  # camera-only: nothing changes
+
+
+def test_decoding_applies_the_threshold_after_the_rescoring():
+    """One buoy cell scoring 0.6 against a 0.4 threshold: published refined, dropped when only clutter is near."""
+    cfg = DetectorConfig()
+    cfg = dataclasses.replace(cfg, post=dataclasses.replace(cfg.post, score_threshold=0.4, radar_position_m=(0.0, 0.0)))
+    head = torch.full((1, 12, cfg.grid.cells_x, cfg.grid.cells_y), -12.0)
+    cell = (10, 16)
+    head[0, 0, cell[0], cell[1]] = float(np.log(0.6 / 0.4))  # objectness 0.6
+    head[0, 2, cell[0], cell[1]] = 12.0  # class buoy
+    head[0, 4:12, cell[0], cell[1]] = torch.tensor([0.0, 0.0, -0.7, -0.7, 0.0, 1.0, 0.5, 0.0])
+    cx, cy = (t.reshape(cfg.grid.cells_x, cfg.grid.cells_y)[cell].item() for t in cell_centres(cfg))
+    strong, clutter = radar([[cx + 0.3, cy]]), radar([[cx + 0.3, cy]])
+    strong[:, 4], clutter[:, 4] = 3.0, -15.0
+    (refined,) = postprocess(head, cfg, radar_points=[strong])
+    assert len(refined) == 1 and refined.score[0] == pytest.approx(0.6, abs=1e-3)
+    (dropped,) = postprocess(head, cfg, radar_points=[clutter])
+    assert len(dropped) == 0
+    (camera_only,) = postprocess(head, cfg, radar_points=None)
+    assert len(camera_only) == 1
 
 
 def test_diagonal_line_of_sight():
