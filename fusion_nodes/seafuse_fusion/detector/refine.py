@@ -9,9 +9,10 @@ error (val split, the network shipped before 2026-12-14 20:35: median 0.54 m) wh
 the near surface of the object (val split: buoy returns lie 0.32 m short of the buoy centre on
 average).
 
-A box with no strong return in reach ranks lower (`radar_refine_miss_score_scale`): it is either
-clutter or keeps the network's imprecise centre. Points weaker than `radar_refine_min_rcs_dbsm` are left out: sea clutter near a buoy would pull its
-centre off (clutter returns are about 18 dB weaker than a buoy's in the simulator).
+Points weaker than `radar_refine_min_rcs_dbsm` are left out: sea clutter near a buoy would pull its
+centre off (clutter returns are about 18 dB weaker than a buoy's in the simulator). A box with no
+strong return in reach ranks lower (`radar_refine_miss_score_scale`): it is either clutter or keeps
+the network's imprecise centre.
 
 Uses only the nominal radar mounting position (`radar_position_m`, the translation the network was
 trained with), not a calibrated extrinsic.
