@@ -28,9 +28,11 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     model = RCFFree(cfg)
     if tcfg.init:
         start, start_cfg, _ = load_checkpoint(tcfg.init)
-        # The decoding (post) may differ: it is not part of the weights. So may the radar value channels:
-        # the raster's added channel enters through zero weights (`load_grown`).
-        encoder = dataclasses.replace(start_cfg.encoder, value_channel=cfg.encoder.value_channel)
+        # The decoding (post) may differ: it is not part of the weights. So may the radar channels from
+        # doppler to both: the first three keep their meaning and the added rcs channel enters through
+        # zero weights (`load_grown`). Any other change would feed trained weights a different quantity.
+        grows = (start_cfg.encoder.value_channel, cfg.encoder.value_channel) == ("doppler", "both")
+        encoder = dataclasses.replace(start_cfg.encoder, value_channel="both") if grows else start_cfg.encoder
         if dataclasses.replace(start_cfg, post=cfg.post, encoder=encoder) != cfg:
             raise ValueError(f"--init {tcfg.init}: its detector config differs from this run's")
         load_grown(model, start.state_dict())

@@ -190,6 +190,10 @@ def test_init_grows_the_radar_input_for_an_rcs_channel(tmp_path):
     assert hist["step"] == [1, 2] and model.state_dict()[first_conv][:, 3].abs().sum() > 0
     with pytest.raises(ValueError, match="cannot grow"):
         load_grown(start, grown.state_dict())  # 4 -> 3 input channels is not a growth
+    # doppler -> rcs would feed the doppler weights another quantity: refused.
+    rcs = dataclasses.replace(cfg, encoder=dataclasses.replace(cfg.encoder, value_channel="rcs"))
+    with pytest.raises(ValueError, match="config differs"):
+        train(frames, [], cfg=rcs, tcfg=tcfg, log=lambda _m: None)
 
 
 def test_radar_dropout_empties_the_radar_only():
