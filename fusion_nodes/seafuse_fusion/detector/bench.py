@@ -77,6 +77,7 @@ def calibration_noise_table(model, cfg: DetectorConfig, test: TestFrames, clean:
     protocols = (("paper calib", paper_noise_std, perturbed_extrinsics),
                  ("paper mount", paper_noise_std, perturbed_frames), ("std=level", float, perturbed_frames))  # fmt: skip
     calib_cfg = dataclasses.replace(calibrated.cfg, post=cfg.post) if calibrated is not None else None
+    same_size = calib_cfg is not None and test.at(calib_cfg) is test.at(cfg)  # same frames: reuse each draw
     for protocol, std_of, perturb in protocols:
         table[protocol] = {}
         for level in NOISE_DEG:
@@ -86,7 +87,6 @@ def calibration_noise_table(model, cfg: DetectorConfig, test: TestFrames, clean:
                    "late_fusion_projection": evaluate_baseline("late_fusion_projection", cfg, noisy)["map_bev50"]
                    if std else clean["late_fusion_projection"]}  # fmt: skip
             if calibrated is not None:
-                same_size = test.at(calib_cfg) is test.at(cfg)  # same frames list: reuse the same draw
                 noisy_calib = noisy if same_size else perturb(test.at(calib_cfg), std, seed=123)
                 res["calibrated_lift"] = (
                     evaluate_model(calibrated, calib_cfg, noisy_calib)["map_bev50"] if std else clean["calibrated_lift"]

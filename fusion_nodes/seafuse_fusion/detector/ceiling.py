@@ -21,10 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
+from seafuse_bags.sim.geometry import transform_points
 from seafuse_fusion.detector.config import CLASSES, DetectorConfig
 from seafuse_fusion.detector.dataset import make_harbor, scene_recipe
 from seafuse_fusion.detector.gen_data import RECIPE
 from seafuse_fusion.detector.geometry import iou_matrix
+from seafuse_fusion.detector.metrics import area_mask
 
 SHIFTS_M = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.5)
 """Fixed line-of-sight shifts, metres; a last variant shifts by the true half depth of the box along the sight."""
@@ -47,14 +49,14 @@ def frame_outcomes(frame, cfg: DetectorConfig, shifts: tuple[float, ...] = SHIFT
     """Oracle boxes of one simulator frame (camera + radar rendered with object ids)."""
     ext = frame.extrinsics["radar"]
     pts = np.stack([frame.radar_points[a] for a in ("x", "y", "z")], 1).astype(np.float64)
-    xy = (pts @ ext[:3, :3].T + ext[:3, 3])[:, :2]
-    half_fov = np.radians(cfg.model.nominal_hfov_deg) / 2
+    xy = transform_points(ext, pts)[:, :2]
+    centers = np.array([box.center for box in frame.boxes], np.float64).reshape(-1, 3)
+    evaluated = area_mask(centers, cfg.grid, cfg.model.nominal_hfov_deg)  # the area BevEvaluator scores
     out = []
-    for box in frame.boxes:
-        c = np.asarray(box.center, np.float64)
-        inside = 0 <= c[0] < cfg.grid.x_max and abs(c[1]) < cfg.grid.y_half and abs(np.arctan2(c[1], c[0])) <= half_fov
+    for box, inside in zip(frame.boxes, evaluated):
         if box.class_id >= len(cfg.classes) or not inside:
             continue
+        c = np.asarray(box.center, np.float64)
         own = xy[frame.radar_object_id == box.object_id]
         outcome = ObjectOutcome(int(box.class_id), float(np.hypot(c[0], c[1])), len(own), [0.0] * (len(shifts) + 1))
         if len(own):

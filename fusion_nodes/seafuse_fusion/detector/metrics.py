@@ -11,12 +11,17 @@ from seafuse_fusion.detector.geometry import iou_matrix, rasterize_boxes
 from seafuse_fusion.detector.types import Boxes
 
 
-def in_area(boxes: Boxes, grid: GridConfig, hfov_deg: float) -> Boxes:
-    """The boxes whose centre lies in the detection area: the BEV grid within the nominal camera FOV."""
-    c = boxes.centers
+def area_mask(centers: np.ndarray, grid: GridConfig, hfov_deg: float) -> np.ndarray:
+    """[N] bool: which centres [N x >=2] (base_link) lie in the detection area, the BEV grid within the
+    nominal camera FOV."""
+    c = np.asarray(centers, np.float64)
     in_fov = np.abs(np.arctan2(c[:, 1], c[:, 0])) <= np.radians(hfov_deg) / 2
-    keep = (c[:, 0] >= 0) & (c[:, 0] < grid.x_max) & (np.abs(c[:, 1]) < grid.y_half) & in_fov
-    return boxes.select(keep)
+    return (c[:, 0] >= 0) & (c[:, 0] < grid.x_max) & (np.abs(c[:, 1]) < grid.y_half) & in_fov
+
+
+def in_area(boxes: Boxes, grid: GridConfig, hfov_deg: float) -> Boxes:
+    """The boxes whose centre lies in the detection area (`area_mask`)."""
+    return boxes.select(area_mask(boxes.centers, grid, hfov_deg))
 
 
 def average_precision(scores: np.ndarray, matched: np.ndarray, n_gt: int) -> float:
