@@ -22,16 +22,15 @@ from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
 from .evaluate import evaluate_samples
 from .pipeline import CHECKPOINT_DIR, ROTARY_CHECKPOINT, CrossModalPipeline, MatchingConfig, load_net
+from .presets import fast_matching, zero_deg_matching
 from .sim_pairs import tidal_flat_pairs
 from .train import SRIF_ROOT
 
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 
-# The node's default (MatcherNodeConfig.matching; the core does not import the node): 0 deg, primary network only.
-NODE_MATCHING = MatchingConfig(
-    rotations=(0.0,), extra_checkpoints=(), sources=("attention", "descriptor"), refine_top=0
-)
+NODE_MATCHING = fast_matching()
+ZERO_DEG_MATCHING = zero_deg_matching()
 
 
 def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> MatchingConfig:
@@ -43,6 +42,7 @@ def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> Matchi
 
 
 def _methods(net, base: MatchingConfig) -> dict:
+    dense10 = dataclasses.replace(NODE_MATCHING.dense, hypotheses=10)
     return {
         "ours (2 nets, 24 rot., verified)": CrossModalPipeline(base, net=net),
         "ours, no refinement (prev.)": CrossModalPipeline(dataclasses.replace(base, refine_top=0), net=net),
@@ -50,7 +50,9 @@ def _methods(net, base: MatchingConfig) -> dict:
         "ours, rotary net only": CrossModalPipeline(
             dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())
         ),
-        "ours, 0 deg only (node)": CrossModalPipeline(NODE_MATCHING, net=net),
+        "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
+        "ours, dense, 10 hypotheses": CrossModalPipeline(dataclasses.replace(NODE_MATCHING, dense=dense10), net=net),
+        "ours, 0 deg only (prev. node)": CrossModalPipeline(ZERO_DEG_MATCHING, net=net),
         "ours, -15/0/15 deg": CrossModalPipeline(dataclasses.replace(base, rotations=(345.0, 0.0, 15.0)), net=net),
         "unverified paper pipe, 4 rot": CrossModalPipeline(paper_pipeline(base, (0.0, 90.0, 180.0, 270.0)), net=net),
         "unverified paper pipe, 0 deg": CrossModalPipeline(paper_pipeline(base, (0.0,)), net=net),
@@ -65,9 +67,15 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
     rows = []
     variants = [
         ("ours, 24 rotations, 1 thread", base),
-        ("ours, 1 rotation, 2 threads", dataclasses.replace(NODE_MATCHING, threads=2)),
+        ("ours, dense search (node), 2 thr", NODE_MATCHING),
+        ("ours, dense search, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
+        (
+            "ours, dense, 10 hyp., 2 threads",
+            dataclasses.replace(NODE_MATCHING, dense=dataclasses.replace(NODE_MATCHING.dense, hypotheses=10)),
+        ),
+        ("ours, 1 rotation, 2 threads", dataclasses.replace(ZERO_DEG_MATCHING, threads=2)),
         ("ours, -15/0/15 deg, 1 thread", dataclasses.replace(base, rotations=(345.0, 0.0, 15.0))),
-        ("ours, 1 rotation (node), 1 thread", NODE_MATCHING),
+        ("ours, 1 rotation (prev. node), 1 thr", ZERO_DEG_MATCHING),
         ("unverified paper pipe, 0 deg", paper_pipeline(base, (0.0,))),
     ]
     for side in (256, 512, 1024):
@@ -75,11 +83,11 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
         for name, cfg in [
             *variants,
-            ("ours native res, 1 rot, 1 thr", dataclasses.replace(NODE_MATCHING, max_side=min(side, 512))),
+            ("ours native res, 1 rot, 1 thr", dataclasses.replace(ZERO_DEG_MATCHING, max_side=min(side, 512))),
         ]:
             pipe = CrossModalPipeline(cfg, net=net)
-            pipe.match(im0, im1)  # warm-up
-            ms = [pipe.match(im0, im1).ms for _ in range(repeats)]
+            warm_ms = pipe.match(im0, im1).ms  # warm-up
+            ms = [pipe.match(im0, im1).ms for _ in range(repeats if warm_ms < 1000 else 3)]  # slow ones: 3
             rows.append({"px": side, "method": name, "processed_side": cfg.max_side, "ms_median": float(np.median(ms))})
         sift = ClassicalMatcher("sift")
         ms = [sift.match(im0, im1).ms for _ in range(repeats)]
@@ -110,11 +118,11 @@ def run(args) -> dict:
             results.append({"dataset": dname, "method": mname, "pck1": rep.pck1, "pck3": rep.pck3, "pck5": rep.pck5,
                             "ms_per_pair": rep.ms_per_pair, "pairs": rep.num_pairs,
                             "ok_fits": sum(p.status == "ok" for p in rep.pairs)})  # fmt: skip
-            print(f"  {dname:32s} {mname:26s} PCK5 {rep.pck5:5.1f}", flush=True)
+            print(f"  {dname:32s} {mname:30s} PCK5 {rep.pck5:5.1f}", flush=True)
     for r in results:
         base_row = next(b for b in results if b["dataset"] == r["dataset"] and b["method"] == "SIFT+MAGSAC")
         r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
-    timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 3) if "timing" in parts else []
+    timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 7) if "timing" in parts else []
     return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": base.threads, "load_average": os.getloadavg(),
             "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
             "unix_time": time.time()}  # fmt: skip
@@ -122,15 +130,15 @@ def run(args) -> dict:
 
 def print_table(report: dict) -> None:
     print(
-        f"\n{'dataset':34s} {'method':26s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'x SIFT':>7s} {'ok':>6s} {'ms/pair':>8s}"
+        f"\n{'dataset':34s} {'method':30s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'x SIFT':>7s} {'ok':>6s} {'ms/pair':>8s}"
     )
     for r in report["results"]:
         ratio = f"{r['pck5_vs_sift']:.1f}" if r["pck5_vs_sift"] is not None else "n/a"
-        print(f"{r['dataset']:34s} {r['method']:26s} {r['pck1']:6.1f} {r['pck3']:6.1f} {r['pck5']:6.1f} {ratio:>7s} "
+        print(f"{r['dataset']:34s} {r['method']:30s} {r['pck1']:6.1f} {r['pck3']:6.1f} {r['pck5']:6.1f} {ratio:>7s} "
               f"{r['ok_fits']:>3d}/{r['pairs']:<2d} {r['ms_per_pair']:8.0f}")  # fmt: skip
-    print(f"\n{'input px':>8s} {'method':30s} {'processed side':>14s} {'ms (median)':>12s}")
+    print(f"\n{'input px':>8s} {'method':36s} {'processed side':>14s} {'ms (median)':>12s}")
     for t in report["timing"]:
-        print(f"{t['px']:8d} {t['method']:30s} {t['processed_side']:14d} {t['ms_median']:12.1f}")
+        print(f"{t['px']:8d} {t['method']:36s} {t['processed_side']:14d} {t['ms_median']:12.1f}")
 
 
 def main(argv: list[str] | None = None) -> int:

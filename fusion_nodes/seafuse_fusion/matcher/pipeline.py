@@ -22,13 +22,15 @@ from typing import Literal
 import cv2
 import numpy as np
 import torch
+import torch.nn.functional as F  # noqa: N812
 
 from seafuse_bags.config import require
 
-from .canvas import aligned_canvas, rotated_canvases, rotation_deg
+from .canvas import aligned_canvas, pixel_scaling, rotated_canvases, rotation_deg
 from .data import normalize, to_gray
+from .dense_search import DenseSearchConfig, correlation_peaks, peak_to_canvas, valid_cells
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
-from .model import MatcherNet, ModelConfig, SemanticNet, keypoint_set
+from .model import LocalFeatureNet, MatcherNet, ModelConfig, SemanticNet, fuse_batchnorm, keypoint_set
 from .verify import DenseVerifier, VerifyConfig
 
 REFINE_CANVASES = ("rotation", "aligned")
@@ -84,7 +86,7 @@ class MatchingConfig:
     """Images are resized so that their longer side is this many pixels (multiple of 16)."""
     max_keypoints: int = 768
     """Keypoints kept per image (highest reliability scores)."""
-    rotations: tuple[float, ...] = tuple(range(0, 360, 15))
+    rotations: tuple[float, ...] = tuple(float(a) for a in range(0, 360, 15))
     """In-plane rotations of image 1 tried, degrees (any angle; multiples of 90 are exact pixel
     rotations, others are interpolated; canvas: `rotation_canvas`); the best verified fit wins."""
     rotation_canvas: Literal["fit", "same", "both"] = "both"
@@ -103,6 +105,12 @@ class MatchingConfig:
     refine_canvases: tuple[str, ...] = ("rotation", "aligned")
     """Canvases of a refinement: rotation (image 1 turned by the fit's angle on both canvas kinds)
     and/or aligned (image 1 warped onto image 0 by the fit: rotation, scale and shift undone)."""
+    search: Literal["rotations", "dense", "both"] = "rotations"
+    """Hypotheses before the refinement: rotations = the networks' matches on every canvas of `rotations`
+    (`sources` x `models`); dense = dense descriptor correlation over `rotations` x `dense.scales` x all
+    shifts (dense_search.py; primary network, one batched backbone pass, no matching: a fast search whose
+    peaks the refinement then matches with `sources`); both = the union."""
+    dense: DenseSearchConfig = field(default_factory=DenseSearchConfig)
     rotation_candidates: int = 0
     """The attention matcher and fit run only on this many rotations, those with the most mutual
     nearest neighbours of the raw local descriptors (cheap pre-selection); 0 = all rotations."""
@@ -136,6 +144,8 @@ class MatchingConfig:
             set(self.refine_canvases) <= set(REFINE_CANVASES), f"refine_canvases: any of {', '.join(REFINE_CANVASES)}"
         )
         require(self.rotation_canvas in ("fit", "same", "both"), "rotation_canvas must be fit, same or both")
+        require(self.search in ("rotations", "dense", "both"), "search must be rotations, dense or both")
+        require(self.search == "rotations" or self.verify.enabled, "search dense/both needs verify.enabled")
         require(0 <= self.match_threshold < 1, "match_threshold must be in [0, 1)")
         require(self.semantic in ("trained", "none", "plain_cnn"), "semantic must be trained, none or plain_cnn")
         require(self.threads >= 1, "threads must be >= 1")
@@ -143,6 +153,7 @@ class MatchingConfig:
         require(set(self.models) <= {"homography", "similarity"} and self.models, "models: homography/similarity")
         self.homography.validate()
         self.verify.validate()
+        self.dense.validate()
 
 
 @dataclass
@@ -163,7 +174,7 @@ class MatchResult:
     verify_score: float = float("nan")
     """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off)."""
     source: str = ""
-    """Match source of the chosen fit (one of SOURCES)."""
+    """Match source of the chosen fit (one of SOURCES, or "dense" for a dense-search peak: no matches)."""
 
 
 def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
@@ -172,26 +183,6 @@ def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
     net = MatcherNet(ModelConfig(**ckpt["config"]))
     net.load_state_dict(ckpt["model"])
     return net.eval()
-
-
-@torch.no_grad()
-def fuse_batchnorm(module: torch.nn.Module) -> torch.nn.Module:
-    """Fold every eval-mode BatchNorm2d into the preceding Conv2d (same outputs, ~35 % less CPU time)."""
-    for seq in module.modules():
-        if not isinstance(seq, torch.nn.Sequential):
-            continue
-        layers = list(seq)
-        for i in range(len(layers) - 1):
-            conv, bn = layers[i], layers[i + 1]
-            if isinstance(conv, torch.nn.Conv2d) and isinstance(bn, torch.nn.BatchNorm2d):
-                scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
-                fused = torch.nn.Conv2d(conv.in_channels, conv.out_channels, conv.kernel_size, conv.stride,
-                                        conv.padding, conv.dilation, conv.groups, bias=True)  # fmt: skip
-                fused.weight.copy_(conv.weight * scale[:, None, None, None])
-                bias = conv.bias if conv.bias is not None else torch.zeros_like(bn.running_mean)
-                fused.bias.copy_((bias - bn.running_mean) * scale + bn.bias)
-                seq[i], seq[i + 1] = fused, torch.nn.Identity()
-    return module
 
 
 class CrossModalPipeline:
@@ -286,8 +277,12 @@ class CrossModalPipeline:
         g1, sx1, sy1 = self._prepare(image1)
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
         verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
-        canvases = rotated_canvases(g1, self.config.rotations, self.config.rotation_canvas)  # shared by the nets
-        pool = self._scored(g0, (sx0, sy0), canvases, (sx1, sy1), size0, verifier, preselect=True)
+        pool = []
+        if self.config.search != "rotations":
+            pool += self._dense_scored(g0, g1, (sx0, sy0), (sx1, sy1), verifier)
+        if self.config.search != "dense":
+            canvases = rotated_canvases(g1, self.config.rotations, self.config.rotation_canvas)  # shared by the nets
+            pool += self._scored(g0, (sx0, sy0), canvases, (sx1, sy1), size0, verifier, preselect=True)
         if verifier is not None and self.config.refine_top > 0:
             seeds = _distinct_best(pool, self.config.refine_top, size0)
             refined = self.refine_canvases(g1, g0.shape, [r.homography.H for r in seeds], (sx0, sy0), (sx1, sy1))
@@ -298,6 +293,25 @@ class CrossModalPipeline:
                 best = result
         best.ms = (time.perf_counter() - start) * 1e3
         return best
+
+    @torch.inference_mode()
+    def _dense_scored(self, g0: np.ndarray, g1: np.ndarray, scale0, scale1, verifier) -> list[MatchResult]:
+        """The dense search's peaks (`dense_search.py`) as verified similarity fits without matches."""
+        canvases = rotated_canvases(g1, self.config.rotations, "same")  # one size: a single batched pass
+        images = torch.from_numpy(np.stack([image for _, image, _ in canvases]))[:, None]
+        desc1 = F.normalize(self.net.local(images)[0], dim=1)
+        desc0 = F.normalize(self.net.local(torch.from_numpy(np.ascontiguousarray(g0))[None, None])[0], dim=1)[0]
+        stride = LocalFeatureNet.stride
+        valid = valid_cells([back for _, _, back in canvases], g1.shape, stride)
+        results, empty = [], np.zeros((0, 2), np.float32)
+        for peak in correlation_peaks(desc0, desc1, valid, self.config.dense):
+            deg, _, back = canvases[peak.canvas]
+            H = np.linalg.inv(pixel_scaling(*scale1)) @ back @ peak_to_canvas(peak, stride) @ pixel_scaling(*scale0)
+            fit = HomographyResult(H / H[2, 2], FitStatus.OK, np.zeros(0, bool), reprojection_rmse_px=float("nan"))
+            result = MatchResult(empty, empty, np.zeros(0, np.float32), fit, rotation_deg=deg, source="dense")
+            result.verify_score = verifier.score(fit.H)
+            results.append(result)
+        return results
 
     def refine_canvases(self, g1: np.ndarray, shape0, fits: list[np.ndarray], scale0, scale1) -> list:
         """(deg, canvas, canvas px -> resized image-1 px) per fit H [3 x 3] and `refine_canvases` kind."""

@@ -30,6 +30,7 @@ from seafuse_fusion.matcher.frontend import (
 )
 from seafuse_fusion.matcher.geometry import FitStatus
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
+from seafuse_fusion.matcher.presets import fast_matching
 
 CAMERA_ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
 AMBIENT_ENCODINGS = ("mono16", "mono8", "16UC1")
@@ -47,16 +48,14 @@ class MatcherNodeConfig:
     """Publish /matcher/overlay (side-by-side matches, inliers green)."""
     saturated_fraction: float = 0.5
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
-    matching: MatchingConfig = field(
-        default_factory=lambda: MatchingConfig(
-            rotations=(0.0,), extra_checkpoints=(), sources=("attention", "descriptor"), refine_top=0
-        )
-    )
-    """Camera and LiDAR are rigidly mounted: the extrinsic guess fixes the in-plane rotation, so only 0 deg
-    is tried by default ([345.0, 0.0, 15.0] covers a mount error of +-20 deg at 3x the time; every 15 deg
-    for an unknown orientation), by the primary network only (matching.extra_checkpoints:
-    [matcher_rotary.pt] adds the second one at 2x the time), with two of the three match sources
-    (attention_local adds 1.5x the time: 115 -> 175 ms per 512 px pair, over the 150 ms budget)."""
+    matching: MatchingConfig = field(default_factory=fast_matching)
+    """The fast search (docs/matcher.md, "Dense search"): dense descriptor correlation over every 15 deg
+    and 3 scales, then one attention refinement on the aligned canvas, by the primary network on 2
+    threads (~140 ms per 512 px pair on 2 cores; threads: 1 takes ~1.5x). A rigid mount with a good
+    extrinsic guess may instead try 0 deg only (search: rotations, rotations: [0.0], refine_top: 0:
+    the default before the dense search, SRIF PCK@5 25 / 8 against 50+ here). search: rotations with
+    the 24 rotations and matching.extra_checkpoints: [matcher_rotary.pt] is the CLI's accurate mode
+    (20 s a pair)."""
     pairing: PairingConfig = field(default_factory=PairingConfig)
     panorama: PanoramaConfig = field(default_factory=PanoramaConfig)
 

@@ -88,7 +88,7 @@ def test_rot90_matrix_maps_rotated_pixels_back():
 
 
 def test_batchnorm_fusion_keeps_outputs():
-    from seafuse_fusion.matcher.pipeline import fuse_batchnorm
+    from seafuse_fusion.matcher.model import fuse_batchnorm
 
     torch.manual_seed(0)
     net = MatcherNet(ModelConfig(layers=1))

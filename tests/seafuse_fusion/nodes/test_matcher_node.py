@@ -74,7 +74,11 @@ def test_bad_input_rejected_counted_and_valid_pair_matched(matcher):
     hom = h.output_at("/matcher/homography", time_to_ns(cam_msg.header.stamp), timeout_s=10.0)
     assert (hom.header.stamp.sec, hom.header.stamp.nanosec) == (cam_msg.header.stamp.sec, cam_msg.header.stamp.nanosec)
     assert hom.status in (hom.STATUS_OK, hom.STATUS_TOO_FEW_MATCHES, hom.STATUS_DEGENERATE)
-    assert hom.num_matches > 0 and hom.num_inliers <= hom.num_matches
+    assert hom.num_inliers <= hom.num_matches
+    if hom.num_matches == 0:  # a dense-search fit: no point matches, so no reprojection error
+        assert hom.status == hom.STATUS_OK and np.isnan(hom.reprojection_rmse_px)
+    else:
+        assert np.isfinite(hom.reprojection_rmse_px)
     assert np.all(np.isfinite(hom.h))
 
 
@@ -112,8 +116,9 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
         size0, size1 = (cam_msg.width, cam_msg.height), (amb_msg.width, amb_msg.height)
         scores.append(_pck5(np.array(hom.h).reshape(3, 3), H_gt, size0, size1))
     assert np.mean(scores) > REPLAY_MIN_PCK5, scores
-    assert h.counter("last_rotation_deg", "0"), h.diag  # the node default tries 0 deg only
-    assert h.diag["last_source"] in ("attention", "descriptor"), h.diag  # the node default's two sources
+    # the node default searches every 15 deg densely; the tidal_flat camera and ambient views are upright
+    assert float(h.diag["last_rotation_deg"]) in (0.0, 15.0, 345.0), h.diag
+    assert h.diag["last_source"] in ("attention", "descriptor", "dense"), h.diag  # refined or the dense peak
     assert -1.0 <= float(h.diag["last_verify_score"]) <= 1.0, h.diag  # the dense score that chose the fit
 
 

@@ -1,0 +1,133 @@
+"""Dense descriptor correlation search: rotation x scale x shift hypotheses without keypoint matching.
+
+Why: the rotation search of the attention matcher (pipeline.py) costs one matcher call per rotation,
+canvas and network (20 s per 512 px pair for the CLI default); descriptor mutual nearest neighbours
+per rotation are cheap but find a right fit on only about half of the real validation pairs. Here the
+dense local-descriptor map of image 0 is cross-correlated with the map of every turned and rescaled
+image 1 over all shifts at once (FFT): the score of a shift is the mean descriptor similarity of all
+overlapping cells, an aggregate over the whole image instead of a few hundred argmax decisions. The
+best peaks become similarity hypotheses, ranked by the dense CFOG verifier and refined by the
+attention matcher on aligned canvases (pipeline.py), which recovers the precision the stride-8 cell
+grid and the rotation grid leave out.
+
+Cost on 2 cores for a 256 px processed pair: one batched backbone pass over the turned canvases
+(local descriptors only) and one batched FFT per scale on the descriptors projected onto their
+`components` principal axes (the correlation sums over channels, so this keeps it almost exact).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F  # noqa: N812
+
+from seafuse_bags.config import require
+
+
+@dataclass
+class DenseSearchConfig:
+    """Dense correlation search (`matching.search: dense` or `both`)."""
+
+    scales: tuple[float, ...] = (0.8, 1.0, 1.25)
+    """Scale factors applied to image 1's descriptor map (bilinear resampling; the descriptors are trained
+    for 0.6-1.6x scale changes, so the map of a rescaled image is close to the rescaled map). Validation
+    sim pairs (processed content scale 1.21): PCK@5 13.2 with (1.0,), 49.6 with the default."""
+    components: int = 16
+    """Principal axes of image 0's descriptors the correlation runs on (0 = all channels). 16 of 64
+    gave the same validation PCK as 64 at a third of the FFT time; 8 lost 5 points on SRIF infrared."""
+    hypotheses: int = 6
+    """Best (rotation, scale, shift) peaks, one per turned canvas and scale, that are verified densely."""
+    min_overlap: float = 0.25
+    """Shifts where less than this fraction of image 0's cells overlaps image 1 are not considered."""
+
+    def validate(self) -> None:
+        require(len(self.scales) >= 1 and all(0.25 <= s <= 4 for s in self.scales), "dense.scales in [0.25, 4]")
+        require(self.components >= 0, "dense.components must be >= 0")
+        require(self.hypotheses >= 1, "dense.hypotheses must be >= 1")
+        require(0 < self.min_overlap <= 1, "dense.min_overlap must be in (0, 1]")
+
+
+@dataclass
+class ShiftPeak:
+    """The best shift of one (canvas, scale): image-0 cell (i, j) lies on cell (i + dy, j + dx) of the
+    rescaled canvas map."""
+
+    score: float
+    """Mean (centred) descriptor similarity over the overlapping cells."""
+    canvas: int
+    """Index into the canvases given to `correlation_peaks`."""
+    scale: float
+    shift_cells: tuple[int, int]
+    """(dx, dy) in cells of the rescaled map."""
+
+
+def valid_cells(backs: list[np.ndarray], shape: tuple[int, int], stride: int) -> torch.Tensor:
+    """[B x h/stride x w/stride] 1 where a cell lies wholly inside the turned image (corners cut by the
+    turn carry no content). backs: [3 x 3] canvas px -> image px per canvas; shape: canvas (h, w)."""
+    h, w = shape
+    ones = np.ones((h, w), np.float32)
+    masks = [cv2.warpPerspective(ones, np.linalg.inv(back), (w, h), flags=cv2.INTER_NEAREST) for back in backs]
+    pooled = F.avg_pool2d(torch.from_numpy(np.stack(masks))[:, None], stride)[:, 0]
+    return (pooled > 0.99).float()
+
+
+def _project(desc0: torch.Tensor, desc1: torch.Tensor, components: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Centre image 0's map and project both maps onto its first `components` principal axes."""
+    d = desc0.shape[0]
+    desc0 = desc0 - desc0.mean((1, 2), keepdim=True)
+    if components <= 0 or components >= d:
+        return desc0, desc1
+    basis = torch.linalg.svd(desc0.reshape(d, -1), full_matrices=False).U[:, :components]  # [D x k]
+    return torch.einsum("dk,dhw->khw", basis, desc0), torch.einsum("dk,bdhw->bkhw", basis, desc1)
+
+
+def _rescaled(desc1: torch.Tensor, valid1: torch.Tensor, scale: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Map [B x C x h x w] and mask [B x h x w] resampled by scale; the map centred over its valid cells."""
+    if scale != 1.0:
+        size = (max(1, round(desc1.shape[2] * scale)), max(1, round(desc1.shape[3] * scale)))
+        desc1 = F.interpolate(desc1, size=size, mode="bilinear", align_corners=False)
+        valid1 = (F.interpolate(valid1[:, None], size=size, mode="bilinear", align_corners=False)[:, 0] > 0.99).float()
+    count = valid1.sum((1, 2)).clamp(min=1)[:, None, None, None]
+    mean = (desc1 * valid1[:, None]).sum((2, 3), keepdim=True) / count
+    return (desc1 - mean) * valid1[:, None], valid1
+
+
+@torch.inference_mode()
+def correlation_peaks(
+    desc0: torch.Tensor, desc1: torch.Tensor, valid1: torch.Tensor, config: DenseSearchConfig
+) -> list[ShiftPeak]:
+    """Best shift per (canvas, scale), best first.
+
+    desc0 [D x h0 x w0] (image 0's unit-norm descriptor map), desc1 [B x D x h1 x w1] (one map per
+    canvas of image 1), valid1 [B x h1 x w1] (cells with content). Linear (zero-padded) correlation, so
+    no shift wraps around; the score is normalised by the overlapping cell count.
+    """
+    a, b = _project(desc0, desc1, config.components)
+    _, h0, w0 = a.shape
+    peaks = []
+    for scale in config.scales:
+        m, valid = _rescaled(b, valid1, scale)
+        size = (h0 + m.shape[2], w0 + m.shape[3])
+        spectrum0 = torch.fft.rfft2(a, s=size).conj()
+        num = torch.fft.irfft2((torch.fft.rfft2(m, s=size) * spectrum0[None]).sum(1), s=size)
+        ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
+        count = torch.fft.irfft2(torch.fft.rfft2(valid, s=size) * ones0[None], s=size)
+        score = (num / count.clamp(min=1)).masked_fill(count < config.min_overlap * h0 * w0, -1.0)
+        best = score.flatten(1).max(1)
+        for canvas, (value, index) in enumerate(zip(best.values.tolist(), best.indices.tolist())):
+            dy, dx = divmod(index, size[1])
+            dy, dx = dy - size[0] if dy > size[0] - h0 else dy, dx - size[1] if dx > size[1] - w0 else dx
+            peaks.append(ShiftPeak(value, canvas, float(scale), (dx, dy)))
+    peaks.sort(key=lambda p: -p.score)
+    return peaks[: config.hypotheses]
+
+
+def peak_to_canvas(peak: ShiftPeak, stride: int) -> np.ndarray:
+    """[3 x 3] resized image-0 px -> canvas px of a peak (cell centres at stride * c + (stride - 1) / 2;
+    the rescaled map's cell u is cell (u + 0.5) / scale - 0.5 of the canvas map)."""
+    s, (dx, dy) = peak.scale, peak.shift_cells
+    return np.array([[1 / s, 0.0, (0.5 + stride * dx) / s - 0.5], [0.0, 1 / s, (0.5 + stride * dy) / s - 0.5],
+                     [0.0, 0.0, 1.0]])  # fmt: skip

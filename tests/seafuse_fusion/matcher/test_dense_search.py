@@ -1,0 +1,117 @@
+"""Dense correlation search: the FFT peak recovers a known shift and scale, the cell -> pixel map is
+exact, turned-canvas corners are masked, and the fast pipeline finds a real rotated fit."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F  # noqa: N812
+
+from seafuse_bags.config import ConfigError
+from seafuse_fusion.matcher.canvas import rotated_canvases
+from seafuse_fusion.matcher.data import load_pair
+from seafuse_fusion.matcher.dense_search import (
+    DenseSearchConfig,
+    ShiftPeak,
+    correlation_peaks,
+    peak_to_canvas,
+    valid_cells,
+)
+from seafuse_fusion.matcher.geometry import FitStatus, pck
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
+from seafuse_fusion.matcher.presets import fast_matching
+from tests.helpers import REAL_DATA
+
+
+def _smooth_random_map(channels: int, h: int, w: int, seed: int) -> torch.Tensor:
+    """[C x h x w] unit-norm random field, smooth enough that bilinear resampling keeps it recognisable."""
+    g = torch.Generator().manual_seed(seed)
+    coarse = torch.randn(1, channels, h // 4, w // 4, generator=g)
+    return F.normalize(F.interpolate(coarse, size=(h, w), mode="bicubic", align_corners=False)[0], dim=0)
+
+
+def test_correlation_peak_recovers_the_shift_of_a_cropped_map():
+    full = _smooth_random_map(32, 48, 64, seed=0)
+    desc0 = full[:, 10:34, 7:47]  # image 0 = a window of image 1: cell (i, j) of 0 is (i + 10, j + 7) of 1
+    decoy = _smooth_random_map(32, 48, 64, seed=1)
+    desc1 = torch.stack([decoy, full])
+    valid = torch.ones(2, 48, 64)
+    peaks = correlation_peaks(desc0, desc1, valid, DenseSearchConfig(scales=(1.0,), components=0, hypotheses=2))
+    assert peaks[0].canvas == 1 and peaks[0].shift_cells == (7, 10)
+    assert peaks[0].score > 0.9 > peaks[1].score  # the true shift: every overlapping cell agrees
+    # PCA onto 16 of 32 axes keeps the peak
+    (projected,) = correlation_peaks(desc0, desc1, valid, DenseSearchConfig(scales=(1.0,), components=16, hypotheses=1))
+    assert projected.canvas == 1 and projected.shift_cells == (7, 10)
+
+
+def test_correlation_peak_picks_the_scale_of_a_rescaled_map():
+    base = _smooth_random_map(16, 40, 40, seed=2)
+    desc0 = base[:, 8:32, 8:32]
+    small = F.interpolate(base[None], size=(32, 32), mode="bilinear", align_corners=False)  # canvas at 0.8x
+    cfg = DenseSearchConfig(scales=(0.8, 1.0, 1.25), components=0, hypotheses=3)
+    peaks = correlation_peaks(desc0, small, torch.ones(1, 32, 32), cfg)
+    assert peaks[0].scale == 1.25  # resampling the 0.8x map by 1.25 restores image 0's scale
+    assert peaks[0].shift_cells == (8, 8)
+
+
+def test_overlap_below_min_overlap_is_never_a_peak():
+    desc0 = _smooth_random_map(8, 16, 16, seed=3)
+    desc1 = torch.zeros(1, 8, 16, 16)
+    desc1[0, :, :4, :4] = desc0[:, 12:, 12:]  # only a 4 x 4 corner (1/16 of the cells) agrees
+    cfg = DenseSearchConfig(scales=(1.0,), components=0, hypotheses=1, min_overlap=0.25)
+    (peak,) = correlation_peaks(desc0, desc1, torch.ones(1, 16, 16), cfg)
+    dx, dy = peak.shift_cells
+    overlap = (16 - abs(dx)) * (16 - abs(dy))
+    assert overlap >= 0.25 * 256 and peak.shift_cells != (-12, -12)
+
+
+@pytest.mark.parametrize("scale", [0.8, 1.0, 1.25])
+def test_peak_to_canvas_maps_cell_centres(scale):
+    stride = 8
+    peak = ShiftPeak(score=1.0, canvas=0, scale=scale, shift_cells=(3, -2))
+    H = peak_to_canvas(peak, stride)
+    for i, j in [(0, 0), (5, 7), (11, 2)]:
+        centre0 = np.array([stride * j + (stride - 1) / 2, stride * i + (stride - 1) / 2, 1.0])
+        # cell (i + dy, j + dx) of the rescaled map: its centre in rescaled-map px, then in canvas px
+        u, v = j + 3, i - 2
+        rescaled_px = np.array([stride * u + (stride - 1) / 2, stride * v + (stride - 1) / 2])
+        canvas_px = (rescaled_px + 0.5) / scale - 0.5
+        np.testing.assert_allclose((H @ centre0)[:2], canvas_px, atol=1e-9)
+
+
+def test_valid_cells_mask_the_corners_a_turn_leaves_empty():
+    image = np.zeros((64, 64), np.float32)
+    canvases = rotated_canvases(image, (0.0, 45.0), "same")
+    valid = valid_cells([back for _, _, back in canvases], (64, 64), 8)
+    assert valid.shape == (2, 8, 8)
+    assert bool(valid[0].all())  # 0 deg: every cell has content
+    assert valid[1, 0, 0] == 0 and valid[1, 4, 4] == 1  # 45 deg: corner empty, centre full
+    assert 0.4 < float(valid[1].mean()) < 0.75
+
+
+def test_dense_search_config_is_validated():
+    for bad in (dict(scales=()), dict(scales=(8.0,)), dict(hypotheses=0), dict(min_overlap=0.0)):
+        with pytest.raises(ConfigError):
+            DenseSearchConfig(**bad).validate()
+    with pytest.raises(ConfigError, match="search"):
+        MatchingConfig(search="bogus").validate()
+    with pytest.raises(ConfigError, match="verify"):
+        cfg = MatchingConfig(search="dense")
+        dataclasses.replace(cfg, verify=dataclasses.replace(cfg.verify, enabled=False)).validate()
+
+
+INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
+PAIR = 46  # development split; GT rotation -69 deg
+
+
+@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+def test_fast_dense_search_finds_a_turned_real_pair():
+    """The node's fast configuration (dense search over 24 rotations, one attention refinement) on a real
+    optical/infrared pair turned by -69 deg: without a right rotation hypothesis no fit lands."""
+    sample = load_pair(INFRARED, PAIR)
+    result = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
+    assert result.homography.status == FitStatus.OK
+    assert abs(((result.rotation_deg + 69.0 + 180.0) % 360.0) - 180.0) <= 15.0
+    score = pck(result.homography.H, sample.H, size0=sample.image0.shape[1::-1], size1=sample.image1.shape[1::-1])
+    assert score["pck5"] > 60.0  # measured 71.25; a wrong rotation or scale scores about 0
