@@ -31,6 +31,8 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 NODE_MATCHING = fast_matching()
 ZERO_DEG_MATCHING = zero_deg_matching()
+MOUNT_PRIOR_MATCHING = fast_matching(rotations=(315.0, 330.0, 345.0, 0.0, 15.0, 30.0, 45.0))
+"""The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
 
 def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> MatchingConfig:
@@ -52,6 +54,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
         "ours, dense, 10 hypotheses": CrossModalPipeline(dataclasses.replace(NODE_MATCHING, dense=dense10), net=net),
+        "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
         "ours, 0 deg only (prev. node)": CrossModalPipeline(ZERO_DEG_MATCHING, net=net),
         "ours, -15/0/15 deg": CrossModalPipeline(dataclasses.replace(base, rotations=(345.0, 0.0, 15.0)), net=net),
         "unverified paper pipe, 4 rot": CrossModalPipeline(paper_pipeline(base, (0.0, 90.0, 180.0, 270.0)), net=net),
@@ -73,6 +76,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
             "ours, dense, 10 hyp., 2 threads",
             dataclasses.replace(NODE_MATCHING, dense=dataclasses.replace(NODE_MATCHING.dense, hypotheses=10)),
         ),
+        ("ours, dense, +-45 deg, 2 threads", MOUNT_PRIOR_MATCHING),
         ("ours, 1 rotation, 2 threads", dataclasses.replace(ZERO_DEG_MATCHING, threads=2)),
         ("ours, -15/0/15 deg, 1 thread", dataclasses.replace(base, rotations=(345.0, 0.0, 15.0))),
         ("ours, 1 rotation (prev. node), 1 thr", ZERO_DEG_MATCHING),

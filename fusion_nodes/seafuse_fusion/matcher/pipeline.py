@@ -39,6 +39,8 @@ DISTINCT_PX = 8.0
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "matcher.pt"
 ROTARY_CHECKPOINT = "matcher_rotary.pt"
+DENSE_BATCH = 6
+"""Turned canvases per backbone call in the dense search (a cache-size choice, not a result knob)."""
 SOURCES = ("attention", "attention_local", "descriptor")
 """Match sources: the attention matcher with semantic candidate sets (paper 000), the same matcher with
 candidate sets from the local descriptors, mutual nearest neighbours of the raw local descriptors."""
@@ -299,7 +301,10 @@ class CrossModalPipeline:
         """The dense search's peaks (`dense_search.py`) as verified similarity fits without matches."""
         canvases = rotated_canvases(g1, self.config.rotations, "same")  # one size: a single batched pass
         images = torch.from_numpy(np.stack([image for _, image, _ in canvases]))[:, None]
-        desc1 = F.normalize(self.net.local(images)[0], dim=1)
+        # Batches of a few canvases: one batch of all 24 spills the caches of a 2-core box (measured
+        # 116 ms for 24 x 256 px at once vs 68 ms in batches of 6, AMD EPYC, 2 threads).
+        desc1 = torch.cat([self.net.local(batch)[0] for batch in images.split(DENSE_BATCH)])
+        desc1 = F.normalize(desc1, dim=1)
         desc0 = F.normalize(self.net.local(torch.from_numpy(np.ascontiguousarray(g0))[None, None])[0], dim=1)[0]
         stride = LocalFeatureNet.stride
         valid = valid_cells([back for _, _, back in canvases], g1.shape, stride)

@@ -11,7 +11,8 @@ from .pipeline import MatchingConfig
 def fast_matching(**overrides) -> MatchingConfig:
     """The node default (docs/matcher.md, "Dense search"): dense descriptor correlation over every
     15 deg and 3 scales, then one attention refinement on the aligned canvas, primary network only,
-    2 torch threads: SRIF PCK@5 50+ within ~150 ms per 512 px pair on 2 cores."""
+    2 torch threads. Test split PCK@5 62.5 / 91.3 / 70.0 (SRIF depth / infrared, sim); 124-175 ms per
+    512 px pair on one 2-core box, 290-445 ms on another (docs/matcher.md, "Dense search")."""
     config = MatchingConfig(
         search="dense",
         extra_checkpoints=(),
