@@ -16,11 +16,14 @@ uint8 status
 # 3x3 row-major homography, unitless (pixel to pixel), normalised so that h[8] = 1 when status is OK.
 float64[9] h
 # Number of matches given to the robust estimator and number of inliers among them.
-# Both are 0 for a dense-search fit (matching.search "dense"): a similarity found by dense
-# descriptor correlation and ranked by a dense image score, with no point matches behind it.
+# Both are 0 for a dense-search fit (matching.search "dense", polish off): a similarity found by
+# dense descriptor correlation and ranked by a dense image score, with no point matches behind it.
+# For a polished fit (matching.polish.enabled, the node default) h comes from a search on the dense
+# score, not from the matches: num_matches counts the guided mutual-nearest descriptor matches on
+# image 1 aligned by h, num_inliers those within matching.homography.similarity_threshold_px of h.
 uint32 num_matches
 uint32 num_inliers
 # num_inliers / num_matches, in [0, 1] (0 when num_matches is 0).
 float32 inlier_ratio
-# RMS reprojection error of the inliers in image 1, pixels; NaN when there are no matches.
+# RMS reprojection error of the inliers in image 1, pixels; NaN when there are no inliers.
 float32 reprojection_rmse_px

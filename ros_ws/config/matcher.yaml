@@ -10,14 +10,21 @@ cross_modal_matcher:
     matching.extra_checkpoints: []  # [matcher_rotary.pt]: the second shipped network joins the pool (2x time)
     matching.max_side: 256          # images resized so the longer side is this (px, multiple of 16)
     matching.max_keypoints: 768
-    matching.search: dense          # dense descriptor correlation over rotations x dense.scales x shifts (~140 ms a 512 px pair, 2 cores); rotations = the networks on every rotation (CLI default, 20 s)
+    matching.search: dense          # dense descriptor correlation over rotations x dense.scales x shifts (then matching.polish); rotations = the networks on every rotation (CLI default, 20 s)
     matching.rotations: [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 105.0, 120.0, 135.0, 150.0, 165.0, 180.0, 195.0, 210.0, 225.0, 240.0, 255.0, 270.0, 285.0, 300.0, 315.0, 330.0, 345.0]  # any mount roll; a rigid mount with search: rotations may use [0.0] (prev. default)
     matching.dense.scales: [0.8, 1.0, 1.25]  # scale factors of image 1's descriptor map searched
     matching.dense.components: 16   # principal axes of image 0's descriptors correlated (0 = all 64)
     matching.dense.hypotheses: 6    # best (rotation, scale, shift) peaks verified densely; 10 gains SRIF infrared validation PCK@5 (75 vs 67) at +16 ms
     matching.dense.min_overlap: 0.25  # least fraction of image 0's cells overlapping image 1 at a shift
-    matching.refine_top: 1          # best distinct fits matched again on refine_canvases (0 = the dense peak as is)
+    matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [aligned]  # image 1 warped onto image 0 by the fit
+    matching.polish.enabled: true   # pattern search of the chosen fit on the CFOG score, then guided matches (Correspondences)
+    matching.polish.side: 128       # px, longer side of image 0 for the search's score
+    matching.polish.max_evals: 40   # score evaluations (~1.4 ms each at 128 px)
+    matching.polish.rounds: 4       # step-halving rounds
+    matching.polish.rotation_step_deg: 4.0
+    matching.polish.scale_step: 0.04   # first step of the log scale
+    matching.polish.shift_step: 0.02   # first shift step, fraction of image 1's longer side
     matching.rotation_candidates: 0   # 0 = run matcher + fit on every rotation (a raw-descriptor pre-selection of N is cheaper but less reliable)
     matching.sources: [attention, descriptor]   # match sources fitted per rotation; + attention_local (candidates from the local descriptors) at 1.5x the time
     matching.models: [similarity]   # motion models fitted per source: homography and/or similarity

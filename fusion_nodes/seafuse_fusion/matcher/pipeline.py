@@ -15,7 +15,7 @@ from __future__ import annotations
 import copy
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -31,6 +31,7 @@ from .data import normalize, to_gray
 from .dense_search import DenseSearchConfig, correlation_peaks, peak_to_canvas, valid_cells
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
 from .model import LocalFeatureNet, MatcherNet, ModelConfig, SemanticNet, fuse_batchnorm, keypoint_set
+from .polish import PolishConfig, polish_fit
 from .verify import DenseVerifier, VerifyConfig
 
 REFINE_CANVASES = ("rotation", "aligned")
@@ -134,6 +135,7 @@ class MatchingConfig:
     2-point: far more likely to draw the right model at low inlier ratios)."""
     homography: HomographyConfig = field(default_factory=HomographyConfig)
     verify: VerifyConfig = field(default_factory=VerifyConfig)
+    polish: PolishConfig = field(default_factory=PolishConfig)
 
     def validate(self) -> None:
         require(self.max_side >= 64 and self.max_side % 16 == 0, "max_side must be >= 64 and a multiple of 16")
@@ -156,6 +158,8 @@ class MatchingConfig:
         self.homography.validate()
         self.verify.validate()
         self.dense.validate()
+        self.polish.validate()
+        require(not self.polish.enabled or self.verify.enabled, "polish.enabled needs verify.enabled")
 
 
 @dataclass
@@ -176,7 +180,8 @@ class MatchResult:
     verify_score: float = float("nan")
     """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off)."""
     source: str = ""
-    """Match source of the chosen fit (one of SOURCES, or "dense" for a dense-search peak: no matches)."""
+    """Match source of the chosen fit: one of SOURCES, "dense" for a dense-search peak (no matches), or
+    "polish" for a polished fit (its matches: mutual nearest neighbours on the canvas it aligns)."""
 
 
 def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
@@ -293,8 +298,33 @@ class CrossModalPipeline:
         for result in pool[1:]:
             if _better(result, best):
                 best = result
+        if self.config.polish.enabled and verifier is not None and best.homography.status == FitStatus.OK:
+            best = self._polished(best, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), verifier)
         best.ms = (time.perf_counter() - start) * 1e3
         return best
+
+    def _polished(self, best: MatchResult, image0, image1, g0, g1, scale0, scale1, verifier) -> MatchResult:
+        """The chosen fit polished on the dense score (polish.py), with guided matches: mutual nearest
+        local descriptors of image 0 and of image 1 aligned onto it by the polished fit; inliers are
+        those within `homography.similarity_threshold_px` of it."""
+        cfg = self.config.polish
+        coarse = DenseVerifier(image0, image1, replace(self.config.verify, side=cfg.side,
+                               sigma_px=self.config.verify.sigma_px * cfg.side / self.config.verify.side))  # fmt: skip
+        size0, size1 = (image0.shape[1], image0.shape[0]), (image1.shape[1], image1.shape[0])
+        H = polish_fit(best.homography.H, coarse.score, size0=size0, size1=size1, config=cfg).H
+        canvas, back = aligned_canvas(g1, g0.shape, H, scale0, scale1)
+        k0, k1 = self._keypoints(g0, self.net), self._keypoints(canvas, self.net)
+        i0, i1, cos = _mutual_nn(k0["desc"][0], k1["desc"][0])
+        p0 = (k0["xy_px"][0].numpy()[i0] + 0.5) / np.asarray(scale0) - 0.5
+        p1 = (_apply(back, k1["xy_px"][0].numpy()[i1]) + 0.5) / np.asarray(scale1) - 0.5
+        err = np.linalg.norm(_apply(H, p0) - p1, axis=1)
+        inliers = err < self.config.homography.similarity_threshold_px / max(scale1)
+        rmse = float(np.sqrt(np.mean(err[inliers] ** 2))) if inliers.any() else float("nan")
+        fit = HomographyResult(H, FitStatus.OK, inliers, reprojection_rmse_px=rmse)
+        result = MatchResult(p0.astype(np.float32), p1.astype(np.float32), np.clip(cos, 0, 1).astype(np.float32),
+                             fit, rotation_deg=rotation_deg(H), source="polish")  # fmt: skip
+        result.verify_score = verifier.score(H)
+        return result
 
     @torch.inference_mode()
     def _dense_scored(self, g0: np.ndarray, g1: np.ndarray, scale0, scale1, verifier) -> list[MatchResult]:

@@ -6,19 +6,21 @@ from __future__ import annotations
 import dataclasses
 
 from .pipeline import MatchingConfig
+from .polish import PolishConfig
 
 
 def fast_matching(**overrides) -> MatchingConfig:
     """The node default (docs/matcher.md, "Dense search"): dense descriptor correlation over every
-    15 deg and 3 scales, then one attention refinement on the aligned canvas, primary network only,
-    2 torch threads. Test split PCK@5 62.5 / 91.3 / 70.0 (SRIF depth / infrared, sim); 124-175 ms per
-    512 px pair on one 2-core box, 290-445 ms on another (docs/matcher.md, "Dense search")."""
+    15 deg and 3 scales, then the polish of the best peak on the CFOG score (polish.py) with guided
+    matches, primary network only, 2 torch threads. No attention refinement: the polish is more
+    accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
+    without polish is the default of 2026-12-19 00:30)."""
     config = MatchingConfig(
         search="dense",
         extra_checkpoints=(),
         sources=("attention", "descriptor"),
-        refine_top=1,
-        refine_canvases=("aligned",),
+        refine_top=0,
+        polish=PolishConfig(enabled=True),
         threads=2,
     )
     return dataclasses.replace(config, **overrides)

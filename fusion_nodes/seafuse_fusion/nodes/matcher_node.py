@@ -50,13 +50,13 @@ class MatcherNodeConfig:
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
     matching: MatchingConfig = field(default_factory=fast_matching)
     """The fast search (docs/matcher.md, "Dense search"): dense descriptor correlation over every 15 deg
-    and 3 scales, then one attention refinement on the aligned canvas, by the primary network on 2
-    threads (124-445 ms per 512 px pair on 2-core boxes; threads: 1 takes ~1.1-1.5x). A known mount may
-    narrow `rotations` to its roll range (+-45 deg: about half the time). A rigid mount with a good
-    extrinsic guess may instead try 0 deg only (search: rotations, rotations: [0.0], refine_top: 0:
-    the default before the dense search, SRIF PCK@5 25 / 8 against 50+ here). search: rotations with
-    the 24 rotations and matching.extra_checkpoints: [matcher_rotary.pt] is the CLI's accurate mode
-    (20 s a pair)."""
+    and 3 scales, then the polish of the best peak on the CFOG score with guided matches, primary
+    network, 2 threads (~290 ms per 512 px pair on this project's 2-core box of 2026-12-19, where the
+    0-deg search takes ~105). A known mount may narrow `rotations` to its roll range (+-45 deg: about
+    half the time). A rigid mount with a good extrinsic guess may instead try 0 deg only (search:
+    rotations, rotations: [0.0], refine_top: 0, polish.enabled: false: the default before the dense
+    search, SRIF PCK@5 25 / 8). search: rotations with the 24 rotations and
+    matching.extra_checkpoints: [matcher_rotary.pt] is the CLI's accurate mode (20 s a pair)."""
     pairing: PairingConfig = field(default_factory=PairingConfig)
     panorama: PanoramaConfig = field(default_factory=PanoramaConfig)
 

@@ -107,11 +107,13 @@ PAIR = 46  # development split; GT rotation -69 deg
 
 @pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
 def test_fast_dense_search_finds_a_turned_real_pair():
-    """The node's fast configuration (dense search over 24 rotations, one attention refinement) on a real
+    """The node's fast configuration (dense search over 24 rotations, then the polish) on a real
     optical/infrared pair turned by -69 deg: without a right rotation hypothesis no fit lands."""
     sample = load_pair(INFRARED, PAIR)
     result = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
     assert result.homography.status == FitStatus.OK
     assert abs(((result.rotation_deg + 69.0 + 180.0) % 360.0) - 180.0) <= 15.0
     score = pck(result.homography.H, sample.H, size0=sample.image0.shape[1::-1], size1=sample.image1.shape[1::-1])
-    assert score["pck5"] > 60.0  # measured 71.25; a wrong rotation or scale scores about 0
+    assert (
+        score["pck5"] > 90.0
+    )  # measured 100 (71.25 with the attention refinement instead of the polish); a wrong rotation or scale scores about 0

@@ -116,9 +116,10 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
         size0, size1 = (cam_msg.width, cam_msg.height), (amb_msg.width, amb_msg.height)
         scores.append(_pck5(np.array(hom.h).reshape(3, 3), H_gt, size0, size1))
     assert np.mean(scores) > REPLAY_MIN_PCK5, scores
-    # the node default searches every 15 deg densely; the tidal_flat camera and ambient views are upright
-    assert float(h.diag["last_rotation_deg"]) in (0.0, 15.0, 345.0), h.diag
-    assert h.diag["last_source"] in ("attention", "descriptor", "dense"), h.diag  # refined or the dense peak
+    # the node default searches every 15 deg densely, then polishes the angle; the tidal_flat camera and
+    # ambient views are upright (measured 2 deg)
+    assert abs((float(h.diag["last_rotation_deg"]) + 180.0) % 360.0 - 180.0) <= 10.0, h.diag
+    assert h.diag["last_source"] == "polish", h.diag  # the polished dense peak, with guided matches
     assert -1.0 <= float(h.diag["last_verify_score"]) <= 1.0, h.diag  # the dense score that chose the fit
 
 

@@ -1,0 +1,107 @@
+"""Polish of the chosen fit: the pattern search climbs a known optimum, the similarity is about the
+given point, a real coarse seed is pulled onto the ground truth by the CFOG score, and the node's fast
+configuration publishes the polished fit with guided matches."""
+
+import math
+
+import numpy as np
+import pytest
+
+from seafuse_bags.config import ConfigError
+from seafuse_fusion.matcher.data import load_pair
+from seafuse_fusion.matcher.geometry import FitStatus, pck, warp_points
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
+from seafuse_fusion.matcher.polish import PolishConfig, polish_fit, similarity_about
+from seafuse_fusion.matcher.presets import fast_matching
+from seafuse_fusion.matcher.verify import DenseVerifier, VerifyConfig
+from tests.helpers import REAL_DATA
+
+SIZE = (256, 192)
+CORNERS = np.array([[0.0, 0.0], [SIZE[0], 0.0], [0.0, SIZE[1]], [SIZE[0], SIZE[1]]])
+
+
+def _similarity(deg: float, scale: float, tx: float, ty: float) -> np.ndarray:
+    c, s = scale * math.cos(math.radians(deg)), scale * math.sin(math.radians(deg))
+    return np.array([[c, -s, tx], [s, c, ty], [0.0, 0.0, 1.0]])
+
+
+def _corner_error(H: np.ndarray, H_ref: np.ndarray) -> float:
+    return float(np.abs(warp_points(H, CORNERS) - warp_points(H_ref, CORNERS)).max())
+
+
+def test_similarity_about_keeps_its_centre_and_composes_angle_and_scale():
+    centre = np.array([40.0, -12.0])
+    T = similarity_about(centre, np.array([math.radians(30.0), math.log(1.5), 0.0, 0.0]))
+    np.testing.assert_allclose(T @ np.array([*centre, 1.0]), [*centre, 1.0], atol=1e-12)
+    assert math.isclose(math.hypot(T[0, 0], T[1, 0]), 1.5) and math.isclose(math.atan2(T[1, 0], T[0, 0]), math.pi / 6)
+    shifted = similarity_about(centre, np.array([0.0, 0.0, 3.0, -4.0]))
+    np.testing.assert_allclose(shifted[:2, 2], [3.0, -4.0], atol=1e-12)
+
+
+def test_polish_climbs_to_the_optimum_of_a_smooth_score():
+    truth = _similarity(-20.0, 0.9, 30.0, 12.0)
+    seed = _similarity(-26.0, 0.95, 36.0, 8.0)  # a dense-search-grid error: 6 deg, 5 % scale, 7 px
+
+    def score(H):
+        return -_corner_error(H, truth)
+
+    config = PolishConfig(enabled=True, max_evals=200, rounds=8)
+    result = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=config)
+    assert _corner_error(seed, truth) > 20.0
+    assert _corner_error(result.H, truth) < 1.5
+    assert result.evaluations <= config.max_evals + 8  # the budget is checked between sweeps of 8 trials
+    assert result.H[2, 2] == 1.0 and math.isclose(result.score, score(result.H))
+    # with too few evaluations it stops early but never ends worse than the seed
+    short = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=PolishConfig(max_evals=5))
+    assert _corner_error(short.H, truth) <= _corner_error(seed, truth)
+
+
+def test_polish_config_is_validated():
+    for bad in (dict(side=16), dict(max_evals=0), dict(rounds=0), dict(rotation_step_deg=0.0), dict(shift_step=-1.0)):
+        with pytest.raises(ConfigError):
+            PolishConfig(**bad).validate()
+    cfg = fast_matching()
+    with pytest.raises(ConfigError, match="polish"):
+        MatchingConfig(polish=PolishConfig(enabled=True), verify=VerifyConfig(enabled=False)).validate()
+    assert cfg.polish.enabled and cfg.refine_top == 0
+
+
+INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
+needs_srif = pytest.mark.skipif(not (INFRARED / "gt_19.txt").exists(), reason="needs ../shared/data/real/srif")
+
+
+def _pck5(H, sample) -> float:
+    return pck(H, sample.H, size0=sample.image0.shape[1::-1], size1=sample.image1.shape[1::-1])["pck5"]
+
+
+@needs_srif
+def test_polish_pulls_a_coarse_real_seed_onto_the_ground_truth():
+    """SRIF infrared pair 19 (training split): the GT disturbed by a dense-search-grid error (7 deg, 6 %
+    scale, 2.5 % shift) scores low; the CFOG pattern search at 128 px brings it back (measured PCK@5
+    37.0 -> 94.75; the basin is local: 7 deg with a 0.94 scale and 3 % shift stays at 27)."""
+    sample = load_pair(INFRARED, 19)
+    size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
+    gt = np.asarray(sample.H, np.float64)
+    centre = warp_points(gt, np.array([[size0[0] / 2, size0[1] / 2]]))[0]
+    shift = 0.025 * max(size1)
+    seed = similarity_about(centre, np.array([math.radians(7.0), math.log(1.06), shift, -shift])) @ gt
+    config = PolishConfig(enabled=True)
+    verifier = DenseVerifier(sample.image0, sample.image1, VerifyConfig(side=config.side, sigma_px=1.5))
+    result = polish_fit(seed, verifier.score, size0=size0, size1=size1, config=config)
+    assert _pck5(seed, sample) < 45.0
+    assert _pck5(result.H, sample) > 85.0
+    assert result.score > verifier.score(seed)
+
+
+@needs_srif
+def test_fast_configuration_publishes_the_polished_fit_with_guided_matches():
+    sample = load_pair(INFRARED, 19)
+    result = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
+    fit = result.homography
+    assert result.source == "polish" and fit.status == FitStatus.OK
+    assert _pck5(fit.H, sample) > 90.0
+    assert len(result.kpts0) == len(result.kpts1) == len(result.scores) == fit.num_matches > 0
+    assert 0 < fit.num_inliers <= fit.num_matches
+    err = np.linalg.norm(warp_points(fit.H, result.kpts0[fit.inliers]) - result.kpts1[fit.inliers], axis=1)
+    assert math.isclose(fit.reprojection_rmse_px, float(np.sqrt(np.mean(err**2))), rel_tol=1e-4)
+    assert -1.0 <= result.verify_score <= 1.0
