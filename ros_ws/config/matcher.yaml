@@ -19,6 +19,7 @@ cross_modal_matcher:
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [aligned]  # image 1 warped onto image 0 by the fit
     matching.polish.enabled: true   # pattern search of the chosen fit on the CFOG score, then guided matches (Correspondences)
+    matching.polish.seeds: 2        # best distinct fits polished (1: ~12 % faster, validation sim PCK@5 51 vs 65)
     matching.polish.side: 128       # px, longer side of image 0 for the search's score
     matching.polish.max_evals: 40   # score evaluations (~1.4 ms each at 128 px)
     matching.polish.rounds: 4       # step-halving rounds

@@ -34,6 +34,8 @@ NODE_MATCHING = fast_matching()
 ZERO_DEG_MATCHING = zero_deg_matching()
 DENSE_REFINED_MATCHING = fast_matching(refine_top=1, refine_canvases=("aligned",), polish=PolishConfig())
 """The node default of 2026-12-19 00:30: the dense search, then one attention refinement, no polish."""
+ONE_SEED_MATCHING = fast_matching(polish=PolishConfig(enabled=True, seeds=1))
+"""The node default of 2026-12-19 01:40: the polish of the best fit only."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=(315.0, 330.0, 345.0, 0.0, 15.0, 30.0, 45.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
@@ -59,6 +61,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         "ours, dense, 10 hypotheses": CrossModalPipeline(dataclasses.replace(NODE_MATCHING, dense=dense10), net=net),
         "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
         "ours, dense + refinement (prev.)": CrossModalPipeline(DENSE_REFINED_MATCHING, net=net),
+        "ours, dense + polish, 1 seed": CrossModalPipeline(ONE_SEED_MATCHING, net=net),
         "ours, 0 deg only (prev. node)": CrossModalPipeline(ZERO_DEG_MATCHING, net=net),
         "ours, -15/0/15 deg": CrossModalPipeline(dataclasses.replace(base, rotations=(345.0, 0.0, 15.0)), net=net),
         "unverified paper pipe, 4 rot": CrossModalPipeline(paper_pipeline(base, (0.0, 90.0, 180.0, 270.0)), net=net),
@@ -82,6 +85,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         ),
         ("ours, dense, +-45 deg, 2 threads", MOUNT_PRIOR_MATCHING),
         ("ours, dense + refinement (prev.), 2 thr", DENSE_REFINED_MATCHING),
+        ("ours, dense + polish 1 seed, 2 thr", ONE_SEED_MATCHING),
         ("ours, 1 rotation, 2 threads", dataclasses.replace(ZERO_DEG_MATCHING, threads=2)),
         ("ours, -15/0/15 deg, 1 thread", dataclasses.replace(base, rotations=(345.0, 0.0, 15.0))),
         ("ours, 1 rotation (prev. node), 1 thr", ZERO_DEG_MATCHING),

@@ -299,19 +299,22 @@ class CrossModalPipeline:
             if _better(result, best):
                 best = result
         if self.config.polish.enabled and verifier is not None and best.homography.status == FitStatus.OK:
-            best = self._polished(best, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), verifier)
+            seeds = _distinct_best(pool, self.config.polish.seeds, size0) or [best]
+            best = self._polished(seeds, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), verifier)
         best.ms = (time.perf_counter() - start) * 1e3
         return best
 
-    def _polished(self, best: MatchResult, image0, image1, g0, g1, scale0, scale1, verifier) -> MatchResult:
-        """The chosen fit polished on the dense score (polish.py), with guided matches: mutual nearest
-        local descriptors of image 0 and of image 1 aligned onto it by the polished fit; inliers are
-        those within `homography.similarity_threshold_px` of it."""
+    def _polished(self, seeds: list[MatchResult], image0, image1, g0, g1, scale0, scale1, verifier) -> MatchResult:
+        """The seeds polished on the dense score (polish.py), the best by the full verifier, with guided
+        matches: mutual nearest local descriptors of image 0 and of image 1 aligned onto it by the
+        polished fit; inliers are those within `homography.similarity_threshold_px` of it."""
         cfg = self.config.polish
         coarse = DenseVerifier(image0, image1, replace(self.config.verify, side=cfg.side,
                                sigma_px=self.config.verify.sigma_px * cfg.side / self.config.verify.side))  # fmt: skip
         size0, size1 = (image0.shape[1], image0.shape[0]), (image1.shape[1], image1.shape[0])
-        H = polish_fit(best.homography.H, coarse.score, size0=size0, size1=size1, config=cfg).H
+        polished = [polish_fit(s.homography.H, coarse.score, size0=size0, size1=size1, config=cfg).H for s in seeds]
+        scores = [verifier.score(H) for H in polished]
+        H = polished[int(np.argmax(scores))]
         canvas, back = aligned_canvas(g1, g0.shape, H, scale0, scale1)
         k0, k1 = self._keypoints(g0, self.net), self._keypoints(canvas, self.net)
         i0, i1, cos = _mutual_nn(k0["desc"][0], k1["desc"][0])
@@ -323,7 +326,7 @@ class CrossModalPipeline:
         fit = HomographyResult(H, FitStatus.OK, inliers, reprojection_rmse_px=rmse)
         result = MatchResult(p0.astype(np.float32), p1.astype(np.float32), np.clip(cos, 0, 1).astype(np.float32),
                              fit, rotation_deg=rotation_deg(H), source="polish")  # fmt: skip
-        result.verify_score = verifier.score(H)
+        result.verify_score = float(max(scores))
         return result
 
     @torch.inference_mode()

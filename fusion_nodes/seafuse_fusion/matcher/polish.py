@@ -28,6 +28,10 @@ class PolishConfig:
     enabled: bool = False
     """Polish the chosen fit (on in the node default `presets.fast_matching`; off for the CLI search,
     whose refinement was validated without it)."""
+    seeds: int = 2
+    """The best this many distinct verified fits are polished; the full verifier picks among them.
+    Validation PCK@5 (SRIF infrared / depth 1-20, sim seeds 200), 1 -> 2: 77.4 -> 80.9, 74.4 -> 71.9,
+    51.1 -> 65.0 at ~60 ms more; 3 gave the same as 2."""
     side: int = 128
     """Longer side of image 0 at which the score is computed during the search, pixels (128: 40
     evaluations in ~45-60 ms; 256 with 80 gained 3.4 / 2.4 / 0.2 PCK@5 points at 6-8x the time)."""
@@ -43,6 +47,7 @@ class PolishConfig:
     """First shift step, fraction of image 1's longer side (5 px of a 256 px image: under one 8 px cell)."""
 
     def validate(self) -> None:
+        require(self.seeds >= 1, "polish.seeds must be >= 1")
         require(self.side >= 32, "polish.side must be >= 32")
         require(self.max_evals >= 1, "polish.max_evals must be >= 1")
         require(self.rounds >= 1, "polish.rounds must be >= 1")

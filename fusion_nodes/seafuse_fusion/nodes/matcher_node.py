@@ -50,9 +50,9 @@ class MatcherNodeConfig:
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
     matching: MatchingConfig = field(default_factory=fast_matching)
     """The fast search (docs/matcher.md, "Dense search"): dense descriptor correlation over every 15 deg
-    and 3 scales, then the polish of the best peak on the CFOG score with guided matches, primary
-    network, 2 threads (~290 ms per 512 px pair on this project's 2-core box of 2026-12-19, where the
-    0-deg search takes ~105). A known mount may narrow `rotations` to its roll range (+-45 deg: about
+    and 3 scales, then the polish of the best two peaks on the CFOG score with guided matches, primary
+    network, 2 threads (330-475 ms per 512 px pair on the 2-core box of 2026-12-19, 3.1-3.8x the 0-deg
+    search there; polish.seeds: 1 takes ~0.83x). A known mount may narrow `rotations` to its roll range (+-45 deg: about
     half the time). A rigid mount with a good extrinsic guess may instead try 0 deg only (search:
     rotations, rotations: [0.0], refine_top: 0, polish.enabled: false: the default before the dense
     search, SRIF PCK@5 25 / 8). search: rotations with the 24 rotations and

@@ -57,13 +57,20 @@ def test_polish_climbs_to_the_optimum_of_a_smooth_score():
 
 
 def test_polish_config_is_validated():
-    for bad in (dict(side=16), dict(max_evals=0), dict(rounds=0), dict(rotation_step_deg=0.0), dict(shift_step=-1.0)):
+    for bad in (
+        dict(seeds=0),
+        dict(side=16),
+        dict(max_evals=0),
+        dict(rounds=0),
+        dict(rotation_step_deg=0.0),
+        dict(shift_step=-1.0),
+    ):
         with pytest.raises(ConfigError):
             PolishConfig(**bad).validate()
     cfg = fast_matching()
     with pytest.raises(ConfigError, match="polish"):
         MatchingConfig(polish=PolishConfig(enabled=True), verify=VerifyConfig(enabled=False)).validate()
-    assert cfg.polish.enabled and cfg.refine_top == 0
+    assert cfg.polish.enabled and cfg.polish.seeds == 2 and cfg.refine_top == 0
 
 
 INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
