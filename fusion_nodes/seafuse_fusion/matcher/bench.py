@@ -20,6 +20,7 @@ import numpy as np
 
 from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
+from .dense_search import DenseSearchConfig
 from .evaluate import evaluate_samples
 from .pipeline import CHECKPOINT_DIR, ROTARY_CHECKPOINT, CrossModalPipeline, MatchingConfig, load_net
 from .polish import PolishConfig
@@ -32,10 +33,16 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 NODE_MATCHING = fast_matching()
 ZERO_DEG_MATCHING = zero_deg_matching()
-DENSE_REFINED_MATCHING = fast_matching(refine_top=1, refine_canvases=("aligned",), polish=PolishConfig())
-"""The node default of 2026-12-19 00:30: the dense search, then one attention refinement, no polish."""
-ONE_SEED_MATCHING = fast_matching(polish=PolishConfig(enabled=True, seeds=1))
-"""The node default of 2026-12-19 01:40: the polish of the best fit only."""
+DENSE_REFINED_MATCHING = fast_matching(
+    dense=DenseSearchConfig(), refine_top=1, refine_canvases=("aligned",), polish=PolishConfig()
+)
+"""The node default of 2026-12-19 00:30: the dense search (6 hypotheses), then one attention refinement."""
+ONE_SEED_MATCHING = fast_matching(dense=DenseSearchConfig(), polish=PolishConfig(enabled=True, prescreen_evals=0))
+"""The node default of 2026-12-19 01:40: 6 dense hypotheses, the polish of the best one by raw score."""
+TWO_SEED_MATCHING = fast_matching(
+    dense=DenseSearchConfig(), polish=PolishConfig(enabled=True, seeds=2, prescreen_evals=0)
+)
+"""The node default of 2026-12-19 02:15: 6 dense hypotheses, the best two by raw score polished fully."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=(315.0, 330.0, 345.0, 0.0, 15.0, 30.0, 45.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
@@ -49,7 +56,6 @@ def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> Matchi
 
 
 def _methods(net, base: MatchingConfig) -> dict:
-    dense10 = dataclasses.replace(NODE_MATCHING.dense, hypotheses=10)
     return {
         "ours (2 nets, 24 rot., verified)": CrossModalPipeline(base, net=net),
         "ours, no refinement (prev.)": CrossModalPipeline(dataclasses.replace(base, refine_top=0), net=net),
@@ -58,7 +64,7 @@ def _methods(net, base: MatchingConfig) -> dict:
             dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
-        "ours, dense, 10 hypotheses": CrossModalPipeline(dataclasses.replace(NODE_MATCHING, dense=dense10), net=net),
+        "ours, dense + polish, 2 seeds (prev.)": CrossModalPipeline(TWO_SEED_MATCHING, net=net),
         "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
         "ours, dense + refinement (prev.)": CrossModalPipeline(DENSE_REFINED_MATCHING, net=net),
         "ours, dense + polish, 1 seed": CrossModalPipeline(ONE_SEED_MATCHING, net=net),
@@ -79,10 +85,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
         ("ours, dense search, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
-        (
-            "ours, dense, 10 hyp., 2 threads",
-            dataclasses.replace(NODE_MATCHING, dense=dataclasses.replace(NODE_MATCHING.dense, hypotheses=10)),
-        ),
+        ("ours, dense + polish 2 seeds, 2 thr", TWO_SEED_MATCHING),
         ("ours, dense, +-45 deg, 2 threads", MOUNT_PRIOR_MATCHING),
         ("ours, dense + refinement (prev.), 2 thr", DENSE_REFINED_MATCHING),
         ("ours, dense + polish 1 seed, 2 thr", ONE_SEED_MATCHING),

@@ -284,35 +284,54 @@ class CrossModalPipeline:
         g1, sx1, sy1 = self._prepare(image1)
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
         verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
+        polish = self.config.polish
+        coarse = self._polish_verifier(image0, image1) if polish.enabled and verifier is not None else None
+        # With the prescreen the pool is ranked by the polish's own (coarse) score: the prescreen scores
+        # every candidate again from there, so the full-size score of each would be spent for nothing.
+        ranker = coarse if coarse is not None and polish.prescreen_evals > 0 else verifier
         pool = []
         if self.config.search != "rotations":
-            pool += self._dense_scored(g0, g1, (sx0, sy0), (sx1, sy1), verifier)
+            pool += self._dense_scored(g0, g1, (sx0, sy0), (sx1, sy1), ranker)
         if self.config.search != "dense":
             canvases = rotated_canvases(g1, self.config.rotations, self.config.rotation_canvas)  # shared by the nets
-            pool += self._scored(g0, (sx0, sy0), canvases, (sx1, sy1), size0, verifier, preselect=True)
+            pool += self._scored(g0, (sx0, sy0), canvases, (sx1, sy1), size0, ranker, preselect=True)
         if verifier is not None and self.config.refine_top > 0:
             seeds = _distinct_best(pool, self.config.refine_top, size0)
             refined = self.refine_canvases(g1, g0.shape, [r.homography.H for r in seeds], (sx0, sy0), (sx1, sy1))
-            pool += self._scored(g0, (sx0, sy0), refined, (sx1, sy1), size0, verifier, preselect=False)
+            pool += self._scored(g0, (sx0, sy0), refined, (sx1, sy1), size0, ranker, preselect=False)
         best = pool[0]
         for result in pool[1:]:
             if _better(result, best):
                 best = result
-        if self.config.polish.enabled and verifier is not None and best.homography.status == FitStatus.OK:
-            seeds = _distinct_best(pool, self.config.polish.seeds, size0) or [best]
-            best = self._polished(seeds, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), verifier)
+        if coarse is not None and best.homography.status == FitStatus.OK:
+            count = polish.prescreen if polish.prescreen_evals > 0 else polish.seeds
+            starts = [r.homography.H for r in _distinct_best(pool, count, size0)] or [best.homography.H]
+            best = self._polished(starts, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), (verifier, coarse))
         best.ms = (time.perf_counter() - start) * 1e3
         return best
 
-    def _polished(self, seeds: list[MatchResult], image0, image1, g0, g1, scale0, scale1, verifier) -> MatchResult:
-        """The seeds polished on the dense score (polish.py), the best by the full verifier, with guided
-        matches: mutual nearest local descriptors of image 0 and of image 1 aligned onto it by the
-        polished fit; inliers are those within `homography.similarity_threshold_px` of it."""
+    def _polish_verifier(self, image0: np.ndarray, image1: np.ndarray) -> DenseVerifier:
+        """The dense score at `polish.side` (smoothing scaled with the side) that the polish climbs."""
+        cfg, verify = self.config.polish, self.config.verify
+        return DenseVerifier(
+            image0, image1, replace(verify, side=cfg.side, sigma_px=verify.sigma_px * cfg.side / verify.side)
+        )
+
+    def _polished(self, starts: list[np.ndarray], image0, image1, g0, g1, scale0, scale1, verifiers) -> MatchResult:
+        """Fits [3 x 3] polished on the coarse dense score (polish.py): each briefly when
+        `polish.prescreen_evals`, then the best `polish.seeds` distinct ones fully; the best by the full
+        verifier, with guided matches: mutual nearest local descriptors of image 0 and of image 1 aligned
+        onto it by the polished fit; inliers are those within `homography.similarity_threshold_px` of it.
+        verifiers: (full-size, coarse) DenseVerifier."""
         cfg = self.config.polish
-        coarse = DenseVerifier(image0, image1, replace(self.config.verify, side=cfg.side,
-                               sigma_px=self.config.verify.sigma_px * cfg.side / self.config.verify.side))  # fmt: skip
+        verifier, coarse = verifiers
         size0, size1 = (image0.shape[1], image0.shape[0]), (image1.shape[1], image1.shape[0])
-        polished = [polish_fit(s.homography.H, coarse.score, size0=size0, size1=size1, config=cfg).H for s in seeds]
+        if cfg.prescreen_evals > 0:
+            short = replace(cfg, max_evals=cfg.prescreen_evals)
+            quick = [polish_fit(H, coarse.score, size0=size0, size1=size1, config=short) for H in starts]
+            quick.sort(key=lambda q: -q.score)  # stable: ties keep the pool's order
+            starts = [quick[i].H for i in _distinct_indices([q.H for q in quick], cfg.seeds, size0)]
+        polished = [polish_fit(H, coarse.score, size0=size0, size1=size1, config=cfg).H for H in starts]
         scores = [verifier.score(H) for H in polished]
         H = polished[int(np.argmax(scores))]
         canvas, back = aligned_canvas(g1, g0.shape, H, scale0, scale1)
@@ -421,11 +440,17 @@ def _distinct_best(pool: list[MatchResult], count: int, size0: tuple[int, int]) 
     """The `count` best-scored OK fits of the pool that differ pairwise (DISTINCT_PX at some corner)."""
     ranked = [r for r in pool if r.homography.status == FitStatus.OK and np.isfinite(r.verify_score)]
     ranked.sort(key=lambda r: -r.verify_score)  # stable: ties keep the search order
+    return [ranked[i] for i in _distinct_indices([r.homography.H for r in ranked], count, size0)]
+
+
+def _distinct_indices(fits: list[np.ndarray], count: int, size0: tuple[int, int]) -> list[int]:
+    """Indices of the first `count` fits [3 x 3] (in the given order) that differ pairwise by more than
+    DISTINCT_PX at some image-0 corner."""
     chosen, corners = [], []
-    for r in ranked:
-        c = _corners(r.homography.H, size0)
+    for index, H in enumerate(fits):
+        c = _corners(H, size0)
         if all(np.abs(c - other).max() > DISTINCT_PX for other in corners):
-            chosen.append(r)
+            chosen.append(index)
             corners.append(c)
             if len(chosen) == count:
                 break

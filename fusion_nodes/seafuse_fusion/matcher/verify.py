@@ -13,6 +13,7 @@ magnitude halved PCK on the real pairs, docs/matcher.md).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -50,16 +51,33 @@ def cfog(gray: np.ndarray, *, sigma_px: float, bins: int) -> np.ndarray:
     """Grey image [h x w] -> [bins x h x w] oriented-gradient channels, unit norm per pixel.
 
     Channel k holds |g . (cos t_k, sin t_k)|, t_k = k * 180 / bins deg (sign-free: a contrast
-    inversion gives the same channels), Gaussian-smoothed in space and [1 2 1]/4 across orientation.
+    inversion gives the same channels), Gaussian-smoothed in space and [1 2 1]/4 across orientation
+    (both linear, so the orientation mix runs first, as one small matrix product).
     """
     g = np.asarray(gray, np.float32)
-    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
-    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
-    theta = np.arange(bins, dtype=np.float32) * np.float32(np.pi / bins)
-    channels = np.abs(gx[None] * np.cos(theta)[:, None, None] + gy[None] * np.sin(theta)[:, None, None])
-    channels = np.stack([cv2.GaussianBlur(c, (0, 0), sigma_px) for c in channels])
-    channels = 0.25 * np.roll(channels, 1, 0) + 0.5 * channels + 0.25 * np.roll(channels, -1, 0)
-    return channels / (np.linalg.norm(channels, axis=0, keepdims=True) + 1e-3)
+    h, w = g.shape
+    grad = np.stack([cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)])
+    channels = _orientation_mix(bins) @ np.abs(_directions(bins) @ grad.reshape(2, -1))
+    channels = channels.reshape(bins, h, w)
+    for plane in channels:  # one call per plane: faster than one multi-channel blur here (docs/matcher.md)
+        cv2.GaussianBlur(plane, (0, 0), sigma_px, dst=plane)
+    flat = channels.reshape(bins, -1)
+    flat /= np.sqrt(np.einsum("kp,kp->p", flat, flat)) + 1e-3
+    return channels
+
+
+@functools.cache
+def _directions(bins: int) -> np.ndarray:
+    """[bins x 2] unit vectors of the orientation channels."""
+    theta = np.arange(bins) * np.pi / bins
+    return np.stack([np.cos(theta), np.sin(theta)], axis=1).astype(np.float32)
+
+
+@functools.cache
+def _orientation_mix(bins: int) -> np.ndarray:
+    """[bins x bins] circular [1 2 1]/4 smoothing across orientation channels."""
+    eye = np.eye(bins)
+    return (0.5 * eye + 0.25 * np.roll(eye, 1, axis=0) + 0.25 * np.roll(eye, -1, axis=0)).astype(np.float32)
 
 
 class DenseVerifier:
@@ -92,8 +110,14 @@ class DenseVerifier:
         count = float(mask.sum())
         if count < self.config.min_overlap * h * w:
             return -1.0
-        a = self._channels0 * mask
-        b = cfog(warped, sigma_px=self.config.sigma_px, bins=self.config.bins) * mask
-        a = a - a.sum(axis=(1, 2), keepdims=True) / count * mask
-        b = b - b.sum(axis=(1, 2), keepdims=True) / count * mask
-        return float((a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum() + 1e-12))
+        bins = self.config.bins
+        inside = mask.reshape(-1)
+        c0 = self._channels0.reshape(bins, -1)
+        c1 = cfog(warped, sigma_px=self.config.sigma_px, bins=bins).reshape(bins, -1)
+        m0, m1 = c0 * inside, c1 * inside  # the mask is 0/1, so m0 . c1 = sum of mask * c0 * c1
+        # Masked ZNCC from sums (the mean-centred maps are never formed: half the passes over the data)
+        s0, s1 = m0.sum(axis=1, dtype=np.float64), m1.sum(axis=1, dtype=np.float64)
+        ab = float(np.vdot(m0, c1)) - float(s0 @ s1) / count
+        aa = float(np.vdot(m0, c0)) - float(s0 @ s0) / count
+        bb = float(np.vdot(m1, c1)) - float(s1 @ s1) / count
+        return ab / float(np.sqrt(max(aa * bb, 0.0) + 1e-12))

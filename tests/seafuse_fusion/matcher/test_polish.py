@@ -1,6 +1,7 @@
 """Polish of the chosen fit: the pattern search climbs a known optimum, the similarity is about the
-given point, a real coarse seed is pulled onto the ground truth by the CFOG score, and the node's fast
-configuration publishes the polished fit with guided matches."""
+given point, a real coarse seed is pulled onto the ground truth by the CFOG score, the prescreen finds
+a right peak that scores low before it is polished, and the node's fast configuration publishes the
+polished fit with guided matches."""
 
 import math
 
@@ -9,6 +10,7 @@ import pytest
 
 from seafuse_bags.config import ConfigError
 from seafuse_fusion.matcher.data import load_pair
+from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.geometry import FitStatus, pck, warp_points
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
 from seafuse_fusion.matcher.polish import PolishConfig, polish_fit, similarity_about
@@ -59,6 +61,8 @@ def test_polish_climbs_to_the_optimum_of_a_smooth_score():
 def test_polish_config_is_validated():
     for bad in (
         dict(seeds=0),
+        dict(prescreen=0),
+        dict(prescreen_evals=-1),
         dict(side=16),
         dict(max_evals=0),
         dict(rounds=0),
@@ -70,7 +74,8 @@ def test_polish_config_is_validated():
     cfg = fast_matching()
     with pytest.raises(ConfigError, match="polish"):
         MatchingConfig(polish=PolishConfig(enabled=True), verify=VerifyConfig(enabled=False)).validate()
-    assert cfg.polish.enabled and cfg.polish.seeds == 2 and cfg.refine_top == 0
+    assert cfg.polish.enabled and cfg.polish.seeds == 1 and cfg.refine_top == 0
+    assert cfg.polish.prescreen == cfg.dense.hypotheses == 12 and cfg.polish.prescreen_evals == 9
 
 
 INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
@@ -112,3 +117,16 @@ def test_fast_configuration_publishes_the_polished_fit_with_guided_matches():
     err = np.linalg.norm(warp_points(fit.H, result.kpts0[fit.inliers]) - result.kpts1[fit.inliers], axis=1)
     assert math.isclose(fit.reprojection_rmse_px, float(np.sqrt(np.mean(err**2))), rel_tol=1e-4)
     assert -1.0 <= result.verify_score <= 1.0
+
+
+@needs_srif
+def test_prescreen_finds_the_right_peak_the_raw_score_ranks_low():
+    """SRIF infrared pair 9 (training split): ranked by their raw scores, the two best of 6 dense peaks
+    are wrong (the 02:15 default, measured PCK@5 0.5); a short polish of each of the 12 best peaks puts
+    the right one first (measured 100)."""
+    sample = load_pair(INFRARED, 9)
+    unscreened = fast_matching(dense=DenseSearchConfig(), polish=PolishConfig(enabled=True, seeds=2, prescreen_evals=0))
+    before = CrossModalPipeline(unscreened).match(sample.image0, sample.image1)
+    after = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
+    assert _pck5(before.homography.H, sample) < 10.0
+    assert after.source == "polish" and _pck5(after.homography.H, sample) > 90.0

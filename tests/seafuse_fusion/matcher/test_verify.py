@@ -53,6 +53,38 @@ def test_true_hypothesis_outscores_wrong_ones_across_modalities():
         VerifyConfig(min_overlap=0.0).validate()
 
 
+def _reference_cfog(gray: np.ndarray, sigma_px: float, bins: int) -> np.ndarray:
+    """CFOG written out channel by channel (the definition the verifier's matrix form must equal)."""
+    gx, gy = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
+    theta = np.arange(bins) * np.pi / bins
+    channels = np.stack([cv2.GaussianBlur(np.abs(gx * np.cos(t) + gy * np.sin(t)), (0, 0), sigma_px) for t in theta])
+    channels = 0.25 * np.roll(channels, 1, 0) + 0.5 * channels + 0.25 * np.roll(channels, -1, 0)
+    return channels / (np.linalg.norm(channels, axis=0, keepdims=True) + 1e-3)
+
+
+def test_score_equals_the_explicit_masked_zncc():
+    image0 = _scene(2)
+    A = cv2.getRotationMatrix2D((96, 96), 20.0, 1.1)
+    image1 = _other_modality(image0, A)
+    config = VerifyConfig(side=96, sigma_px=1.5)
+    verifier = DenseVerifier(image0, image1, config)
+    small0 = cv2.resize(image0.astype(np.float32) / 255, (96, 96), interpolation=cv2.INTER_AREA)
+    np.testing.assert_allclose(cfog(small0, sigma_px=1.5, bins=9), _reference_cfog(small0, 1.5, 9), atol=1e-5)
+    scale = np.diag([2.0, 2.0, 1.0])  # 96 px score image -> 192 px image 0
+    for H in (to_homography(A), to_homography(A) @ np.array([[1, 0, 9.0], [0, 1, -5.0], [0, 0, 1]])):
+        flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+        warped = cv2.warpPerspective(image1.astype(np.float32) / 255, H @ scale, (96, 96), flags=flags)
+        mask = cv2.warpPerspective(np.ones((192, 192), np.float32), H @ scale, (96, 96), flags=flags & ~1)
+        mask = cv2.erode(mask, np.ones((5, 5), np.uint8))
+        a, b = _reference_cfog(small0, 1.5, 9) * mask, _reference_cfog(warped, 1.5, 9) * mask
+        a, b = (
+            a - a.sum((1, 2), keepdims=True) / mask.sum() * mask,
+            b - b.sum((1, 2), keepdims=True) / mask.sum() * mask,
+        )
+        expected = (a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum())
+        assert abs(verifier.score(H) - expected) < 1e-5, (verifier.score(H), expected)
+
+
 @pytest.mark.parametrize("keep_size", [False, True])
 @pytest.mark.parametrize("deg", [30.0, 90.0, 200.0])
 def test_rotate_canvas_maps_rotated_pixels_back(deg, keep_size):
