@@ -14,14 +14,14 @@ cross_modal_matcher:
     matching.rotations: [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 105.0, 120.0, 135.0, 150.0, 165.0, 180.0, 195.0, 210.0, 225.0, 240.0, 255.0, 270.0, 285.0, 300.0, 315.0, 330.0, 345.0]  # any mount roll; a rigid mount with search: rotations may use [0.0] (prev. default)
     matching.dense.scales: [0.8, 1.0, 1.25]  # scale factors of image 1's descriptor map searched
     matching.dense.components: 16   # principal axes of image 0's descriptors correlated (0 = all 64)
-    matching.dense.hypotheses: 12   # best (rotation, scale, shift) peaks verified densely and prescreened by the polish
+    matching.dense.hypotheses: 6    # best (rotation, scale, shift) peaks verified densely; 10 gains SRIF infrared validation PCK@5 (75 vs 67) at +16 ms
     matching.dense.min_overlap: 0.25  # least fraction of image 0's cells overlapping image 1 at a shift
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [aligned]  # image 1 warped onto image 0 by the fit
     matching.polish.enabled: true   # pattern search of the chosen fit on the CFOG score, then guided matches (Correspondences)
-    matching.polish.seeds: 1        # distinct fits polished fully after the prescreen (2: validation depth PCK@5 70 vs 74)
-    matching.polish.prescreen: 12   # best distinct fits given a short polish first; its score picks the seeds
-    matching.polish.prescreen_evals: 9  # evaluations of the short polish (0 = seeds by raw score; validation sim PCK@5 77 vs 63)
+    matching.polish.seeds: 2        # best distinct fits polished (1: ~12 % faster, validation sim PCK@5 51 vs 65)
+    matching.polish.prescreen: 12   # with prescreen_evals > 0: best distinct fits given a short polish first
+    matching.polish.prescreen_evals: 0  # off: 9 raised validation PCK@5 but lost on the test split (depth 55 vs 66)
     matching.polish.side: 128       # px, longer side of image 0 for the search's score
     matching.polish.max_evals: 40   # score evaluations (~1.4 ms each at 128 px)
     matching.polish.rounds: 4       # step-halving rounds

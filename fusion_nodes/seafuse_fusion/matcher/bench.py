@@ -33,16 +33,14 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 NODE_MATCHING = fast_matching()
 ZERO_DEG_MATCHING = zero_deg_matching()
-DENSE_REFINED_MATCHING = fast_matching(
-    dense=DenseSearchConfig(), refine_top=1, refine_canvases=("aligned",), polish=PolishConfig()
+DENSE_REFINED_MATCHING = fast_matching(refine_top=1, refine_canvases=("aligned",), polish=PolishConfig())
+"""The node default of 2026-12-19 00:30: the dense search, then one attention refinement, no polish."""
+ONE_SEED_MATCHING = fast_matching(polish=PolishConfig(enabled=True, seeds=1))
+"""The node default of 2026-12-19 01:40: the polish of the best fit only."""
+PRESCREEN_MATCHING = fast_matching(
+    dense=DenseSearchConfig(hypotheses=12), polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9)
 )
-"""The node default of 2026-12-19 00:30: the dense search (6 hypotheses), then one attention refinement."""
-ONE_SEED_MATCHING = fast_matching(dense=DenseSearchConfig(), polish=PolishConfig(enabled=True, prescreen_evals=0))
-"""The node default of 2026-12-19 01:40: 6 dense hypotheses, the polish of the best one by raw score."""
-TWO_SEED_MATCHING = fast_matching(
-    dense=DenseSearchConfig(), polish=PolishConfig(enabled=True, seeds=2, prescreen_evals=0)
-)
-"""The node default of 2026-12-19 02:15: 6 dense hypotheses, the best two by raw score polished fully."""
+"""Tried 2026-12-19 19:40, not shipped: 12 dense peaks, each briefly polished, the best one polished fully."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=(315.0, 330.0, 345.0, 0.0, 15.0, 30.0, 45.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
@@ -64,7 +62,7 @@ def _methods(net, base: MatchingConfig) -> dict:
             dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
-        "ours, dense + polish, 2 seeds (prev.)": CrossModalPipeline(TWO_SEED_MATCHING, net=net),
+        "ours, dense + prescreen (not shipped)": CrossModalPipeline(PRESCREEN_MATCHING, net=net),
         "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
         "ours, dense + refinement (prev.)": CrossModalPipeline(DENSE_REFINED_MATCHING, net=net),
         "ours, dense + polish, 1 seed": CrossModalPipeline(ONE_SEED_MATCHING, net=net),
@@ -85,7 +83,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
         ("ours, dense search, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
-        ("ours, dense + polish 2 seeds, 2 thr", TWO_SEED_MATCHING),
+        ("ours, dense + prescreen, 2 thr", PRESCREEN_MATCHING),
         ("ours, dense, +-45 deg, 2 threads", MOUNT_PRIOR_MATCHING),
         ("ours, dense + refinement (prev.), 2 thr", DENSE_REFINED_MATCHING),
         ("ours, dense + polish 1 seed, 2 thr", ONE_SEED_MATCHING),

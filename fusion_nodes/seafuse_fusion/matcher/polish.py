@@ -7,9 +7,9 @@ derivative-free coordinate search over (rotation, log scale, shift) about the fi
 step sizes halved each round, climbs to its maximum in a few dozen evaluations at 128 px. Validation
 (SRIF 1-20, sim seeds 200), dense search + polish (the node default) against dense search + attention
 refinement: PCK@1 12.4 -> 60.2 (infrared), 41.0 -> 48.6 (depth), 9.4 -> 28.5 (sim); PCK@5 66.8 -> 77.4,
-73.0 -> 74.4, 50.2 -> 51.1. A wrong seed stays wrong: the search is local. So the pipeline gives a
-short polish (`prescreen_evals`) to every one of the best `prescreen` fits and polishes fully only the
-best of those: a right dense peak off the grid often scores below a wrong one until it is polished.
+73.0 -> 74.4, 50.2 -> 51.1. A wrong seed stays wrong: the search is local. The optional prescreen
+(`prescreen_evals`) gives a short polish to each of the best `prescreen` fits and polishes fully only the
+best of those, for right dense peaks off the grid that score below wrong ones until polished.
 """
 
 from __future__ import annotations
@@ -30,20 +30,19 @@ class PolishConfig:
     enabled: bool = False
     """Polish the chosen fit (on in the node default `presets.fast_matching`; off for the CLI search,
     whose refinement was validated without it)."""
-    seeds: int = 1
-    """This many distinct fits are polished fully and the full verifier picks among them: the best
-    after the prescreen, or (`prescreen_evals` 0) the best by their raw score. Validation PCK@5 (SRIF
-    infrared / depth 1-20, sim seeds 200) with the prescreen of 12, 1 -> 2: 100.0 -> 100.0, 73.9 ->
-    69.6, 76.7 -> 76.7; without it (6 hypotheses), 1 -> 2: 77.4 -> 80.9, 74.4 -> 71.9, 51.1 -> 65.0."""
+    seeds: int = 2
+    """This many distinct fits are polished fully and the full verifier picks among them: the best by
+    their raw score, or with the prescreen the best after it. Validation PCK@5 (SRIF infrared / depth
+    1-20, sim seeds 200), no prescreen, 1 -> 2: 77.4 -> 80.9, 74.4 -> 71.9, 51.1 -> 65.0 at ~60 ms more;
+    3 gave the same as 2."""
     prescreen: int = 12
-    """Distinct fits of the pool (best raw scores first) that get a short polish of `prescreen_evals`
-    before the seeds are chosen by its score (the pool of the node default holds 12 dense peaks)."""
-    prescreen_evals: int = 9
+    """With `prescreen_evals` > 0: the distinct fits of the pool (best raw scores first) that get a
+    short polish, whose score then picks the `seeds`."""
+    prescreen_evals: int = 0
     """Score evaluations of the short polish (9 = the start and one +-step sweep of the 4 parameters);
-    0 = no prescreen. Why: a right peak off the search grid scores low until polished (SRIF infrared
-    pair 9 of the training split: raw 256 px score below two wrong peaks, PCK@5 100 after the polish).
-    Validation PCK@5, 12 hypotheses and 1 seed: 9 evaluations 100.0 / 73.9 / 76.7, 17: 100.0 / 66.8 /
-    78.2; no prescreen, 12 hypotheses: 92.4 / 69.4 / 62.9 (1 seed), 96.5 / 69.0 / 68.8 (2 seeds)."""
+    0 = off (the node default). Off because it did not hold on the test split: with 12 dense hypotheses
+    and 1 seed it raised validation PCK@5 to 100.0 / 73.9 / 76.7 (from 80.9 / 71.9 / 65.0) but gave
+    100.0 / 55.1 / 74.5 on the test split against 100.0 / 66.5 / 78.9 (docs/matcher.md, "Prescreen")."""
     side: int = 128
     """Longer side of image 0 at which the score is computed during the search, pixels (128: 40
     evaluations in ~45-60 ms; 256 with 80 gained 3.4 / 2.4 / 0.2 PCK@5 points at 6-8x the time)."""

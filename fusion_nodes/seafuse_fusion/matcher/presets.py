@@ -5,20 +5,18 @@ from __future__ import annotations
 
 import dataclasses
 
-from .dense_search import DenseSearchConfig
 from .pipeline import MatchingConfig
 from .polish import PolishConfig
 
 
 def fast_matching(**overrides) -> MatchingConfig:
     """The node default (docs/matcher.md, "Dense search"): dense descriptor correlation over every
-    15 deg and 3 scales, its 12 best peaks briefly polished on the CFOG score and the best of them polished
-    fully (polish.py) with guided matches, primary network only, 2 torch threads. No attention refinement: the polish is more
+    15 deg and 3 scales, then the polish of the best two peaks on the CFOG score (polish.py) with guided
+    matches, primary network only, 2 torch threads. No attention refinement: the polish is more
     accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
     without polish is the default of 2026-12-19 00:30)."""
     config = MatchingConfig(
         search="dense",
-        dense=DenseSearchConfig(hypotheses=12),
         extra_checkpoints=(),
         sources=("attention", "descriptor"),
         refine_top=0,

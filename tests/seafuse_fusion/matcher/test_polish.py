@@ -74,8 +74,8 @@ def test_polish_config_is_validated():
     cfg = fast_matching()
     with pytest.raises(ConfigError, match="polish"):
         MatchingConfig(polish=PolishConfig(enabled=True), verify=VerifyConfig(enabled=False)).validate()
-    assert cfg.polish.enabled and cfg.polish.seeds == 1 and cfg.refine_top == 0
-    assert cfg.polish.prescreen == cfg.dense.hypotheses == 12 and cfg.polish.prescreen_evals == 9
+    assert cfg.polish.enabled and cfg.polish.seeds == 2 and cfg.refine_top == 0
+    assert cfg.polish.prescreen_evals == 0 and cfg.dense.hypotheses == 6  # prescreen not shipped
 
 
 INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
@@ -122,11 +122,14 @@ def test_fast_configuration_publishes_the_polished_fit_with_guided_matches():
 @needs_srif
 def test_prescreen_finds_the_right_peak_the_raw_score_ranks_low():
     """SRIF infrared pair 9 (training split): ranked by their raw scores, the two best of 6 dense peaks
-    are wrong (the 02:15 default, measured PCK@5 0.5); a short polish of each of the 12 best peaks puts
+    are wrong (the node default, measured PCK@5 0.5); a short polish of each of the 12 best peaks puts
     the right one first (measured 100)."""
     sample = load_pair(INFRARED, 9)
-    unscreened = fast_matching(dense=DenseSearchConfig(), polish=PolishConfig(enabled=True, seeds=2, prescreen_evals=0))
-    before = CrossModalPipeline(unscreened).match(sample.image0, sample.image1)
-    after = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
+    prescreen = fast_matching(
+        dense=DenseSearchConfig(hypotheses=12), polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9)
+    )
+    before = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
+    after = CrossModalPipeline(prescreen).match(sample.image0, sample.image1)
     assert _pck5(before.homography.H, sample) < 10.0
     assert after.source == "polish" and _pck5(after.homography.H, sample) > 90.0
+    assert -1.0 <= after.verify_score <= 1.0
