@@ -70,14 +70,20 @@ def cfog(gray: np.ndarray, *, sigma_px: float, bins: int) -> np.ndarray:
 def _directions(bins: int) -> np.ndarray:
     """[bins x 2] unit vectors of the orientation channels."""
     theta = np.arange(bins) * np.pi / bins
-    return np.stack([np.cos(theta), np.sin(theta)], axis=1).astype(np.float32)
+    return _read_only(np.stack([np.cos(theta), np.sin(theta)], axis=1).astype(np.float32))
 
 
 @functools.cache
 def _orientation_mix(bins: int) -> np.ndarray:
     """[bins x bins] circular [1 2 1]/4 smoothing across orientation channels."""
     eye = np.eye(bins)
-    return (0.5 * eye + 0.25 * np.roll(eye, 1, axis=0) + 0.25 * np.roll(eye, -1, axis=0)).astype(np.float32)
+    return _read_only((0.5 * eye + 0.25 * np.roll(eye, 1, axis=0) + 0.25 * np.roll(eye, -1, axis=0)).astype(np.float32))
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """The array, frozen: the cached constants above are shared by every call."""
+    array.setflags(write=False)
+    return array
 
 
 class DenseVerifier:
