@@ -74,7 +74,8 @@ def test_score_equals_the_explicit_masked_zncc():
     for H in (to_homography(A), to_homography(A) @ np.array([[1, 0, 9.0], [0, 1, -5.0], [0, 0, 1]])):
         flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
         warped = cv2.warpPerspective(image1.astype(np.float32) / 255, H @ scale, (96, 96), flags=flags)
-        mask = cv2.warpPerspective(np.ones((192, 192), np.float32), H @ scale, (96, 96), flags=flags & ~1)
+        nearest = cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
+        mask = cv2.warpPerspective(np.ones((192, 192), np.float32), H @ scale, (96, 96), flags=nearest)
         mask = cv2.erode(mask, np.ones((5, 5), np.uint8))
         a, b = _reference_cfog(small0, 1.5, 9) * mask, _reference_cfog(warped, 1.5, 9) * mask
         a, b = (
