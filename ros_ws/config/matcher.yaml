@@ -16,6 +16,7 @@ cross_modal_matcher:
     matching.dense.components: 16   # principal axes of image 0's descriptors correlated (0 = all 64)
     matching.dense.hypotheses: 6    # best (rotation, scale, shift) peaks verified densely; 10 gains SRIF infrared validation PCK@5 (75 vs 67) at +16 ms
     matching.dense.min_overlap: 0.25  # least fraction of image 0's cells overlapping image 1 at a shift
+    matching.dense.turn_image0: none  # half / quarter: image 0 takes the 180 / 90 deg turns (14 / 10 backbone passes instead of 25; lower PCK, docs/matcher.md)
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [aligned]  # image 1 warped onto image 0 by the fit
     matching.polish.enabled: true   # pattern search of the chosen fit on the CFOG score, then guided matches (Correspondences)

@@ -41,6 +41,8 @@ PRESCREEN_MATCHING = fast_matching(
     dense=DenseSearchConfig(hypotheses=12), polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9)
 )
 """Tried 2026-12-19 19:40, not shipped: 12 dense peaks, each briefly polished, the best one polished fully."""
+HALF_TURN_MATCHING = fast_matching(dense=DenseSearchConfig(turn_image0="half"))
+"""Tried 2026-12-19 21:45, not shipped: image 0 takes the half turns, 12 + 2 backbone passes instead of 24 + 1."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=(315.0, 330.0, 345.0, 0.0, 15.0, 30.0, 45.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
@@ -63,6 +65,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
         "ours, dense + prescreen (not shipped)": CrossModalPipeline(PRESCREEN_MATCHING, net=net),
+        "ours, dense, image-0 half turns (not shipped)": CrossModalPipeline(HALF_TURN_MATCHING, net=net),
         "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
         "ours, dense + refinement (prev.)": CrossModalPipeline(DENSE_REFINED_MATCHING, net=net),
         "ours, dense + polish, 1 seed": CrossModalPipeline(ONE_SEED_MATCHING, net=net),
@@ -84,6 +87,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
         ("ours, dense search, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
         ("ours, dense + prescreen, 2 thr", PRESCREEN_MATCHING),
+        ("ours, dense, image-0 half turns, 2 thr", HALF_TURN_MATCHING),
         ("ours, dense, +-45 deg, 2 threads", MOUNT_PRIOR_MATCHING),
         ("ours, dense + refinement (prev.), 2 thr", DENSE_REFINED_MATCHING),
         ("ours, dense + polish 1 seed, 2 thr", ONE_SEED_MATCHING),

@@ -18,6 +18,7 @@ Cost on 2 cores for a 256 px processed pair: one batched backbone pass over the 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -25,6 +26,9 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 
 from seafuse_bags.config import require
+
+TURNS = {"quarter": 1, "half": 2, "none": 4}
+"""Quarter turns per turn of image 0 (`DenseSearchConfig.turn_image0`); 4 = a full turn, none."""
 
 
 @dataclass
@@ -42,12 +46,23 @@ class DenseSearchConfig:
     """Best (rotation, scale, shift) peaks, one per turned canvas and scale, that are verified densely."""
     min_overlap: float = 0.25
     """Shifts where less than this fraction of image 0's cells overlaps image 1 are not considered."""
+    turn_image0: Literal["none", "half", "quarter"] = "none"
+    """Which turns of each rotation image 0 takes instead of image 1 (exact pixel rotations, so one
+    backbone pass per turn instead of one per rotation: image 1 turned by t + r deg against image 0 is
+    image 0 turned by -t against image 1 turned by r). none (node default): image 1 takes every
+    rotation (1 + 24 passes for the default rotations); half: 180 deg (2 + 12); quarter: 90 deg (4 + 6).
+    Not the default because the descriptors of the turned image 0 rank the peaks differently: PCK@5 SRIF
+    infrared / depth / sim, validation (1-20, seeds 200) none 80.9 / 71.9 / 65.0, half 85.2 / 74.4 /
+    54.4, quarter 81.7 / 33.8 / 57.8; test split (41-60, seeds 100) none 100.0 / 66.5 / 78.9, half
+    100.0 / 64.1 / 78.2, quarter 100.0 / 12.9 / 78.2 (quarter turns change the aspect ratio of the
+    288 x 512 depth pairs' image 0)."""
 
     def validate(self) -> None:
         require(len(self.scales) >= 1 and all(0.25 <= s <= 4 for s in self.scales), "dense.scales in [0.25, 4]")
         require(self.components >= 0, "dense.components must be >= 0")
         require(self.hypotheses >= 1, "dense.hypotheses must be >= 1")
         require(0 < self.min_overlap <= 1, "dense.min_overlap must be in (0, 1]")
+        require(self.turn_image0 in TURNS, f"dense.turn_image0 must be one of {', '.join(TURNS)}")
 
 
 @dataclass
@@ -62,6 +77,19 @@ class ShiftPeak:
     scale: float
     shift_cells: tuple[int, int]
     """(dx, dy) in cells of the rescaled map."""
+
+
+def split_turns(rotations: tuple[float, ...], turn: str) -> dict[int, list[float]]:
+    """Rotations (deg) -> {quarter turns q in 0..3: remainders r} with r + 90 q = rotation mod 360 and q a
+    multiple of TURNS[turn] quarters (r in [0, 90) for quarter, [0, 180) for half, [0, 360) for none)."""
+    if turn == "none":
+        return {0: [float(deg) for deg in rotations]}  # as given (negative angles too)
+    period = 90.0 * TURNS[turn]
+    split: dict[int, list[float]] = {}
+    for deg in rotations:
+        turns, remainder = divmod(float(deg) % 360.0, period)
+        split.setdefault(int(turns) * TURNS[turn], []).append(remainder)
+    return split
 
 
 def valid_cells(backs: list[np.ndarray], shape: tuple[int, int], stride: int) -> torch.Tensor:

@@ -26,9 +26,9 @@ import torch.nn.functional as F  # noqa: N812
 
 from seafuse_bags.config import require
 
-from .canvas import aligned_canvas, pixel_scaling, rotated_canvases, rotation_deg
+from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg
 from .data import normalize, to_gray
-from .dense_search import DenseSearchConfig, correlation_peaks, peak_to_canvas, valid_cells
+from .dense_search import DenseSearchConfig, correlation_peaks, peak_to_canvas, split_turns, valid_cells
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
 from .model import LocalFeatureNet, MatcherNet, ModelConfig, SemanticNet, fuse_batchnorm, keypoint_set
 from .polish import PolishConfig, polish_fit
@@ -281,6 +281,9 @@ class CrossModalPipeline:
         """Match image 0 (camera / optical) to image 1 (LiDAR ambient / other modality)."""
         start = time.perf_counter()
         torch.set_num_threads(self.config.threads)
+        # Grey once (a 512 px colour image takes ~7 ms): the resize and both verifiers start from it,
+        # and to_gray of a grey [0, 1] image is that image.
+        image0, image1 = to_gray(image0), to_gray(image1)
         g0, sx0, sy0 = self._prepare(image0)
         g1, sx1, sy1 = self._prepare(image1)
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
@@ -290,9 +293,10 @@ class CrossModalPipeline:
         # With the prescreen the pool is ranked by the polish's own (coarse) score: the prescreen scores
         # every candidate again from there, so the full-size score of each would be spent for nothing.
         ranker = coarse if coarse is not None and polish.prescreen_evals > 0 else verifier
-        pool = []
+        pool, local0 = [], None
         if self.config.search != "rotations":
-            pool += self._dense_scored(g0, g1, (sx0, sy0), (sx1, sy1), ranker)
+            local0 = self._local_maps(g0, self.net)  # the polish's guided matches reuse it
+            pool += self._dense_scored(g0, local0, g1, (sx0, sy0), (sx1, sy1), ranker)
         if self.config.search != "dense":
             canvases = rotated_canvases(g1, self.config.rotations, self.config.rotation_canvas)  # shared by the nets
             pool += self._scored(g0, (sx0, sy0), canvases, (sx1, sy1), size0, ranker, preselect=True)
@@ -307,7 +311,8 @@ class CrossModalPipeline:
         if coarse is not None and best.homography.status == FitStatus.OK:
             count = polish.prescreen if polish.prescreen_evals > 0 else polish.seeds
             starts = [r.homography.H for r in _distinct_best(pool, count, size0)] or [best.homography.H]
-            best = self._polished(starts, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), (verifier, coarse))
+            scales = (sx0, sy0), (sx1, sy1)
+            best = self._polished(starts, image0, image1, g0, g1, *scales, (verifier, coarse), local0=local0)
         best.ms = (time.perf_counter() - start) * 1e3
         return best
 
@@ -318,12 +323,14 @@ class CrossModalPipeline:
             image0, image1, replace(verify, side=cfg.side, sigma_px=verify.sigma_px * cfg.side / verify.side)
         )
 
-    def _polished(self, starts: list[np.ndarray], image0, image1, g0, g1, scale0, scale1, verifiers) -> MatchResult:
+    def _polished(
+        self, starts: list[np.ndarray], image0, image1, g0, g1, scale0, scale1, verifiers, *, local0=None
+    ) -> MatchResult:
         """Fits [3 x 3] polished on the coarse dense score (polish.py): each briefly when
         `polish.prescreen_evals`, then the best `polish.seeds` distinct ones fully; the best by the full
         verifier, with guided matches: mutual nearest local descriptors of image 0 and of image 1 aligned
         onto it by the polished fit; inliers are those within `homography.similarity_threshold_px` of it.
-        verifiers: (full-size, coarse) DenseVerifier."""
+        verifiers: (full-size, coarse) DenseVerifier; local0: `_local_maps(g0)` when already run."""
         cfg = self.config.polish
         verifier, coarse = verifiers
         size0, size1 = (image0.shape[1], image0.shape[0]), (image1.shape[1], image1.shape[0])
@@ -336,10 +343,11 @@ class CrossModalPipeline:
         scores = [verifier.score(H) for H in polished]
         H = polished[int(np.argmax(scores))]
         canvas, back = aligned_canvas(g1, g0.shape, H, scale0, scale1)
-        k0, k1 = self._keypoints(g0, self.net), self._keypoints(canvas, self.net)
-        i0, i1, cos = _mutual_nn(k0["desc"][0], k1["desc"][0])
-        p0 = (k0["xy_px"][0].numpy()[i0] + 0.5) / np.asarray(scale0) - 0.5
-        p1 = (_apply(back, k1["xy_px"][0].numpy()[i1]) + 0.5) / np.asarray(scale1) - 0.5
+        xy0, desc0 = self._local_keypoints(local0 if local0 is not None else self._local_maps(g0, self.net))
+        xy1, desc1 = self._local_keypoints(self._local_maps(canvas, self.net))
+        i0, i1, cos = _mutual_nn(desc0, desc1)
+        p0 = (xy0[i0] + 0.5) / np.asarray(scale0) - 0.5
+        p1 = (_apply(back, xy1[i1]) + 0.5) / np.asarray(scale1) - 0.5
         err = np.linalg.norm(_apply(H, p0) - p1, axis=1)
         inliers = err < self.config.homography.similarity_threshold_px / max(scale1)
         rmse = float(np.sqrt(np.mean(err[inliers] ** 2))) if inliers.any() else float("nan")
@@ -349,23 +357,52 @@ class CrossModalPipeline:
         result.verify_score = float(max(scores))
         return result
 
+    @staticmethod
     @torch.inference_mode()
-    def _dense_scored(self, g0: np.ndarray, g1: np.ndarray, scale0, scale1, verifier) -> list[MatchResult]:
-        """The dense search's peaks (`dense_search.py`) as verified similarity fits without matches."""
-        canvases = rotated_canvases(g1, self.config.rotations, "same")  # one size: a single batched pass
+    def _local_maps(gray: np.ndarray, net: MatcherNet) -> tuple[torch.Tensor, torch.Tensor]:
+        """Local head of one grey image [h x w]: (descriptors [1 x D x h/8 x w/8], score logits [1 x 1 x h/8 x w/8])."""
+        return net.local(torch.from_numpy(np.ascontiguousarray(gray))[None, None])
+
+    @torch.inference_mode()
+    def _local_keypoints(self, local: tuple[torch.Tensor, torch.Tensor]) -> tuple[np.ndarray, torch.Tensor]:
+        """`_local_maps` output -> (xy_px [N x 2] cell centres, unit descriptors [N x D]) of the
+        `max_keypoints` most reliable cells: `_keypoints` without the semantic map it does not need."""
+        desc, score = local
+        stride, width = LocalFeatureNet.stride, desc.shape[3]
+        index = score.flatten().topk(min(self.config.max_keypoints, score.numel())).indices
+        xy = torch.stack([index % width, index // width], dim=1).float() * stride + (stride - 1) / 2.0
+        return xy.numpy(), F.normalize(desc, dim=1).flatten(2)[0].T[index]
+
+    @torch.inference_mode()
+    def _dense_scored(self, g0: np.ndarray, local0, g1: np.ndarray, scale0, scale1, verifier) -> list[MatchResult]:
+        """The dense search's peaks (`dense_search.py`) as verified similarity fits without matches;
+        local0: `_local_maps(g0)`, the resized image 0's."""
+        rotations, stride = self.config.rotations, LocalFeatureNet.stride
+        split = split_turns(rotations, self.config.dense.turn_image0)
+        angles = sorted({deg for degs in split.values() for deg in degs})
+        canvases = rotated_canvases(g1, angles, "same")  # one size: a single batched pass
+        column = {deg: index for index, (deg, _, _) in enumerate(canvases)}
         images = torch.from_numpy(np.stack([image for _, image, _ in canvases]))[:, None]
         # Batches of a few canvases: one batch of all 24 spills the caches of a 2-core box (measured
         # 116 ms for 24 x 256 px at once vs 68 ms in batches of 6, AMD EPYC, 2 threads).
-        desc1 = torch.cat([self.net.local(batch)[0] for batch in images.split(DENSE_BATCH)])
-        desc1 = F.normalize(desc1, dim=1)
-        desc0 = F.normalize(self.net.local(torch.from_numpy(np.ascontiguousarray(g0))[None, None])[0], dim=1)[0]
-        stride = LocalFeatureNet.stride
+        desc1 = F.normalize(torch.cat([self.net.local(batch)[0] for batch in images.split(DENSE_BATCH)]), dim=1)
         valid = valid_cells([back for _, _, back in canvases], g1.shape, stride)
+        peaks = []  # (score, rotation deg, H input px 0 -> input px 1)
+        for turns, degs in split.items():
+            k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns
+            maps0 = local0 if k == 0 else self._local_maps(np.rot90(g0, k), self.net)
+            turned_to_0 = rot90_matrix(k, g0.shape[1], g0.shape[0])
+            columns = [column[deg] for deg in degs]
+            desc0 = F.normalize(maps0[0], dim=1)[0]
+            for peak in correlation_peaks(desc0, desc1[columns], valid[columns], self.config.dense):
+                deg, _, back = canvases[columns[peak.canvas]]
+                to_canvas = peak_to_canvas(peak, stride) @ np.linalg.inv(turned_to_0)
+                H = np.linalg.inv(pixel_scaling(*scale1)) @ back @ to_canvas @ pixel_scaling(*scale0)
+                peaks.append((peak.score, (deg + 90.0 * turns) % 360.0 if turns else deg, H / H[2, 2]))
+        peaks.sort(key=lambda p: -p[0])  # stable: ties keep the search order
         results, empty = [], np.zeros((0, 2), np.float32)
-        for peak in correlation_peaks(desc0, desc1, valid, self.config.dense):
-            deg, _, back = canvases[peak.canvas]
-            H = np.linalg.inv(pixel_scaling(*scale1)) @ back @ peak_to_canvas(peak, stride) @ pixel_scaling(*scale0)
-            fit = HomographyResult(H / H[2, 2], FitStatus.OK, np.zeros(0, bool), reprojection_rmse_px=float("nan"))
+        for _, deg, H in peaks[: self.config.dense.hypotheses]:
+            fit = HomographyResult(H, FitStatus.OK, np.zeros(0, bool), reprojection_rmse_px=float("nan"))
             result = MatchResult(empty, empty, np.zeros(0, np.float32), fit, rotation_deg=deg, source="dense")
             result.verify_score = verifier.score(fit.H)
             results.append(result)

@@ -78,6 +78,8 @@ class PolishResult:
     score: float
     """Its score (the search's own score function, at `PolishConfig.side`)."""
     evaluations: int
+    """Trials of the search (the budget is checked between sweeps of 8, so up to `max_evals` + 7); exact
+    repeats are counted but not scored again."""
 
 
 def similarity_about(center: np.ndarray, params: np.ndarray) -> np.ndarray:
@@ -110,6 +112,10 @@ def polish_fit(
     steps = np.array([math.radians(config.rotation_step_deg), config.scale_step, shift, shift])
     params = np.zeros(4)
     best, evaluations = float(score(H)), 1
+    # The -step trial right after a +step move is the point just left, and later sweeps revisit points
+    # too (about a quarter of all trials): exact repeats are looked up, but still count as evaluations,
+    # so the search path is the same as without the memo.
+    seen = {tuple(params): best}
     for _ in range(config.rounds):
         improved = True
         while improved and evaluations < config.max_evals:
@@ -118,7 +124,10 @@ def polish_fit(
                 for sign in (1.0, -1.0):
                     trial = params.copy()
                     trial[k] += sign * steps[k]
-                    value, evaluations = float(score(similarity_about(centre, trial) @ H)), evaluations + 1
+                    key = tuple(trial)
+                    if key not in seen:
+                        seen[key] = float(score(similarity_about(centre, trial) @ H))
+                    value, evaluations = seen[key], evaluations + 1
                     if value > best:
                         best, params, improved = value, trial, True
         steps = steps / 2

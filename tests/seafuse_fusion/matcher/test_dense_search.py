@@ -3,25 +3,31 @@ exact, turned-canvas corners are masked, and the fast pipeline finds a real rota
 
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F  # noqa: N812
 
 from seafuse_bags.config import ConfigError
-from seafuse_fusion.matcher.canvas import rotated_canvases
+from seafuse_fusion.matcher.canvas import rot90_matrix, rotated_canvases, rotation_deg
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.dense_search import (
     DenseSearchConfig,
     ShiftPeak,
     correlation_peaks,
     peak_to_canvas,
+    split_turns,
     valid_cells,
 )
 from seafuse_fusion.matcher.geometry import FitStatus, pck
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
 from seafuse_fusion.matcher.presets import fast_matching
+from seafuse_fusion.matcher.verify import DenseVerifier
 from tests.helpers import REAL_DATA
+
+INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
+PAIR = 46  # development split; GT rotation -69 deg
 
 
 def _smooth_random_map(channels: int, h: int, w: int, seed: int) -> torch.Tensor:
@@ -90,8 +96,41 @@ def test_valid_cells_mask_the_corners_a_turn_leaves_empty():
     assert 0.4 < float(valid[1].mean()) < 0.75
 
 
+def test_split_turns_gives_each_rotation_a_turn_of_image_0_and_a_remainder():
+    rotations = tuple(float(a) for a in range(0, 360, 15))
+    assert split_turns((-15.0, 0.0, 15.0), "none") == {0: [-15.0, 0.0, 15.0]}  # as given
+    for turn, period in (("half", 180.0), ("quarter", 90.0)):
+        split = split_turns(rotations, turn)
+        assert sorted((90.0 * q + r) % 360.0 for q, rs in split.items() for r in rs) == sorted(rotations)
+        assert all(0.0 <= r < period for rs in split.values() for r in rs)
+        assert set(split) == ({0, 2} if turn == "half" else {0, 1, 2, 3})
+    assert split_turns((-15.0,), "half") == {2: [165.0]}
+
+
+@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+@pytest.mark.parametrize("turn", ["none", "half", "quarter"])
+@pytest.mark.parametrize("size", [(160, 160), (128, 224)])
+def test_turned_image_0_peaks_map_back_onto_a_quarter_turned_pair(turn, size):
+    """Image 1 = image 0 turned by k quarters (same modality, square and non-square): the best dense peak
+    is the exact turn whichever image takes the quarter turns (the mapping back through the turned image 0
+    is right), and its rotation is reported as the canvas angle that undoes it."""
+    sample = load_pair(INFRARED, PAIR)
+    image0 = cv2.resize(sample.image0, size[::-1], interpolation=cv2.INTER_AREA)
+    pipe = CrossModalPipeline(fast_matching(dense=DenseSearchConfig(turn_image0=turn)))
+    g0, sx0, sy0 = pipe._prepare(image0)
+    for k in (1, 2, 3):
+        image1 = np.ascontiguousarray(np.rot90(image0, k))
+        truth = np.linalg.inv(rot90_matrix(k, image0.shape[1], image0.shape[0]))  # image-0 px -> image-1 px
+        g1, sx1, sy1 = pipe._prepare(image1)
+        verifier = DenseVerifier(image0, image1)
+        best = pipe._dense_scored(g0, pipe._local_maps(g0, pipe.net), g1, (sx0, sy0), (sx1, sy1), verifier)[0]
+        score = pck(best.homography.H, truth, size0=image0.shape[1::-1], size1=image1.shape[1::-1])
+        assert score["pck1"] == 100.0, (k, score)
+        assert best.rotation_deg == pytest.approx(rotation_deg(truth))
+
+
 def test_dense_search_config_is_validated():
-    for bad in (dict(scales=()), dict(scales=(8.0,)), dict(hypotheses=0), dict(min_overlap=0.0)):
+    for bad in (dict(scales=()), dict(scales=(8.0,)), dict(hypotheses=0), dict(min_overlap=0.0), dict(turn_image0="x")):
         with pytest.raises(ConfigError):
             DenseSearchConfig(**bad).validate()
     with pytest.raises(ConfigError, match="search"):
@@ -99,10 +138,6 @@ def test_dense_search_config_is_validated():
     with pytest.raises(ConfigError, match="verify"):
         cfg = MatchingConfig(search="dense")
         dataclasses.replace(cfg, verify=dataclasses.replace(cfg.verify, enabled=False)).validate()
-
-
-INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
-PAIR = 46  # development split; GT rotation -69 deg
 
 
 @pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")

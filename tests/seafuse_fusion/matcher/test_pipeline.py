@@ -6,7 +6,7 @@ import pytest
 
 from seafuse_bags.config import ConfigError
 from seafuse_fusion.matcher.canvas import rotated_canvases
-from seafuse_fusion.matcher.data import load_pair
+from seafuse_fusion.matcher.data import load_pair, to_gray
 from seafuse_fusion.matcher.geometry import FitStatus, HomographyResult, pck
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig, MatchResult, _distinct_best
 from seafuse_fusion.matcher.verify import VerifyConfig
@@ -142,3 +142,28 @@ def test_refinement_seeds_are_the_best_distinct_fits():
     assert [s.verify_score for s in _distinct_best(pool, 5, (320, 240))] == [0.35, 0.25, 0.20]
     with pytest.raises(ConfigError):
         MatchingConfig(refine_canvases=("rotation", "bogus")).validate()
+
+
+@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+def test_match_starts_from_grey_images_it_would_make_itself():
+    """`match` converts both images to grey once: to_gray of its own output is that output (uint8 colour,
+    uint16 ambient), so every stage sees the same pixels as when it converted the raw image itself."""
+    sample = load_pair(INFRARED, PAIR)
+    ambient = (sample.image1[..., 0].astype(np.uint16) * 200 + 7).astype(np.uint16)
+    for image in (sample.image0, sample.image1, ambient):
+        gray = to_gray(image)
+        assert gray.dtype == np.float32 and gray.shape == image.shape[:2]
+        np.testing.assert_array_equal(to_gray(gray), gray)
+
+
+@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+def test_local_keypoints_are_the_full_keypoints_without_the_semantic_map():
+    """The polish's guided matches use the local head only: the same cells, positions and descriptors as
+    the full keypoint set (which also samples the semantic map)."""
+    pipe = CrossModalPipeline(MatchingConfig(extra_checkpoints=(), max_keypoints=300))
+    gray, *_ = pipe._prepare(load_pair(INFRARED, PAIR).image0)
+    full = pipe._keypoints(gray, pipe.net)
+    xy, desc = pipe._local_keypoints(pipe._local_maps(gray, pipe.net))
+    assert xy.shape == (300, 2) and desc.shape == (300, pipe.net.cfg.dim)
+    np.testing.assert_array_equal(xy, full["xy_px"][0].numpy())
+    np.testing.assert_array_equal(desc.numpy(), full["desc"][0].numpy())

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from seafuse_bags.config import ConfigError
+from seafuse_fusion.matcher import polish
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.geometry import FitStatus, pck, warp_points
@@ -56,6 +57,27 @@ def test_polish_climbs_to_the_optimum_of_a_smooth_score():
     # with too few evaluations it stops early but never ends worse than the seed
     short = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=PolishConfig(max_evals=5))
     assert _corner_error(short.H, truth) <= _corner_error(seed, truth)
+
+
+def test_polish_scores_each_trial_point_once(monkeypatch):
+    """The -step trial right after a +step move returns to the point just left: it is looked up, not
+    scored again, and still counts as an evaluation (so the search path is the one without the memo)."""
+    truth = _similarity(-20.0, 0.9, 30.0, 12.0)
+    built = []  # the params of every similarity the search builds: one per scored trial, one for the result
+    monkeypatch.setattr(polish, "similarity_about", lambda c, p: built.append(tuple(p)) or similarity_about(c, p))
+    scores = []
+
+    def score(H):
+        scores.append(-_corner_error(H, truth))
+        return scores[-1]
+
+    config = PolishConfig(enabled=True, max_evals=200, rounds=8)
+    result = polish_fit(_similarity(-26.0, 0.95, 36.0, 8.0), score, size0=SIZE, size1=SIZE, config=config)
+    trials = built[:-1]
+    assert len(scores) == 1 + len(trials)  # the seed, then one score per built trial
+    assert len(set(trials)) == len(trials) and (0.0, 0.0, 0.0, 0.0) not in trials  # none scored twice
+    assert len(scores) < 0.9 * result.evaluations  # repeats exist and were skipped
+    assert _corner_error(result.H, truth) < 1.5 and result.score == max(scores)
 
 
 def test_polish_config_is_validated():
