@@ -11,8 +11,8 @@ cross_modal_matcher:
     matching.max_side: 256          # images resized so the longer side is this (px, multiple of 16)
     matching.max_keypoints: 768
     matching.search: dense          # dense descriptor correlation over rotations x dense.scales x shifts (then matching.polish); rotations = the networks on every rotation (CLI default, 20 s)
-    matching.rotations: [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 105.0, 120.0, 135.0, 150.0, 165.0, 180.0, 195.0, 210.0, 225.0, 240.0, 255.0, 270.0, 285.0, 300.0, 315.0, 330.0, 345.0]  # any mount roll; a rigid mount with search: rotations may use [0.0] (prev. default)
-    matching.dense.scales: [0.8, 1.0, 1.25]  # scale factors of image 1's descriptor map searched
+    matching.rotations: [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 110.0, 120.0, 130.0, 140.0, 150.0, 160.0, 170.0, 180.0, 190.0, 200.0, 210.0, 220.0, 230.0, 240.0, 250.0, 260.0, 270.0, 280.0, 290.0, 300.0, 310.0, 320.0, 330.0, 340.0, 350.0]  # every 10 deg (any mount roll); a rigid mount with search: rotations may use [0.0] (prev. default)
+    matching.dense.scales: [0.8, 0.9, 1.0, 1.12, 1.25]  # scale factors of image 1's descriptor map searched (10 deg x 5 scales: docs/matcher.md "Finer grid")
     matching.dense.components: 16   # principal axes of image 0's descriptors correlated (0 = all 64)
     matching.dense.hypotheses: 6    # best (rotation, scale, shift) peaks verified densely; 10 gains SRIF infrared validation PCK@5 (75 vs 67) at +16 ms
     matching.dense.min_overlap: 0.25  # least fraction of image 0's cells overlapping image 1 at a shift

@@ -24,7 +24,7 @@ from .dense_search import DenseSearchConfig
 from .evaluate import evaluate_samples
 from .pipeline import CHECKPOINT_DIR, ROTARY_CHECKPOINT, CrossModalPipeline, MatchingConfig, load_net
 from .polish import PolishConfig
-from .presets import fast_matching, zero_deg_matching
+from .presets import FAST_ROTATIONS, GRID_15, fast_matching, zero_deg_matching
 from .sim_pairs import tidal_flat_pairs
 from .train import SRIF_ROOT
 
@@ -32,18 +32,24 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 
 NODE_MATCHING = fast_matching()
+GRID_15_MATCHING = fast_matching(**GRID_15)
+"""The node default of 2026-12-19 02:15-21:50: the same search on every 15 deg and 3 scales."""
 ZERO_DEG_MATCHING = zero_deg_matching()
-DENSE_REFINED_MATCHING = fast_matching(refine_top=1, refine_canvases=("aligned",), polish=PolishConfig())
+DENSE_REFINED_MATCHING = fast_matching(**GRID_15, refine_top=1, refine_canvases=("aligned",), polish=PolishConfig())
 """The node default of 2026-12-19 00:30: the dense search, then one attention refinement, no polish."""
-ONE_SEED_MATCHING = fast_matching(polish=PolishConfig(enabled=True, seeds=1))
+ONE_SEED_MATCHING = fast_matching(**GRID_15, polish=PolishConfig(enabled=True, seeds=1))
 """The node default of 2026-12-19 01:40: the polish of the best fit only."""
 PRESCREEN_MATCHING = fast_matching(
-    dense=DenseSearchConfig(hypotheses=12), polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9)
+    rotations=GRID_15["rotations"],
+    dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=12),
+    polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9),
 )
 """Tried 2026-12-19 19:40, not shipped: 12 dense peaks, each briefly polished, the best one polished fully."""
-HALF_TURN_MATCHING = fast_matching(dense=DenseSearchConfig(turn_image0="half"))
+HALF_TURN_MATCHING = fast_matching(
+    rotations=GRID_15["rotations"], dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), turn_image0="half")
+)
 """Tried 2026-12-19 21:45, not shipped: image 0 takes the half turns, 12 + 2 backbone passes instead of 24 + 1."""
-MOUNT_PRIOR_MATCHING = fast_matching(rotations=(315.0, 330.0, 345.0, 0.0, 15.0, 30.0, 45.0))
+MOUNT_PRIOR_MATCHING = fast_matching(rotations=tuple(a for a in FAST_ROTATIONS if a <= 45.0 or a >= 315.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
 
@@ -64,6 +70,7 @@ def _methods(net, base: MatchingConfig) -> dict:
             dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
+        "ours, dense 15 deg x 3 scales (prev. node)": CrossModalPipeline(GRID_15_MATCHING, net=net),
         "ours, dense + prescreen (not shipped)": CrossModalPipeline(PRESCREEN_MATCHING, net=net),
         "ours, dense, image-0 half turns (not shipped)": CrossModalPipeline(HALF_TURN_MATCHING, net=net),
         "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
@@ -85,6 +92,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
     variants = [
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
+        ("ours, dense 15 deg x 3 sc. (prev. node), 2 thr", GRID_15_MATCHING),
         ("ours, dense search, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
         ("ours, dense + prescreen, 2 thr", PRESCREEN_MATCHING),
         ("ours, dense, image-0 half turns, 2 thr", HALF_TURN_MATCHING),

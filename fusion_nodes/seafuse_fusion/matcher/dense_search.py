@@ -35,10 +35,14 @@ TURNS = {"quarter": 1, "half": 2, "none": 4}
 class DenseSearchConfig:
     """Dense correlation search (`matching.search: dense` or `both`)."""
 
-    scales: tuple[float, ...] = (0.8, 1.0, 1.25)
+    scales: tuple[float, ...] = (0.8, 0.9, 1.0, 1.12, 1.25)
     """Scale factors applied to image 1's descriptor map (bilinear resampling; the descriptors are trained
     for 0.6-1.6x scale changes, so the map of a rescaled image is close to the rescaled map). Validation
-    sim pairs (processed content scale 1.21): PCK@5 13.2 with (1.0,), 49.6 with the default."""
+    sim pairs (processed content scale 1.21): PCK@5 13.2 with (1.0,), 49.6 with (0.8, 1.0, 1.25). A finer
+    grid ranks right peaks higher (docs/matcher.md, "Finer grid"): with the node's 10 deg rotations, 3 -> 5
+    scales took PCK@5 (SRIF infrared / depth / sim) from 85.3 / 78.2 / 63.9 to 85.3 / 78.2 / 67.0 on
+    validation and from 100.0 / 74.3 / 73.8 to 100.0 / 68.9 / 87.4 on the test split; 7 scales gave
+    85.3 / 78.6 / 68.8 and 95.0 / 71.3 / 87.3."""
     components: int = 16
     """Principal axes of image 0's descriptors the correlation runs on (0 = all channels). 16 of 64
     gave the same validation PCK as 64 at a third of the FFT time; 8 lost 5 points on SRIF infrared."""
@@ -138,7 +142,9 @@ def correlation_peaks(
     peaks = []
     for scale in config.scales:
         m, valid = _rescaled(b, valid1, scale)
-        size = (h0 + m.shape[2], w0 + m.shape[3])
+        # Any size >= h0 + h1 gives the same linear correlation (the extra shifts overlap nothing and are
+        # masked); a 5-smooth one keeps the FFT fast (61 = 32 + 29 cells is prime: 2-3x the time of 64).
+        size = (fft_length(h0 + m.shape[2]), fft_length(w0 + m.shape[3]))
         spectrum0 = torch.fft.rfft2(a, s=size).conj()
         num = torch.fft.irfft2((torch.fft.rfft2(m, s=size) * spectrum0[None]).sum(1), s=size)
         ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
@@ -151,6 +157,18 @@ def correlation_peaks(
             peaks.append(ShiftPeak(value, canvas, float(scale), (dx, dy)))
     peaks.sort(key=lambda p: -p.score)
     return peaks[: config.hypotheses]
+
+
+def fft_length(n: int) -> int:
+    """The smallest 2^a 3^b 5^c >= n (n >= 1)."""
+    while True:
+        m = n
+        for p in (2, 3, 5):
+            while m % p == 0:
+                m //= p
+        if m == 1:
+            return n
+        n += 1
 
 
 def peak_to_canvas(peak: ShiftPeak, stride: int) -> np.ndarray:

@@ -79,6 +79,11 @@ class LocalFeatureNet(nn.Module):
         x = self.encoder(image)
         return self.desc_head(x), self.score_head(x)
 
+    def describe(self, image: torch.Tensor) -> torch.Tensor:
+        """Descriptors only, [B x D x H/8 x W/8] (forward's first output without the score head: ~10 % of
+        the pass, spent for nothing where no keypoints are selected)."""
+        return self.desc_head(self.encoder(image))
+
 
 class SemanticNet(nn.Module):
     """Grey image [B x 1 x H x W] -> dense semantic descriptors [B x Ds x H/16 x W/16] (unit norm).

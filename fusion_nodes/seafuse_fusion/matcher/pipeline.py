@@ -385,15 +385,15 @@ class CrossModalPipeline:
         images = torch.from_numpy(np.stack([image for _, image, _ in canvases]))[:, None]
         # Batches of a few canvases: one batch of all 24 spills the caches of a 2-core box (measured
         # 116 ms for 24 x 256 px at once vs 68 ms in batches of 6, AMD EPYC, 2 threads).
-        desc1 = F.normalize(torch.cat([self.net.local(batch)[0] for batch in images.split(DENSE_BATCH)]), dim=1)
+        desc1 = F.normalize(torch.cat([self.net.local.describe(batch) for batch in images.split(DENSE_BATCH)]), dim=1)
         valid = valid_cells([back for _, _, back in canvases], g1.shape, stride)
         peaks = []  # (score, rotation deg, H input px 0 -> input px 1)
         for turns, degs in split.items():
             k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns
-            maps0 = local0 if k == 0 else self._local_maps(np.rot90(g0, k), self.net)
+            turned = torch.from_numpy(np.ascontiguousarray(np.rot90(g0, k)))[None, None]
+            desc0 = F.normalize(local0[0] if k == 0 else self.net.local.describe(turned), dim=1)[0]
             turned_to_0 = rot90_matrix(k, g0.shape[1], g0.shape[0])
             columns = [column[deg] for deg in degs]
-            desc0 = F.normalize(maps0[0], dim=1)[0]
             for peak in correlation_peaks(desc0, desc1[columns], valid[columns], self.config.dense):
                 deg, _, back = canvases[columns[peak.canvas]]
                 to_canvas = peak_to_canvas(peak, stride) @ np.linalg.inv(turned_to_0)

@@ -1,6 +1,6 @@
 """Polish of the chosen fit: a pattern search of its similarity parameters on the dense CFOG score.
 
-Why: the dense search (dense_search.py) lands on a grid of 15 deg, 3 scales and 8 px cells, and the
+Why: the dense search (dense_search.py) lands on a grid of 10 deg, 5 scales and 8 px cells, and the
 attention refinement of such a seed often returns a worse fit on the simulated pairs (its matches pull
 the scale to 0.7-0.8, docs/matcher.md). The dense score itself is smooth near a right fit, so a
 derivative-free coordinate search over (rotation, log scale, shift) about the fit's image-0 centre,
@@ -51,7 +51,8 @@ class PolishConfig:
     rounds: int = 4
     """Step-halving rounds."""
     rotation_step_deg: float = 4.0
-    """First rotation step, degrees (about half the dense search's 7.5 deg worst-case angle error)."""
+    """First rotation step, degrees (the dense search's worst-case angle error is 5 deg on the node's 10 deg
+    grid, 7.5 deg on the 15 deg grid it was set for)."""
     scale_step: float = 0.04
     """First step of the log scale."""
     shift_step: float = 0.02

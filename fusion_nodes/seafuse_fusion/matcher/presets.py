@@ -5,17 +5,24 @@ from __future__ import annotations
 
 import dataclasses
 
+from .dense_search import DenseSearchConfig
 from .pipeline import MatchingConfig
 from .polish import PolishConfig
 
+FAST_ROTATIONS = tuple(float(a) for a in range(0, 360, 10))
+"""The node's rotation grid: every 10 deg (15 deg until 2026-12-19 21:50, docs/matcher.md "Finer grid")."""
+GRID_15 = {"rotations": tuple(float(a) for a in range(0, 360, 15)), "dense": DenseSearchConfig(scales=(0.8, 1.0, 1.25))}
+"""The node's dense grid until 2026-12-19 21:50 (every 15 deg, 3 scales): `fast_matching(**GRID_15)`."""
+
 
 def fast_matching(**overrides) -> MatchingConfig:
-    """The node default (docs/matcher.md, "Dense search"): dense descriptor correlation over every
-    15 deg and 3 scales, then the polish of the best two peaks on the CFOG score (polish.py) with guided
-    matches, primary network only, 2 torch threads. No attention refinement: the polish is more
-    accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
-    without polish is the default of 2026-12-19 00:30)."""
+    """The node default (docs/matcher.md, "Dense search" and "Finer grid"): dense descriptor correlation
+    over every 10 deg and 5 scales, then the polish of the best two peaks on the CFOG score (polish.py)
+    with guided matches, primary network only, 2 torch threads. No attention refinement: the polish is
+    more accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
+    without polish on `GRID_15` is the default of 2026-12-19 00:30)."""
     config = MatchingConfig(
+        rotations=FAST_ROTATIONS,
         search="dense",
         extra_checkpoints=(),
         sources=("attention", "descriptor"),

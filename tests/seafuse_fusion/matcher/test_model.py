@@ -75,6 +75,8 @@ def test_network_end_to_end_shapes():
         assert k["desc"].shape == (1, 3, 64) and k["sem"].shape == (1, 3, 32) and k["xy"].abs().max() <= 1
         np.testing.assert_allclose(k["xy_px"][0, 2].numpy(), [11 * 8 + 3.5, 7 * 8 + 3.5])
         assert net.matcher(k, k).shape == (1, 3, 3)
+        image = torch.randn(2, 1, 64, 96)
+        torch.testing.assert_close(net.local.describe(image), net.local(image)[0], rtol=0, atol=0)  # no score head
 
 
 def test_rot90_matrix_maps_rotated_pixels_back():
