@@ -33,7 +33,9 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 NODE_MATCHING = fast_matching()
 GRID_15_MATCHING = fast_matching(**GRID_15)
-"""The node default of 2026-12-19 02:15-21:50: the same search on every 15 deg and 3 scales."""
+"""The node default of 2026-12-19 02:15-21:50: the same search on every 15 deg and 3 scales, 6 hypotheses."""
+GRID_10_H6_MATCHING = fast_matching(dense=DenseSearchConfig(hypotheses=6))
+"""The node default of 2026-12-19 21:50-22:50: every 10 deg and 5 scales, 6 hypotheses."""
 ZERO_DEG_MATCHING = zero_deg_matching()
 DENSE_REFINED_MATCHING = fast_matching(**GRID_15, refine_top=1, refine_canvases=("aligned",), polish=PolishConfig())
 """The node default of 2026-12-19 00:30: the dense search, then one attention refinement, no polish."""
@@ -46,7 +48,7 @@ PRESCREEN_MATCHING = fast_matching(
 )
 """Tried 2026-12-19 19:40, not shipped: 12 dense peaks, each briefly polished, the best one polished fully."""
 HALF_TURN_MATCHING = fast_matching(
-    rotations=GRID_15["rotations"], dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), turn_image0="half")
+    rotations=GRID_15["rotations"], dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6, turn_image0="half")
 )
 """Tried 2026-12-19 21:45, not shipped: image 0 takes the half turns, 12 + 2 backbone passes instead of 24 + 1."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=tuple(a for a in FAST_ROTATIONS if a <= 45.0 or a >= 315.0))
@@ -71,6 +73,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
         "ours, dense 15 deg x 3 scales (prev. node)": CrossModalPipeline(GRID_15_MATCHING, net=net),
+        "ours, dense 10 deg x 5, 6 hyp. (prev. node)": CrossModalPipeline(GRID_10_H6_MATCHING, net=net),
         "ours, dense + prescreen (not shipped)": CrossModalPipeline(PRESCREEN_MATCHING, net=net),
         "ours, dense, image-0 half turns (not shipped)": CrossModalPipeline(HALF_TURN_MATCHING, net=net),
         "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
@@ -93,6 +96,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
         ("ours, dense 15 deg x 3 sc. (prev. node), 2 thr", GRID_15_MATCHING),
+        ("ours, dense 10 x 5, 6 hyp. (prev. node), 2 thr", GRID_10_H6_MATCHING),
         ("ours, dense search, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
         ("ours, dense + prescreen, 2 thr", PRESCREEN_MATCHING),
         ("ours, dense, image-0 half turns, 2 thr", HALF_TURN_MATCHING),

@@ -11,13 +11,16 @@ from .polish import PolishConfig
 
 FAST_ROTATIONS = tuple(float(a) for a in range(0, 360, 10))
 """The node's rotation grid: every 10 deg (15 deg until 2026-12-19 21:50, docs/matcher.md "Finer grid")."""
-GRID_15 = {"rotations": tuple(float(a) for a in range(0, 360, 15)), "dense": DenseSearchConfig(scales=(0.8, 1.0, 1.25))}
-"""The node's dense grid until 2026-12-19 21:50 (every 15 deg, 3 scales): `fast_matching(**GRID_15)`."""
+GRID_15 = {
+    "rotations": tuple(float(a) for a in range(0, 360, 15)),
+    "dense": DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6),
+}
+"""The node's dense search until 2026-12-19 21:50 (every 15 deg, 3 scales, 6 hypotheses): `fast_matching(**GRID_15)`."""
 
 
 def fast_matching(**overrides) -> MatchingConfig:
     """The node default (docs/matcher.md, "Dense search" and "Finer grid"): dense descriptor correlation
-    over every 10 deg and 5 scales, then the polish of the best two peaks on the CFOG score (polish.py)
+    over every 10 deg and 5 scales (its best 10 peaks verified), then the polish of the best two on the CFOG score (polish.py)
     with guided matches, primary network only, 2 torch threads. No attention refinement: the polish is
     more accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
     without polish on `GRID_15` is the default of 2026-12-19 00:30)."""

@@ -49,11 +49,11 @@ class MatcherNodeConfig:
     saturated_fraction: float = 0.5
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
     matching: MatchingConfig = field(default_factory=fast_matching)
-    """The fast search (docs/matcher.md, "Dense search", "Finer grid"): dense descriptor correlation over
-    every 10 deg and 5 scales, then the polish of the best two peaks on the CFOG score with guided matches,
-    primary network, 2 threads (660 ms per 512 px pair on the 2-core box of 2026-12-19 22:14, 3.2x the
-    0-deg search there). A known mount may narrow `rotations` to its roll range (+-45 deg: 0.76x the time,
-    sim PCK@5 99.9). A rigid mount with a good extrinsic guess may instead try 0 deg only (search:
+    """The fast search (docs/matcher.md, "Dense search", "Finer grid", "Ten hypotheses"): dense descriptor
+    correlation over every 10 deg and 5 scales, its best 10 peaks verified, then the polish of the best two
+    on the CFOG score with guided matches, primary network, 2 threads (730 ms per 512 px pair on the 2-core
+    box of 2026-12-19 22:56, 3.3x the 0-deg search there). A known mount may narrow `rotations` to its roll
+    range (+-45 deg: 0.6x the time, sim PCK@5 99.9). A rigid mount with a good extrinsic guess may instead try 0 deg only (search:
     rotations, rotations: [0.0], refine_top: 0, polish.enabled: false: the default before the dense
     search, SRIF PCK@5 25 / 8). search: rotations with the 24 rotations and
     matching.extra_checkpoints: [matcher_rotary.pt] is the CLI's accurate mode (20 s a pair)."""

@@ -15,7 +15,7 @@ from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.geometry import FitStatus, pck, warp_points
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
 from seafuse_fusion.matcher.polish import PolishConfig, polish_fit, similarity_about
-from seafuse_fusion.matcher.presets import fast_matching
+from seafuse_fusion.matcher.presets import GRID_15, fast_matching
 from seafuse_fusion.matcher.verify import DenseVerifier, VerifyConfig
 from tests.helpers import REAL_DATA
 
@@ -97,7 +97,7 @@ def test_polish_config_is_validated():
     with pytest.raises(ConfigError, match="polish"):
         MatchingConfig(polish=PolishConfig(enabled=True), verify=VerifyConfig(enabled=False)).validate()
     assert cfg.polish.enabled and cfg.polish.seeds == 2 and cfg.refine_top == 0
-    assert cfg.polish.prescreen_evals == 0 and cfg.dense.hypotheses == 6  # prescreen not shipped
+    assert cfg.polish.prescreen_evals == 0 and cfg.dense.hypotheses == 10  # prescreen not shipped
 
 
 INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
@@ -143,15 +143,19 @@ def test_fast_configuration_publishes_the_polished_fit_with_guided_matches():
 
 @needs_srif
 def test_prescreen_finds_the_right_peak_the_raw_score_ranks_low():
-    """SRIF infrared pair 9 (training split): ranked by their raw scores, the two best of 6 dense peaks
-    are wrong (the node default, measured PCK@5 0.5); a short polish of each of the 12 best peaks puts
-    the right one first (measured 100)."""
+    """SRIF infrared pair 9 (training split), on the 15 deg x 3 grid of 02:15-21:50: ranked by their raw
+    scores, the two best of 6 dense peaks are wrong (measured PCK@5 0.5); a short polish of each of the 12
+    best peaks puts the right one first (measured 100). The node's finer grid with 10 verified peaks finds
+    it without the prescreen (measured 100)."""
     sample = load_pair(INFRARED, 9)
+    grid15 = DenseSearchConfig(scales=GRID_15["dense"].scales, hypotheses=12)
     prescreen = fast_matching(
-        dense=DenseSearchConfig(hypotheses=12), polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9)
+        rotations=GRID_15["rotations"], dense=grid15, polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9)
     )
-    before = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
+    before = CrossModalPipeline(fast_matching(**GRID_15)).match(sample.image0, sample.image1)
     after = CrossModalPipeline(prescreen).match(sample.image0, sample.image1)
+    node = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
     assert _pck5(before.homography.H, sample) < 10.0
     assert after.source == "polish" and _pck5(after.homography.H, sample) > 90.0
     assert -1.0 <= after.verify_score <= 1.0
+    assert _pck5(node.homography.H, sample) > 90.0
