@@ -390,8 +390,11 @@ class CrossModalPipeline:
         peaks = []  # (score, rotation deg, H input px 0 -> input px 1)
         for turns, degs in split.items():
             k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns
-            turned = torch.from_numpy(np.ascontiguousarray(np.rot90(g0, k)))[None, None]
-            desc0 = F.normalize(local0[0] if k == 0 else self.net.local.describe(turned), dim=1)[0]
+            if k == 0:
+                desc0 = local0[0]
+            else:
+                desc0 = self.net.local.describe(torch.from_numpy(np.ascontiguousarray(np.rot90(g0, k)))[None, None])
+            desc0 = F.normalize(desc0, dim=1)[0]
             turned_to_0 = rot90_matrix(k, g0.shape[1], g0.shape[0])
             columns = [column[deg] for deg in degs]
             for peak in correlation_peaks(desc0, desc1[columns], valid[columns], self.config.dense):
