@@ -97,6 +97,8 @@ class DenseVerifier:
         small = cv2.resize(g0, None, fx=self._scale, fy=self._scale, interpolation=cv2.INTER_AREA)
         self._shape = small.shape
         self._channels0 = cfog(small, sigma_px=self.config.sigma_px, bins=self.config.bins)
+        flat0 = self._channels0.reshape(self.config.bins, -1)
+        self._power0 = np.einsum("kp,kp->p", flat0, flat0)  # [h*w] squared channel norm of image 0
         self._ones1 = np.ones_like(self._g1)
 
     def score(self, H: np.ndarray) -> float:
@@ -120,10 +122,10 @@ class DenseVerifier:
         inside = mask.reshape(-1)
         c0 = self._channels0.reshape(bins, -1)
         c1 = cfog(warped, sigma_px=self.config.sigma_px, bins=bins).reshape(bins, -1)
-        m0, m1 = c0 * inside, c1 * inside  # the mask is 0/1, so m0 . c1 = sum of mask * c0 * c1
-        # Masked ZNCC from sums (the mean-centred maps are never formed: half the passes over the data)
-        s0, s1 = m0.sum(axis=1, dtype=np.float64), m1.sum(axis=1, dtype=np.float64)
-        ab = float(np.vdot(m0, c1)) - float(s0 @ s1) / count
-        aa = float(np.vdot(m0, c0)) - float(s0 @ s0) / count
-        bb = float(np.vdot(m1, c1)) - float(s1 @ s1) / count
+        # Masked ZNCC from the per-pixel channel products and the masked channel sums: no [bins x h*w]
+        # temporary is formed (a third of the score's time at 256 px went to forming and summing them).
+        s0, s1 = (c0 @ inside).astype(np.float64), (c1 @ inside).astype(np.float64)
+        ab = float(inside @ np.einsum("kp,kp->p", c0, c1)) - float(s0 @ s1) / count
+        aa = float(inside @ self._power0) - float(s0 @ s0) / count
+        bb = float(inside @ np.einsum("kp,kp->p", c1, c1)) - float(s1 @ s1) / count
         return ab / float(np.sqrt(max(aa * bb, 0.0) + 1e-12))

@@ -167,3 +167,21 @@ def test_local_keypoints_are_the_full_keypoints_without_the_semantic_map():
     assert xy.shape == (300, 2) and desc.shape == (300, pipe.net.cfg.dim)
     np.testing.assert_array_equal(xy, full["xy_px"][0].numpy())
     np.testing.assert_array_equal(desc.numpy(), full["desc"][0].numpy())
+
+
+def test_inference_copy_has_channels_last_weights_and_the_same_outputs():
+    """The pipeline's networks run channels-last (oneDNN's NHWC kernels) with BN folded in: the dense
+    search's descriptors of a batch of images equal those of the checkpoint as trained."""
+    import torch
+
+    from seafuse_fusion.matcher.pipeline import load_net
+
+    pipe = CrossModalPipeline(MatchingConfig(extra_checkpoints=()))
+    trained = load_net()
+    conv = next(m for m in pipe.net.local.modules() if isinstance(m, torch.nn.Conv2d) and m.in_channels > 1)
+    assert conv.weight.is_contiguous(memory_format=torch.channels_last) and not conv.weight.is_contiguous()
+    images = torch.rand(3, 1, 64, 96, generator=torch.Generator().manual_seed(0))
+    with torch.inference_mode():
+        fast, reference = pipe.net.local.describe(images), trained.local.describe(images)
+    assert fast.shape == reference.shape == (3, trained.cfg.dim, 8, 12)
+    torch.testing.assert_close(fast, reference, atol=1e-4, rtol=1e-4)
