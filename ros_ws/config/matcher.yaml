@@ -16,6 +16,7 @@ cross_modal_matcher:
     matching.dense.components: 16   # principal axes of image 0's descriptors correlated (0 = all 64)
     matching.dense.hypotheses: 10   # best (rotation, scale, shift) peaks verified densely (6 -> 10: test sim PCK@5 87.4 -> 93.7, docs/matcher.md)
     matching.dense.min_overlap: 0.25  # least fraction of image 0's cells overlapping image 1 at a shift
+    matching.dense.rescale: image1  # image0: image 0's map takes the scales (half the FFT time; validation infrared PCK@5 90 vs 95)
     matching.dense.turn_image0: none  # half / quarter: image 0 takes the 180 / 90 deg turns (14 / 10 backbone passes instead of 25; lower PCK, docs/matcher.md)
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [aligned]  # image 1 warped onto image 0 by the fit
@@ -23,6 +24,7 @@ cross_modal_matcher:
     matching.polish.seeds: 2        # best distinct fits polished (1: ~12 % faster, validation sim PCK@5 51 vs 65)
     matching.polish.prescreen: 12   # with prescreen_evals > 0: best distinct fits given a short polish first
     matching.polish.prescreen_evals: 0  # off: 9 raised validation PCK@5 but lost on the test split (depth 55 vs 66)
+    matching.polish.coarse_ranking: false  # true: the pool ranked at polish.side (~50 ms less; test sim PCK@5 83 vs 94)
     matching.polish.side: 128       # px, longer side of image 0 for the search's score
     matching.polish.max_evals: 40   # score evaluations (~1.4 ms each at 128 px)
     matching.polish.rounds: 4       # step-halving rounds
@@ -34,7 +36,7 @@ cross_modal_matcher:
     matching.models: [similarity]   # motion models fitted per source: homography and/or similarity
     matching.match_threshold: 0.0   # minimum dual-softmax probability of a mutual-nearest match
     matching.semantic: trained      # trained | none | plain_cnn (ablation)
-    matching.threads: 2             # 2 cores: 1.5x faster than 1 on an idle box; 1 beats 2 on a shared CPU (OpenMP barrier stalls)
+    matching.threads: 2             # torch threads and worker threads of the dense scores / polishes (2 cores)
     matching.homography.threshold_px: 4.0             # px of image 1 at the processing size (max_side)
     matching.homography.similarity_threshold_px: 8.0  # one keypoint cell
     matching.homography.min_matches: 4

@@ -65,7 +65,16 @@ class DenseSearchConfig:
     100.0 / 64.1 / 78.2, quarter 100.0 / 12.9 / 78.2 (quarter turns change the aspect ratio of the
     288 x 512 depth pairs' image 0)."""
 
+    rescale: Literal["image1", "image0"] = "image1"
+    """Which map each scale resamples: image1 = every canvas map of image 1 by the scale (one forward FFT of
+    all canvas maps per scale), image0 = image 0's map by 1 / scale (the canvas maps' FFT computed once for
+    all scales: the same geometry, the descriptors interpolated on the other side). image1 is the node
+    default: image0 halves the search's time (~95 -> ~50 ms for 36 canvases x 5 scales, 2 cores) but gave
+    PCK@5 (SRIF infrared / depth / sim) 90.0 / 78.7 / 71.8 against 95.0 / 79.1 / 70.8 on validation and
+    100.0 / 74.2 / 93.8 against 100.0 / 73.9 / 93.7 on the test split."""
+
     def validate(self) -> None:
+        require(self.rescale in ("image1", "image0"), "dense.rescale must be image1 or image0")
         require(len(self.scales) >= 1 and all(0.25 <= s <= 4 for s in self.scales), "dense.scales in [0.25, 4]")
         require(self.components >= 0, "dense.components must be >= 0")
         require(self.hypotheses >= 1, "dense.hypotheses must be >= 1")
@@ -84,7 +93,10 @@ class ShiftPeak:
     """Index into the canvases given to `correlation_peaks`."""
     scale: float
     shift_cells: tuple[int, int]
-    """(dx, dy) in cells of the rescaled map."""
+    """(dx, dy) in cells of the rescaled map (rescaled = "image1") or of the canvas map ("image0": image 0's
+    map rescaled by 1 / scale, its cell (i, j) on canvas cell (i + dy, j + dx))."""
+    rescaled: str = "image1"
+    """Which map the scale resampled (`DenseSearchConfig.rescale`)."""
 
 
 def split_turns(rotations: tuple[float, ...], turn: str) -> dict[int, list[float]]:
@@ -142,25 +154,55 @@ def correlation_peaks(
     no shift wraps around; the score is normalised by the overlapping cell count.
     """
     a, b = _project(desc0, desc1, config.components)
-    _, h0, w0 = a.shape
-    peaks = []
-    for scale in config.scales:
+    peaks = _peaks_rescaling_image0(a, b, valid1, config) if config.rescale == "image0" else []
+    for scale in config.scales if config.rescale == "image1" else ():
         m, valid = _rescaled(b, valid1, scale)
         # Any size >= h0 + h1 gives the same linear correlation (the extra shifts overlap nothing and are
         # masked); a 5-smooth one keeps the FFT fast (61 = 32 + 29 cells is prime: 2-3x the time of 64).
-        size = (fft_length(h0 + m.shape[2]), fft_length(w0 + m.shape[3]))
-        spectrum0 = torch.fft.rfft2(a, s=size).conj()
-        num = torch.fft.irfft2((torch.fft.rfft2(m, s=size) * spectrum0[None]).sum(1), s=size)
-        ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
-        count = torch.fft.irfft2(torch.fft.rfft2(valid, s=size) * ones0[None], s=size)
-        score = (num / count.clamp(min=1)).masked_fill(count < config.min_overlap * h0 * w0, -1.0)
-        best = score.flatten(1).max(1)
-        for canvas, (value, index) in enumerate(zip(best.values.tolist(), best.indices.tolist())):
-            dy, dx = divmod(index, size[1])
-            dy, dx = dy - size[0] if dy > size[0] - h0 else dy, dx - size[1] if dx > size[1] - w0 else dx
-            peaks.append(ShiftPeak(value, canvas, float(scale), (dx, dy)))
+        size = (fft_length(a.shape[1] + m.shape[2]), fft_length(a.shape[2] + m.shape[3]))
+        spectra = torch.fft.rfft2(m, s=size), torch.fft.rfft2(valid, s=size)
+        peaks += _best_shifts(a, spectra, size, scale, "image1", config)
     peaks.sort(key=lambda p: -p.score)
     return peaks[: config.hypotheses]
+
+
+def _peaks_rescaling_image0(a: torch.Tensor, b: torch.Tensor, valid1: torch.Tensor, config) -> list[ShiftPeak]:
+    """`correlation_peaks` with image 0's projected map a [k x h0 x w0] resampled by 1 / scale against the
+    canvas maps b [B x k x h1 x w1] as they are: one FFT size (that of the largest image-0 map) for all."""
+    _, h0, w0 = a.shape
+    m, valid = _rescaled(b, valid1, 1.0)
+    shapes = {scale: (max(1, round(h0 / scale)), max(1, round(w0 / scale))) for scale in config.scales}
+    size = (fft_length(max(h for h, _ in shapes.values()) + m.shape[2]),
+            fft_length(max(w for _, w in shapes.values()) + m.shape[3]))  # fmt: skip
+    spectra = torch.fft.rfft2(m, s=size), torch.fft.rfft2(valid, s=size)
+    peaks = []
+    for scale, shape in shapes.items():
+        rescaled = (
+            a if shape == (h0, w0) else F.interpolate(a[None], size=shape, mode="bilinear", align_corners=False)[0]
+        )
+        rescaled = rescaled - rescaled.mean((1, 2), keepdim=True)
+        peaks += _best_shifts(rescaled, spectra, size, scale, "image0", config)
+    return peaks
+
+
+def _best_shifts(
+    a: torch.Tensor, spectra, size: tuple[int, int], scale: float, rescaled: str, config
+) -> list[ShiftPeak]:
+    """The best shift of each canvas: a [k x h0 x w0] image 0's map, spectra (rfft2 of the centred canvas
+    maps [B x k x F], of their valid masks [B x F]) at the FFT size."""
+    _, h0, w0 = a.shape
+    spectrum1, valid_spectrum = spectra
+    num = torch.fft.irfft2((spectrum1 * torch.fft.rfft2(a, s=size).conj()[None]).sum(1), s=size)
+    ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
+    count = torch.fft.irfft2(valid_spectrum * ones0[None], s=size)
+    score = (num / count.clamp(min=1)).masked_fill(count < config.min_overlap * h0 * w0, -1.0)
+    best = score.flatten(1).max(1)
+    peaks = []
+    for canvas, (value, index) in enumerate(zip(best.values.tolist(), best.indices.tolist())):
+        dy, dx = divmod(index, size[1])
+        dy, dx = dy - size[0] if dy > size[0] - h0 else dy, dx - size[1] if dx > size[1] - w0 else dx
+        peaks.append(ShiftPeak(value, canvas, float(scale), (dx, dy), rescaled))
+    return peaks
 
 
 def fft_length(n: int) -> int:
@@ -177,7 +219,10 @@ def fft_length(n: int) -> int:
 
 def peak_to_canvas(peak: ShiftPeak, stride: int) -> np.ndarray:
     """[3 x 3] resized image-0 px -> canvas px of a peak (cell centres at stride * c + (stride - 1) / 2;
-    the rescaled map's cell u is cell (u + 0.5) / scale - 0.5 of the canvas map)."""
+    the rescaled map's cell u is cell (u + 0.5) / scale - 0.5 of the canvas map, or with image 0's map
+    rescaled, image-0 cell c is cell (c + 0.5) / scale - 0.5 of its rescaled map). A shift cell is
+    stride / scale canvas px when image 1's map was rescaled, stride px when image 0's was."""
     s, (dx, dy) = peak.scale, peak.shift_cells
-    return np.array([[1 / s, 0.0, (0.5 + stride * dx) / s - 0.5], [0.0, 1 / s, (0.5 + stride * dy) / s - 0.5],
+    step = stride / s if peak.rescaled == "image1" else float(stride)
+    return np.array([[1 / s, 0.0, 0.5 / s - 0.5 + step * dx], [0.0, 1 / s, 0.5 / s - 0.5 + step * dy],
                      [0.0, 0.0, 1.0]])  # fmt: skip

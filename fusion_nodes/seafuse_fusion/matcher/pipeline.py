@@ -14,15 +14,17 @@ from __future__ import annotations
 
 import copy
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
+from threadpoolctl import ThreadpoolController
 
 from seafuse_bags.config import require
 
@@ -34,6 +36,7 @@ from .model import LocalFeatureNet, MatcherNet, ModelConfig, SemanticNet, fuse_b
 from .polish import PolishConfig, polish_fit
 from .verify import DenseVerifier, VerifyConfig
 
+T, R = TypeVar("T"), TypeVar("R")
 REFINE_CANVASES = ("rotation", "aligned")
 DISTINCT_PX = 8.0
 """Refined fits differ by more than this at some image-0 corner (input pixels of image 1)."""
@@ -122,7 +125,8 @@ class MatchingConfig:
     semantic: Literal["trained", "none", "plain_cnn"] = "trained"
     """Candidate source: trained semantic net, none (local descriptors), or an untrained plain CNN."""
     threads: int = 1
-    """torch intra-op threads (1 is much faster than 2 when other jobs share the cores: OpenMP barriers)."""
+    """torch intra-op threads, and as many worker threads for the dense scores and polishes (> 1: they run
+    side by side, same results); 1 is much faster than 2 when other jobs share the cores (OpenMP barriers)."""
     seed: int = 0
     """Seed of the robust estimator (and of the plain-CNN ablation weights)."""
     sources: tuple[str, ...] = SOURCES
@@ -203,6 +207,10 @@ class CrossModalPipeline:
         self.net = _for_inference(copy.deepcopy(net))
         extras = [load_net(_resolve(path)) for path in self.config.extra_checkpoints]
         self.nets = [self.net, *(_for_inference(extra) for extra in extras)]
+        self._blas = ThreadpoolController()  # the BLAS libraries loaded by now (NumPy's, OpenCV's)
+        # Dense scores and polishes are independent NumPy/OpenCV work that releases the GIL: one worker per
+        # thread runs them side by side (10 scores at 256 px: 62 -> 42 ms, two polishes 69 -> 54 ms, 2 cores).
+        self._workers = ThreadPoolExecutor(self.config.threads) if self.config.threads > 1 else None
         self._plain = None
         if self.config.semantic == "plain_cnn":
             torch.manual_seed(self.config.seed)
@@ -281,6 +289,16 @@ class CrossModalPipeline:
         """Match image 0 (camera / optical) to image 1 (LiDAR ambient / other modality)."""
         start = time.perf_counter()
         torch.set_num_threads(self.config.threads)
+        # NumPy's BLAS calls here are small products (CFOG channels, masked sums) that gain nothing from
+        # threads, but its idle threads spin after each call and take the cores from torch's threads: a
+        # backbone batch right after a verifier score took 17 instead of 8 ms (2 cores, AMD EPYC).
+        with self._blas.limit(limits=1, user_api="blas"):
+            best = self._match(image0, image1)
+        best.ms = (time.perf_counter() - start) * 1e3
+        return best
+
+    def _match(self, image0: np.ndarray, image1: np.ndarray) -> MatchResult:
+        """`match` without the timing and thread settings."""
         # Grey once (a 512 px colour image takes ~7 ms): the resize and both verifiers start from it,
         # and to_gray of a grey [0, 1] image is that image.
         image0, image1 = to_gray(image0), to_gray(image1)
@@ -292,7 +310,7 @@ class CrossModalPipeline:
         coarse = self._polish_verifier(image0, image1) if polish.enabled and verifier is not None else None
         # With the prescreen the pool is ranked by the polish's own (coarse) score: the prescreen scores
         # every candidate again from there, so the full-size score of each would be spent for nothing.
-        ranker = coarse if coarse is not None and polish.prescreen_evals > 0 else verifier
+        ranker = coarse if coarse is not None and (polish.prescreen_evals > 0 or polish.coarse_ranking) else verifier
         pool, local0 = [], None
         if self.config.search != "rotations":
             local0 = self._local_maps(g0, self.net)  # the polish's guided matches reuse it
@@ -313,8 +331,14 @@ class CrossModalPipeline:
             starts = [r.homography.H for r in _distinct_best(pool, count, size0)] or [best.homography.H]
             scales = (sx0, sy0), (sx1, sy1)
             best = self._polished(starts, image0, image1, g0, g1, *scales, (verifier, coarse), local0=local0)
-        best.ms = (time.perf_counter() - start) * 1e3
         return best
+
+    def _map(self, function: Callable[[T], R], items: list[T]) -> list[R]:
+        """[function(item) for item in items], on the worker threads when `threads` > 1 (same results: each
+        call is independent and deterministic)."""
+        if self._workers is None or len(items) < 2:
+            return [function(item) for item in items]
+        return list(self._workers.map(function, items))
 
     def _polish_verifier(self, image0: np.ndarray, image1: np.ndarray) -> DenseVerifier:
         """The dense score at `polish.side` (smoothing scaled with the side) that the polish climbs."""
@@ -336,11 +360,13 @@ class CrossModalPipeline:
         size0, size1 = (image0.shape[1], image0.shape[0]), (image1.shape[1], image1.shape[0])
         if cfg.prescreen_evals > 0:
             short = replace(cfg, max_evals=cfg.prescreen_evals)
-            quick = [polish_fit(H, coarse.score, size0=size0, size1=size1, config=short) for H in starts]
+            quick = self._map(lambda H: polish_fit(H, coarse.score, size0=size0, size1=size1, config=short), starts)
             quick.sort(key=lambda q: -q.score)  # stable: ties keep the pool's order
             starts = [quick[i].H for i in _distinct_indices([q.H for q in quick], cfg.seeds, size0)]
-        polished = [polish_fit(H, coarse.score, size0=size0, size1=size1, config=cfg).H for H in starts]
-        scores = [verifier.score(H) for H in polished]
+        polished = [
+            p.H for p in self._map(lambda H: polish_fit(H, coarse.score, size0=size0, size1=size1, config=cfg), starts)
+        ]
+        scores = self._map(verifier.score, polished)
         H = polished[int(np.argmax(scores))]
         canvas, back = aligned_canvas(g1, g0.shape, H, scale0, scale1)
         xy0, desc0 = self._local_keypoints(local0 if local0 is not None else self._local_maps(g0, self.net))
@@ -404,10 +430,11 @@ class CrossModalPipeline:
                 peaks.append((peak.score, (deg + 90.0 * turns) % 360.0 if turns else deg, H / H[2, 2]))
         peaks.sort(key=lambda p: -p[0])  # stable: ties keep the search order
         results, empty = [], np.zeros((0, 2), np.float32)
-        for _, deg, H in peaks[: self.config.dense.hypotheses]:
+        chosen = peaks[: self.config.dense.hypotheses]
+        for (_, deg, H), score in zip(chosen, self._map(verifier.score, [H for _, _, H in chosen]), strict=True):
             fit = HomographyResult(H, FitStatus.OK, np.zeros(0, bool), reprojection_rmse_px=float("nan"))
             result = MatchResult(empty, empty, np.zeros(0, np.float32), fit, rotation_deg=deg, source="dense")
-            result.verify_score = verifier.score(fit.H)
+            result.verify_score = score
             results.append(result)
         return results
 

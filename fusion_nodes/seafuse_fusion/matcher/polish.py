@@ -43,6 +43,11 @@ class PolishConfig:
     0 = off (the node default). Off because it did not hold on the test split: with 12 dense hypotheses
     and 1 seed it raised validation PCK@5 to 100.0 / 73.9 / 76.7 (from 80.9 / 71.9 / 65.0) but gave
     100.0 / 55.1 / 74.5 on the test split against 100.0 / 66.5 / 78.9 (docs/matcher.md, "Prescreen")."""
+    coarse_ranking: bool = False
+    """Rank the verified pool (which picks the fits to polish) by the polish's own score at `side` instead
+    of the full verifier at `verify.side` (the full verifier still picks among the polished fits). Off: it
+    saves ~50 ms per 512 px pair but gave PCK@5 (SRIF infrared / depth / sim) 95.0 / 74.1 / 72.7 against
+    95.0 / 79.1 / 70.8 on validation and 100.0 / 73.9 / 82.8 against 100.0 / 73.9 / 93.7 on the test split."""
     side: int = 128
     """Longer side of image 0 at which the score is computed during the search, pixels (128: 40
     evaluations in ~45-60 ms; 256 with 80 gained 3.4 / 2.4 / 0.2 PCK@5 points at 6-8x the time)."""

@@ -152,3 +152,33 @@ def test_fast_dense_search_finds_a_turned_real_pair():
     assert (
         score["pck5"] > 90.0
     )  # measured 100 (71.25 with the attention refinement instead of the polish); a wrong rotation or scale scores about 0
+
+
+def test_rescaling_image_0_instead_finds_the_same_scale_and_shift():
+    """rescale=image0 resamples image 0's map by 1 / scale: a canvas at 0.8x is image 0 at 1.25x again, and
+    the peak's canvas map is the same pixel map as with image 1's map rescaled."""
+    base = _smooth_random_map(16, 40, 40, seed=2)
+    desc0 = base[:, 8:32, 8:32]
+    small = F.interpolate(base[None], size=(32, 32), mode="bilinear", align_corners=False)  # canvas at 0.8x
+    cfg = DenseSearchConfig(scales=(0.8, 1.0, 1.25), components=0, hypotheses=3, rescale="image0")
+    peak = correlation_peaks(desc0, small, torch.ones(1, 32, 32), cfg)[0]
+    assert peak.scale == 1.25 and peak.rescaled == "image0"
+    # image-0 cell (0, 0) is base cell 8, canvas cell (8 + 0.5) * 0.8 - 0.5 = 6.3 (the smooth field's peak
+    # may fall on either neighbour)
+    assert all(abs(d - 6.3) < 1 for d in peak.shift_cells)
+    centre = np.array([3.5, 3.5, 1.0])  # its centre px, canvas px 8 * 6.3 + 3.5 = 53.9
+    np.testing.assert_allclose((peak_to_canvas(peak, 8) @ centre)[:2], [53.9, 53.9], atol=8.0)
+
+
+@pytest.mark.parametrize("scale", [0.8, 1.0, 1.25])
+def test_peak_to_canvas_with_image_0_rescaled_maps_cell_centres(scale):
+    stride = 8
+    peak = ShiftPeak(score=1.0, canvas=0, scale=scale, shift_cells=(3, -2), rescaled="image0")
+    H = peak_to_canvas(peak, stride)
+    for i, j in [(0, 0), (5, 7), (11, 2)]:
+        centre0 = np.array([stride * j + (stride - 1) / 2, stride * i + (stride - 1) / 2, 1.0])
+        # image-0 cell (i, j) is cell (c + 0.5) / scale - 0.5 of its rescaled map, which lies dx, dy cells
+        # further on the canvas map
+        u, v = (j + 0.5) / scale - 0.5 + 3, (i + 0.5) / scale - 0.5 - 2
+        canvas_px = np.array([stride * u + (stride - 1) / 2, stride * v + (stride - 1) / 2])
+        np.testing.assert_allclose((H @ centre0)[:2], canvas_px, atol=1e-9)

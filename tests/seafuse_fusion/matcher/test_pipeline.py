@@ -185,3 +185,22 @@ def test_inference_copy_has_channels_last_weights_and_the_same_outputs():
         fast, reference = pipe.net.local.describe(images), trained.local.describe(images)
     assert fast.shape == reference.shape == (3, trained.cfg.dim, 8, 12)
     torch.testing.assert_close(fast, reference, atol=1e-4, rtol=1e-4)
+
+
+@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+def test_worker_threads_give_the_fit_of_the_sequential_run():
+    """With `threads` > 1 the dense scores and the polishes run on worker threads: the same fit, score and
+    matches as one after the other."""
+    from seafuse_fusion.matcher.presets import fast_matching
+
+    sample = load_pair(INFRARED, PAIR)
+    parallel = CrossModalPipeline(fast_matching(threads=2))
+    sequential = CrossModalPipeline(fast_matching(threads=2))
+    sequential._workers = None  # the same torch threads, scores in the calling thread
+    assert parallel._workers is not None
+    a, b = parallel.match(sample.image0, sample.image1), sequential.match(sample.image0, sample.image1)
+    assert a.source == b.source == "polish" and a.verify_score == b.verify_score
+    np.testing.assert_array_equal(a.homography.H, b.homography.H)
+    np.testing.assert_array_equal(a.kpts0, b.kpts0)
+    sizes = {"size0": sample.image0.shape[1::-1], "size1": sample.image1.shape[1::-1]}
+    assert pck(a.homography.H, sample.H, **sizes)["pck5"] > 90.0
