@@ -35,6 +35,22 @@ def test_cfog_is_sign_free_and_unit_norm():
     assert norms.max() < 1.0 + 1e-5 and np.median(norms) > 0.9
 
 
+def test_cfog_in_pixel_blocks_equals_the_channels_of_the_whole_image():
+    """The orientation products run in blocks of CFOG_BLOCK pixels (cache): the same channels as the
+    formula on the whole image, here with a last block that is not full (191 x 173 px = 4 blocks + 286)."""
+    from seafuse_fusion.matcher.verify import CFOG_BLOCK
+
+    gray = cv2.resize(_scene(4), (173, 191)).astype(np.float32) / 255
+    assert gray.size % CFOG_BLOCK and gray.size > 4 * CFOG_BLOCK
+    grad = np.stack([cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)])
+    theta = np.arange(9) * np.pi / 9
+    raw = np.abs(np.einsum("kd,dhw->khw", np.stack([np.cos(theta), np.sin(theta)], 1), grad))
+    mixed = 0.5 * raw + 0.25 * np.roll(raw, 1, axis=0) + 0.25 * np.roll(raw, -1, axis=0)
+    blurred = np.stack([cv2.GaussianBlur(plane.astype(np.float32), (0, 0), 2.0) for plane in mixed])
+    expected = blurred / (np.linalg.norm(blurred, axis=0) + 1e-3)
+    np.testing.assert_allclose(cfog(gray, sigma_px=2.0, bins=9), expected, atol=1e-5)
+
+
 def test_true_hypothesis_outscores_wrong_ones_across_modalities():
     image0 = _scene(1)
     A = cv2.getRotationMatrix2D((96, 96), -35.0, 1.0)
