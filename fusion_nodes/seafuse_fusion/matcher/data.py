@@ -29,7 +29,11 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     """Any [H x W] / [H x W x C] uint8/uint16/float image -> float32 [H x W] in [0, 1]."""
     img = np.asarray(image)
     if img.ndim == 3:
-        img = img[..., :3].astype(np.float32).mean(axis=2) if img.shape[2] >= 3 else img[..., 0]
+        if img.shape[2] >= 3:  # the channel mean as mean(axis=2) sums it, without its slow 3-long reduction
+            rgb = img[..., :3].astype(np.float32)
+            img = (rgb[..., 0] + rgb[..., 1] + rgb[..., 2]) / np.float32(3)
+        else:
+            img = img[..., 0]
     img = img.astype(np.float32)
     if image.dtype == np.uint16 or img.max(initial=0) > 255:
         lo, hi = np.percentile(img, [1, 99]) if img.size else (0, 1)

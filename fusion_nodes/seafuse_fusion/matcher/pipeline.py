@@ -198,7 +198,8 @@ def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
 
 
 class CrossModalPipeline:
-    """Stateless per call; holds the network. `match(image0, image1)` -> MatchResult."""
+    """Holds the networks; `match(image0, image1)` -> MatchResult. Its only state between calls is derived
+    from the image size (the dense search's cell masks), so a call's result never depends on earlier ones."""
 
     def __init__(self, config: MatchingConfig | None = None, *, net: MatcherNet | None = None) -> None:
         self.config = config or MatchingConfig()
@@ -211,6 +212,7 @@ class CrossModalPipeline:
         # Dense scores and polishes are independent NumPy/OpenCV work that releases the GIL: one worker per
         # thread runs them side by side (10 scores at 256 px: 62 -> 42 ms, two polishes 69 -> 54 ms, 2 cores).
         self._workers = ThreadPoolExecutor(self.config.threads) if self.config.threads > 1 else None
+        self._valid_cells: dict[tuple, torch.Tensor] = {}  # the last image-1 size's dense-search cell masks
         self._plain = None
         if self.config.semantic == "plain_cnn":
             torch.manual_seed(self.config.seed)
@@ -412,7 +414,10 @@ class CrossModalPipeline:
         # Batches of a few canvases: one batch of all 24 spills the caches of a 2-core box (measured
         # 116 ms for 24 x 256 px at once vs 68 ms in batches of 6, AMD EPYC, 2 threads).
         desc1 = F.normalize(torch.cat([self.net.local.describe(batch) for batch in images.split(DENSE_BATCH)]), dim=1)
-        valid = valid_cells([back for _, _, back in canvases], g1.shape, stride)
+        key = (g1.shape, tuple(angles))  # the masks depend on the canvas geometry only (~10 ms to make)
+        if key not in self._valid_cells:
+            self._valid_cells = {key: valid_cells([back for _, _, back in canvases], g1.shape, stride)}
+        valid = self._valid_cells[key]
         peaks = []  # (score, rotation deg, H input px 0 -> input px 1)
         for turns, degs in split.items():
             k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns

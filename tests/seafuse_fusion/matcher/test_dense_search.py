@@ -182,3 +182,21 @@ def test_peak_to_canvas_with_image_0_rescaled_maps_cell_centres(scale):
         u, v = (j + 0.5) / scale - 0.5 + 3, (i + 0.5) / scale - 0.5 - 2
         canvas_px = np.array([stride * u + (stride - 1) / 2, stride * v + (stride - 1) / 2])
         np.testing.assert_allclose((H @ centre0)[:2], canvas_px, atol=1e-9)
+
+
+@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+def test_cell_masks_kept_between_calls_follow_the_image_size():
+    """The dense search keeps the last image size's cell masks: after a pair of another size the result
+    is that of a fresh pipeline, and the masks held are those of the new size."""
+    sample = load_pair(INFRARED, PAIR)
+    config = {"rotations": (0.0, 45.0, 300.0), "polish": dataclasses.replace(fast_matching().polish, max_evals=8)}
+    fresh = CrossModalPipeline(fast_matching(**config)).match(sample.image0, sample.image1)
+    pipe = CrossModalPipeline(fast_matching(**config))
+    wide = cv2.resize(sample.image1, (sample.image1.shape[1], sample.image1.shape[0] // 2))
+    pipe.match(sample.image0, wide)
+    ((shape, angles),) = pipe._valid_cells
+    assert angles == (0.0, 45.0, 300.0) and shape[0] < shape[1]
+    again = pipe.match(sample.image0, sample.image1)
+    ((shape, _),) = pipe._valid_cells
+    assert shape[0] == shape[1]  # the square pair's masks replaced the wide ones
+    np.testing.assert_array_equal(again.homography.H, fresh.homography.H)
