@@ -111,17 +111,28 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
     for side in (256, 512, 1024):
         im0 = cv2.resize(sample.image0, (side, side), interpolation=cv2.INTER_LINEAR)
         im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
-        for name, cfg in [
-            *variants,
-            ("ours native res, 1 rot, 1 thr", dataclasses.replace(ZERO_DEG_MATCHING, max_side=min(side, 512))),
-        ]:
-            pipe = CrossModalPipeline(cfg, net=net)
-            warm_ms = pipe.match(im0, im1).ms  # warm-up
-            ms = [pipe.match(im0, im1).ms for _ in range(repeats if warm_ms < 1000 else 3)]  # slow ones: 3
-            rows.append({"px": side, "method": name, "processed_side": cfg.max_side, "ms_median": float(np.median(ms))})
-        sift = ClassicalMatcher("sift")
-        ms = [sift.match(im0, im1).ms for _ in range(repeats)]
-        rows.append({"px": side, "method": "SIFT+MAGSAC", "processed_side": side, "ms_median": float(np.median(ms))})
+        native = ("ours native res, 1 rot, 1 thr", dataclasses.replace(ZERO_DEG_MATCHING, max_side=min(side, 512)))
+        matchers = {name: CrossModalPipeline(cfg, net=net) for name, cfg in [*variants, native]}
+        matchers["SIFT+MAGSAC"] = ClassicalMatcher("sift")
+        rows += _interleaved_medians(matchers, im0, im1, repeats, side=side)
+    return rows
+
+
+def _interleaved_medians(matchers: dict, im0: np.ndarray, im1: np.ndarray, repeats: int, *, side: int) -> list[dict]:
+    """Median ms per matcher, the repeats taken round-robin (one call of each matcher per round), so a drift
+    in the shared machine's speed reaches every method alike and the same-run ratios hold; a matcher whose
+    warm-up call took over a second runs in the first 3 rounds only."""
+    warm = {name: matcher.match(im0, im1).ms for name, matcher in matchers.items()}
+    ms: dict[str, list[float]] = {name: [] for name in matchers}
+    for round_index in range(repeats):
+        for name, matcher in matchers.items():
+            if warm[name] < 1000 or round_index < 3:
+                ms[name].append(matcher.match(im0, im1).ms)
+    rows = []
+    for name, matcher in matchers.items():
+        processed = matcher.config.max_side if isinstance(matcher, CrossModalPipeline) else side  # SIFT: the input
+        rows.append({"px": side, "method": name, "processed_side": processed, "ms_median": float(np.median(ms[name])),
+                     "calls": len(ms[name])})  # fmt: skip
     return rows
 
 
