@@ -44,6 +44,16 @@ def rotate_canvas(gray: np.ndarray, deg: float, *, keep_size: bool = False) -> t
     return rotated, np.linalg.inv(np.vstack([fwd, [0.0, 0.0, 1.0]]))
 
 
+def same_canvas_back(shape: tuple[int, int], deg: float) -> np.ndarray:
+    """The [3 x 3] rotated px -> input px map that `rotate_canvas(gray, deg, keep_size=True)` returns for
+    an image of shape (h, w), without rotating any pixels."""
+    h, w = shape
+    if float(deg) % 90 == 0 and (h == w or round(deg / 90) % 2 == 0):
+        return rot90_matrix(round(deg / 90) % 4, w, h)
+    fwd = cv2.getRotationMatrix2D((w / 2 - 0.5, h / 2 - 0.5), float(deg), 1.0)
+    return np.linalg.inv(np.vstack([fwd, [0.0, 0.0, 1.0]]))
+
+
 def rotated_canvases(gray: np.ndarray, rotations, canvas: str) -> list[tuple[float, np.ndarray, np.ndarray]]:
     """(deg, rotated image, rotated px -> input px) per rotation and per canvas kind of `rotation_canvas`."""
     sizes = {"fit": (False,), "same": (True,), "both": (False, True)}[canvas]

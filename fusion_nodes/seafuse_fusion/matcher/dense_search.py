@@ -73,7 +73,19 @@ class DenseSearchConfig:
     PCK@5 (SRIF infrared / depth / sim) 90.0 / 78.7 / 71.8 against 95.0 / 79.1 / 70.8 on validation and
     100.0 / 74.2 / 93.8 against 100.0 / 73.9 / 93.7 on the test split."""
 
+    steer: int = 1
+    """Rotations served by each backbone pass: 1 = every rotation has its own turned canvas; n > 1 = the
+    sorted rotations in runs of n, the middle one of each run turned and described, its descriptor map
+    then turned (bilinear) to the run's other angles (the descriptors tolerate about +-10 deg of
+    rotation; the map's layout is turned exactly). Needs `turn_image0: none`. 1 is the node default: the
+    turned maps rank the peaks worse than maps of turned canvases. On the 10 deg grid, PCK@5 (SRIF infrared
+    / depth / sim) with 3 (12 backbone passes instead of 36): validation 88.4 / 78.9 / 67.0 against 95.0 /
+    79.1 / 70.8, test split 100.0 / 54.7 / 87.4 against 100.0 / 73.9 / 93.7; with 2: validation 90.2 /
+    74.3 / 67.1."""
+
     def validate(self) -> None:
+        require(self.steer >= 1, "dense.steer must be >= 1")
+        require(self.steer == 1 or self.turn_image0 == "none", "dense.steer > 1 needs dense.turn_image0: none")
         require(self.rescale in ("image1", "image0"), "dense.rescale must be image1 or image0")
         require(len(self.scales) >= 1 and all(0.25 <= s <= 4 for s in self.scales), "dense.scales in [0.25, 4]")
         require(self.components >= 0, "dense.components must be >= 0")
@@ -120,6 +132,26 @@ def valid_cells(backs: list[np.ndarray], shape: tuple[int, int], stride: int) ->
     masks = [cv2.warpPerspective(ones, np.linalg.inv(back), (w, h), flags=cv2.INTER_NEAREST) for back in backs]
     pooled = F.avg_pool2d(torch.from_numpy(np.stack(masks))[:, None], stride)[:, 0]
     return (pooled > 0.99).float()
+
+
+def turned_maps(
+    maps: torch.Tensor, valid: torch.Tensor, to_source: list[np.ndarray], stride: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Descriptor maps [B x D x h x w] and their valid cells [B x h x w] resampled (bilinear) through the
+    pixel maps to_source [3 x 3] (target canvas px -> source canvas px, one per map): a cell is valid where
+    all the source cells it interpolates are."""
+    _, _, h, w = maps.shape
+    rows, cols = np.mgrid[0:h, 0:w]
+    centres = np.stack([stride * cols + (stride - 1) / 2, stride * rows + (stride - 1) / 2, np.ones_like(cols, float)])
+    grids = []
+    for M in to_source:
+        src = np.tensordot(np.asarray(M, np.float64), centres, axes=1)
+        cells = (src[:2] / src[2] - (stride - 1) / 2) / stride  # source cell coordinates (x, y)
+        grids.append(np.stack([(cells[0] + 0.5) / w * 2 - 1, (cells[1] + 0.5) / h * 2 - 1], axis=-1))
+    grid = torch.from_numpy(np.stack(grids).astype(np.float32))
+    out = F.grid_sample(maps, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+    kept = F.grid_sample(valid[:, None], grid, mode="bilinear", padding_mode="zeros", align_corners=False)[:, 0]
+    return out, (kept > 0.99).float()
 
 
 def _project(desc0: torch.Tensor, desc1: torch.Tensor, components: int) -> tuple[torch.Tensor, torch.Tensor]:

@@ -28,9 +28,16 @@ from threadpoolctl import ThreadpoolController
 
 from seafuse_bags.config import require
 
-from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg
+from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg, same_canvas_back
 from .data import normalize, to_gray
-from .dense_search import DenseSearchConfig, correlation_peaks, peak_to_canvas, split_turns, valid_cells
+from .dense_search import (
+    DenseSearchConfig,
+    correlation_peaks,
+    peak_to_canvas,
+    split_turns,
+    turned_maps,
+    valid_cells,
+)
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
 from .model import LocalFeatureNet, MatcherNet, ModelConfig, SemanticNet, fuse_batchnorm, keypoint_set
 from .polish import PolishConfig, polish_fit
@@ -408,16 +415,8 @@ class CrossModalPipeline:
         rotations, stride = self.config.rotations, LocalFeatureNet.stride
         split = split_turns(rotations, self.config.dense.turn_image0)
         angles = sorted({deg for degs in split.values() for deg in degs})
-        canvases = rotated_canvases(g1, angles, "same")  # one size: a single batched pass
-        column = {deg: index for index, (deg, _, _) in enumerate(canvases)}
-        images = torch.from_numpy(np.stack([image for _, image, _ in canvases]))[:, None]
-        # Batches of a few canvases: one batch of all 24 spills the caches of a 2-core box (measured
-        # 116 ms for 24 x 256 px at once vs 68 ms in batches of 6, AMD EPYC, 2 threads).
-        desc1 = F.normalize(torch.cat([self.net.local.describe(batch) for batch in images.split(DENSE_BATCH)]), dim=1)
-        key = (g1.shape, tuple(angles))  # the masks depend on the canvas geometry only (~10 ms to make)
-        if key not in self._valid_cells:
-            self._valid_cells = {key: valid_cells([back for _, _, back in canvases], g1.shape, stride)}
-        valid = self._valid_cells[key]
+        canvases, desc1, valid = self._canvas_maps(g1, angles)
+        column = {deg: index for index, (deg, _) in enumerate(canvases)}
         peaks = []  # (score, rotation deg, H input px 0 -> input px 1)
         for turns, degs in split.items():
             k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns
@@ -429,7 +428,7 @@ class CrossModalPipeline:
             turned_to_0 = rot90_matrix(k, g0.shape[1], g0.shape[0])
             columns = [column[deg] for deg in degs]
             for peak in correlation_peaks(desc0, desc1[columns], valid[columns], self.config.dense):
-                deg, _, back = canvases[columns[peak.canvas]]
+                deg, back = canvases[columns[peak.canvas]]
                 to_canvas = peak_to_canvas(peak, stride) @ np.linalg.inv(turned_to_0)
                 H = np.linalg.inv(pixel_scaling(*scale1)) @ back @ to_canvas @ pixel_scaling(*scale0)
                 peaks.append((peak.score, (deg + 90.0 * turns) % 360.0 if turns else deg, H / H[2, 2]))
@@ -442,6 +441,33 @@ class CrossModalPipeline:
             result.verify_score = score
             results.append(result)
         return results
+
+    @torch.inference_mode()
+    def _canvas_maps(self, g1: np.ndarray, angles: list[float]) -> tuple[list, torch.Tensor, torch.Tensor]:
+        """Image 1 turned by each angle on its own canvas: ((deg, canvas px -> resized image-1 px) per angle,
+        unit descriptor maps [A x D x h x w], valid cells [A x h x w]); with `dense.steer` > 1 only the
+        middle angle of each run is described, and its map is turned to the others."""
+        stride, steer = LocalFeatureNet.stride, self.config.dense.steer
+        runs = [angles[i : i + steer] for i in range(0, len(angles), steer)]
+        described = [run[len(run) // 2] for run in runs]
+        canvases = rotated_canvases(g1, described, "same")  # one size: a single batched pass
+        images = torch.from_numpy(np.stack([image for _, image, _ in canvases]))[:, None]
+        # Batches of a few canvases: one batch of all 24 spills the caches of a 2-core box (measured
+        # 116 ms for 24 x 256 px at once vs 68 ms in batches of 6, AMD EPYC, 2 threads).
+        maps = torch.cat([self.net.local.describe(batch) for batch in images.split(DENSE_BATCH)])
+        backs = [same_canvas_back(g1.shape, deg) for deg in angles]
+        key = (g1.shape, tuple(angles))  # the masks depend on the canvas geometry only (~10 ms to make)
+        if key not in self._valid_cells:
+            self._valid_cells = {key: valid_cells(backs, g1.shape, stride)}
+        valid = self._valid_cells[key]
+        if steer > 1:
+            source = [index for index, run in enumerate(runs) for _ in run]
+            to_source = [np.linalg.inv(canvases[j][2]) @ back for j, back in zip(source, backs, strict=True)]
+            maps, kept = turned_maps(
+                maps[source], valid[[angles.index(d) for d in described]][source], to_source, stride
+            )
+            valid = valid * kept
+        return list(zip(angles, backs, strict=True)), F.normalize(maps, dim=1), valid
 
     def refine_canvases(self, g1: np.ndarray, shape0, fits: list[np.ndarray], scale0, scale1) -> list:
         """(deg, canvas, canvas px -> resized image-1 px) per fit H [3 x 3] and `refine_canvases` kind."""

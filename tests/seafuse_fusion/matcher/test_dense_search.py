@@ -200,3 +200,30 @@ def test_cell_masks_kept_between_calls_follow_the_image_size():
     ((shape, _),) = pipe._valid_cells
     assert shape[0] == shape[1]  # the square pair's masks replaced the wide ones
     np.testing.assert_array_equal(again.homography.H, fresh.homography.H)
+
+
+@pytest.mark.parametrize("shape", [(64, 64), (48, 80)])
+@pytest.mark.parametrize("deg", [0.0, 30.0, 90.0, 180.0, 270.0, 345.0])
+def test_same_canvas_back_is_the_map_rotate_canvas_returns(shape, deg):
+    from seafuse_fusion.matcher.canvas import rotate_canvas, same_canvas_back
+
+    image = np.zeros(shape, np.float32)
+    _, back = rotate_canvas(image, deg, keep_size=True)
+    np.testing.assert_array_equal(same_canvas_back(shape, deg), back)
+
+
+def test_turned_maps_follow_the_pixel_map_and_lose_the_cells_it_leaves():
+    """A quarter turn of a square map through its pixel map is torch.rot90 of the map (cell centres land on
+    cell centres); a 45 deg turn leaves its corners without source cells, so they are no longer valid."""
+    from seafuse_fusion.matcher.canvas import same_canvas_back
+    from seafuse_fusion.matcher.dense_search import turned_maps
+
+    desc = _smooth_random_map(8, 16, 16, seed=5)[None]
+    valid = torch.ones(1, 16, 16)
+    quarter = np.linalg.inv(same_canvas_back((128, 128), 0.0)) @ same_canvas_back((128, 128), 90.0)
+    turned, kept = turned_maps(desc, valid, [quarter], 8)
+    torch.testing.assert_close(turned, torch.rot90(desc, 1, dims=(-2, -1)), atol=1e-5, rtol=0)
+    assert bool(kept.all())
+    diagonal = np.linalg.inv(same_canvas_back((128, 128), 0.0)) @ same_canvas_back((128, 128), 45.0)
+    _, kept = turned_maps(desc, valid, [diagonal], 8)
+    assert kept[0, 0, 0] == 0 and kept[0, 8, 8] == 1 and 0.5 < float(kept.mean()) < 0.8
