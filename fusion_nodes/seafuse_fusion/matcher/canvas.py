@@ -23,6 +23,15 @@ def rot90_matrix(k: int, width: int, height: int) -> np.ndarray:
     return np.array([[0, 1, 0], [-1, 0, height - 1], [0, 0, 1.0]])
 
 
+def _exact_quarter_turns(shape: tuple[int, int], deg: float, *, keep_size: bool) -> int | None:
+    """k when turning an (h, w) image by deg is the exact pixel rotation np.rot90(img, k) on the canvas
+    `rotate_canvas` makes (a same-size canvas of a non-square image only for half turns), else None."""
+    h, w = shape
+    if float(deg) % 90 == 0 and (not keep_size or h == w or round(deg / 90) % 2 == 0):
+        return round(deg / 90) % 4
+    return None
+
+
 def rotate_canvas(gray: np.ndarray, deg: float, *, keep_size: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Rotate [h x w] counter-clockwise by deg -> (rotated image, [3 x 3] rotated px -> input px).
 
@@ -33,8 +42,8 @@ def rotate_canvas(gray: np.ndarray, deg: float, *, keep_size: bool = False) -> t
     where a fitted canvas of another aspect ratio (a 16:9 image turned by 90 deg) moves it.
     """
     h, w = gray.shape
-    if float(deg) % 90 == 0 and (not keep_size or h == w or round(deg / 90) % 2 == 0):
-        k = round(deg / 90) % 4
+    k = _exact_quarter_turns(gray.shape, deg, keep_size=keep_size)
+    if k is not None:
         return np.ascontiguousarray(np.rot90(gray, k)), rot90_matrix(k, w, h)
     fwd = cv2.getRotationMatrix2D((w / 2 - 0.5, h / 2 - 0.5), float(deg), 1.0)
     c, s = abs(fwd[0, 0]), abs(fwd[0, 1])
@@ -48,8 +57,9 @@ def same_canvas_back(shape: tuple[int, int], deg: float) -> np.ndarray:
     """The [3 x 3] rotated px -> input px map that `rotate_canvas(gray, deg, keep_size=True)` returns for
     an image of shape (h, w), without rotating any pixels."""
     h, w = shape
-    if float(deg) % 90 == 0 and (h == w or round(deg / 90) % 2 == 0):
-        return rot90_matrix(round(deg / 90) % 4, w, h)
+    k = _exact_quarter_turns(shape, deg, keep_size=True)
+    if k is not None:
+        return rot90_matrix(k, w, h)
     fwd = cv2.getRotationMatrix2D((w / 2 - 0.5, h / 2 - 0.5), float(deg), 1.0)
     return np.linalg.inv(np.vstack([fwd, [0.0, 0.0, 1.0]]))
 
