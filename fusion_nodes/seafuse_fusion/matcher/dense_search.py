@@ -17,6 +17,8 @@ Cost on 2 cores for a 256 px processed pair: one batched backbone pass over the 
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -160,19 +162,41 @@ def _project(desc0: torch.Tensor, desc1: torch.Tensor, components: int) -> tuple
     desc0 = desc0 - desc0.mean((1, 2), keepdim=True)
     if components <= 0 or components >= d:
         return desc0, desc1
-    basis = torch.linalg.svd(desc0.reshape(d, -1), full_matrices=False).U[:, :components]  # [D x k]
-    return torch.einsum("dk,dhw->khw", basis, desc0), torch.einsum("dk,bdhw->bkhw", basis, desc1)
+    flat0 = desc0.reshape(d, -1)
+    # The axes from the [D x D] Gram matrix: the SVD of the [D x h*w] map took 6 ms of a 512 px pair, this
+    # 0.5 ms (the same subspace within 1e-6; eigh sorts ascending). Products, not einsum: einsum's
+    # output strides slowed every step after it (rescale, FFT) and it took 3 ms instead of 1.
+    basis = torch.linalg.eigh(flat0 @ flat0.T).eigenvectors[:, -components:].flip(1).T.contiguous()  # [k x D]
+    b, _, h1, w1 = desc1.shape
+    return (basis @ flat0).view(components, *desc0.shape[1:]), (basis @ desc1.reshape(b, d, -1)).view(b, -1, h1, w1)
 
 
 def _rescaled(desc1: torch.Tensor, valid1: torch.Tensor, scale: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Map [B x C x h x w] and mask [B x h x w] resampled by scale; the map centred over its valid cells."""
     if scale != 1.0:
-        size = (max(1, round(desc1.shape[2] * scale)), max(1, round(desc1.shape[3] * scale)))
-        desc1 = F.interpolate(desc1, size=size, mode="bilinear", align_corners=False)
-        valid1 = (F.interpolate(valid1[:, None], size=size, mode="bilinear", align_corners=False)[:, 0] > 0.99).float()
+        rows = resize_matrix(desc1.shape[2], max(1, round(desc1.shape[2] * scale)))
+        cols = resize_matrix(desc1.shape[3], max(1, round(desc1.shape[3] * scale)))
+        desc1 = rows @ desc1 @ cols.T
+        valid1 = (rows @ valid1 @ cols.T > 0.99).float()
     count = valid1.sum((1, 2)).clamp(min=1)[:, None, None, None]
     mean = (desc1 * valid1[:, None]).sum((2, 3), keepdim=True) / count
     return (desc1 - mean) * valid1[:, None], valid1
+
+
+@functools.cache
+def resize_matrix(size: int, new_size: int) -> torch.Tensor:
+    """[new_size x size] bilinear resampling of one axis, the weights of `F.interpolate(mode="bilinear",
+    align_corners=False)` (its result within a few float ulps). Why: the two products `rows @ map @ cols.T`
+    resample the 576 small maps of a search (36 canvases x 16 components) 3-5x faster than interpolate."""
+    ratio = torch.tensor(size / new_size, dtype=torch.float32)
+    source = ((torch.arange(new_size, dtype=torch.float32) + 0.5) * ratio - 0.5).clamp(min=0)
+    first = source.floor().long().clamp(max=size - 1)
+    weight = source - first
+    matrix = torch.zeros(new_size, size)
+    index = torch.arange(new_size)
+    matrix[index, first] += 1 - weight
+    matrix[index, (first + 1).clamp(max=size - 1)] += weight
+    return matrix
 
 
 @torch.inference_mode()
@@ -189,11 +213,9 @@ def correlation_peaks(
     peaks = _peaks_rescaling_image0(a, b, valid1, config) if config.rescale == "image0" else []
     for scale in config.scales if config.rescale == "image1" else ():
         m, valid = _rescaled(b, valid1, scale)
-        # Any size >= h0 + h1 gives the same linear correlation (the extra shifts overlap nothing and are
-        # masked); a 5-smooth one keeps the FFT fast (61 = 32 + 29 cells is prime: 2-3x the time of 64).
-        size = (fft_length(a.shape[1] + m.shape[2]), fft_length(a.shape[2] + m.shape[3]))
+        size = fft_size(a.shape[1:], m.shape[2:], config.min_overlap)
         spectra = torch.fft.rfft2(m, s=size), torch.fft.rfft2(valid, s=size)
-        peaks += _best_shifts(a, spectra, size, scale, "image1", config)
+        peaks += _best_shifts(a, spectra, (size, m.shape[2:]), scale, "image1", config)
     peaks.sort(key=lambda p: -p.score)
     return peaks[: config.hypotheses]
 
@@ -204,8 +226,8 @@ def _peaks_rescaling_image0(a: torch.Tensor, b: torch.Tensor, valid1: torch.Tens
     _, h0, w0 = a.shape
     m, valid = _rescaled(b, valid1, 1.0)
     shapes = {scale: (max(1, round(h0 / scale)), max(1, round(w0 / scale))) for scale in config.scales}
-    size = (fft_length(max(h for h, _ in shapes.values()) + m.shape[2]),
-            fft_length(max(w for _, w in shapes.values()) + m.shape[3]))  # fmt: skip
+    sizes = [fft_size(shape, m.shape[2:], config.min_overlap) for shape in shapes.values()]
+    size = (max(h for h, _ in sizes), max(w for _, w in sizes))
     spectra = torch.fft.rfft2(m, s=size), torch.fft.rfft2(valid, s=size)
     peaks = []
     for scale, shape in shapes.items():
@@ -213,21 +235,25 @@ def _peaks_rescaling_image0(a: torch.Tensor, b: torch.Tensor, valid1: torch.Tens
             a if shape == (h0, w0) else F.interpolate(a[None], size=shape, mode="bilinear", align_corners=False)[0]
         )
         rescaled = rescaled - rescaled.mean((1, 2), keepdim=True)
-        peaks += _best_shifts(rescaled, spectra, size, scale, "image0", config)
+        peaks += _best_shifts(rescaled, spectra, (size, m.shape[2:]), scale, "image0", config)
     return peaks
 
 
 def _best_shifts(
-    a: torch.Tensor, spectra, size: tuple[int, int], scale: float, rescaled: str, config
+    a: torch.Tensor, spectra, sizes: tuple[tuple[int, int], tuple[int, int]], scale: float, rescaled: str, config
 ) -> list[ShiftPeak]:
     """The best shift of each canvas: a [k x h0 x w0] image 0's map, spectra (rfft2 of the centred canvas
-    maps [B x k x F], of their valid masks [B x F]) at the FFT size."""
+    maps [B x k x F], of their valid masks [B x F]) at the FFT size; sizes: (FFT size, canvas map size)."""
     _, h0, w0 = a.shape
+    size, shape1 = sizes
     spectrum1, valid_spectrum = spectra
     num = torch.fft.irfft2((spectrum1 * torch.fft.rfft2(a, s=size).conj()[None]).sum(1), s=size)
     ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
-    count = torch.fft.irfft2(valid_spectrum * ones0[None], s=size)
-    score = (num / count.clamp(min=1)).masked_fill(count < config.min_overlap * h0 * w0, -1.0)
+    # Overlap counts are whole numbers: rounded, the FFT's error (~3e-5) cannot decide a shift whose count
+    # is exactly the threshold (3 of the 180 best shifts of a 512 px pair sat there; the FFT size flipped them).
+    count = torch.fft.irfft2(valid_spectrum * ones0[None], s=size).round()
+    low = (count < config.min_overlap * h0 * w0) | ~_admissible(size, (h0, w0), shape1, config.min_overlap)
+    score = (num / count.clamp(min=1)).masked_fill(low, -1.0)
     best = score.flatten(1).max(1)
     peaks = []
     for canvas, (value, index) in enumerate(zip(best.values.tolist(), best.indices.tolist())):
@@ -235,6 +261,30 @@ def _best_shifts(
         dy, dx = dy - size[0] if dy > size[0] - h0 else dy, dx - size[1] if dx > size[1] - w0 else dx
         peaks.append(ShiftPeak(value, canvas, float(scale), (dx, dy), rescaled))
     return peaks
+
+
+def _least_overlap(length0: int, min_overlap: float) -> int:
+    """Cells of image 0 along one axis that any shift with `min_overlap` of its cells overlapped must cover:
+    count >= f * h0 * w0 and count <= rows * w0 need rows >= f * h0 (rounded down, the safe side)."""
+    return max(1, math.floor(min_overlap * length0 + 1e-9))
+
+
+def fft_size(shape0, shape1, min_overlap: float) -> tuple[int, int]:
+    """The circular correlation size (5-smooth) at which every shift that can reach `min_overlap` has its
+    exact linear-correlation value: n >= n0 + n1 - q per axis, q = `_least_overlap` (the shifts that
+    alias onto such a shift overlap nothing). The full linear size n0 + n1 - 1 costs a third more FFT work
+    for a 32-cell image 0 (72 instead of 64 cells at scale 1.25); 61 = 32 + 29 is prime: 2-3x the time of 64."""
+    return tuple(fft_length(n0 + n1 - _least_overlap(n0, min_overlap)) for n0, n1 in zip(shape0, shape1, strict=True))
+
+
+def _admissible(size, shape0, shape1, min_overlap: float) -> torch.Tensor:
+    """[H x W] true at the FFT indices of shifts d in [q - n0, n1 - q] per axis (the only ones that can reach
+    `min_overlap`; index d mod n): the others hold aliased sums and are masked."""
+    axes = []
+    for n, n0, n1 in zip(size, shape0, shape1, strict=True):
+        q, index = _least_overlap(n0, min_overlap), torch.arange(n)
+        axes.append((index <= n1 - q) | (index >= n + q - n0))
+    return axes[0][:, None] & axes[1][None, :]
 
 
 def fft_length(n: int) -> int:

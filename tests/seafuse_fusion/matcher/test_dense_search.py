@@ -16,7 +16,10 @@ from seafuse_fusion.matcher.dense_search import (
     DenseSearchConfig,
     ShiftPeak,
     correlation_peaks,
+    fft_length,
+    fft_size,
     peak_to_canvas,
+    resize_matrix,
     split_turns,
     valid_cells,
 )
@@ -70,6 +73,76 @@ def test_overlap_below_min_overlap_is_never_a_peak():
     dx, dy = peak.shift_cells
     overlap = (16 - abs(dx)) * (16 - abs(dy))
     assert overlap >= 0.25 * 256 and peak.shift_cells != (-12, -12)
+
+
+def _brute_force_best_shift(desc0: torch.Tensor, desc1: torch.Tensor, valid1: torch.Tensor, min_overlap: float):
+    """Best (score, (dx, dy)) of the linear correlation by explicit loops over every shift (components=0,
+    scale 1: image 0's map centred, image 1's centred over its valid cells and masked)."""
+    a = (desc0 - desc0.mean((1, 2), keepdim=True)).double().numpy()
+    v = valid1.double().numpy()
+    m = (desc1.double().numpy() - (desc1.double().numpy() * v).sum((1, 2), keepdims=True) / v.sum()) * v
+    (_, h0, w0), (_, h1, w1) = a.shape, m.shape
+    best = (-np.inf, None)
+    for dy in range(-(h0 - 1), h1):
+        for dx in range(-(w0 - 1), w1):
+            r0, r1, c0, c1 = max(0, -dy), min(h0, h1 - dy), max(0, -dx), min(w0, w1 - dx)
+            count = v[r0 + dy : r1 + dy, c0 + dx : c1 + dx].sum()
+            if count < min_overlap * h0 * w0:
+                continue
+            num = (a[:, r0:r1, c0:c1] * m[:, r0 + dy : r1 + dy, c0 + dx : c1 + dx]).sum()
+            best = max(best, (num / count, (dx, dy)), key=lambda b: b[0])
+    return best
+
+
+@pytest.mark.parametrize(
+    ("shape0", "shape1", "seed"), [((12, 16), (12, 16), 0), ((9, 16), (20, 14), 1), ((16, 10), (11, 23), 2)]
+)
+def test_reduced_fft_size_gives_the_linear_correlation_at_every_admissible_shift(shape0, shape1, seed):
+    """The circular correlation at `fft_size` (smaller than the full linear size) must not let an aliased
+    shift win: random maps put their best shift near the low-overlap edge, where aliasing would show."""
+    g = torch.Generator().manual_seed(seed)
+    desc0 = F.normalize(torch.randn(6, *shape0, generator=g), dim=0)
+    desc1 = F.normalize(torch.randn(1, 6, *shape1, generator=g), dim=1)
+    valid1 = (torch.rand(1, *shape1, generator=g) > 0.2).float()
+    cfg = DenseSearchConfig(scales=(1.0,), components=0, hypotheses=1, min_overlap=0.25)
+    linear = [fft_length(n0 + n1 - 1) for n0, n1 in zip(shape0, shape1, strict=True)]
+    assert list(fft_size(shape0, shape1, 0.25)) != linear  # the reduced size is what runs here
+    (peak,) = correlation_peaks(desc0, desc1, valid1, cfg)
+    score, shift = _brute_force_best_shift(desc0, desc1[0], valid1[0], cfg.min_overlap)
+    assert peak.shift_cells == shift
+    assert peak.score == pytest.approx(score, abs=1e-5)
+
+
+def test_an_aliased_index_at_exactly_the_overlap_threshold_is_never_a_peak():
+    """At fft_size 24 rows (image 0: 16 rows, image 1: 12) index 9 sums the linear shifts 9 (3 rows overlap)
+    and -15 (1 row): 4 rows x 16 columns = the 64-cell threshold exactly. Both partial overlaps agree
+    perfectly here, so only the admissible-shift mask keeps that sum from winning."""
+    g = torch.Generator().manual_seed(5)
+    desc0 = F.normalize(torch.randn(6, 16, 16, generator=g), dim=0)
+    desc1 = F.normalize(torch.randn(1, 6, 12, 16, generator=g), dim=1)
+    desc1[0, :, 9:12] = desc0[:, 0:3]  # shift +9: image-0 rows 0-2 on image-1 rows 9-11
+    desc1[0, :, 0] = desc0[:, 15]  # shift -15: image-0 row 15 on image-1 row 0
+    valid1 = torch.ones(1, 12, 16)
+    assert fft_size((16, 16), (12, 16), 0.25)[0] == 24
+    cfg = DenseSearchConfig(scales=(1.0,), components=0, hypotheses=1, min_overlap=0.25)
+    (peak,) = correlation_peaks(desc0, desc1, valid1, cfg)
+    score, shift = _brute_force_best_shift(desc0, desc1[0], valid1[0], cfg.min_overlap)
+    assert peak.shift_cells == shift != (0, 9)
+    assert peak.score == pytest.approx(score, abs=1e-5)
+
+
+def test_fft_size_is_below_the_full_linear_size_for_the_node_maps():
+    assert fft_size((32, 32), (40, 40), 0.25) == (64, 64)  # full linear size: 71 -> 72
+    assert fft_size((32, 32), (26, 26), 0.25) == (50, 50)  # 57 -> 60
+
+
+@pytest.mark.parametrize(("size", "new_size"), [(32, 40), (32, 26), (18, 23), (29, 29), (7, 3)])
+def test_resize_matrix_is_bilinear_interpolation(size, new_size):
+    maps = torch.randn(5, 3, size, size + 3, generator=torch.Generator().manual_seed(size))
+    expected = F.interpolate(maps, size=(new_size, new_size + 2), mode="bilinear", align_corners=False)
+    resized = resize_matrix(size, new_size) @ maps @ resize_matrix(size + 3, new_size + 2).T
+    assert torch.allclose(resized, expected, atol=1e-5)
+    assert torch.allclose(resize_matrix(size, new_size).sum(1), torch.ones(new_size))  # weights sum to one
 
 
 @pytest.mark.parametrize("scale", [0.8, 1.0, 1.25])
