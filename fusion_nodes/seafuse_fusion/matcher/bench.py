@@ -27,6 +27,7 @@ from .polish import PolishConfig
 from .presets import FAST_ROTATIONS, GRID_15, fast_matching, zero_deg_matching
 from .sim_pairs import tidal_flat_pairs
 from .train import SRIF_ROOT
+from .verify import VerifyConfig
 
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
@@ -51,6 +52,15 @@ HALF_TURN_MATCHING = fast_matching(
     rotations=GRID_15["rotations"], dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6, turn_image0="half")
 )
 """Tried 2026-12-19 21:45, not shipped: image 0 takes the half turns, 12 + 2 backbone passes instead of 24 + 1."""
+REDUCED_MATCHING = fast_matching(
+    max_side=192,
+    rotations=tuple(float(a) for a in range(0, 360, 12)),
+    dense=DenseSearchConfig(hypotheses=6),
+    verify=VerifyConfig(side=192, sigma_px=2.25),
+    polish=PolishConfig(enabled=True, side=96, max_evals=24),
+)
+"""The node default with every cost knob turned down (2026-12-20, docs/matcher.md "Quarter turns"): 192 px,
+12 deg steps, 6 hypotheses, the verifier at 192 px, the polish at 96 px with 24 evaluations."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=tuple(a for a in FAST_ROTATIONS if a <= 45.0 or a >= 315.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
@@ -77,6 +87,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         "ours, dense + prescreen (not shipped)": CrossModalPipeline(PRESCREEN_MATCHING, net=net),
         "ours, dense, image-0 half turns (not shipped)": CrossModalPipeline(HALF_TURN_MATCHING, net=net),
         "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
+        "ours, dense, reduced (192 px, 12 deg)": CrossModalPipeline(REDUCED_MATCHING, net=net),
         "ours, dense + refinement (prev.)": CrossModalPipeline(DENSE_REFINED_MATCHING, net=net),
         "ours, dense + polish, 1 seed": CrossModalPipeline(ONE_SEED_MATCHING, net=net),
         "ours, 0 deg only (prev. node)": CrossModalPipeline(ZERO_DEG_MATCHING, net=net),
@@ -101,6 +112,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         ("ours, dense + prescreen, 2 thr", PRESCREEN_MATCHING),
         ("ours, dense, image-0 half turns, 2 thr", HALF_TURN_MATCHING),
         ("ours, dense, +-45 deg, 2 threads", MOUNT_PRIOR_MATCHING),
+        ("ours, dense, reduced (192 px, 12 deg), 2 thr", REDUCED_MATCHING),
         ("ours, dense + refinement (prev.), 2 thr", DENSE_REFINED_MATCHING),
         ("ours, dense + polish 1 seed, 2 thr", ONE_SEED_MATCHING),
         ("ours, 1 rotation, 2 threads", dataclasses.replace(ZERO_DEG_MATCHING, threads=2)),

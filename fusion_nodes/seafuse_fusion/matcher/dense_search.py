@@ -85,8 +85,18 @@ class DenseSearchConfig:
     79.1 / 70.8, test split 100.0 / 54.7 / 87.4 against 100.0 / 73.9 / 93.7; with 2: validation 90.2 /
     74.3 / 67.1."""
 
+    quarter_turns: bool = False
+    """Describe image 1 only on the canvases of the rotations modulo 90 deg and turn those descriptor maps by
+    quarter turns for the other rotations (exact on the cell grid: 9 backbone passes instead of 36 on the
+    10 deg grid). Needs a network whose descriptors are equivariant to quarter turns (`train.py
+    --equivariance`), `turn_image0: none` and `steer: 1`."""
+
     def validate(self) -> None:
         require(self.steer >= 1, "dense.steer must be >= 1")
+        require(
+            not self.quarter_turns or (self.steer == 1 and self.turn_image0 == "none"),
+            "dense.quarter_turns needs dense.steer: 1 and dense.turn_image0: none",
+        )
         require(self.steer == 1 or self.turn_image0 == "none", "dense.steer > 1 needs dense.turn_image0: none")
         require(self.rescale in ("image1", "image0"), "dense.rescale must be image1 or image0")
         require(len(self.scales) >= 1 and all(0.25 <= s <= 4 for s in self.scales), "dense.scales in [0.25, 4]")
@@ -126,11 +136,14 @@ def split_turns(rotations: tuple[float, ...], turn: str) -> dict[int, list[float
     return split
 
 
-def valid_cells(backs: list[np.ndarray], shape: tuple[int, int], stride: int) -> torch.Tensor:
+def valid_cells(
+    backs: list[np.ndarray], shape: tuple[int, int], stride: int, *, image_shape: tuple[int, int] | None = None
+) -> torch.Tensor:
     """[B x h/stride x w/stride] 1 where a cell lies wholly inside the turned image (corners cut by the
-    turn carry no content). backs: [3 x 3] canvas px -> image px per canvas; shape: canvas (h, w)."""
+    turn carry no content). backs: [3 x 3] canvas px -> image px per canvas; shape: canvas (h, w);
+    image_shape: the image's (h, w) when it is not the canvas's."""
     h, w = shape
-    ones = np.ones((h, w), np.float32)
+    ones = np.ones(image_shape or shape, np.float32)
     masks = [cv2.warpPerspective(ones, np.linalg.inv(back), (w, h), flags=cv2.INTER_NEAREST) for back in backs]
     pooled = F.avg_pool2d(torch.from_numpy(np.stack(masks))[:, None], stride)[:, 0]
     return (pooled > 0.99).float()

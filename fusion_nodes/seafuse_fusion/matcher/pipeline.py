@@ -28,16 +28,10 @@ from threadpoolctl import ThreadpoolController
 
 from seafuse_bags.config import require
 
-from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg, same_canvas_back
+from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg
+from .canvas_maps import CanvasMaps
 from .data import normalize, to_gray
-from .dense_search import (
-    DenseSearchConfig,
-    correlation_peaks,
-    peak_to_canvas,
-    split_turns,
-    turned_maps,
-    valid_cells,
-)
+from .dense_search import DenseSearchConfig, correlation_peaks, peak_to_canvas, split_turns
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
 from .model import LocalFeatureNet, MatcherNet, ModelConfig, SemanticNet, fuse_batchnorm, keypoint_set
 from .polish import PolishConfig, polish_fit
@@ -50,8 +44,6 @@ DISTINCT_PX = 8.0
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "matcher.pt"
 ROTARY_CHECKPOINT = "matcher_rotary.pt"
-DENSE_BATCH = 6
-"""Turned canvases per backbone call in the dense search (a cache-size choice, not a result knob)."""
 SOURCES = ("attention", "attention_local", "descriptor")
 """Match sources: the attention matcher with semantic candidate sets (paper 000), the same matcher with
 candidate sets from the local descriptors, mutual nearest neighbours of the raw local descriptors."""
@@ -219,7 +211,7 @@ class CrossModalPipeline:
         # Dense scores and polishes are independent NumPy/OpenCV work that releases the GIL: one worker per
         # thread runs them side by side (10 scores at 256 px: 62 -> 42 ms, two polishes 69 -> 54 ms, 2 cores).
         self._workers = ThreadPoolExecutor(self.config.threads) if self.config.threads > 1 else None
-        self._valid_cells: dict[tuple, torch.Tensor] = {}  # the last image-1 size's dense-search cell masks
+        self._canvases = CanvasMaps(self.net.local, self.config.dense)  # keeps the last image size's cell masks
         self._plain = None
         if self.config.semantic == "plain_cnn":
             torch.manual_seed(self.config.seed)
@@ -415,7 +407,7 @@ class CrossModalPipeline:
         rotations, stride = self.config.rotations, LocalFeatureNet.stride
         split = split_turns(rotations, self.config.dense.turn_image0)
         angles = sorted({deg for degs in split.values() for deg in degs})
-        canvases, desc1, valid = self._canvas_maps(g1, angles)
+        canvases, desc1, valid = self._canvases.maps(g1, angles)
         column = {deg: index for index, (deg, _) in enumerate(canvases)}
         peaks = []  # (score, rotation deg, H input px 0 -> input px 1)
         for turns, degs in split.items():
@@ -441,33 +433,6 @@ class CrossModalPipeline:
             result.verify_score = score
             results.append(result)
         return results
-
-    @torch.inference_mode()
-    def _canvas_maps(self, g1: np.ndarray, angles: list[float]) -> tuple[list, torch.Tensor, torch.Tensor]:
-        """Image 1 turned by each angle on its own canvas: ((deg, canvas px -> resized image-1 px) per angle,
-        unit descriptor maps [A x D x h x w], valid cells [A x h x w]); with `dense.steer` > 1 only the
-        middle angle of each run is described, and its map is turned to the others."""
-        stride, steer = LocalFeatureNet.stride, self.config.dense.steer
-        runs = [angles[i : i + steer] for i in range(0, len(angles), steer)]
-        described = [run[len(run) // 2] for run in runs]
-        canvases = rotated_canvases(g1, described, "same")  # one size: a single batched pass
-        images = torch.from_numpy(np.stack([image for _, image, _ in canvases]))[:, None]
-        # Batches of a few canvases: one batch of all 24 spills the caches of a 2-core box (measured
-        # 116 ms for 24 x 256 px at once vs 68 ms in batches of 6, AMD EPYC, 2 threads).
-        maps = torch.cat([self.net.local.describe(batch) for batch in images.split(DENSE_BATCH)])
-        backs = [same_canvas_back(g1.shape, deg) for deg in angles]
-        key = (g1.shape, tuple(angles))  # the masks depend on the canvas geometry only (~10 ms to make)
-        if key not in self._valid_cells:
-            self._valid_cells = {key: valid_cells(backs, g1.shape, stride)}
-        valid = self._valid_cells[key]
-        if steer > 1:
-            source = [index for index, run in enumerate(runs) for _ in run]
-            to_source = [np.linalg.inv(canvases[j][2]) @ back for j, back in zip(source, backs, strict=True)]
-            maps, kept = turned_maps(
-                maps[source], valid[[angles.index(d) for d in described]][source], to_source, stride
-            )
-            valid = valid * kept
-        return list(zip(angles, backs, strict=True)), F.normalize(maps, dim=1), valid
 
     def refine_canvases(self, g1: np.ndarray, shape0, fits: list[np.ndarray], scale0, scale1) -> list:
         """(deg, canvas, canvas px -> resized image-1 px) per fit H [3 x 3] and `refine_canvases` kind."""

@@ -62,12 +62,16 @@ class TrainConfig:
     """Checkpoint to start from (fine-tuning / continuing a run); empty = random init."""
     save_every: int = 100
     """Write the checkpoint every this many steps (and at the end)."""
+    equivariance: float = 0.0
+    """Weight of the quarter-turn equivariance loss of the local descriptors (`quarter_turn_loss`): the map of
+    an image turned by 90 k deg should be the map turned by 90 k deg (0 = off, the shipped checkpoints)."""
 
     def validate(self) -> None:
         require(self.steps >= 1, "steps must be >= 1")
         require(self.batch >= 1, "batch must be >= 1")
         require(self.crop >= 64 and self.crop % 16 == 0, "crop must be >= 64 and a multiple of 16")
         require(0 <= self.max_shift < 0.5, "max_shift must be in [0, 0.5)")
+        require(self.equivariance >= 0, "equivariance must be >= 0")
         require(not set(self.pairs) & set(range(41, 61)), "pairs 41-60 are the test split: do not train on them")
 
 
@@ -139,6 +143,14 @@ def compute_losses(net: MatcherNet, batch: dict[str, torch.Tensor], size: int) -
     return losses
 
 
+def quarter_turn_loss(local: LocalFeatureNet, images: torch.Tensor, turns: int) -> torch.Tensor:
+    """Mean (1 - cosine) between the descriptors of images [B x 1 x S x S] turned by `turns` quarter turns and
+    their descriptor maps turned the same way (S a multiple of the stride, so cells map onto cells)."""
+    maps = F.normalize(local.describe(images), dim=1)
+    turned = F.normalize(local.describe(torch.rot90(images, turns, dims=(2, 3))), dim=1)
+    return (1 - (torch.rot90(maps, turns, dims=(2, 3)) * turned).sum(1)).mean()
+
+
 def load_training_samples(cfg: TrainConfig, root: Path = SRIF_ROOT) -> list[PairSample]:
     samples = [load_pair(root / folder, i) for folder in cfg.folders for i in cfg.pairs]
     if cfg.sim_pairs:
@@ -174,7 +186,12 @@ def train(cfg: TrainConfig, *, samples: list[PairSample], out: Path | None = Non
             )
             for _ in range(cfg.batch)
         ]
-        losses = compute_losses(net.train(), batch_tensors(pairs), cfg.crop)
+        batch = batch_tensors(pairs)
+        losses = compute_losses(net.train(), batch, cfg.crop)
+        if cfg.equivariance > 0:
+            images = torch.cat([batch["image0"], batch["image1"]])
+            losses["quarter"] = quarter_turn_loss(net.local, images, int(rng.integers(1, 4)))
+            losses["total"] = losses["total"] + cfg.equivariance * losses["quarter"]
         opt.zero_grad()
         losses["total"].backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
@@ -214,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-rot-deg", type=float, default=TrainConfig.max_rot_deg)
     p.add_argument("--max-shift", type=float, default=TrainConfig.max_shift)
     p.add_argument("--sim-pairs", type=int, default=TrainConfig.sim_pairs)
+    p.add_argument("--equivariance", type=float, default=TrainConfig.equivariance)
     p.add_argument("--positions", default=ModelConfig.positions, choices=["absolute", "rotary"])
     p.add_argument("--srif-root", type=Path, default=SRIF_ROOT)
     p.add_argument("--out", type=Path, default=None)
@@ -230,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
         init=args.init,
         max_rot_deg=args.max_rot_deg,
         max_shift=args.max_shift,
+        equivariance=args.equivariance,
     )
     train(cfg, samples=load_training_samples(cfg, args.srif_root), out=args.out)
     return 0

@@ -180,6 +180,53 @@ def test_split_turns_gives_each_rotation_a_turn_of_image_0_and_a_remainder():
     assert split_turns((-15.0,), "half") == {2: [165.0]}
 
 
+def _equivariant_describe(images: torch.Tensor) -> torch.Tensor:
+    """[B x 1 x H x W] -> [B x 8 x H/8 x W/8] statistics of each cell's pixels: exactly equivariant to quarter
+    turns (a cell's pixel set turns with it), so turned maps are the maps of turned canvases."""
+    cells = F.avg_pool2d(images, 8), F.max_pool2d(images, 8), -F.max_pool2d(-images, 8), F.avg_pool2d(images**2, 8)
+    return torch.cat(cells + tuple(c * c for c in cells), 1)
+
+
+def _smooth_image(h: int, w: int, seed: int) -> np.ndarray:
+    noise = np.random.default_rng(seed).random((h // 8, w // 8)).astype(np.float32)
+    return cv2.resize(noise, (w, h), interpolation=cv2.INTER_CUBIC)
+
+
+class _ConstantScore:
+    def score(self, H: np.ndarray) -> float:
+        return 0.0
+
+
+@pytest.mark.parametrize("shape", [(128, 128), (96, 160)])
+def test_quarter_turned_maps_give_the_peaks_of_turned_canvases_for_equivariant_descriptors(shape):
+    """With descriptors that are exactly equivariant to quarter turns, `dense.quarter_turns` (9 described
+    canvases on the 10 deg grid, 18 for a non-square image) finds image 1 = image 0 turned by k quarters
+    exactly, and returns the very peaks of describing all 36 canvases (each angle keeps its own canvas)."""
+    peaks = {}
+    for quarter in (False, True):
+        pipe = CrossModalPipeline(fast_matching(max_side=max(shape), dense=DenseSearchConfig(quarter_turns=quarter)))
+        pipe.net.local.describe = _equivariant_describe
+        image0 = _smooth_image(*shape, seed=7)
+        for k in (1, 2, 3):
+            image1 = np.ascontiguousarray(np.rot90(image0, k))
+            g0, g1 = pipe._prepare(image0)[0], pipe._prepare(image1)[0]
+            local0 = (_equivariant_describe(torch.from_numpy(g0)[None, None]), None)
+            found = pipe._dense_scored(g0, local0, g1, (1.0, 1.0), (1.0, 1.0), _ConstantScore())
+            truth = np.linalg.inv(rot90_matrix(k, shape[1], shape[0]))  # image-0 px -> image-1 px
+            assert pck(found[0].homography.H, truth, size0=shape[::-1], size1=image1.shape[1::-1])["pck1"] == 100.0
+            peaks[quarter, k] = [(r.rotation_deg, r.homography.H) for r in found]
+    for k in (1, 2, 3):
+        for (deg, H), (deg_q, H_q) in zip(peaks[False, k], peaks[True, k], strict=True):
+            assert deg == deg_q and np.allclose(H, H_q, atol=1e-6)
+
+
+def test_quarter_turns_config_is_validated():
+    with pytest.raises(ConfigError, match="quarter_turns"):
+        DenseSearchConfig(quarter_turns=True, steer=3).validate()
+    with pytest.raises(ConfigError, match="quarter_turns"):
+        DenseSearchConfig(quarter_turns=True, turn_image0="half").validate()
+
+
 @pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
 @pytest.mark.parametrize("turn", ["none", "half", "quarter"])
 @pytest.mark.parametrize("size", [(160, 160), (128, 224)])
@@ -267,10 +314,10 @@ def test_cell_masks_kept_between_calls_follow_the_image_size():
     pipe = CrossModalPipeline(fast_matching(**config))
     wide = cv2.resize(sample.image1, (sample.image1.shape[1], sample.image1.shape[0] // 2))
     pipe.match(sample.image0, wide)
-    ((shape, angles),) = pipe._valid_cells
-    assert angles == (0.0, 45.0, 300.0) and shape[0] < shape[1]
+    ((shape, angles, transposed),) = pipe._canvases._valid_cells
+    assert angles == (0.0, 45.0, 300.0) and shape[0] < shape[1] and not transposed
     again = pipe.match(sample.image0, sample.image1)
-    ((shape, _),) = pipe._valid_cells
+    ((shape, _, _),) = pipe._canvases._valid_cells
     assert shape[0] == shape[1]  # the square pair's masks replaced the wide ones
     np.testing.assert_array_equal(again.homography.H, fresh.homography.H)
 

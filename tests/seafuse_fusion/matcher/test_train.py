@@ -40,3 +40,33 @@ def test_training_pairs_have_consistent_ground_truth():
     identity = gt_matches(xy.float(), xy.float(), torch.eye(3)[None], 64)
     assert torch.equal(identity[0], torch.arange(64))  # identity H: every cell matches itself
     assert b["image0"].shape == (1, 1, 64, 64) and b["H"].shape == (1, 3, 3)
+
+
+def test_quarter_turn_loss_is_zero_only_for_equivariant_descriptors():
+    """The shipped network is far from equivariant to quarter turns (0.28 on real images, docs/matcher.md
+    "Quarter turns"); a network whose every cell gets the same descriptor is equivariant."""
+    import torch.nn.functional as F  # noqa: N812
+
+    from seafuse_fusion.matcher.pipeline import load_net
+    from seafuse_fusion.matcher.train import quarter_turn_loss
+
+    torch.manual_seed(0)
+    images = F.interpolate(torch.rand(2, 1, 12, 12), size=(96, 96), mode="bicubic", align_corners=False)
+    net = load_net().local.eval()
+    with torch.no_grad():
+        turned = [float(quarter_turn_loss(net, images, k)) for k in (1, 2, 3)]
+        for module in net.modules():  # weights zeroed: every cell's descriptor is the same bias vector
+            if isinstance(module, torch.nn.Conv2d):
+                module.weight.zero_()
+        constant = float(quarter_turn_loss(net, images, 1))
+    assert min(turned) > 0.05
+    assert constant == pytest.approx(0.0, abs=1e-6)
+
+
+def test_two_iteration_training_with_the_equivariance_loss(tmp_path):
+    cfg = TrainConfig(model=ModelConfig(layers=1), steps=2, batch=2, crop=64, threads=1, equivariance=1.0)
+    rows = [r for r in train(cfg, samples=_samples(), log_every=1)["history"] if "total" in r]
+    assert len(rows) == 2 and all(np.isfinite(r["quarter"]) and r["quarter"] >= 0 for r in rows)
+    assert all(r["total"] > r["quarter"] for r in rows)  # the quarter-turn term is part of the total
+    with pytest.raises(ValueError, match="equivariance"):
+        TrainConfig(equivariance=-1.0).validate()

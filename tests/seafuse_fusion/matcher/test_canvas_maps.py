@@ -1,0 +1,54 @@
+"""Descriptor maps of the turned canvases: quarter-turned maps are the maps of the turned canvases when the
+descriptors are equivariant to quarter turns; the cell masks follow the image size."""
+
+import cv2
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F  # noqa: N812
+
+from seafuse_fusion.matcher.canvas_maps import CanvasMaps
+from seafuse_fusion.matcher.dense_search import DenseSearchConfig
+from seafuse_fusion.matcher.model import LocalFeatureNet
+
+ANGLES = [float(a) for a in range(0, 360, 10)]
+
+
+class _EquivariantNet(LocalFeatureNet):
+    """Per-cell statistics of the 8 x 8 pixels: exactly equivariant to quarter turns."""
+
+    def __init__(self) -> None:
+        super().__init__(dim=8, width=8)
+        self.calls = 0
+
+    def describe(self, images: torch.Tensor) -> torch.Tensor:
+        self.calls += images.shape[0]
+        cells = F.avg_pool2d(images, 8), F.max_pool2d(images, 8), -F.max_pool2d(-images, 8), F.avg_pool2d(images**2, 8)
+        return torch.cat(cells + tuple(c * c for c in cells), 1)
+
+
+def _image(h: int, w: int) -> np.ndarray:
+    noise = np.random.default_rng(3).random((h // 8, w // 8)).astype(np.float32)
+    return cv2.resize(noise, (w, h), interpolation=cv2.INTER_CUBIC)
+
+
+@pytest.mark.parametrize(("shape", "passes"), [((96, 96), 9), ((96, 160), 18)])
+def test_quarter_turned_maps_are_the_maps_of_the_turned_canvases(shape, passes):
+    net, g1 = _EquivariantNet(), _image(*shape)
+    every = CanvasMaps(net, DenseSearchConfig()).maps(g1, ANGLES)
+    net.calls = 0
+    quarter = CanvasMaps(net, DenseSearchConfig(quarter_turns=True)).maps(g1, ANGLES)
+    assert net.calls == passes  # the canvases of 0-80 deg (and their w x h twins for a non-square image)
+    for (deg, back), (deg_q, back_q) in zip(every[0], quarter[0], strict=True):
+        assert deg == deg_q
+        np.testing.assert_allclose(back_q, back, atol=1e-9)
+    assert torch.equal(quarter[2], every[2])  # the same cells carry content
+    assert torch.allclose(quarter[1] * quarter[2][:, None], every[1] * every[2][:, None], atol=1e-4)
+
+
+def test_cell_masks_are_kept_for_one_image_size_only():
+    canvases = CanvasMaps(_EquivariantNet(), DenseSearchConfig(quarter_turns=True))
+    canvases.maps(_image(96, 160), ANGLES)
+    assert {key[2] for key in canvases._valid_cells} == {False, True}  # the h x w and the w x h canvases
+    canvases.maps(_image(96, 96), ANGLES)
+    assert {key[0] for key in canvases._valid_cells} == {(96, 96)}
