@@ -51,9 +51,11 @@ class MatcherNodeConfig:
     matching: MatchingConfig = field(default_factory=fast_matching)
     """The fast search (docs/matcher.md, "Dense search", "Finer grid", "Ten hypotheses"): dense descriptor
     correlation over every 10 deg and 5 scales, its best 10 peaks verified, then the polish of the best two
-    on the CFOG score with guided matches, primary network, 2 threads (324 ms per 512 px pair on the 2-core
-    box of 2026-12-20 00:19, 2.7x the 0-deg search there; "Same fits, faster"). A known mount may narrow
-    `rotations` to its roll range (+-45 deg: 0.65x the time, sim PCK@5 99.9). A rigid mount with a good extrinsic guess may instead try 0 deg only (search:
+    on the CFOG score with guided matches, primary network, 2 threads (369 ms per 512 px pair on the 2-core
+    box of 2026-12-20 02:44, 2.07x the 0-deg search there; "Faster FFT search"). A known mount may narrow
+    `rotations` to its roll range (+-45 deg: 0.62x the time, sim PCK@5 99.9); max_side 192 with the other
+    cost knobs down ("reduced" in the bench: 0.53x, SRIF PCK@5 62.5 / 96.3, sim 91.2, PCK@1 a third to half
+    lower) is the cheapest measured setting that keeps the PCK@5 targets. A rigid mount with a good extrinsic guess may instead try 0 deg only (search:
     rotations, rotations: [0.0], refine_top: 0, polish.enabled: false: the default before the dense
     search, SRIF PCK@5 25 / 8). search: rotations with the 24 rotations and
     matching.extra_checkpoints: [matcher_rotary.pt] is the CLI's accurate mode (20 s a pair)."""
