@@ -59,8 +59,8 @@ REDUCED_MATCHING = fast_matching(
     verify=VerifyConfig(side=192, sigma_px=2.25),
     polish=PolishConfig(enabled=True, side=96, max_evals=24),
 )
-"""The node default with every cost knob turned down (2026-12-20, docs/matcher.md "Quarter turns"): 192 px,
-12 deg steps, 6 hypotheses, the verifier at 192 px, the polish at 96 px with 24 evaluations."""
+"""The node default with every cost knob turned down (2026-12-20, docs/matcher.md "Faster FFT search, quarter
+turns tried"): 192 px, 12 deg steps, 6 hypotheses, the verifier at 192 px, the polish at 96 px, 24 evaluations."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=tuple(a for a in FAST_ROTATIONS if a <= 45.0 or a >= 315.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
