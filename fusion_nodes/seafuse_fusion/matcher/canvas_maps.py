@@ -14,7 +14,7 @@ import torch.nn.functional as F  # noqa: N812
 
 from .canvas import rot90_matrix, rotated_canvases, same_canvas_back, transposed_canvas
 from .dense_search import DenseSearchConfig, turned_maps, valid_cells
-from .model import LocalFeatureNet
+from .model import LocalFeatureNet, turn_descriptor_map
 
 DENSE_BATCH = 6
 """Turned canvases per backbone call (a cache-size choice, not a result knob)."""
@@ -24,9 +24,10 @@ class CanvasMaps:
     """`maps(g1, angles)` -> ((deg, canvas px -> resized image-1 px) per angle, unit descriptor maps
     [A x D x h x w], valid cells [A x h x w]), every canvas the size of g1."""
 
-    def __init__(self, local: LocalFeatureNet, config: DenseSearchConfig) -> None:
+    def __init__(self, local: LocalFeatureNet, config: DenseSearchConfig, *, turn_groups: int = 1) -> None:
         self.local = local
         self.config = config
+        self.turn_groups = turn_groups  # how a quarter turn acts on the descriptors (ModelConfig.turn_groups)
         self._valid_cells: dict[tuple, torch.Tensor] = {}  # (shape, angles, transposed) -> masks, one shape
 
     @torch.inference_mode()
@@ -89,6 +90,6 @@ class CanvasMaps:
             index = bases.index(deg % 90.0)
             h, w = (side * LocalFeatureNet.stride for side in maps.shape[2:])  # the canvas of b
             entries.append((float(deg), canvases[index][1] @ rot90_matrix(k, w, h)))  # turned -> b's canvas -> image
-            turned.append(torch.rot90(maps[index], k, dims=(1, 2)))
+            turned.append(turn_descriptor_map(maps[index : index + 1], k, self.turn_groups)[0])
             cells.append(torch.rot90(valid[index], k, dims=(0, 1)))
         return entries, torch.stack(turned), torch.stack(cells)

@@ -89,7 +89,9 @@ class DenseSearchConfig:
     """Describe image 1 only on the canvases of the rotations modulo 90 deg and turn those descriptor maps by
     quarter turns for the other rotations (exact on the cell grid: 9 backbone passes instead of 36 on the
     10 deg grid). Needs a network whose descriptors are equivariant to quarter turns (`train.py
-    --equivariance`), `turn_image0: none` and `steer: 1`."""
+    --equivariance`, optionally `--turn-groups 4`), `turn_image0: none` and `steer: 1`. Off: the equivariant
+    fine-tunes of the shipped network lost 10-20 validation PCK@5 points on SRIF (docs/matcher.md, "Faster
+    FFT search, quarter turns tried"); the shipped network is not equivariant."""
 
     def validate(self) -> None:
         require(self.steer >= 1, "dense.steer must be >= 1")

@@ -211,7 +211,8 @@ class CrossModalPipeline:
         # Dense scores and polishes are independent NumPy/OpenCV work that releases the GIL: one worker per
         # thread runs them side by side (10 scores at 256 px: 62 -> 42 ms, two polishes 69 -> 54 ms, 2 cores).
         self._workers = ThreadPoolExecutor(self.config.threads) if self.config.threads > 1 else None
-        self._canvases = CanvasMaps(self.net.local, self.config.dense)  # keeps the last image size's cell masks
+        # Keeps the last image size's cell masks; a quarter turn acts on the descriptors as the network was trained
+        self._canvases = CanvasMaps(self.net.local, self.config.dense, turn_groups=self.net.cfg.turn_groups)
         self._plain = None
         if self.config.semantic == "plain_cnn":
             torch.manual_seed(self.config.seed)

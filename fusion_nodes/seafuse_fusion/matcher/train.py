@@ -25,7 +25,7 @@ import torch.nn.functional as F  # noqa: N812
 from seafuse_bags.config import require
 
 from .data import PairSample, load_pair, make_training_pair
-from .model import LocalFeatureNet, MatcherNet, ModelConfig, dual_softmax, keypoint_set
+from .model import LocalFeatureNet, MatcherNet, ModelConfig, dual_softmax, keypoint_set, turn_descriptor_map
 
 SRIF_ROOT = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "real" / "srif"
 
@@ -72,6 +72,7 @@ class TrainConfig:
         require(self.crop >= 64 and self.crop % 16 == 0, "crop must be >= 64 and a multiple of 16")
         require(0 <= self.max_shift < 0.5, "max_shift must be in [0, 0.5)")
         require(self.equivariance >= 0, "equivariance must be >= 0")
+        self.model.validate()
         require(not set(self.pairs) & set(range(41, 61)), "pairs 41-60 are the test split: do not train on them")
 
 
@@ -143,12 +144,13 @@ def compute_losses(net: MatcherNet, batch: dict[str, torch.Tensor], size: int) -
     return losses
 
 
-def quarter_turn_loss(local: LocalFeatureNet, images: torch.Tensor, turns: int) -> torch.Tensor:
+def quarter_turn_loss(local: LocalFeatureNet, images: torch.Tensor, turns: int, groups: int = 1) -> torch.Tensor:
     """Mean (1 - cosine) between the descriptors of images [B x 1 x S x S] turned by `turns` quarter turns and
-    their descriptor maps turned the same way (S a multiple of the stride, so cells map onto cells)."""
+    what their descriptor maps say they should be (`turn_descriptor_map` with `groups`; S a multiple of the
+    stride, so cells map onto cells)."""
     maps = F.normalize(local.describe(images), dim=1)
     turned = F.normalize(local.describe(torch.rot90(images, turns, dims=(2, 3))), dim=1)
-    return (1 - (torch.rot90(maps, turns, dims=(2, 3)) * turned).sum(1)).mean()
+    return (1 - (turn_descriptor_map(maps, turns, groups) * turned).sum(1)).mean()
 
 
 def load_training_samples(cfg: TrainConfig, root: Path = SRIF_ROOT) -> list[PairSample]:
@@ -190,7 +192,8 @@ def train(cfg: TrainConfig, *, samples: list[PairSample], out: Path | None = Non
         losses = compute_losses(net.train(), batch, cfg.crop)
         if cfg.equivariance > 0:
             images = torch.cat([batch["image0"], batch["image1"]])
-            losses["quarter"] = quarter_turn_loss(net.local, images, int(rng.integers(1, 4)))
+            turns = int(rng.integers(1, 4))
+            losses["quarter"] = quarter_turn_loss(net.local, images, turns, cfg.model.turn_groups)
             losses["total"] = losses["total"] + cfg.equivariance * losses["quarter"]
         opt.zero_grad()
         losses["total"].backward()
@@ -233,11 +236,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sim-pairs", type=int, default=TrainConfig.sim_pairs)
     p.add_argument("--equivariance", type=float, default=TrainConfig.equivariance)
     p.add_argument("--positions", default=ModelConfig.positions, choices=["absolute", "rotary"])
+    p.add_argument("--turn-groups", type=int, default=ModelConfig.turn_groups, choices=[1, 2, 4])
     p.add_argument("--srif-root", type=Path, default=SRIF_ROOT)
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     cfg = TrainConfig(
-        model=ModelConfig(positions=args.positions),
+        model=ModelConfig(positions=args.positions, turn_groups=args.turn_groups),
         steps=args.steps,
         batch=args.batch,
         crop=args.crop,

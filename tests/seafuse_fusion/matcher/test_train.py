@@ -63,10 +63,14 @@ def test_quarter_turn_loss_is_zero_only_for_equivariant_descriptors():
     assert constant == pytest.approx(0.0, abs=1e-6)
 
 
-def test_two_iteration_training_with_the_equivariance_loss(tmp_path):
-    cfg = TrainConfig(model=ModelConfig(layers=1), steps=2, batch=2, crop=64, threads=1, equivariance=1.0)
+@pytest.mark.parametrize("groups", [1, 4])
+def test_two_iteration_training_with_the_equivariance_loss(tmp_path, groups):
+    model = ModelConfig(layers=1, turn_groups=groups)
+    cfg = TrainConfig(model=model, steps=2, batch=2, crop=64, threads=1, equivariance=1.0)
     rows = [r for r in train(cfg, samples=_samples(), log_every=1)["history"] if "total" in r]
     assert len(rows) == 2 and all(np.isfinite(r["quarter"]) and r["quarter"] >= 0 for r in rows)
     assert all(r["total"] > r["quarter"] for r in rows)  # the quarter-turn term is part of the total
     with pytest.raises(ValueError, match="equivariance"):
         TrainConfig(equivariance=-1.0).validate()
+    with pytest.raises(ValueError, match="turn_groups"):
+        ModelConfig(turn_groups=3).validate()
