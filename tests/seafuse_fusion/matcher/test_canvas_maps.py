@@ -1,16 +1,15 @@
 """Descriptor maps of the turned canvases: quarter-turned maps are the maps of the turned canvases when the
 descriptors are equivariant to quarter turns; the cell masks follow the image size."""
 
-import cv2
 import numpy as np
 import pytest
 import torch
-import torch.nn.functional as F  # noqa: N812
 
 from seafuse_fusion.matcher.canvas_maps import CanvasMaps
 from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.model import LocalFeatureNet, turn_descriptor_map
 from seafuse_fusion.matcher.pipeline import load_net
+from tests.seafuse_fusion.matcher.equivariant import cell_statistics, smooth_image
 
 ANGLES = [float(a) for a in range(0, 360, 10)]
 
@@ -24,13 +23,11 @@ class _EquivariantNet(LocalFeatureNet):
 
     def describe(self, images: torch.Tensor) -> torch.Tensor:
         self.calls += images.shape[0]
-        cells = F.avg_pool2d(images, 8), F.max_pool2d(images, 8), -F.max_pool2d(-images, 8), F.avg_pool2d(images**2, 8)
-        return torch.cat(cells + tuple(c * c for c in cells), 1)
+        return cell_statistics(images)
 
 
 def _image(h: int, w: int) -> np.ndarray:
-    noise = np.random.default_rng(3).random((h // 8, w // 8)).astype(np.float32)
-    return cv2.resize(noise, (w, h), interpolation=cv2.INTER_CUBIC)
+    return smooth_image(h, w, seed=3)
 
 
 @pytest.mark.parametrize(("shape", "passes"), [((96, 96), 9), ((96, 160), 18)])

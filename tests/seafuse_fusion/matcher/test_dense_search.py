@@ -28,6 +28,7 @@ from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
 from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.verify import DenseVerifier
 from tests.helpers import REAL_DATA
+from tests.seafuse_fusion.matcher.equivariant import cell_statistics, smooth_image
 
 INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
 PAIR = 46  # development split; GT rotation -69 deg
@@ -180,18 +181,6 @@ def test_split_turns_gives_each_rotation_a_turn_of_image_0_and_a_remainder():
     assert split_turns((-15.0,), "half") == {2: [165.0]}
 
 
-def _equivariant_describe(images: torch.Tensor) -> torch.Tensor:
-    """[B x 1 x H x W] -> [B x 8 x H/8 x W/8] statistics of each cell's pixels: exactly equivariant to quarter
-    turns (a cell's pixel set turns with it), so turned maps are the maps of turned canvases."""
-    cells = F.avg_pool2d(images, 8), F.max_pool2d(images, 8), -F.max_pool2d(-images, 8), F.avg_pool2d(images**2, 8)
-    return torch.cat(cells + tuple(c * c for c in cells), 1)
-
-
-def _smooth_image(h: int, w: int, seed: int) -> np.ndarray:
-    noise = np.random.default_rng(seed).random((h // 8, w // 8)).astype(np.float32)
-    return cv2.resize(noise, (w, h), interpolation=cv2.INTER_CUBIC)
-
-
 class _ConstantScore:
     def score(self, H: np.ndarray) -> float:
         return 0.0
@@ -205,12 +194,12 @@ def test_quarter_turned_maps_give_the_peaks_of_turned_canvases_for_equivariant_d
     peaks = {}
     for quarter in (False, True):
         pipe = CrossModalPipeline(fast_matching(max_side=max(shape), dense=DenseSearchConfig(quarter_turns=quarter)))
-        pipe.net.local.describe = _equivariant_describe
-        image0 = _smooth_image(*shape, seed=7)
+        pipe.net.local.describe = cell_statistics
+        image0 = smooth_image(*shape, seed=7)
         for k in (1, 2, 3):
             image1 = np.ascontiguousarray(np.rot90(image0, k))
             g0, g1 = pipe._prepare(image0)[0], pipe._prepare(image1)[0]
-            local0 = (_equivariant_describe(torch.from_numpy(g0)[None, None]), None)
+            local0 = (cell_statistics(torch.from_numpy(g0)[None, None]), None)
             found = pipe._dense_scored(g0, local0, g1, (1.0, 1.0), (1.0, 1.0), _ConstantScore())
             truth = np.linalg.inv(rot90_matrix(k, shape[1], shape[0]))  # image-0 px -> image-1 px
             assert pck(found[0].homography.H, truth, size0=shape[::-1], size1=image1.shape[1::-1])["pck1"] == 100.0
