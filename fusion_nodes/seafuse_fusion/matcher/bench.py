@@ -22,12 +22,14 @@ from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
 from .dense_search import DenseSearchConfig
 from .evaluate import evaluate_samples
-from .pipeline import CHECKPOINT_DIR, ROTARY_CHECKPOINT, CrossModalPipeline, MatchingConfig, load_net
+from .matching_config import MatchingConfig
+from .pipeline import CrossModalPipeline
 from .polish import PolishConfig
 from .presets import FAST_ROTATIONS, GRID_15, fast_matching, zero_deg_matching
 from .sim_pairs import tidal_flat_pairs
 from .train import SRIF_ROOT
 from .verify import VerifyConfig
+from .weights import CHECKPOINT_DIR, ROTARY_CHECKPOINT, load_net
 
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 

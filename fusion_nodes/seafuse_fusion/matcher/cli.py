@@ -18,7 +18,8 @@ from seafuse_bags.paths import cli_output_path
 
 
 def _pipeline(args):
-    from .pipeline import CrossModalPipeline, MatchingConfig
+    from .matching_config import MatchingConfig
+    from .pipeline import CrossModalPipeline
 
     rotations = tuple(float(r) for r in args.rotations.split(",")) if args.rotations else MatchingConfig.rotations
     cfg = MatchingConfig(
@@ -30,7 +31,7 @@ def _pipeline(args):
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    from .pipeline import MatchingConfig
+    from .matching_config import MatchingConfig
 
     p.add_argument("--checkpoint", default="", help="checkpoint (default: the shipped one)")
     p.add_argument("--max-side", type=int, default=MatchingConfig.max_side, help="resize longer side to this")

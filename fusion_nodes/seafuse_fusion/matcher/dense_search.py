@@ -93,6 +93,12 @@ class DenseSearchConfig:
     fine-tunes of the shipped network lost 10-20 validation PCK@5 points on SRIF (docs/matcher.md, "Faster
     FFT search, quarter turns tried"); the shipped network is not equivariant."""
 
+    network: str = ""
+    """Checkpoint of the local-descriptor network that describes both images for the search (`distill.py`:
+    a narrower copy of the primary network's local head; a bare file name is looked up in the shipped
+    checkpoints folder); empty = the primary network's own local head. The verifier, the polish and the
+    guided matches keep the primary network either way."""
+
     def validate(self) -> None:
         require(self.steer >= 1, "dense.steer must be >= 1")
         require(

@@ -16,9 +16,8 @@ import copy
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Literal, TypeVar
+from dataclasses import dataclass, replace
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -26,143 +25,20 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from threadpoolctl import ThreadpoolController
 
-from seafuse_bags.config import require
-
 from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg
 from .canvas_maps import CanvasMaps
 from .data import normalize, to_gray
-from .dense_search import DenseSearchConfig, correlation_peaks, peak_to_canvas, split_turns
+from .dense_search import correlation_peaks, peak_to_canvas, split_turns
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
-from .model import LocalFeatureNet, MatcherNet, ModelConfig, SemanticNet, fuse_batchnorm, keypoint_set
-from .polish import PolishConfig, polish_fit
-from .verify import DenseVerifier, VerifyConfig
+from .matching_config import MatchingConfig
+from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
+from .polish import polish_fit
+from .verify import DenseVerifier
+from .weights import DEFAULT_CHECKPOINT, for_inference, load_net, load_search_net, resolve
 
 T, R = TypeVar("T"), TypeVar("R")
-REFINE_CANVASES = ("rotation", "aligned")
 DISTINCT_PX = 8.0
 """Refined fits differ by more than this at some image-0 corner (input pixels of image 1)."""
-CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
-DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "matcher.pt"
-ROTARY_CHECKPOINT = "matcher_rotary.pt"
-SOURCES = ("attention", "attention_local", "descriptor")
-"""Match sources: the attention matcher with semantic candidate sets (paper 000), the same matcher with
-candidate sets from the local descriptors, mutual nearest neighbours of the raw local descriptors."""
-
-
-@dataclass
-class HomographyConfig:
-    """Robust fits: homography (cv2.USAC_MAGSAC) and similarity (RANSAC)."""
-
-    threshold_px: float = 4.0
-    """MAGSAC inlier threshold of the homography, pixels of image 1 at the processing size (`max_side`)."""
-    similarity_threshold_px: float = 8.0
-    """RANSAC inlier threshold of the similarity, pixels of image 1 at the processing size: one
-    keypoint cell (the cell-centre keypoints are off by up to half a cell in each image)."""
-    min_matches: int = 4
-    """Fewer matches than this -> status TOO_FEW_MATCHES."""
-    min_inliers: int = 4
-    """Fewer inliers than this -> status TOO_FEW_MATCHES (the dense verification, not the inlier
-    count, decides between fits: right fits with 4-9 inliers exist on real pairs)."""
-    confidence: float = 0.999
-    """RANSAC confidence."""
-    max_iters: int = 2000
-    """Maximum MAGSAC iterations."""
-
-    def validate(self) -> None:
-        require(self.threshold_px > 0, "homography.threshold_px must be > 0")
-        require(self.similarity_threshold_px > 0, "homography.similarity_threshold_px must be > 0")
-        require(self.min_matches >= 4, "homography.min_matches must be >= 4")
-        require(self.min_inliers >= 4, "homography.min_inliers must be >= 4")
-        require(0 < self.confidence < 1, "homography.confidence must be in (0, 1)")
-        require(self.max_iters >= 1, "homography.max_iters must be >= 1")
-
-
-@dataclass
-class MatchingConfig:
-    """Cross-modal matching pipeline (network inference + robust fit)."""
-
-    checkpoint: str = ""
-    """Path of the trained checkpoint; empty = the shipped matcher/checkpoints/matcher.pt."""
-    extra_checkpoints: tuple[str, ...] = (ROTARY_CHECKPOINT,)
-    """Further networks whose hypotheses join the verified pool (a bare file name is looked up in the
-    shipped checkpoints folder); empty = the primary network only. The shipped one uses rotary
-    positions (no "same place" prior) and is right on other pairs than the primary one."""
-    max_side: int = 256
-    """Images are resized so that their longer side is this many pixels (multiple of 16)."""
-    max_keypoints: int = 768
-    """Keypoints kept per image (highest reliability scores)."""
-    rotations: tuple[float, ...] = tuple(float(a) for a in range(0, 360, 15))
-    """In-plane rotations of image 1 tried, degrees (any angle; multiples of 90 are exact pixel
-    rotations, others are interpolated; canvas: `rotation_canvas`); the best verified fit wins."""
-    rotation_canvas: Literal["fit", "same", "both"] = "both"
-    """Canvas of a rotated image 1: 'fit' = the smallest that holds all of it (another aspect ratio
-    for non-square images at 90 deg), 'same' = its own size about its centre (corners cut), 'both' =
-    one hypothesis per canvas (up to twice the time; validation PCK@5 fit -> both: SRIF depth 1-20
-    49.8 -> 66.8, infrared 1-20 67.3 -> 82.8, sim seeds 200 76.2 -> 78.1; 'same' alone: 67.3 /
-    78.9 / 46.0). Rotations where both canvases are the same exact pixel rotation run once."""
-    refine_top: int = 2
-    """Coarse-to-fine: the best this many distinct verified fits (image-0 corners > 8 px apart) are
-    refined: image 1 is turned by each one's own angle (both canvases) and warped onto image 0 by it
-    (`refine_canvases`), matched again by every network, and the new fits join the verified pool
-    (needs verify.enabled; 0 = off). Validation PCK@5 (SRIF 1-20, sim seeds 200), 0 -> 2: depth
-    66.8 -> 74.4, infrared 82.8 -> 98.5, sim 78.1 -> 82.0; 3 more canvases per refined fit (24 rotations
-    on both canvases: 46 -> 52)."""
-    refine_canvases: tuple[str, ...] = ("rotation", "aligned")
-    """Canvases of a refinement: rotation (image 1 turned by the fit's angle on both canvas kinds)
-    and/or aligned (image 1 warped onto image 0 by the fit: rotation, scale and shift undone)."""
-    search: Literal["rotations", "dense", "both"] = "rotations"
-    """Hypotheses before the refinement: rotations = the networks' matches on every canvas of `rotations`
-    (`sources` x `models`); dense = dense descriptor correlation over `rotations` x `dense.scales` x all
-    shifts (dense_search.py; primary network, one batched backbone pass, no matching: a fast search whose
-    peaks the refinement then matches with `sources`); both = the union."""
-    dense: DenseSearchConfig = field(default_factory=DenseSearchConfig)
-    rotation_candidates: int = 0
-    """The attention matcher and fit run only on this many rotations, those with the most mutual
-    nearest neighbours of the raw local descriptors (cheap pre-selection); 0 = all rotations."""
-    match_threshold: float = 0.0
-    """Minimum dual-softmax probability of a mutual-nearest match."""
-    semantic: Literal["trained", "none", "plain_cnn"] = "trained"
-    """Candidate source: trained semantic net, none (local descriptors), or an untrained plain CNN."""
-    threads: int = 1
-    """torch intra-op threads, and as many worker threads for the dense scores and polishes (> 1: they run
-    side by side, same results); 1 is much faster than 2 when other jobs share the cores (OpenMP barriers)."""
-    seed: int = 0
-    """Seed of the robust estimator (and of the plain-CNN ablation weights)."""
-    sources: tuple[str, ...] = SOURCES
-    """Match sources fitted per rotation, any of: attention (the attention matcher with semantic
-    candidate sets, paper 000), attention_local (the same matcher, candidate sets from the local
-    descriptors), descriptor (mutual nearest neighbours of the raw local descriptors: no positional
-    input, so no position prior)."""
-    models: tuple[str, ...] = ("similarity",)
-    """Motion models fitted per source: homography (MAGSAC, 4-point) and/or similarity (RANSAC,
-    2-point: far more likely to draw the right model at low inlier ratios)."""
-    homography: HomographyConfig = field(default_factory=HomographyConfig)
-    verify: VerifyConfig = field(default_factory=VerifyConfig)
-    polish: PolishConfig = field(default_factory=PolishConfig)
-
-    def validate(self) -> None:
-        require(self.max_side >= 64 and self.max_side % 16 == 0, "max_side must be >= 64 and a multiple of 16")
-        require(self.max_keypoints >= 8, "max_keypoints must be >= 8")
-        require(len(self.rotations) >= 1, "rotations must not be empty")
-        require(all(-360 < r < 360 for r in self.rotations), "rotations must be in (-360, 360) deg")
-        require(self.rotation_candidates >= 0, "rotation_candidates must be >= 0")
-        require(self.refine_top >= 0, "refine_top must be >= 0")
-        require(
-            set(self.refine_canvases) <= set(REFINE_CANVASES), f"refine_canvases: any of {', '.join(REFINE_CANVASES)}"
-        )
-        require(self.rotation_canvas in ("fit", "same", "both"), "rotation_canvas must be fit, same or both")
-        require(self.search in ("rotations", "dense", "both"), "search must be rotations, dense or both")
-        require(self.search == "rotations" or self.verify.enabled, "search dense/both needs verify.enabled")
-        require(0 <= self.match_threshold < 1, "match_threshold must be in [0, 1)")
-        require(self.semantic in ("trained", "none", "plain_cnn"), "semantic must be trained, none or plain_cnn")
-        require(self.threads >= 1, "threads must be >= 1")
-        require(set(self.sources) <= set(SOURCES) and self.sources, f"sources: any of {', '.join(SOURCES)}")
-        require(set(self.models) <= {"homography", "similarity"} and self.models, "models: homography/similarity")
-        self.homography.validate()
-        self.verify.validate()
-        self.dense.validate()
-        self.polish.validate()
-        require(not self.polish.enabled or self.verify.enabled, "polish.enabled needs verify.enabled")
 
 
 @dataclass
@@ -188,14 +64,6 @@ class MatchResult:
     "polish" for a polished fit (its matches: mutual nearest neighbours on the canvas it aligns)."""
 
 
-def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
-    """Rebuild the network from a checkpoint {model, config, train} (weights_only load)."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    net = MatcherNet(ModelConfig(**ckpt["config"]))
-    net.load_state_dict(ckpt["model"])
-    return net.eval()
-
-
 class CrossModalPipeline:
     """Holds the networks; `match(image0, image1)` -> MatchResult. Its only state between calls is derived
     from the image size (the dense search's cell masks), so a call's result never depends on earlier ones."""
@@ -204,15 +72,18 @@ class CrossModalPipeline:
         self.config = config or MatchingConfig()
         self.config.validate()
         net = net or load_net(self.config.checkpoint or DEFAULT_CHECKPOINT)
-        self.net = _for_inference(copy.deepcopy(net))
-        extras = [load_net(_resolve(path)) for path in self.config.extra_checkpoints]
-        self.nets = [self.net, *(_for_inference(extra) for extra in extras)]
+        self.net = for_inference(copy.deepcopy(net))
+        extras = [load_net(resolve(path)) for path in self.config.extra_checkpoints]
+        self.nets = [self.net, *(for_inference(extra) for extra in extras)]
         self._blas = ThreadpoolController()  # the BLAS libraries loaded by now (NumPy's, OpenCV's)
         # Dense scores and polishes are independent NumPy/OpenCV work that releases the GIL: one worker per
         # thread runs them side by side (10 scores at 256 px: 62 -> 42 ms, two polishes 69 -> 54 ms, 2 cores).
         self._workers = ThreadPoolExecutor(self.config.threads) if self.config.threads > 1 else None
-        # Keeps the last image size's cell masks; a quarter turn acts on the descriptors as the network was trained
-        self._canvases = CanvasMaps(self.net.local, self.config.dense, turn_groups=self.net.cfg.turn_groups)
+        # The dense search's local head: the primary network's, or a distilled narrower one (distill.py)
+        search = self.config.dense.network
+        self.search_local = for_inference(load_search_net(resolve(search))) if search else self.net.local
+        groups = 1 if search else self.net.cfg.turn_groups  # how a quarter turn acts on its descriptors
+        self._canvases = CanvasMaps(self.search_local, self.config.dense, turn_groups=groups)  # keeps cell masks
         self._plain = None
         if self.config.semantic == "plain_cnn":
             torch.manual_seed(self.config.seed)
@@ -413,10 +284,10 @@ class CrossModalPipeline:
         peaks = []  # (score, rotation deg, H input px 0 -> input px 1)
         for turns, degs in split.items():
             k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns
-            if k == 0:
+            if k == 0 and self.search_local is self.net.local:
                 desc0 = local0[0]
             else:
-                desc0 = self.net.local.describe(torch.from_numpy(np.ascontiguousarray(np.rot90(g0, k)))[None, None])
+                desc0 = self.search_local.describe(torch.from_numpy(np.ascontiguousarray(np.rot90(g0, k)))[None, None])
             desc0 = F.normalize(desc0, dim=1)[0]
             turned_to_0 = rot90_matrix(k, g0.shape[1], g0.shape[0])
             columns = [column[deg] for deg in degs]
@@ -472,18 +343,6 @@ class CrossModalPipeline:
                         p0[i0].astype(np.float32), p1_all[i1].astype(np.float32), conf.astype(np.float32), fit,
                         rotation_deg=deg, source=source,
                     )  # fmt: skip
-
-
-def _for_inference(net: MatcherNet) -> MatcherNet:
-    """The network in eval mode, batch norms folded into the convolutions and the convolution weights
-    channels-last: oneDNN then runs the convolutions in its NHWC kernels (the 36-canvas backbone pass of a
-    512 px pair: 103 -> 64 ms, 2 threads, AMD EPYC), outputs equal within 2e-6."""
-    return fuse_batchnorm(net.eval()).to(memory_format=torch.channels_last)
-
-
-def _resolve(path: str) -> Path:
-    """A bare checkpoint file name -> the shipped checkpoints folder; anything else as given."""
-    return CHECKPOINT_DIR / path if Path(path).name == path and not Path(path).exists() else Path(path)
 
 
 @torch.inference_mode()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 from .dense_search import DenseSearchConfig
-from .pipeline import MatchingConfig
+from .matching_config import MatchingConfig
 from .polish import PolishConfig
 
 FAST_ROTATIONS = tuple(float(a) for a in range(0, 360, 10))

@@ -29,7 +29,8 @@ from seafuse_fusion.matcher.frontend import (
     draw_overlay,
 )
 from seafuse_fusion.matcher.geometry import FitStatus
-from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
+from seafuse_fusion.matcher.matching_config import MatchingConfig
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.presets import fast_matching
 
 CAMERA_ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")

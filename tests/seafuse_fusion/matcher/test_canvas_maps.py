@@ -8,7 +8,7 @@ import torch
 from seafuse_fusion.matcher.canvas_maps import CanvasMaps
 from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.model import LocalFeatureNet, turn_descriptor_map
-from seafuse_fusion.matcher.pipeline import load_net
+from seafuse_fusion.matcher.weights import load_net
 from tests.seafuse_fusion.matcher.equivariant import cell_statistics, smooth_image
 
 ANGLES = [float(a) for a in range(0, 360, 10)]

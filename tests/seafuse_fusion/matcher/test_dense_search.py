@@ -24,7 +24,8 @@ from seafuse_fusion.matcher.dense_search import (
     valid_cells,
 )
 from seafuse_fusion.matcher.geometry import FitStatus, pck
-from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
+from seafuse_fusion.matcher.matching_config import MatchingConfig
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.verify import DenseVerifier
 from tests.helpers import REAL_DATA

@@ -8,7 +8,8 @@ from seafuse_bags.config import ConfigError
 from seafuse_fusion.matcher.canvas import rotated_canvases
 from seafuse_fusion.matcher.data import load_pair, to_gray
 from seafuse_fusion.matcher.geometry import FitStatus, HomographyResult, pck
-from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig, MatchResult, _distinct_best
+from seafuse_fusion.matcher.matching_config import MatchingConfig
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchResult, _distinct_best
 from seafuse_fusion.matcher.verify import VerifyConfig
 from tests.helpers import REAL_DATA
 
@@ -174,7 +175,7 @@ def test_inference_copy_has_channels_last_weights_and_the_same_outputs():
     search's descriptors of a batch of images equal those of the checkpoint as trained."""
     import torch
 
-    from seafuse_fusion.matcher.pipeline import load_net
+    from seafuse_fusion.matcher.weights import load_net
 
     pipe = CrossModalPipeline(MatchingConfig(extra_checkpoints=()))
     trained = load_net()

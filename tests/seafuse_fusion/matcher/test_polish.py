@@ -13,7 +13,8 @@ from seafuse_fusion.matcher import polish
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.geometry import FitStatus, pck, warp_points
-from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
+from seafuse_fusion.matcher.matching_config import MatchingConfig
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.polish import PolishConfig, polish_fit, similarity_about
 from seafuse_fusion.matcher.presets import GRID_15, fast_matching
 from seafuse_fusion.matcher.verify import DenseVerifier, VerifyConfig

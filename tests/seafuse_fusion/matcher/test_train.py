@@ -3,8 +3,9 @@ import pytest
 import torch
 
 from seafuse_fusion.matcher.data import PairSample, make_training_pair
+from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.model import ModelConfig
-from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchingConfig
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.train import TrainConfig, batch_tensors, gt_matches, train
 
 
@@ -47,8 +48,8 @@ def test_quarter_turn_loss_is_zero_only_for_equivariant_descriptors():
     "Faster FFT search, quarter turns tried"); a network whose every cell gets the same descriptor is."""
     import torch.nn.functional as F  # noqa: N812
 
-    from seafuse_fusion.matcher.pipeline import load_net
     from seafuse_fusion.matcher.train import quarter_turn_loss
+    from seafuse_fusion.matcher.weights import load_net
 
     torch.manual_seed(0)
     images = F.interpolate(torch.rand(2, 1, 12, 12), size=(96, 96), mode="bicubic", align_corners=False)
