@@ -19,7 +19,7 @@ cross_modal_matcher:
     matching.dense.rescale: image1  # image0: image 0's map takes the scales (half the FFT time; validation infrared PCK@5 90 vs 95)
     matching.dense.steer: 1         # n > 1: one backbone pass per n rotations, its descriptor map turned to the others (lower PCK, docs/matcher.md)
     matching.dense.quarter_turns: false  # true: 9 backbone passes (18 non-square) instead of 36, maps turned by quarter turns; needs a quarter-turn equivariant net (lower PCK, docs/matcher.md "Faster FFT search, quarter turns tried")
-    matching.dense.network: ""      # search network checkpoint (distill.py, e.g. search16.pt: a width-16 local head, 0.4x the backbone time); empty = the primary network
+    matching.dense.network: search16.pt  # the search's distilled width-16 local head (distill.py; half the backbone time, docs/matcher.md); empty = the primary network's
     matching.dense.turn_image0: none  # half / quarter: image 0 takes the 180 / 90 deg turns (14 / 10 backbone passes instead of 25; lower PCK, docs/matcher.md)
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [aligned]  # image 1 warped onto image 0 by the fit

@@ -35,6 +35,8 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 
 NODE_MATCHING = fast_matching()
+PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig())
+"""The node default of 2026-12-19 22:50 - 2026-12-20 05:10: the same search on the primary network's local head."""
 GRID_15_MATCHING = fast_matching(**GRID_15)
 """The node default of 2026-12-19 02:15-21:50: the same search on every 15 deg and 3 scales, 6 hypotheses."""
 GRID_10_H6_MATCHING = fast_matching(dense=DenseSearchConfig(hypotheses=6))
@@ -84,6 +86,7 @@ def _methods(net, base: MatchingConfig) -> dict:
             dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
+        "ours, dense, primary net searches (prev. node)": CrossModalPipeline(PRIMARY_SEARCH_MATCHING, net=net),
         "ours, dense 15 deg x 3 scales (prev. node)": CrossModalPipeline(GRID_15_MATCHING, net=net),
         "ours, dense 10 deg x 5, 6 hyp. (prev. node)": CrossModalPipeline(GRID_10_H6_MATCHING, net=net),
         "ours, dense + prescreen (not shipped)": CrossModalPipeline(PRESCREEN_MATCHING, net=net),
@@ -108,6 +111,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
     variants = [
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
+        ("ours, dense, primary net searches (prev. node), 2 thr", PRIMARY_SEARCH_MATCHING),
         ("ours, dense 15 deg x 3 sc. (prev. node), 2 thr", GRID_15_MATCHING),
         ("ours, dense 10 x 5, 6 hyp. (prev. node), 2 thr", GRID_10_H6_MATCHING),
         ("ours, dense search, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),

@@ -8,6 +8,7 @@ import dataclasses
 from .dense_search import DenseSearchConfig
 from .matching_config import MatchingConfig
 from .polish import PolishConfig
+from .weights import SEARCH_CHECKPOINT
 
 FAST_ROTATIONS = tuple(float(a) for a in range(0, 360, 10))
 """The node's rotation grid: every 10 deg (15 deg until 2026-12-19 21:50, docs/matcher.md "Finer grid")."""
@@ -19,14 +20,17 @@ GRID_15 = {
 
 
 def fast_matching(**overrides) -> MatchingConfig:
-    """The node default (docs/matcher.md, "Dense search" and "Finer grid"): dense descriptor correlation
-    over every 10 deg and 5 scales (its best 10 peaks verified), then the polish of the best two on the CFOG score (polish.py)
-    with guided matches, primary network only, 2 torch threads. No attention refinement: the polish is
+    """The node default (docs/matcher.md, "Dense search", "Finer grid" and "A distilled search network"): dense
+    descriptor correlation over every 10 deg and 5 scales with the distilled width-16 network (`SEARCH_CHECKPOINT`;
+    its best 10 peaks verified), then the polish of the best two on the CFOG score (polish.py) with guided
+    matches of the primary network, 2 torch threads. `dense=DenseSearchConfig()` is the 2026-12-20 02:44
+    default (the primary network's local head searches). No attention refinement: the polish is
     more accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
     without polish on `GRID_15` is the default of 2026-12-19 00:30)."""
     config = MatchingConfig(
         rotations=FAST_ROTATIONS,
         search="dense",
+        dense=DenseSearchConfig(network=SEARCH_CHECKPOINT),
         extra_checkpoints=(),
         sources=("attention", "descriptor"),
         refine_top=0,

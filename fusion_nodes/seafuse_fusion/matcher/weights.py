@@ -12,6 +12,8 @@ from .model import LocalFeatureNet, MatcherNet, ModelConfig, fuse_batchnorm
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "matcher.pt"
 ROTARY_CHECKPOINT = "matcher_rotary.pt"
+SEARCH_CHECKPOINT = "search16.pt"
+"""The dense search's distilled width-16 local head (`distill.py`, the node default's `dense.network`)."""
 
 
 def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:

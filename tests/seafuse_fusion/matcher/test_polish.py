@@ -146,8 +146,9 @@ def test_fast_configuration_publishes_the_polished_fit_with_guided_matches():
 def test_prescreen_finds_the_right_peak_the_raw_score_ranks_low():
     """SRIF infrared pair 9 (training split), on the 15 deg x 3 grid of 02:15-21:50: ranked by their raw
     scores, the two best of 6 dense peaks are wrong (measured PCK@5 0.5); a short polish of each of the 12
-    best peaks puts the right one first (measured 100). The node's finer grid with 10 verified peaks finds
-    it without the prescreen (measured 100)."""
+    best peaks puts the right one first (measured 100). The finer grid of 2026-12-19 22:50 with 10 verified
+    peaks finds it without the prescreen (measured 100), on the primary network's descriptors; the distilled
+    search network of the node default loses this pair (measured 0, the one validation pair it loses)."""
     sample = load_pair(INFRARED, 9)
     grid15 = DenseSearchConfig(scales=GRID_15["dense"].scales, hypotheses=12)
     prescreen = fast_matching(
@@ -155,7 +156,7 @@ def test_prescreen_finds_the_right_peak_the_raw_score_ranks_low():
     )
     before = CrossModalPipeline(fast_matching(**GRID_15)).match(sample.image0, sample.image1)
     after = CrossModalPipeline(prescreen).match(sample.image0, sample.image1)
-    node = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
+    node = CrossModalPipeline(fast_matching(dense=DenseSearchConfig())).match(sample.image0, sample.image1)
     assert _pck5(before.homography.H, sample) < 10.0
     assert after.source == "polish" and _pck5(after.homography.H, sample) > 90.0
     assert -1.0 <= after.verify_score <= 1.0
