@@ -291,7 +291,7 @@ def _least_overlap(length0: int, min_overlap: float) -> int:
 
 
 def fft_size(shape0, shape1, min_overlap: float) -> tuple[int, int]:
-    """The circular correlation size (5-smooth) at which every shift that can reach `min_overlap` has its
+    """The circular correlation size (3-smooth, `fft_length`) at which every shift that can reach `min_overlap` has its
     exact linear-correlation value: n >= n0 + n1 - q per axis, q = `_least_overlap` (the shifts that
     alias onto such a shift overlap nothing). The full linear size n0 + n1 - 1 costs a third more FFT work
     for a 32-cell image 0 (72 instead of 64 cells at scale 1.25); 61 = 32 + 29 is prime: 2-3x the time of 64."""
@@ -309,10 +309,11 @@ def _admissible(size, shape0, shape1, min_overlap: float) -> torch.Tensor:
 
 
 def fft_length(n: int) -> int:
-    """The smallest 2^a 3^b 5^c >= n (n >= 1)."""
+    """The smallest 2^a 3^b >= n (n >= 1). Why no factor 5: torch's FFT of the node's [36 x 16] maps took 7.6 ms
+    at 50 x 50 and 5.1-5.4 ms at 60 x 60, against 4.0 ms at 54 x 54 and 4.2-4.5 ms at 64 x 64 (2 threads)."""
     while True:
         m = n
-        for p in (2, 3, 5):
+        for p in (2, 3):
             while m % p == 0:
                 m //= p
         if m == 1:

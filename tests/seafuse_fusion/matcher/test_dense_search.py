@@ -97,7 +97,7 @@ def _brute_force_best_shift(desc0: torch.Tensor, desc1: torch.Tensor, valid1: to
 
 
 @pytest.mark.parametrize(
-    ("shape0", "shape1", "seed"), [((12, 16), (12, 16), 0), ((9, 16), (20, 14), 1), ((16, 10), (11, 23), 2)]
+    ("shape0", "shape1", "seed"), [((16, 16), (12, 16), 0), ((9, 16), (20, 14), 1), ((16, 10), (11, 23), 2)]
 )
 def test_reduced_fft_size_gives_the_linear_correlation_at_every_admissible_shift(shape0, shape1, seed):
     """The circular correlation at `fft_size` (smaller than the full linear size) must not let an aliased
