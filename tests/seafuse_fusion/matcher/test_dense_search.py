@@ -135,7 +135,7 @@ def test_an_aliased_index_at_exactly_the_overlap_threshold_is_never_a_peak():
 
 def test_fft_size_is_below_the_full_linear_size_for_the_node_maps():
     assert fft_size((32, 32), (40, 40), 0.25) == (64, 64)  # full linear size: 71 -> 72
-    assert fft_size((32, 32), (26, 26), 0.25) == (50, 50)  # 57 -> 60
+    assert fft_size((32, 32), (26, 26), 0.25) == (54, 54)  # 57 -> 64 (3-smooth sizes)
 
 
 @pytest.mark.parametrize(("size", "new_size"), [(32, 40), (32, 26), (18, 23), (29, 29), (7, 3)])
