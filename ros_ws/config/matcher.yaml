@@ -22,7 +22,7 @@ cross_modal_matcher:
     matching.dense.network: search16.pt  # the search's distilled width-16 local head (distill.py; half the backbone time, docs/matcher.md); empty = the primary network's
     matching.dense.turn_image0: none  # half / quarter: image 0 takes the 180 / 90 deg turns (14 / 10 backbone passes instead of 25; lower PCK, docs/matcher.md)
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
-    matching.refine_canvases: [aligned]  # image 1 warped onto image 0 by the fit
+    matching.refine_canvases: [rotation, aligned]  # with refine_top > 0: image 1 turned by the fit's angle, and warped onto image 0 by the fit
     matching.polish.enabled: true   # pattern search of the chosen fit on the CFOG score, then guided matches (Correspondences)
     matching.polish.seeds: 2        # best distinct fits polished (1: ~12 % faster, validation sim PCK@5 51 vs 65)
     matching.polish.prescreen: 12   # with prescreen_evals > 0: best distinct fits given a short polish first

@@ -25,10 +25,9 @@ from .evaluate import evaluate_samples
 from .matching_config import MatchingConfig
 from .pipeline import CrossModalPipeline
 from .polish import PolishConfig
-from .presets import FAST_ROTATIONS, GRID_15, fast_matching, zero_deg_matching
+from .presets import FAST_ROTATIONS, GRID_15, budget_matching, fast_matching, zero_deg_matching
 from .sim_pairs import tidal_flat_pairs
 from .train import SRIF_ROOT
-from .verify import VerifyConfig
 from .weights import CHECKPOINT_DIR, ROTARY_CHECKPOINT, load_net
 
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
@@ -56,15 +55,9 @@ HALF_TURN_MATCHING = fast_matching(
     rotations=GRID_15["rotations"], dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6, turn_image0="half")
 )
 """Tried 2026-12-19 21:45, not shipped: image 0 takes the half turns, 12 + 2 backbone passes instead of 24 + 1."""
-REDUCED_MATCHING = fast_matching(
-    max_side=192,
-    rotations=tuple(float(a) for a in range(0, 360, 12)),
-    dense=DenseSearchConfig(hypotheses=6),
-    verify=VerifyConfig(side=192, sigma_px=2.25),
-    polish=PolishConfig(enabled=True, side=96, max_evals=24),
-)
-"""The node default with every cost knob turned down (2026-12-20, docs/matcher.md "Faster FFT search, quarter
-turns tried"): 192 px, 12 deg steps, 6 hypotheses, the verifier at 192 px, the polish at 96 px, 24 evaluations."""
+REDUCED_MATCHING = budget_matching()
+"""The node default with every cost knob turned down (`presets.budget_matching`, ros_ws/config/matcher_budget.yaml):
+192 px, 12 deg steps, 6 hypotheses, the verifier at 192 px, the polish at 96 px, 24 evaluations."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=tuple(a for a in FAST_ROTATIONS if a <= 45.0 or a >= 315.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 

@@ -8,6 +8,7 @@ import dataclasses
 from .dense_search import DenseSearchConfig
 from .matching_config import MatchingConfig
 from .polish import PolishConfig
+from .verify import VerifyConfig
 from .weights import SEARCH_CHECKPOINT
 
 FAST_ROTATIONS = tuple(float(a) for a in range(0, 360, 10))
@@ -44,4 +45,25 @@ def zero_deg_matching(**overrides) -> MatchingConfig:
     """The node default before the dense search: the canvas at 0 deg only, no refinement, 1 thread.
     Fits a rigid mount whose extrinsic guess already aligns the two images."""
     config = MatchingConfig(rotations=(0.0,), extra_checkpoints=(), sources=("attention", "descriptor"), refine_top=0)
+    return dataclasses.replace(config, **overrides)
+
+
+BUDGET_ROTATIONS = tuple(float(a) for a in range(0, 360, 12))
+"""The budget profile's rotation grid: every 12 deg."""
+
+
+def budget_matching(**overrides) -> MatchingConfig:
+    """The node default with every cost knob turned down (`ros_ws/config/matcher_budget.yaml`, bench row
+    "reduced"; docs/matcher.md "Faster FFT search, quarter turns tried" and "A distilled search network"):
+    192 px, every 12 deg, 6 verified peaks, the verifier at 192 px, the polish at 96 px with 24 evaluations,
+    the primary network searching (the width-16 search network was distilled at 256 px and lost the sim
+    target at 192 px). It keeps the PCK@5 targets on the test split (SRIF depth / infrared 62.5 / 96.3,
+    sim 91.2) at about half the node default's time, with PCK@1 a third to a half lower."""
+    config = fast_matching(
+        max_side=192,
+        rotations=BUDGET_ROTATIONS,
+        dense=DenseSearchConfig(hypotheses=6),
+        verify=VerifyConfig(side=192, sigma_px=2.25),
+        polish=PolishConfig(enabled=True, side=96, max_evals=24),
+    )
     return dataclasses.replace(config, **overrides)

@@ -128,3 +128,23 @@ def test_bench_measures_the_node_default():
     from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig
 
     assert MatcherNodeConfig().matching == NODE_MATCHING
+
+
+def test_shipped_parameter_files_give_the_default_and_the_budget_profile():
+    """matcher.yaml holds the node default; matcher_budget.yaml layered over it gives `budget_matching`."""
+    import yaml
+
+    from seafuse_bags.config import from_flat
+    from seafuse_fusion.matcher.presets import budget_matching
+    from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig
+
+    config_dir = ROOT / "ros_ws" / "config"
+
+    def params(name: str) -> dict:
+        values = yaml.safe_load((config_dir / name).read_text())["cross_modal_matcher"]["ros__parameters"]
+        return {k: v for k, v in values.items() if not k.startswith("node.")}  # the base node's own section
+
+    default = params("matcher.yaml")
+    assert from_flat(MatcherNodeConfig, default).matching == MatcherNodeConfig().matching
+    budget = from_flat(MatcherNodeConfig, {**default, **params("matcher_budget.yaml")}).matching
+    assert budget == budget_matching() and budget != MatcherNodeConfig().matching

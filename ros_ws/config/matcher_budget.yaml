@@ -1,0 +1,15 @@
+# Budget profile of the cross-modal matcher: every cost knob of the dense search turned down
+# (seafuse_fusion.matcher.presets.budget_matching, bench row "reduced"). Layer it over matcher.yaml:
+#   params_files: [matcher.yaml, matcher_budget.yaml]
+# Test split PCK@5 (SRIF depth / infrared / sim): 62.5 / 96.3 / 91.2 against the default's 73.8 / 100.0 / 93.7,
+# PCK@1 a third to a half lower; about half the default's time (docs/matcher.md, "A distilled search network").
+cross_modal_matcher:
+  ros__parameters:
+    matching.max_side: 192            # px, longer side of the processed images
+    matching.rotations: [0.0, 12.0, 24.0, 36.0, 48.0, 60.0, 72.0, 84.0, 96.0, 108.0, 120.0, 132.0, 144.0, 156.0, 168.0, 180.0, 192.0, 204.0, 216.0, 228.0, 240.0, 252.0, 264.0, 276.0, 288.0, 300.0, 312.0, 324.0, 336.0, 348.0]  # every 12 deg
+    matching.dense.hypotheses: 6      # dense peaks verified
+    matching.dense.network: ""        # the primary network searches (search16.pt was distilled at 256 px)
+    matching.verify.side: 192         # px, the verifier's image-0 side
+    matching.verify.sigma_px: 2.25    # CFOG smoothing at 192 px (3.0 at 256 px)
+    matching.polish.side: 96          # px, the polish's score
+    matching.polish.max_evals: 24     # score evaluations per polish
