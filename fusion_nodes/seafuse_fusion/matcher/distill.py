@@ -30,7 +30,7 @@ from seafuse_bags.config import require
 from .canvas import rotate_canvas
 from .data import appearance, normalize, to_gray
 from .model import LocalFeatureNet, fuse_batchnorm
-from .train import SRIF_ROOT, TrainConfig, load_training_samples
+from .train import SRIF_ROOT, TrainConfig, adamw_cosine, load_training_samples
 from .weights import DEFAULT_CHECKPOINT, load_net
 
 
@@ -123,10 +123,7 @@ def distill(cfg: DistillConfig, *, images: list[np.ndarray], out: Path | None = 
     rng = np.random.default_rng(cfg.seed)
     teacher = load_teacher(cfg.teacher or DEFAULT_CHECKPOINT)
     student = LocalFeatureNet(cfg.dim, cfg.width)
-    opt = torch.optim.AdamW(student.parameters(), lr=cfg.lr, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: 0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(s / cfg.steps, 1.0)))
-    )
+    opt, sched = adamw_cosine(student, lr=cfg.lr, steps=cfg.steps)
     history, start = [{"images": len(images)}], time.monotonic()
     for step in range(cfg.steps):
         pieces = [random_canvas(rng, images[rng.integers(len(images))], cfg.crop) for _ in range(cfg.batch)]

@@ -153,6 +153,15 @@ def quarter_turn_loss(local: LocalFeatureNet, images: torch.Tensor, turns: int, 
     return (1 - (turn_descriptor_map(maps, turns, groups) * turned).sum(1)).mean()
 
 
+def adamw_cosine(net: torch.nn.Module, *, lr: float, steps: int):
+    """AdamW (weight decay 1e-4) and its schedule: cosine decay of the learning rate to 5 % over `steps`."""
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: 0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(s / steps, 1.0)))
+    )
+    return opt, sched
+
+
 def load_training_samples(cfg: TrainConfig, root: Path = SRIF_ROOT) -> list[PairSample]:
     samples = [load_pair(root / folder, i) for folder in cfg.folders for i in cfg.pairs]
     if cfg.sim_pairs:
@@ -171,10 +180,7 @@ def train(cfg: TrainConfig, *, samples: list[PairSample], out: Path | None = Non
     net = MatcherNet(cfg.model)
     if cfg.init:
         net.load_state_dict(torch.load(cfg.init, map_location="cpu", weights_only=True)["model"])
-    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: 0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(s / cfg.steps, 1.0)))
-    )
+    opt, sched = adamw_cosine(net, lr=cfg.lr, steps=cfg.steps)
     history, start = [], time.monotonic()
     history.append({"samples": len(samples)})
     for step in range(cfg.steps):
