@@ -41,6 +41,15 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return img / 255.0 if image.dtype == np.uint8 or img.max(initial=0) > 1.0 else img
 
 
+def resize_to_side(gray: np.ndarray, side: int) -> np.ndarray:
+    """Grey image [h x w] resized so that its longer side is about `side`, both sides multiples of 16 (area
+    interpolation when shrinking): the matcher's processing size."""
+    h, w = gray.shape
+    s = side / max(h, w)
+    size = (max(16, round(w * s / 16) * 16), max(16, round(h * s / 16) * 16))
+    return cv2.resize(gray, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
+
+
 def normalize(gray: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
     """Zero-mean unit-std standardisation (over `valid` pixels): removes global gain/offset
     differences between modalities. Invalid pixels become 0."""

@@ -20,7 +20,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
@@ -28,7 +27,7 @@ import torch.nn.functional as F  # noqa: N812
 from seafuse_bags.config import require
 
 from .canvas import rotate_canvas
-from .data import appearance, normalize, to_gray
+from .data import appearance, normalize, resize_to_side, to_gray
 from .model import LocalFeatureNet, fuse_batchnorm
 from .train import SRIF_ROOT, TrainConfig, adamw_cosine, load_training_samples
 from .weights import DEFAULT_CHECKPOINT, load_net
@@ -79,14 +78,7 @@ def load_teacher(path: str | Path) -> LocalFeatureNet:
 
 def prepared_images(samples, side: int) -> list[np.ndarray]:
     """Both images of every sample resized as the pipeline does: grey in [0, 1], longer side `side`."""
-    out = []
-    for sample in samples:
-        for image in (sample.image0, sample.image1):
-            gray = to_gray(image)
-            s = side / max(gray.shape)
-            size = (max(16, round(gray.shape[1] * s / 16) * 16), max(16, round(gray.shape[0] * s / 16) * 16))
-            out.append(cv2.resize(gray, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR))
-    return out
+    return [resize_to_side(to_gray(image), side) for sample in samples for image in (sample.image0, sample.image1)]
 
 
 def random_canvas(rng: np.random.Generator, gray: np.ndarray, crop: int) -> tuple[np.ndarray, np.ndarray]:

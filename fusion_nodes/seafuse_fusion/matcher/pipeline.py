@@ -19,7 +19,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import TypeVar
 
-import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
@@ -27,7 +26,7 @@ from threadpoolctl import ThreadpoolController
 
 from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg
 from .canvas_maps import CanvasMaps
-from .data import normalize, to_gray
+from .data import normalize, resize_to_side, to_gray
 from .dense_search import correlation_peaks, peak_to_canvas, split_turns
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
 from .matching_config import MatchingConfig
@@ -92,11 +91,8 @@ class CrossModalPipeline:
     def _prepare(self, image: np.ndarray) -> tuple[np.ndarray, float, float]:
         """Image -> standardised grey [h x w] (multiples of 16, longer side <= max_side), x/y scales."""
         gray = to_gray(image)
-        h, w = gray.shape
-        s = self.config.max_side / max(h, w)
-        nw, nh = max(16, round(w * s / 16) * 16), max(16, round(h * s / 16) * 16)
-        resized = cv2.resize(gray, (nw, nh), interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
-        return normalize(resized), nw / w, nh / h
+        resized = resize_to_side(gray, self.config.max_side)
+        return normalize(resized), resized.shape[1] / gray.shape[1], resized.shape[0] / gray.shape[0]
 
     @torch.inference_mode()
     def _keypoints(self, gray: np.ndarray, net: MatcherNet) -> dict[str, torch.Tensor]:

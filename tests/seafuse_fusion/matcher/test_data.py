@@ -1,9 +1,9 @@
-"""Grey conversion of the matcher's inputs (data.to_gray)."""
+"""Grey conversion and processing size of the matcher's inputs (data.to_gray, data.resize_to_side)."""
 
 import numpy as np
 import pytest
 
-from seafuse_fusion.matcher.data import to_gray
+from seafuse_fusion.matcher.data import resize_to_side, to_gray
 
 
 @pytest.mark.parametrize("channels", [3, 4])
@@ -25,3 +25,11 @@ def test_sixteen_bit_colour_is_stretched_between_its_percentiles():
     lo, hi = np.percentile(mean, [1, 99])
     np.testing.assert_allclose(gray, np.clip((mean - lo) / (hi - lo), 0, 1), atol=1e-6)
     assert gray.min() == 0.0 and gray.max() == 1.0
+
+
+@pytest.mark.parametrize(
+    ("shape", "expected"), [((512, 512), (256, 256)), ((288, 512), (144, 256)), ((100, 37), (256, 96))]
+)
+def test_resize_to_side_gives_the_processing_size_in_multiples_of_16(shape, expected):
+    gray = np.random.default_rng(0).random(shape).astype(np.float32)
+    assert resize_to_side(gray, 256).shape == expected
