@@ -45,11 +45,18 @@ def rotate_canvas(gray: np.ndarray, deg: float, *, keep_size: bool = False) -> t
     k = _exact_quarter_turns(gray.shape, deg, keep_size=keep_size)
     if k is not None:
         return np.ascontiguousarray(np.rot90(gray, k)), rot90_matrix(k, w, h)
+    c, s = np.abs(cv2.getRotationMatrix2D((0.0, 0.0), float(deg), 1.0)[0, :2])  # OpenCV's cos, sin
+    size = (w, h) if keep_size else tuple(int(np.ceil(v / 16) * 16) for v in (w * c + h * s, w * s + h * c))
+    return _rotated_onto(gray, deg, size)
+
+
+def _rotated_onto(gray: np.ndarray, deg: float, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """[h x w] rotated counter-clockwise by deg about its centre onto a canvas of size (w', h'), centres
+    aligned -> (rotated image, [3 x 3] rotated px -> input px)."""
+    h, w = gray.shape
     fwd = cv2.getRotationMatrix2D((w / 2 - 0.5, h / 2 - 0.5), float(deg), 1.0)
-    c, s = abs(fwd[0, 0]), abs(fwd[0, 1])
-    nw, nh = (w, h) if keep_size else (int(np.ceil(v / 16) * 16) for v in (w * c + h * s, w * s + h * c))
-    fwd[:, 2] += [nw / 2 - w / 2, nh / 2 - h / 2]
-    rotated = cv2.warpAffine(gray, fwd, (nw, nh), flags=cv2.INTER_LINEAR, borderValue=0)
+    fwd[:, 2] += [size[0] / 2 - w / 2, size[1] / 2 - h / 2]
+    rotated = cv2.warpAffine(gray, fwd, size, flags=cv2.INTER_LINEAR, borderValue=0)
     return rotated, np.linalg.inv(np.vstack([fwd, [0.0, 0.0, 1.0]]))
 
 
@@ -70,10 +77,7 @@ def transposed_canvas(gray: np.ndarray, deg: float) -> tuple[np.ndarray, np.ndar
     odd number k of quarter turns (np.rot90), it is the same-size canvas of deg + 90 k: the pixel maps compose
     exactly, so a non-square image gets every angle's own canvas from the canvases of the angles mod 90."""
     h, w = gray.shape
-    fwd = cv2.getRotationMatrix2D((w / 2 - 0.5, h / 2 - 0.5), float(deg), 1.0)
-    fwd[:, 2] += [h / 2 - w / 2, w / 2 - h / 2]
-    rotated = cv2.warpAffine(gray, fwd, (h, w), flags=cv2.INTER_LINEAR, borderValue=0)
-    return rotated, np.linalg.inv(np.vstack([fwd, [0.0, 0.0, 1.0]]))
+    return _rotated_onto(gray, deg, (h, w))
 
 
 def rotated_canvases(gray: np.ndarray, rotations, canvas: str) -> list[tuple[float, np.ndarray, np.ndarray]]:

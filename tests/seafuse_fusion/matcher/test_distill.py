@@ -18,11 +18,11 @@ from seafuse_fusion.matcher.model import LocalFeatureNet
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.weights import DEFAULT_CHECKPOINT, load_net, load_search_net
+from tests.seafuse_fusion.matcher.equivariant import smooth_image
 
 
 def _smooth_image(seed: int, shape=(96, 128)) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return cv2.resize(rng.random((12, 16)).astype(np.float32), shape[::-1], interpolation=cv2.INTER_CUBIC).clip(0, 1)
+    return smooth_image(*shape, seed=seed).clip(0, 1)  # a grey image in [0, 1], as the pipeline prepares them
 
 
 def test_two_iteration_distillation_smoke(tmp_path):
