@@ -47,6 +47,15 @@ cross_modal_matcher:
     matching.verify.enabled: true   # the dense CFOG score picks the fit (false: most inliers wins)
     matching.verify.side: 256       # px, longer side of image 0 for the score
     matching.verify.sigma_px: 3.0   # smoothing of the oriented-gradient channels, px at verify.side
+    tracking.enabled: true          # each pair starts from the previous pair's fits (polished); false = every pair searched in full
+    tracking.min_score_ratio: 0.7   # the tracked fit is kept while its dense score is >= this x the last search's
+    tracking.min_score: 0.05        # ... and >= this (right fits score 0.15-0.45, wrong ones ~0-0.05)
+    tracking.full_every: 5          # a full search at least every this many pairs, competing with the tracks (0 = only on failure)
+    tracking.polish.rounds: 2       # the tracks' polish: the search polish's last two rounds
+    tracking.polish.max_evals: 20
+    tracking.polish.rotation_step_deg: 1.0
+    tracking.polish.scale_step: 0.01
+    tracking.polish.shift_step: 0.005
     pairing.tolerance_s: 0.05       # camera/ambient stamps further apart do not pair
     pairing.stale_s: 1.0            # unpaired images older than this are dropped and counted
     pairing.queue: 8

@@ -16,13 +16,15 @@ import copy
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TypeVar
 
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 from threadpoolctl import ThreadpoolController
+
+from seafuse_bags.config import require
 
 from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg
 from .canvas_maps import CanvasMaps
@@ -31,13 +33,12 @@ from .dense_search import correlation_peaks, peak_to_canvas, split_turns
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
 from .matching_config import MatchingConfig
 from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
-from .polish import polish_fit
+from .polish import PolishConfig, polish_fit
+from .pool import apply_map, better, distinct_best, distinct_indices
 from .verify import DenseVerifier
 from .weights import DEFAULT_CHECKPOINT, for_inference, load_net, load_search_net, resolve
 
 T, R = TypeVar("T"), TypeVar("R")
-DISTINCT_PX = 8.0
-"""Refined fits differ by more than this at some image-0 corner (input pixels of image 1)."""
 
 
 @dataclass
@@ -60,7 +61,11 @@ class MatchResult:
     not polished while `polish.prescreen_evals` > 0, the polish's coarse score that ranked the pool)."""
     source: str = ""
     """Match source of the chosen fit: one of SOURCES, "dense" for a dense-search peak (no matches), or
-    "polish" for a polished fit (its matches: mutual nearest neighbours on the canvas it aligns)."""
+    "polish" for a polished fit (its matches: mutual nearest neighbours on the canvas it aligns), "tracked" for
+    the polished previous fit of a stream (tracking.py)."""
+    alternatives: list[np.ndarray] = field(default_factory=list)
+    """The other polished fits [3 x 3] (input px 0 -> 1), best score first, that the chosen one beat
+    (`polish.seeds` - 1 of them for a polished fit; tracking.py follows them too)."""
 
 
 class CrossModalPipeline:
@@ -154,19 +159,45 @@ class CrossModalPipeline:
             fits.append(estimate_similarity(p0, p1, threshold_px=cfg.similarity_threshold_px / scale1, **kwargs))
         return fits
 
-    def match(self, image0: np.ndarray, image1: np.ndarray) -> MatchResult:
-        """Match image 0 (camera / optical) to image 1 (LiDAR ambient / other modality)."""
+    def match(self, image0: np.ndarray, image1: np.ndarray, *, prior_fits: list[np.ndarray] = ()) -> MatchResult:
+        """Match image 0 (camera / optical) to image 1 (LiDAR ambient / other modality). prior_fits: fits
+        [3 x 3] (input px 0 -> 1) polished beside the search's own seeds (e.g. the previous pair's, tracking.py;
+        used when the polish is on)."""
+        return self._timed(self._match, image0, image1, [np.asarray(H, np.float64) / H[2, 2] for H in prior_fits])
+
+    def match_near(
+        self, image0: np.ndarray, image1: np.ndarray, fits: list[np.ndarray], *, polish: PolishConfig | None = None
+    ) -> MatchResult:
+        """`match` when fits close to the answer are known, without any search: the polish of each fit [3 x 3]
+        (input px of image 0 -> image 1; e.g. the previous pair's fits on a rigid mount, tracking.py), the best
+        by the full verifier, with guided matches; side by side on the `threads` workers. polish: its settings
+        (default: `polish`, used even when it is off). Needs verify.enabled."""
+        require(self.config.verify.enabled, "match_near needs verify.enabled")
+        require(len(fits) >= 1, "match_near needs at least one fit")
+        fits = [np.asarray(H, np.float64) / H[2, 2] for H in fits]
+        return self._timed(self._match_near, image0, image1, fits, polish or self.config.polish)
+
+    def _timed(self, function: Callable[..., MatchResult], *args) -> MatchResult:
+        """function(*args) with the match's thread settings, its wall time in `ms`."""
         start = time.perf_counter()
         torch.set_num_threads(self.config.threads)
         # NumPy's BLAS calls here are small products (CFOG channels, masked sums) that gain nothing from
         # threads, but its idle threads spin after each call and take the cores from torch's threads: a
         # backbone batch right after a verifier score took 17 instead of 8 ms (2 cores, AMD EPYC).
         with self._blas.limit(limits=1, user_api="blas"):
-            best = self._match(image0, image1)
+            best = function(*args)
         best.ms = (time.perf_counter() - start) * 1e3
         return best
 
-    def _match(self, image0: np.ndarray, image1: np.ndarray) -> MatchResult:
+    def _match_near(self, image0, image1, fits: list[np.ndarray], polish: PolishConfig) -> MatchResult:
+        """`match_near` without the timing and thread settings."""
+        image0, image1 = to_gray(image0), to_gray(image1)
+        g0, sx0, sy0 = self._prepare(image0)
+        g1, sx1, sy1 = self._prepare(image1)
+        verifiers = DenseVerifier(image0, image1, self.config.verify), self._polish_verifier(image0, image1, polish)
+        return self._polished(fits, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), verifiers, polish=polish)
+
+    def _match(self, image0: np.ndarray, image1: np.ndarray, prior_fits: list[np.ndarray]) -> MatchResult:
         """`match` without the timing and thread settings."""
         # Grey once (a 512 px colour image takes ~7 ms): the resize and both verifiers start from it,
         # and to_gray of a grey [0, 1] image is that image.
@@ -176,7 +207,7 @@ class CrossModalPipeline:
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
         verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
         polish = self.config.polish
-        coarse = self._polish_verifier(image0, image1) if polish.enabled and verifier is not None else None
+        coarse = self._polish_verifier(image0, image1, polish) if polish.enabled and verifier is not None else None
         # With the prescreen the pool is ranked by the polish's own (coarse) score: the prescreen scores
         # every candidate again from there, so the full-size score of each would be spent for nothing.
         ranker = coarse if coarse is not None and (polish.prescreen_evals > 0 or polish.coarse_ranking) else verifier
@@ -188,18 +219,22 @@ class CrossModalPipeline:
             canvases = rotated_canvases(g1, self.config.rotations, self.config.rotation_canvas)  # shared by the nets
             pool += self._scored(g0, (sx0, sy0), canvases, (sx1, sy1), size0, ranker, preselect=True)
         if verifier is not None and self.config.refine_top > 0:
-            seeds = _distinct_best(pool, self.config.refine_top, size0)
+            seeds = distinct_best(pool, self.config.refine_top, size0)
             refined = self.refine_canvases(g1, g0.shape, [r.homography.H for r in seeds], (sx0, sy0), (sx1, sy1))
             pool += self._scored(g0, (sx0, sy0), refined, (sx1, sy1), size0, ranker, preselect=False)
         best = pool[0]
         for result in pool[1:]:
-            if _better(result, best):
+            if better(result, best):
                 best = result
         if coarse is not None and best.homography.status == FitStatus.OK:
             count = polish.prescreen if polish.prescreen_evals > 0 else polish.seeds
-            starts = [r.homography.H for r in _distinct_best(pool, count, size0)] or [best.homography.H]
+            starts = [r.homography.H for r in distinct_best(pool, count, size0)] or [best.homography.H]
+            starts += prior_fits
+            starts = [starts[i] for i in distinct_indices(starts, len(starts), size0)]
             scales = (sx0, sy0), (sx1, sy1)
-            best = self._polished(starts, image0, image1, g0, g1, *scales, (verifier, coarse), local0=local0)
+            best = self._polished(
+                starts, image0, image1, g0, g1, *scales, (verifier, coarse), polish=polish, local0=local0
+            )
         return best
 
     def _map(self, function: Callable[[T], R], items: list[T]) -> list[R]:
@@ -209,29 +244,29 @@ class CrossModalPipeline:
             return [function(item) for item in items]
         return list(self._workers.map(function, items))
 
-    def _polish_verifier(self, image0: np.ndarray, image1: np.ndarray) -> DenseVerifier:
-        """The dense score at `polish.side` (smoothing scaled with the side) that the polish climbs."""
-        cfg, verify = self.config.polish, self.config.verify
+    def _polish_verifier(self, image0: np.ndarray, image1: np.ndarray, cfg: PolishConfig) -> DenseVerifier:
+        """The dense score at `cfg.side` (smoothing scaled with the side) that the polish climbs."""
+        verify = self.config.verify
         return DenseVerifier(
             image0, image1, replace(verify, side=cfg.side, sigma_px=verify.sigma_px * cfg.side / verify.side)
         )
 
     def _polished(
-        self, starts: list[np.ndarray], image0, image1, g0, g1, scale0, scale1, verifiers, *, local0=None
+        self, starts: list[np.ndarray], image0, image1, g0, g1, scale0, scale1, verifiers, *, polish, local0=None
     ) -> MatchResult:
         """Fits [3 x 3] polished on the coarse dense score (polish.py): each briefly when
         `polish.prescreen_evals`, then the best `polish.seeds` distinct ones fully; the best by the full
         verifier, with guided matches: mutual nearest local descriptors of image 0 and of image 1 aligned
         onto it by the polished fit; inliers are those within `homography.similarity_threshold_px` of it.
-        verifiers: (full-size, coarse) DenseVerifier; local0: `_local_maps(g0)` when already run."""
-        cfg = self.config.polish
+        verifiers: (full-size, coarse) DenseVerifier; polish: its settings; local0: `_local_maps(g0)` when run."""
+        cfg = polish
         verifier, coarse = verifiers
         size0, size1 = (image0.shape[1], image0.shape[0]), (image1.shape[1], image1.shape[0])
         if cfg.prescreen_evals > 0:
             short = replace(cfg, max_evals=cfg.prescreen_evals)
             quick = self._map(lambda H: polish_fit(H, coarse.score, size0=size0, size1=size1, config=short), starts)
             quick.sort(key=lambda q: -q.score)  # stable: ties keep the pool's order
-            starts = [quick[i].H for i in _distinct_indices([q.H for q in quick], cfg.seeds, size0)]
+            starts = [quick[i].H for i in distinct_indices([q.H for q in quick], cfg.seeds, size0)]
         polished = [
             p.H for p in self._map(lambda H: polish_fit(H, coarse.score, size0=size0, size1=size1, config=cfg), starts)
         ]
@@ -242,14 +277,15 @@ class CrossModalPipeline:
         xy1, desc1 = self._local_keypoints(self._local_maps(canvas, self.net))
         i0, i1, cos = _mutual_nn(desc0, desc1)
         p0 = (xy0[i0] + 0.5) / np.asarray(scale0) - 0.5
-        p1 = (_apply(back, xy1[i1]) + 0.5) / np.asarray(scale1) - 0.5
-        err = np.linalg.norm(_apply(H, p0) - p1, axis=1)
+        p1 = (apply_map(back, xy1[i1]) + 0.5) / np.asarray(scale1) - 0.5
+        err = np.linalg.norm(apply_map(H, p0) - p1, axis=1)
         inliers = err < self.config.homography.similarity_threshold_px / max(scale1)
         rmse = float(np.sqrt(np.mean(err[inliers] ** 2))) if inliers.any() else float("nan")
         fit = HomographyResult(H, FitStatus.OK, inliers, reprojection_rmse_px=rmse)
         result = MatchResult(p0.astype(np.float32), p1.astype(np.float32), np.clip(cos, 0, 1).astype(np.float32),
                              fit, rotation_deg=rotation_deg(H), source="polish")  # fmt: skip
         result.verify_score = float(max(scores))
+        result.alternatives = [polished[i] for i in np.argsort(scores, kind="stable")[::-1][1:]]
         return result
 
     @staticmethod
@@ -331,7 +367,7 @@ class CrossModalPipeline:
         k0 = self._keypoints(g0, net)
         p0 = (k0["xy_px"][0].numpy() + 0.5) / scale0 - 0.5  # resized -> input pixels of image 0
         for deg, k1, back in self._rotated_keypoints(k0, canvases, net, preselect=preselect):
-            q = _apply(back, k1["xy_px"][0].numpy())  # canvas -> resized image 1
+            q = apply_map(back, k1["xy_px"][0].numpy())  # canvas -> resized image 1
             p1_all = (q + 0.5) / scale1 - 0.5
             for source, i0, i1, conf in self._sources(k0, k1, net):
                 for fit in self._fits(p0[i0], p1_all[i1], size0, max(scale1)):
@@ -349,46 +385,3 @@ def _mutual_nn(d0: torch.Tensor, d1: torch.Tensor) -> tuple[np.ndarray, np.ndarr
     idx0 = torch.arange(len(d0))
     keep = nn10[nn01] == idx0
     return idx0[keep].numpy(), nn01[keep].numpy(), sim[idx0, nn01][keep].numpy()
-
-
-def _apply(M: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """[3 x 3] map applied to points [N x 2] (exact for the affine canvases: their last row is 0 0 1)."""
-    q = xy @ M[:2, :2].T + M[:2, 2]
-    return q / (xy @ M[2, :2] + M[2, 2])[:, None]
-
-
-def _corners(H: np.ndarray, size0: tuple[int, int]) -> np.ndarray:
-    """Image-0 corners [4 x 2] mapped by H."""
-    w, h = size0
-    return _apply(np.asarray(H, np.float64), np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]]))
-
-
-def _distinct_best(pool: list[MatchResult], count: int, size0: tuple[int, int]) -> list[MatchResult]:
-    """The `count` best-scored OK fits of the pool that differ pairwise (DISTINCT_PX at some corner)."""
-    ranked = [r for r in pool if r.homography.status == FitStatus.OK and np.isfinite(r.verify_score)]
-    ranked.sort(key=lambda r: -r.verify_score)  # stable: ties keep the search order
-    return [ranked[i] for i in _distinct_indices([r.homography.H for r in ranked], count, size0)]
-
-
-def _distinct_indices(fits: list[np.ndarray], count: int, size0: tuple[int, int]) -> list[int]:
-    """Indices of the first `count` fits [3 x 3] (in the given order) that differ pairwise by more than
-    DISTINCT_PX at some image-0 corner."""
-    chosen, corners = [], []
-    for index, H in enumerate(fits):
-        c = _corners(H, size0)
-        if all(np.abs(c - other).max() > DISTINCT_PX for other in corners):
-            chosen.append(index)
-            corners.append(c)
-            if len(chosen) == count:
-                break
-    return chosen
-
-
-def _better(a: MatchResult, b: MatchResult) -> bool:
-    """An OK fit beats any other status; then the higher dense score (when verified), then more inliers."""
-    a_ok, b_ok = a.homography.status == FitStatus.OK, b.homography.status == FitStatus.OK
-    if a_ok != b_ok:
-        return a_ok
-    if a_ok and np.isfinite(a.verify_score) and np.isfinite(b.verify_score) and a.verify_score != b.verify_score:
-        return a.verify_score > b.verify_score
-    return a.homography.num_inliers > b.homography.num_inliers

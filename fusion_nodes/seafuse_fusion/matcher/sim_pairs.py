@@ -1,5 +1,6 @@
 """Simulated tidal_flat camera / LiDAR-ambient pairs with exact plane-induced homographies
-(seafuse_bags.sim): viewpoint gaps between the two views and illumination changes."""
+(seafuse_bags.sim): viewpoint gaps between the two views and illumination changes; and short streams of
+such pairs from one rigid mount (the matcher node's input, for tracking.py)."""
 
 from __future__ import annotations
 
@@ -9,19 +10,34 @@ import numpy as np
 
 from .data import PairSample
 
+GAPS_DEG = (0.0, 10.0, 20.0, 30.0)
+TIMES_S = (2.0, 9.0, 17.0, 25.0)
+
 
 def tidal_flat_pairs(
-    count: int,
-    *,
-    seed: int = 100,
-    gaps_deg: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0),
-    times_s: tuple[float, ...] = (2.0, 9.0, 17.0, 25.0),
+    count: int, *, seed: int = 100, gaps_deg: tuple[float, ...] = GAPS_DEG, times_s: tuple[float, ...] = TIMES_S
 ) -> list[PairSample]:
     """`count` pairs: RGB camera image (image 0) and uint16 ambient view (image 1), H camera -> ambient.
 
     Pair i tilts the ambient view by gaps_deg[i % len] (a rotation of its mount about the body
     roll axis, i.e. a viewpoint gap) and draws a new sun direction and diffuse fraction.
     """
+    return [stream[0] for stream in tidal_flat_streams(count, 1, seed=seed, gaps_deg=gaps_deg, times_s=times_s)]
+
+
+def tidal_flat_streams(
+    count: int,
+    frames: int,
+    *,
+    seed: int = 100,
+    period_s: float = 1.0 / 3.0,
+    gaps_deg: tuple[float, ...] = GAPS_DEG,
+    times_s: tuple[float, ...] = TIMES_S,
+) -> list[list[PairSample]]:
+    """`count` streams of `frames` pairs each, `period_s` apart: stream i is the scene, mount and lighting of
+    `tidal_flat_pairs`' pair i (its first pair is that pair), rendered on as the vehicle moves. The sample
+    index is i * frames + frame. Frames without a homography (the ambient view off the ground plane) are left
+    out, so a stream may be shorter."""
     from seafuse_bags.sim import make_config, make_scene
 
     rng = np.random.default_rng(seed)
@@ -39,8 +55,15 @@ def tidal_flat_pairs(
         )
         cfg = dataclasses.replace(base, ambient=dataclasses.replace(base.ambient, mount=mount), lighting=lighting)
         scene = make_scene("tidal_flat", seed=seed + i, config=cfg)
-        frame = scene.render(times_s[(i // len(gaps_deg)) % len(times_s)], index=i)
-        if frame.homography is None or frame.rgb is None or frame.lidar_ambient is None:
-            continue
-        out.append(PairSample(i, frame.rgb, frame.lidar_ambient, np.asarray(frame.homography, np.float64)))
+        start = times_s[(i // len(gaps_deg)) % len(times_s)]
+        stream = []
+        for k in range(frames):
+            frame = scene.render(start + k * period_s, index=i + k * count)  # the pair's own at k = 0
+            if frame.homography is None or frame.rgb is None or frame.lidar_ambient is None:
+                continue
+            stream.append(
+                PairSample(i * frames + k, frame.rgb, frame.lidar_ambient, np.asarray(frame.homography, np.float64))
+            )
+        if stream:
+            out.append(stream)
     return out

@@ -1,8 +1,8 @@
 """Cross-modal matcher node: camera image vs LiDAR ambient image -> correspondences + homography.
 
 Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp
-(`PairBuffer`), crop a panoramic ambient image to the camera sector, run
-`CrossModalPipeline.match`, publish seafuse_msgs/Correspondences, seafuse_msgs/Homography and
+(`PairBuffer`), crop a panoramic ambient image to the camera sector, run `FitTracker.match` (the previous
+pair's fits polished, `CrossModalPipeline.match` when they fail its score tests or a search is due), publish seafuse_msgs/Correspondences, seafuse_msgs/Homography and
 (when `publish_overlay`) an rgb8 overlay with inliers in green.
 """
 
@@ -32,6 +32,7 @@ from seafuse_fusion.matcher.geometry import FitStatus
 from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.presets import fast_matching
+from seafuse_fusion.matcher.tracking import FitTracker, TrackingConfig
 
 CAMERA_ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
 AMBIENT_ENCODINGS = ("mono16", "mono8", "16UC1")
@@ -62,11 +63,16 @@ class MatcherNodeConfig:
     rotations, rotations: [0.0], refine_top: 0, polish.enabled: false: the default before the dense
     search, SRIF PCK@5 25 / 8). search: rotations with the 24 rotations and
     matching.extra_checkpoints: [matcher_rotary.pt] is the CLI's accurate mode (20 s a pair)."""
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    """Each pair starts from the previous pair's fits (docs/matcher.md, "Tracking along a stream")."""
     pairing: PairingConfig = field(default_factory=PairingConfig)
     panorama: PanoramaConfig = field(default_factory=PanoramaConfig)
 
     def validate(self) -> None:
         require(0 < self.saturated_fraction <= 1, "saturated_fraction must be in (0, 1]")
+        require(
+            not self.tracking.enabled or self.matching.polish.enabled, "tracking.enabled needs matching.polish.enabled"
+        )
 
 
 class MatcherNode(SeaFuseNode):
@@ -76,6 +82,8 @@ class MatcherNode(SeaFuseNode):
         super().__init__(self.NODE_NAME, config_cls=MatcherNodeConfig)
         cfg: MatcherNodeConfig = self.config
         self.pipeline = CrossModalPipeline(cfg.matching)
+        self.tracker = FitTracker(self.pipeline, cfg.tracking)
+        self._pair_counts = {"tracked": 0, "searched": 0}
         self.pairs = PairBuffer(cfg.pairing)
         from seafuse_msgs.msg import Correspondences, Homography
 
@@ -88,6 +96,7 @@ class MatcherNode(SeaFuseNode):
 
     def on_time_jump(self, topic: str, stamp_ns: int) -> None:
         self.pairs.reset()
+        self.tracker.reset()  # a replay restarted or the clock jumped: the next pair is searched in full
 
     def _decode(self, stream: int, msg: Image, topic: str, stamp_ns: int) -> np.ndarray | None:
         allowed = CAMERA_ENCODINGS if stream == 0 else AMBIENT_ENCODINGS
@@ -125,7 +134,8 @@ class MatcherNode(SeaFuseNode):
 
     def _process(self, cam: StampedImage, amb: StampedImage) -> None:
         ambient, col0 = crop_panorama(amb.image, self.config.panorama)
-        res = self.pipeline.match(cam.image, ambient)
+        match = self.tracker.match(cam.image, ambient)
+        res = match.result
         kpts1 = res.kpts1 + np.array([col0, 0], np.float32)
         if col0:  # back to panorama columns (wrapping)
             kpts1[:, 0] %= amb.image.shape[1]
@@ -150,11 +160,14 @@ class MatcherNode(SeaFuseNode):
         self.publish_counted(self.corr_pub, corr)
         self.publish_counted(self.hom_pub, hom)
         self.diag.set_value("last_status", fit.status.name.lower())
-        self.diag.set_value("last_match_ms", f"{res.ms:.1f}")
+        self.diag.set_value("last_match_ms", f"{match.ms:.1f}")  # the tracked polish plus any search
         self.diag.set_value("last_verify_score", f"{res.verify_score:.3f}")  # dense CFOG score of the fit, [-1, 1]
         self.diag.set_value("last_rotation_deg", f"{res.rotation_deg:g}")
         self.diag.set_value("last_source", res.source)  # match source of the published fit
-        self.diag.timing("inference", res.ms / 1000.0)
+        self._pair_counts["searched" if match.searched else "tracked"] += 1
+        self.diag.set_value("pairs_tracked", self._pair_counts["tracked"])  # published without a search
+        self.diag.set_value("pairs_searched", self._pair_counts["searched"])
+        self.diag.timing("inference", match.ms / 1000.0)
         if self.overlay_pub is not None:
             canvas = draw_overlay(cam.image, ambient, res.kpts0, res.kpts1, fit.inliers)
             self.publish_counted(self.overlay_pub, array_to_image(canvas, encoding="rgb8", header=header))

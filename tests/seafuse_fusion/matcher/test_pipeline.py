@@ -7,9 +7,9 @@ import pytest
 from seafuse_bags.config import ConfigError
 from seafuse_fusion.matcher.canvas import rotated_canvases
 from seafuse_fusion.matcher.data import load_pair, to_gray
-from seafuse_fusion.matcher.geometry import FitStatus, HomographyResult, pck
+from seafuse_fusion.matcher.geometry import FitStatus, pck
 from seafuse_fusion.matcher.matching_config import MatchingConfig
-from seafuse_fusion.matcher.pipeline import CrossModalPipeline, MatchResult, _distinct_best
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.verify import VerifyConfig
 from tests.helpers import REAL_DATA
 
@@ -129,18 +129,7 @@ def test_refinement_on_the_aligned_canvases_recovers_the_fit_the_grid_leaves_coa
     assert refined.verify_score > coarse.verify_score
 
 
-def test_refinement_seeds_are_the_best_distinct_fits():
-    def fit(tx: float, score: float, status=FitStatus.OK) -> MatchResult:
-        H = np.array([[1.0, 0.0, tx], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-        hom = HomographyResult(H=H, status=status, inliers=np.ones(9, bool))
-        empty = np.zeros((0, 2), np.float32)
-        return MatchResult(empty, empty, np.zeros(0, np.float32), hom, verify_score=score)
-
-    pool = [fit(0.0, 0.30), fit(3.0, 0.35), fit(50.0, 0.20), fit(80.0, 0.90, FitStatus.DEGENERATE), fit(20.0, 0.25)]
-    seeds = _distinct_best(pool, 2, (320, 240))
-    # 0.35 first; 0.30 is within 8 px of it; a degenerate fit is never a seed
-    assert [s.verify_score for s in seeds] == [0.35, 0.25]
-    assert [s.verify_score for s in _distinct_best(pool, 5, (320, 240))] == [0.35, 0.25, 0.20]
+def test_refine_canvases_are_validated():
     with pytest.raises(ConfigError):
         MatchingConfig(refine_canvases=("rotation", "bogus")).validate()
 

@@ -119,7 +119,9 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
     # the node default searches every 15 deg densely, then polishes the angle; the tidal_flat camera and
     # ambient views are upright (measured 2 deg)
     assert abs((float(h.diag["last_rotation_deg"]) + 180.0) % 360.0 - 180.0) <= 10.0, h.diag
-    assert h.diag["last_source"] == "polish", h.diag  # the polished dense peak, with guided matches
+    # the first pair is searched (the polished dense peak, with guided matches), the next two start from its fits
+    assert h.counter("pairs_searched", "1") and h.counter("pairs_tracked", "2"), h.diag
+    assert h.diag["last_source"] == "tracked", h.diag
     assert -1.0 <= float(h.diag["last_verify_score"]) <= 1.0, h.diag  # the dense score that chose the fit
 
 

@@ -1,0 +1,139 @@
+"""Tracking the fit along a stream of pairs: on a rigid mount the camera -> ambient homography of one pair is
+close to the previous pair's, so a pair can start from that fit instead of searching.
+
+Why: the full search (dense correlation over 36 rotations x 5 scales, 10 verified peaks, two polishes) costs
+225-345 ms per 512 px pair on 2 cores, over the 150 ms budget of issue 5; polishing the previous fit alone
+(`CrossModalPipeline.match_near`) skips the search. The tracked fit is kept only while its dense CFOG score
+stays near the score of the last full search's fit; otherwise (a mount knock, a new scene, a wrong lock) the
+pair is searched in full, and the tracked fit competes with the search's fits on the same full-size score.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from seafuse_bags.config import require
+
+from .geometry import FitStatus
+from .pipeline import CrossModalPipeline, MatchResult
+from .polish import PolishConfig
+from .pool import distinct_indices
+
+TRACK_POLISH = PolishConfig(
+    enabled=True, rounds=2, rotation_step_deg=1.0, scale_step=0.01, shift_step=0.005, max_evals=20
+)
+"""The tracks' polish: the last two rounds of the search's polish (whose steps 4 deg, 0.04 and 2 % are halved
+4 times), at most 20 evaluations instead of 40."""
+
+
+@dataclass
+class TrackingConfig:
+    """Start each pair from the previous pair's fit (`matching` searches only when that fails)."""
+
+    enabled: bool = True
+    """Track the fit from pair to pair (false: every pair is searched in full, as an independent pair)."""
+    min_score_ratio: float = 0.7
+    """A tracked fit is published when its dense score is at least this fraction of the score of the last
+    full search's fit (right fits score 0.15-0.45, wrong ones about 0-0.05: docs/matcher.md)."""
+    min_score: float = 0.05
+    """...and at least this dense score, in [-1, 1]."""
+    full_every: int = 5
+    """A full search at least every this many pairs, the tracks polished beside its own seeds so that they
+    compete (0 = only when the tracked fit fails the score tests). Those pairs take the full search's time.
+    On 16 simulated streams of 10 pairs (docs/matcher.md, "Tracking along a stream"), PCK@1 / 3 / 5 with 3:
+    62.4 / 91.8 / 93.1 at 0.64x the time of searching every pair, with 5: 57.6 / 88.7 / 91.0 at 0.46x, against
+    53.1 / 86.4 / 90.5 searching every pair; only on failure (4 pairs a stream, an earlier polish): 88.0 PCK@5
+    against 91.9, wrong first fits kept."""
+    polish: PolishConfig = field(default_factory=lambda: dataclasses.replace(TRACK_POLISH))
+    """The polish of the tracks (the previous pair's fits): smaller first steps and fewer rounds than the
+    search's polish, since a track moves little from pair to pair; the same final step sizes."""
+
+    def validate(self) -> None:
+        require(0 < self.min_score_ratio <= 1, "tracking.min_score_ratio must be in (0, 1]")
+        require(-1 <= self.min_score < 1, "tracking.min_score must be in [-1, 1)")
+        require(self.full_every >= 0, "tracking.full_every must be >= 0")
+        self.polish.validate()
+
+
+@dataclass
+class TrackedMatch:
+    """One pair's published fit and how it was found."""
+
+    result: MatchResult
+    tracked: bool
+    """The fit is the polished previous fit and no search ran."""
+    searched: bool
+    """A full search ran for this pair."""
+    ms: float
+    """Wall time of the pair: the tracked polish plus the search when one ran, milliseconds."""
+
+
+class FitTracker:
+    """`match(image0, image1)` -> TrackedMatch for the next pair of a stream; `reset()` forgets the stream.
+
+    State (the previous fit, the reference score, the pairs since the last search) lives in attributes, so a
+    replay of the same pairs in the same order gives the same fits.
+    """
+
+    def __init__(self, pipeline: CrossModalPipeline, config: TrackingConfig | None = None) -> None:
+        self.pipeline = pipeline
+        self.config = config or TrackingConfig()
+        self.config.validate()
+        require(
+            not self.config.enabled or pipeline.config.polish.enabled, "tracking.enabled needs matching.polish.enabled"
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the stream (a time jump, other image sizes): the next pair is searched in full."""
+        self.tracks: list[np.ndarray] = []
+        """[3 x 3] fits (input px of image 0 -> image 1) of the previous pair: its published fit, then the other
+        polished fits it beat (`MatchResult.alternatives`), so that a right fit that lost once can win later."""
+        self.reference_score = float("nan")
+        """Dense score of the last full search's published fit."""
+        self.since_search = 0
+        """Pairs published since the last full search."""
+        self._sizes: tuple | None = None
+
+    def match(self, image0: np.ndarray, image1: np.ndarray) -> TrackedMatch:
+        """The fit of the stream's next pair: the polished tracks when they pass the score tests, else a full
+        search whose polish starts from the tracks too (so they compete on the full verifier's score)."""
+        sizes = (image0.shape[:2], image1.shape[:2])
+        if sizes != self._sizes:
+            self.reset()
+            self._sizes = sizes
+        priors, spent = self.tracks, 0.0
+        if self.config.enabled and self.tracks and not self._search_due():
+            tracked = self.pipeline.match_near(image0, image1, self.tracks, polish=self.config.polish)
+            tracked.source = "tracked"
+            if self._holds(tracked):
+                return self._publish(TrackedMatch(tracked, True, False, tracked.ms))
+            priors, spent = [tracked.homography.H, *tracked.alternatives], tracked.ms
+        searched = self.pipeline.match(image0, image1, prior_fits=priors if self.config.enabled else [])
+        self.reference_score = searched.verify_score
+        self.since_search = 0
+        return self._publish(TrackedMatch(searched, False, True, searched.ms + spent))
+
+    def _holds(self, tracked: MatchResult) -> bool:
+        """The tracked fit passes the score tests."""
+        score, cfg = tracked.verify_score, self.config
+        return (
+            tracked.homography.status == FitStatus.OK
+            and np.isfinite(score)
+            and score >= cfg.min_score
+            and score >= cfg.min_score_ratio * self.reference_score
+        )
+
+    def _search_due(self) -> bool:
+        return self.config.full_every > 0 and self.since_search + 1 >= self.config.full_every
+
+    def _publish(self, match: TrackedMatch) -> TrackedMatch:
+        fit = match.result.homography
+        fits = [fit.H, *match.result.alternatives] if fit.status == FitStatus.OK else []
+        size0 = self._sizes[0][::-1]
+        self.tracks = [fits[i].copy() for i in distinct_indices(fits, self.pipeline.config.polish.seeds, size0)]
+        self.since_search += 0 if match.searched else 1
+        return match

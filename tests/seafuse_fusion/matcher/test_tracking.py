@@ -1,0 +1,123 @@
+"""FitTracker and CrossModalPipeline.match_near on simulated tidal_flat streams (real networks, real renders)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from seafuse_bags.config import ConfigError
+from seafuse_fusion.matcher.geometry import pck
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline
+from seafuse_fusion.matcher.polish import PolishConfig
+from seafuse_fusion.matcher.presets import fast_matching
+from seafuse_fusion.matcher.sim_pairs import tidal_flat_pairs, tidal_flat_streams
+from seafuse_fusion.matcher.tracking import FitTracker, TrackingConfig
+
+
+@pytest.fixture(scope="module")
+def pipeline() -> CrossModalPipeline:
+    return CrossModalPipeline(fast_matching())
+
+
+@pytest.fixture(scope="module")
+def stream():
+    """Stream 0 of the bench's sim seeds: the camera and ambient views on one mount, 1/3 s apart."""
+    return tidal_flat_streams(1, 3, seed=100)[0]
+
+
+def _pck5(H, sample) -> float:
+    size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
+    return pck(H, sample.H, size0=size0, size1=size1)["pck5"]
+
+
+def test_streams_start_with_the_bench_pairs_and_keep_one_mount():
+    streams = tidal_flat_streams(2, 3, seed=100)
+    pairs = tidal_flat_pairs(2, seed=100)
+    for stream, pair in zip(streams, pairs, strict=True):
+        assert np.array_equal(stream[0].image0, pair.image0) and np.array_equal(stream[0].H, pair.H)
+        assert not np.array_equal(stream[1].image0, stream[0].image0)  # the vehicle moved
+        for later in stream[1:]:  # one rigid mount: the ground-plane homography barely changes
+            assert pck(later.H, stream[0].H, size0=(320, 240), size1=(256, 192))["pck1"] == 100.0
+    assert [s.index for s in streams[1]] == [3, 4, 5]
+
+
+def test_tracker_searches_the_first_pair_then_tracks(pipeline, stream):
+    tracker = FitTracker(pipeline, TrackingConfig())
+    matches = [tracker.match(s.image0, s.image1) for s in stream]
+    assert [m.searched for m in matches] == [True, False, False]
+    assert [m.tracked for m in matches] == [False, True, True]
+    assert [m.result.source for m in matches[1:]] == ["tracked", "tracked"]
+    assert all(_pck5(m.result.homography.H, s) >= 90.0 for m, s in zip(matches, stream, strict=True))
+    assert tracker.since_search == 2 and len(tracker.tracks) >= 1
+    assert matches[1].result.kpts0.shape[0] > 0  # tracked fits carry guided matches for Correspondences
+
+
+def test_a_mount_change_fails_the_score_tests_and_searches_again(pipeline, stream):
+    tracker = FitTracker(pipeline, TrackingConfig())
+    for s in stream[:2]:
+        tracker.match(s.image0, s.image1)
+    other = tidal_flat_pairs(3, seed=100)[2]  # another scene, the ambient view rolled by 20 deg
+    assert _pck5(tracker.tracks[0], other) < 10.0  # the tracked fit is wrong there
+    match = tracker.match(other.image0, other.image1)
+    assert match.searched and not match.tracked
+    assert _pck5(match.result.homography.H, other) >= 90.0
+
+
+def test_full_every_forces_a_search_and_replays_are_identical(pipeline, stream):
+    def run():
+        tracker = FitTracker(pipeline, TrackingConfig(full_every=2))
+        return [tracker.match(s.image0, s.image1) for s in stream]
+
+    first, second = run(), run()
+    assert [m.searched for m in first] == [True, False, True]
+    for a, b in zip(first, second, strict=True):
+        assert np.array_equal(a.result.homography.H, b.result.homography.H)
+        assert a.result.verify_score == b.result.verify_score
+
+
+def test_other_image_sizes_reset_the_tracks(pipeline, stream):
+    tracker = FitTracker(pipeline, TrackingConfig())
+    tracker.match(stream[0].image0, stream[0].image1)
+    smaller = stream[1].image1[:160, :224]
+    match = tracker.match(stream[1].image0, smaller)
+    assert match.searched and tracker.since_search == 0
+
+
+def test_disabled_tracking_searches_every_pair(pipeline, stream):
+    tracker = FitTracker(pipeline, TrackingConfig(enabled=False))
+    assert all(tracker.match(s.image0, s.image1).searched for s in stream[:2])
+
+
+def test_match_near_polishes_each_fit_and_keeps_the_losers_best_first(pipeline, stream):
+    sample = stream[0]
+    wrong = np.array([[1.0, 0.0, 60.0], [0.0, 1.0, -40.0], [0.0, 0.0, 1.0]]) @ sample.H
+    result = pipeline.match_near(sample.image0, sample.image1, [wrong, sample.H])
+    assert result.source == "polish" and _pck5(result.homography.H, sample) == 100.0
+    assert len(result.alternatives) == 1 and _pck5(result.alternatives[0], sample) < 50.0
+    alone = pipeline.match_near(sample.image0, sample.image1, [sample.H])
+    assert np.array_equal(alone.homography.H, result.homography.H) and alone.alternatives == []
+
+
+def test_prior_fits_join_the_search_polish(pipeline, stream):
+    sample = stream[0]
+    searched = pipeline.match(sample.image0, sample.image1)
+    wrong = np.array([[1.0, 0.0, 60.0], [0.0, 1.0, -40.0], [0.0, 0.0, 1.0]]) @ sample.H
+    with_wrong = pipeline.match(sample.image0, sample.image1, prior_fits=[wrong])
+    assert len(with_wrong.alternatives) == len(searched.alternatives) + 1  # polished beside the seeds, and lost
+    assert np.array_equal(with_wrong.homography.H, searched.homography.H)
+    with_truth = pipeline.match(sample.image0, sample.image1, prior_fits=[sample.H])
+    assert with_truth.verify_score >= searched.verify_score and _pck5(with_truth.homography.H, sample) == 100.0
+
+
+def test_config_is_validated(pipeline):
+    with pytest.raises(ConfigError, match="min_score_ratio"):
+        TrackingConfig(min_score_ratio=0.0).validate()
+    with pytest.raises(ConfigError, match="full_every"):
+        TrackingConfig(full_every=-1).validate()
+    with pytest.raises(ConfigError, match="polish"):
+        TrackingConfig(polish=PolishConfig(rounds=0)).validate()
+    unpolished = CrossModalPipeline(dataclasses.replace(fast_matching(), polish=PolishConfig(enabled=False)))
+    with pytest.raises(ConfigError, match="polish.enabled"):
+        FitTracker(unpolished, TrackingConfig())
