@@ -1,7 +1,9 @@
 """`make bench-matcher`: PCK@1/3/5 % on SRIF Optical-Depth / Optical-Infrared pairs 41-60 and on
 simulated tidal_flat pairs (viewpoint gaps 0-30 deg, illumination changes), SIFT+MAGSAC and
-ORB+MAGSAC measured in the same run, ms per pair at 256/512/1024 px, and the semantic-backbone
-ablation (paper 000 Table 4). Ratios are against SIFT+MAGSAC of the same run.
+ORB+MAGSAC measured in the same run, ms per pair at 256/512/1024 px, the semantic-backbone
+ablation (paper 000 Table 4), and simulated streams of pairs searched pair by pair against tracking
+(tracking.py, the node default). Ratios are against SIFT+MAGSAC of the same run (the stream rows: against
+searching every pair).
 
     python -m seafuse_fusion.matcher.bench [--out out/bench_matcher.json] [--quick]
 """
@@ -26,7 +28,9 @@ from .matching_config import MatchingConfig
 from .pipeline import CrossModalPipeline
 from .polish import PolishConfig
 from .presets import FAST_ROTATIONS, GRID_15, budget_matching, fast_matching, zero_deg_matching
-from .sim_pairs import tidal_flat_pairs
+from .sim_pairs import tidal_flat_pairs, tidal_flat_streams
+from .stream_eval import evaluate_streams
+from .tracking import TrackingConfig
 from .train import SRIF_ROOT
 from .weights import CHECKPOINT_DIR, ROTARY_CHECKPOINT, load_net
 
@@ -175,9 +179,31 @@ def run(args) -> dict:
         base_row = next(b for b in results if b["dataset"] == r["dataset"] and b["method"] == "SIFT+MAGSAC")
         r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
     timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 7) if "timing" in parts else []
+    streams = _streams(net, quick=args.quick) if "stream" in parts else []
     return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": base.threads, "load_average": os.getloadavg(),
             "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
-            "unix_time": time.time()}  # fmt: skip
+            "streams": streams, "unix_time": time.time()}  # fmt: skip
+
+
+STREAM_METHODS = {
+    "node, every pair searched (tracking off)": None,
+    "node, tracking, search every 5 (node default)": TrackingConfig(),
+    "node, tracking, search every 3": TrackingConfig(full_every=3),
+    "node, tracking, search only on failure": TrackingConfig(full_every=0),
+}
+
+
+def _streams(net, *, quick: bool) -> list[dict]:
+    """The node default on 16 simulated streams of 10 pairs (the sim set's scenes, mounts and lighting; 4 x 4
+    with --quick) at 512 px, each pair searched against tracking; ratios against searching every pair."""
+    count, frames = (4, 4) if quick else (16, 10)
+    reports = evaluate_streams(CrossModalPipeline(NODE_MATCHING, net=net), tidal_flat_streams(count, frames, seed=100),
+                               STREAM_METHODS)  # fmt: skip
+    rows = [dataclasses.asdict(r) for r in reports]
+    for row in rows:
+        row["ms_mean_vs_search"] = row["ms_mean"] / rows[0]["ms_mean"]
+        print(f"  stream {row['method']:44s} PCK5 {row['pck5']:5.1f} {row['ms_mean']:6.0f} ms", flush=True)
+    return rows
 
 
 def print_table(report: dict) -> None:
@@ -191,6 +217,11 @@ def print_table(report: dict) -> None:
     print(f"\n{'input px':>8s} {'method':36s} {'processed side':>14s} {'ms (median)':>12s}")
     for t in report["timing"]:
         print(f"{t['px']:8d} {t['method']:36s} {t['processed_side']:14d} {t['ms_median']:12.1f}")
+    print(f"\n{'stream method (512 px)':46s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'ms mean':>8s} {'x search':>8s} "
+          f"{'median':>7s} {'max':>6s} {'searched':>8s}")  # fmt: skip
+    for r in report["streams"]:
+        print(f"{r['method']:46s} {r['pck1']:6.1f} {r['pck3']:6.1f} {r['pck5']:6.1f} {r['ms_mean']:8.0f} "
+              f"{r['ms_mean_vs_search']:8.2f} {r['ms_median']:7.0f} {r['ms_max']:6.0f} {r['searched']:8.2f}")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -198,7 +229,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=OUT_DEFAULT)
     p.add_argument("--checkpoint", default="")
     p.add_argument("--quick", action="store_true", help="5 SRIF pairs per folder, 4 sim pairs")
-    p.add_argument("--parts", default="depth,infrared,sim,timing", help="comma list of depth,infrared,sim,timing")
+    p.add_argument(
+        "--parts", default="depth,infrared,sim,timing,stream", help="comma list of depth,infrared,sim,timing,stream"
+    )
     p.add_argument("--methods", default="", help="comma list of method-name substrings to run (default: all)")
     args = p.parse_args(argv)
     report = run(args)
