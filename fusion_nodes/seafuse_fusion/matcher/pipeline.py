@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import copy
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import TypeVar
@@ -64,8 +64,8 @@ class MatchResult:
     "polish" for a polished fit (its matches: mutual nearest neighbours on the canvas it aligns), "tracked" for
     the polished previous fit of a stream (tracking.py)."""
     alternatives: list[np.ndarray] = field(default_factory=list)
-    """The other polished fits [3 x 3] (input px 0 -> 1), best score first, that the chosen one beat
-    (`polish.seeds` - 1 of them for a polished fit; tracking.py follows them too)."""
+    """The other polished fits [3 x 3] (input px 0 -> 1), best score first, that the chosen one beat (the other
+    polish starts: `polish.seeds` - 1 without prior fits; tracking.py follows them too)."""
 
 
 class CrossModalPipeline:
@@ -159,7 +159,7 @@ class CrossModalPipeline:
             fits.append(estimate_similarity(p0, p1, threshold_px=cfg.similarity_threshold_px / scale1, **kwargs))
         return fits
 
-    def match(self, image0: np.ndarray, image1: np.ndarray, *, prior_fits: list[np.ndarray] = ()) -> MatchResult:
+    def match(self, image0: np.ndarray, image1: np.ndarray, *, prior_fits: Sequence[np.ndarray] = ()) -> MatchResult:
         """Match image 0 (camera / optical) to image 1 (LiDAR ambient / other modality). prior_fits: fits
         [3 x 3] (input px 0 -> 1) polished beside the search's own seeds (e.g. the previous pair's, tracking.py;
         used when the polish is on)."""

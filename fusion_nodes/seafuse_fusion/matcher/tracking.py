@@ -43,10 +43,10 @@ class TrackingConfig:
     full_every: int = 5
     """A full search at least every this many pairs, the tracks polished beside its own seeds so that they
     compete (0 = only when the tracked fit fails the score tests). Those pairs take the full search's time.
-    On 16 simulated streams of 10 pairs (docs/matcher.md, "Tracking along a stream"), PCK@1 / 3 / 5 with 3:
-    62.4 / 91.8 / 93.1 at 0.64x the time of searching every pair, with 5: 57.6 / 88.7 / 91.0 at 0.46x, against
-    53.1 / 86.4 / 90.5 searching every pair; only on failure (4 pairs a stream, an earlier polish): 88.0 PCK@5
-    against 91.9, wrong first fits kept."""
+    `make bench-matcher`, 16 simulated streams of 10 pairs at 512 px (docs/matcher.md, "Tracking along a
+    stream"), PCK@1 / 3 / 5 and mean time against searching every pair (53.1 / 86.4 / 90.5): 3 gave 62.4 /
+    91.8 / 93.1 at 0.63x, 5 gave 57.6 / 88.7 / 91.0 at 0.47x, 0 gave 56.3 / 89.3 / 91.0 at 0.39x (a wrong
+    first fit is kept until a tracked fit fails)."""
     polish: PolishConfig = field(default_factory=lambda: dataclasses.replace(TRACK_POLISH))
     """The polish of the tracks (the previous pair's fits): smaller first steps and fewer rounds than the
     search's polish, since a track moves little from pair to pair; the same final step sizes."""
@@ -74,8 +74,8 @@ class TrackedMatch:
 class FitTracker:
     """`match(image0, image1)` -> TrackedMatch for the next pair of a stream; `reset()` forgets the stream.
 
-    State (the previous fit, the reference score, the pairs since the last search) lives in attributes, so a
-    replay of the same pairs in the same order gives the same fits.
+    State (the tracks, the reference score, the pairs since the last search) lives in attributes, so a replay
+    of the same pairs in the same order gives the same fits.
     """
 
     def __init__(self, pipeline: CrossModalPipeline, config: TrackingConfig | None = None) -> None:
@@ -91,7 +91,8 @@ class FitTracker:
         """Forget the stream (a time jump, other image sizes): the next pair is searched in full."""
         self.tracks: list[np.ndarray] = []
         """[3 x 3] fits (input px of image 0 -> image 1) of the previous pair: its published fit, then the other
-        polished fits it beat (`MatchResult.alternatives`), so that a right fit that lost once can win later."""
+        polished fits it beat (`MatchResult.alternatives`), so that a right fit that lost once can win later; at
+        most `matching.polish.seeds` distinct ones."""
         self.reference_score = float("nan")
         """Dense score of the last full search's published fit."""
         self.since_search = 0
