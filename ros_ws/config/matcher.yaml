@@ -51,11 +51,11 @@ cross_modal_matcher:
     tracking.min_score_ratio: 0.7   # the tracked fit is kept while its dense score is >= this x the last search's
     tracking.min_score: 0.05        # ... and >= this (right fits score 0.15-0.45, wrong ones ~0-0.05)
     tracking.full_every: 5          # a full search at least every this many pairs, competing with the tracks (0 = only on failure)
-    tracking.polish.rounds: 2       # the tracks' polish: the search polish's last two rounds
-    tracking.polish.max_evals: 20
-    tracking.polish.rotation_step_deg: 1.0
-    tracking.polish.scale_step: 0.01
-    tracking.polish.shift_step: 0.005
+    tracking.polish_rounds: 2       # the tracks' polish: the last two rounds of the search's (matching.polish)
+    tracking.polish_max_evals: 20
+    tracking.rotation_step_deg: 1.0
+    tracking.scale_step: 0.01
+    tracking.shift_step: 0.005
     pairing.tolerance_s: 0.05       # camera/ambient stamps further apart do not pair
     pairing.stale_s: 1.0            # unpaired images older than this are dropped and counted
     pairing.queue: 8

@@ -11,7 +11,7 @@ pair is searched in full, and the tracked fit competes with the search's fits on
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,12 +21,6 @@ from .geometry import FitStatus
 from .pipeline import CrossModalPipeline, MatchResult
 from .polish import PolishConfig
 from .pool import distinct_indices
-
-TRACK_POLISH = PolishConfig(
-    enabled=True, rounds=2, rotation_step_deg=1.0, scale_step=0.01, shift_step=0.005, max_evals=20
-)
-"""The tracks' polish: the last two rounds of the search's polish (whose steps 4 deg, 0.04 and 2 % are halved
-4 times), at most 20 evaluations instead of 40."""
 
 
 @dataclass
@@ -47,15 +41,36 @@ class TrackingConfig:
     stream"), PCK@1 / 3 / 5 and mean time against searching every pair (53.1 / 86.4 / 90.5): 3 gave 62.4 /
     91.8 / 93.1 at 0.63x, 5 gave 57.6 / 88.7 / 91.0 at 0.47x, 0 gave 56.3 / 89.3 / 91.0 at 0.39x (a wrong
     first fit is kept until a tracked fit fails)."""
-    polish: PolishConfig = field(default_factory=lambda: dataclasses.replace(TRACK_POLISH))
-    """The polish of the tracks (the previous pair's fits): smaller first steps and fewer rounds than the
-    search's polish, since a track moves little from pair to pair; the same final step sizes."""
+    polish_rounds: int = 2
+    """Step-halving rounds of the tracks' polish (the previous pair's fits; `matching.polish` otherwise: its
+    side and the score): a track moves little from pair to pair, so its polish runs the last two rounds of the
+    search's (whose first steps of 4 deg, 0.04 and 2 % are halved 4 times) and ends at the same step sizes."""
+    polish_max_evals: int = 20
+    """Score evaluations per track (the search's polish: 40)."""
+    rotation_step_deg: float = 1.0
+    """First rotation step of the tracks' polish, degrees."""
+    scale_step: float = 0.01
+    """First log-scale step of the tracks' polish."""
+    shift_step: float = 0.005
+    """First shift step of the tracks' polish, fraction of image 1's longer side."""
+
+    def track_polish(self, search: PolishConfig) -> PolishConfig:
+        """The tracks' polish: the search's (`matching.polish`) with this section's steps, rounds and budget."""
+        return dataclasses.replace(
+            search, enabled=True, rounds=self.polish_rounds, max_evals=self.polish_max_evals,
+            rotation_step_deg=self.rotation_step_deg, scale_step=self.scale_step, shift_step=self.shift_step,
+        )  # fmt: skip
 
     def validate(self) -> None:
         require(0 < self.min_score_ratio <= 1, "tracking.min_score_ratio must be in (0, 1]")
         require(-1 <= self.min_score < 1, "tracking.min_score must be in [-1, 1)")
         require(self.full_every >= 0, "tracking.full_every must be >= 0")
-        self.polish.validate()
+        require(self.polish_rounds >= 1, "tracking.polish_rounds must be >= 1")
+        require(self.polish_max_evals >= 1, "tracking.polish_max_evals must be >= 1")
+        require(
+            min(self.rotation_step_deg, self.scale_step, self.shift_step) > 0,
+            "tracking.rotation_step_deg, scale_step and shift_step must be > 0",
+        )
 
 
 @dataclass
@@ -85,6 +100,7 @@ class FitTracker:
         require(
             not self.config.enabled or pipeline.config.polish.enabled, "tracking.enabled needs matching.polish.enabled"
         )
+        self._polish = self.config.track_polish(pipeline.config.polish)
         self.reset()
 
     def reset(self) -> None:
@@ -108,7 +124,7 @@ class FitTracker:
             self._sizes = sizes
         priors, spent = self.tracks, 0.0
         if self.config.enabled and self.tracks and not self._search_due():
-            tracked = self.pipeline.match_near(image0, image1, self.tracks, polish=self.config.polish)
+            tracked = self.pipeline.match_near(image0, image1, self.tracks, polish=self._polish)
             tracked.source = "tracked"
             if self._holds(tracked):
                 return self._publish(TrackedMatch(tracked, True, False, tracked.ms))

@@ -116,8 +116,13 @@ def test_config_is_validated(pipeline):
         TrackingConfig(min_score_ratio=0.0).validate()
     with pytest.raises(ConfigError, match="full_every"):
         TrackingConfig(full_every=-1).validate()
-    with pytest.raises(ConfigError, match="polish"):
-        TrackingConfig(polish=PolishConfig(rounds=0)).validate()
+    with pytest.raises(ConfigError, match="tracking.polish_rounds"):
+        TrackingConfig(polish_rounds=0).validate()
+    with pytest.raises(ConfigError, match="shift_step"):
+        TrackingConfig(shift_step=0.0).validate()
+    assert TrackingConfig().track_polish(PolishConfig(side=96)) == PolishConfig(
+        enabled=True, side=96, rounds=2, max_evals=20, rotation_step_deg=1.0, scale_step=0.01, shift_step=0.005
+    )
     unpolished = CrossModalPipeline(dataclasses.replace(fast_matching(), polish=PolishConfig(enabled=False)))
     with pytest.raises(ConfigError, match="polish.enabled"):
         FitTracker(unpolished, TrackingConfig())
