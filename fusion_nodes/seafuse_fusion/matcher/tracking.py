@@ -148,8 +148,11 @@ class FitTracker:
         return self.config.full_every > 0 and self.since_search + 1 >= self.config.full_every
 
     def _publish(self, match: TrackedMatch) -> TrackedMatch:
-        fit = match.result.homography
-        fits = [fit.H, *match.result.alternatives] if fit.status == FitStatus.OK else []
+        fit, score = match.result.homography, match.result.verify_score
+        # A fit that would fail the tracked fit's absolute test is not tracked: its polish would be spent on every
+        # pair before the search (a scene the matcher finds nothing in, e.g. an uncropped 16-ring panorama).
+        trackable = fit.status == FitStatus.OK and np.isfinite(score) and score >= self.config.min_score
+        fits = [fit.H, *match.result.alternatives] if trackable else []
         size0 = self._sizes[0][::-1]
         self.tracks = [fits[i].copy() for i in distinct_indices(fits, self.pipeline.config.polish.seeds, size0)]
         self.since_search += 0 if match.searched else 1

@@ -85,6 +85,16 @@ def test_other_image_sizes_reset_the_tracks(pipeline, stream):
     assert match.searched and tracker.since_search == 0
 
 
+def test_a_fit_below_the_score_floor_is_not_tracked(pipeline, stream):
+    tracker = FitTracker(pipeline, TrackingConfig())
+    noise = np.random.default_rng(0).integers(0, 65535, stream[0].image1.shape, dtype=np.uint16)
+    first = tracker.match(stream[0].image0, noise)  # nothing to find: the search's best scores near 0
+    assert first.searched and first.result.verify_score < TrackingConfig().min_score
+    assert tracker.tracks == []  # so the next pair goes straight to the search, no tracked polish spent
+    second = tracker.match(stream[1].image0, stream[1].image1)
+    assert second.searched and second.ms == second.result.ms and len(tracker.tracks) >= 1
+
+
 def test_disabled_tracking_searches_every_pair(pipeline, stream):
     tracker = FitTracker(pipeline, TrackingConfig(enabled=False))
     assert all(tracker.match(s.image0, s.image1).searched for s in stream[:2])
