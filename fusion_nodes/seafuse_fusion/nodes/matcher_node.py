@@ -1,9 +1,10 @@
 """Cross-modal matcher node: camera image vs LiDAR ambient image -> correspondences + homography.
 
-Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp
-(`PairBuffer`), crop a panoramic ambient image to the camera sector, run `FitTracker.match` (the previous
-pair's fits polished, `CrossModalPipeline.match` when they fail its score tests or a search is due), publish seafuse_msgs/Correspondences, seafuse_msgs/Homography and
-(when `publish_overlay`) an rgb8 overlay with inliers in green.
+Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp (`PairBuffer`), crop a
+panoramic ambient image to the camera sector, run `FitTracker.match` (the previous pair's fits polished;
+`CrossModalPipeline.match` when they fail its score tests or a search is due), publish
+seafuse_msgs/Correspondences, seafuse_msgs/Homography and (when `publish_overlay`) an rgb8 overlay with
+inliers in green.
 """
 
 from __future__ import annotations

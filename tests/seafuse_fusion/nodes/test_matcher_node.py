@@ -148,5 +148,6 @@ def test_shipped_parameter_files_give_the_default_and_the_budget_profile():
 
     default = params("matcher.yaml")
     assert from_flat(MatcherNodeConfig, default).matching == MatcherNodeConfig().matching
+    assert from_flat(MatcherNodeConfig, default).tracking == MatcherNodeConfig().tracking
     budget = from_flat(MatcherNodeConfig, {**default, **params("matcher_budget.yaml")}).matching
     assert budget == budget_matching() and budget != MatcherNodeConfig().matching
