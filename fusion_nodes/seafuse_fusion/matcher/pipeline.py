@@ -30,11 +30,11 @@ from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvase
 from .canvas_maps import CanvasMaps
 from .data import normalize, resize_to_side, to_gray
 from .dense_search import correlation_peaks, peak_to_canvas, split_turns
-from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity
+from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity, warp_points
 from .matching_config import MatchingConfig
 from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
 from .polish import PolishConfig, polish_fit
-from .pool import apply_map, better, distinct_best, distinct_indices
+from .pool import better, distinct_best, distinct_indices
 from .verify import DenseVerifier
 from .weights import DEFAULT_CHECKPOINT, for_inference, load_net, load_search_net, resolve
 
@@ -277,8 +277,8 @@ class CrossModalPipeline:
         xy1, desc1 = self._local_keypoints(self._local_maps(canvas, self.net))
         i0, i1, cos = _mutual_nn(desc0, desc1)
         p0 = (xy0[i0] + 0.5) / np.asarray(scale0) - 0.5
-        p1 = (apply_map(back, xy1[i1]) + 0.5) / np.asarray(scale1) - 0.5
-        err = np.linalg.norm(apply_map(H, p0) - p1, axis=1)
+        p1 = (warp_points(back, xy1[i1]) + 0.5) / np.asarray(scale1) - 0.5
+        err = np.linalg.norm(warp_points(H, p0) - p1, axis=1)
         inliers = err < self.config.homography.similarity_threshold_px / max(scale1)
         rmse = float(np.sqrt(np.mean(err[inliers] ** 2))) if inliers.any() else float("nan")
         fit = HomographyResult(H, FitStatus.OK, inliers, reprojection_rmse_px=rmse)
@@ -367,7 +367,7 @@ class CrossModalPipeline:
         k0 = self._keypoints(g0, net)
         p0 = (k0["xy_px"][0].numpy() + 0.5) / scale0 - 0.5  # resized -> input pixels of image 0
         for deg, k1, back in self._rotated_keypoints(k0, canvases, net, preselect=preselect):
-            q = apply_map(back, k1["xy_px"][0].numpy())  # canvas -> resized image 1
+            q = warp_points(back, k1["xy_px"][0].numpy())  # canvas -> resized image 1
             p1_all = (q + 0.5) / scale1 - 0.5
             for source, i0, i1, conf in self._sources(k0, k1, net):
                 for fit in self._fits(p0[i0], p1_all[i1], size0, max(scale1)):

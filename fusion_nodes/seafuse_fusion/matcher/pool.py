@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .geometry import FitStatus
+from .geometry import FitStatus, warp_points
 
 if TYPE_CHECKING:
     from .pipeline import MatchResult
@@ -15,16 +15,10 @@ DISTINCT_PX = 8.0
 """Fits differ by more than this at some image-0 corner (input pixels of image 1)."""
 
 
-def apply_map(M: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """[3 x 3] map applied to points [N x 2] (exact for the affine canvases: their last row is 0 0 1)."""
-    q = xy @ M[:2, :2].T + M[:2, 2]
-    return q / (xy @ M[2, :2] + M[2, 2])[:, None]
-
-
 def corners(H: np.ndarray, size0: tuple[int, int]) -> np.ndarray:
     """Image-0 corners [4 x 2] mapped by H."""
     w, h = size0
-    return apply_map(np.asarray(H, np.float64), np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]]))
+    return warp_points(H, np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]]))
 
 
 def distinct_best(pool: list[MatchResult], count: int, size0: tuple[int, int]) -> list[MatchResult]:

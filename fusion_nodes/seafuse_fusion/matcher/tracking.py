@@ -78,12 +78,15 @@ class TrackedMatch:
     """One pair's published fit and how it was found."""
 
     result: MatchResult
-    tracked: bool
-    """The fit is the polished previous fit and no search ran."""
     searched: bool
     """A full search ran for this pair."""
     ms: float
     """Wall time of the pair: the tracked polish plus the search when one ran, milliseconds."""
+
+    @property
+    def tracked(self) -> bool:
+        """The fit is the polished previous fit: no search ran."""
+        return not self.searched
 
 
 class FitTracker:
@@ -127,12 +130,12 @@ class FitTracker:
             tracked = self.pipeline.match_near(image0, image1, self.tracks, polish=self._polish)
             tracked.source = "tracked"
             if self._holds(tracked):
-                return self._publish(TrackedMatch(tracked, True, False, tracked.ms))
+                return self._publish(TrackedMatch(tracked, searched=False, ms=tracked.ms))
             priors, spent = [tracked.homography.H, *tracked.alternatives], tracked.ms
         searched = self.pipeline.match(image0, image1, prior_fits=priors if self.config.enabled else [])
         self.reference_score = searched.verify_score
         self.since_search = 0
-        return self._publish(TrackedMatch(searched, False, True, searched.ms + spent))
+        return self._publish(TrackedMatch(searched, searched=True, ms=searched.ms + spent))
 
     def _holds(self, tracked: MatchResult) -> bool:
         """The tracked fit passes the score tests."""
