@@ -9,7 +9,7 @@ import numpy as np
 
 from .data import to_gray
 from .geometry import estimate_homography
-from .pipeline import MatchResult
+from .result import MatchResult
 
 
 class ClassicalMatcher:

@@ -29,6 +29,7 @@ from .pipeline import CrossModalPipeline
 from .polish import PolishConfig
 from .presets import FAST_ROTATIONS, GRID_15, budget_matching, fast_matching, zero_deg_matching
 from .sim_pairs import tidal_flat_pairs, tidal_flat_streams
+from .stages import add_stages, format_stages
 from .stream_eval import evaluate_streams
 from .tracking import TrackingConfig
 from .train import SRIF_ROOT
@@ -139,15 +140,20 @@ def _interleaved_medians(matchers: dict, im0: np.ndarray, im1: np.ndarray, repea
     warm-up call took over a second runs in the first 3 rounds only."""
     warm = {name: matcher.match(im0, im1).ms for name, matcher in matchers.items()}
     ms: dict[str, list[float]] = {name: [] for name in matchers}
+    stages: dict[str, list[dict]] = {name: [] for name in matchers}
     for round_index in range(repeats):
         for name, matcher in matchers.items():
             if warm[name] < 1000 or round_index < 3:
-                ms[name].append(matcher.match(im0, im1).ms)
+                result = matcher.match(im0, im1)
+                ms[name].append(result.ms)
+                stages[name].append(result.stage_ms)
     rows = []
     for name, matcher in matchers.items():
         processed = matcher.config.max_side if isinstance(matcher, CrossModalPipeline) else side  # SIFT: the input
+        names = {stage for call in stages[name] for stage in call}
+        stage_ms = {stage: float(np.median([call.get(stage, 0.0) for call in stages[name]])) for stage in names}
         rows.append({"px": side, "method": name, "processed_side": processed, "ms_median": float(np.median(ms[name])),
-                     "calls": len(ms[name])})  # fmt: skip
+                     "calls": len(ms[name]), "stage_ms_median": add_stages(stage_ms)})  # fmt: skip
     return rows
 
 
@@ -217,6 +223,10 @@ def print_table(report: dict) -> None:
     print(f"\n{'input px':>8s} {'method':36s} {'processed side':>14s} {'ms (median)':>12s}")
     for t in report["timing"]:
         print(f"{t['px']:8d} {t['method']:36s} {t['processed_side']:14d} {t['ms_median']:12.1f}")
+    print("\nwhere the time goes, median ms per stage (stages.STAGES)")
+    for t in report["timing"]:
+        if t.get("stage_ms_median") and "node" in t["method"] and t["px"] == 512:
+            print(f"{t['px']:8d} {t['method']:36s} {format_stages(t['stage_ms_median'])}")
     print(f"\n{'stream method (512 px)':46s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'ms mean':>8s} {'x search':>8s} "
           f"{'median':>7s} {'max':>6s} {'searched':>8s}")  # fmt: skip
     for r in report["streams"]:

@@ -16,7 +16,7 @@ import copy
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import TypeVar
 
 import numpy as np
@@ -35,37 +35,12 @@ from .matching_config import MatchingConfig
 from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
 from .polish import PolishConfig, polish_fit
 from .pool import better, distinct_best, distinct_indices
+from .result import MatchResult
+from .stages import StageClock
 from .verify import DenseVerifier
 from .weights import DEFAULT_CHECKPOINT, for_inference, load_net, load_search_net, resolve
 
 T, R = TypeVar("T"), TypeVar("R")
-
-
-@dataclass
-class MatchResult:
-    """Matches in input pixel coordinates (image 0 -> image 1) and the fitted homography."""
-
-    kpts0: np.ndarray
-    """[N x 2] pixels of image 0."""
-    kpts1: np.ndarray
-    """[N x 2] pixels of image 1."""
-    scores: np.ndarray
-    """[N] assignment probabilities in [0, 1]."""
-    homography: HomographyResult
-    rotation_deg: float = 0.0
-    """Rotation of image 1 under which the best fit was found."""
-    ms: float = 0.0
-    """Wall time of `match`, milliseconds."""
-    verify_score: float = float("nan")
-    """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off; for a fit that was
-    not polished while `polish.prescreen_evals` > 0, the polish's coarse score that ranked the pool)."""
-    source: str = ""
-    """Match source of the chosen fit: one of SOURCES, "dense" for a dense-search peak (no matches), or
-    "polish" for a polished fit (its matches: mutual nearest neighbours on the canvas it aligns), "tracked" for
-    the polished previous fit of a stream (tracking.py)."""
-    alternatives: list[np.ndarray] = field(default_factory=list)
-    """The other polished fits [3 x 3] (input px 0 -> 1), best score first, that the chosen one beat (the other
-    polish starts: `polish.seeds` - 1 without prior fits; tracking.py follows them too)."""
 
 
 class CrossModalPipeline:
@@ -88,6 +63,7 @@ class CrossModalPipeline:
         self.search_local = for_inference(load_search_net(resolve(search))) if search else self.net.local
         groups = 1 if search else self.net.cfg.turn_groups  # how a quarter turn acts on its descriptors
         self._canvases = CanvasMaps(self.search_local, self.config.dense, turn_groups=groups)  # keeps cell masks
+        self._clock = StageClock()  # the current call's stage times (`MatchResult.stage_ms`), new per call
         self._plain = None
         if self.config.semantic == "plain_cnn":
             torch.manual_seed(self.config.seed)
@@ -180,6 +156,7 @@ class CrossModalPipeline:
     def _timed(self, function: Callable[..., MatchResult], *args) -> MatchResult:
         """function(*args) with the match's thread settings, its wall time in `ms`."""
         start = time.perf_counter()
+        self._clock = StageClock()
         torch.set_num_threads(self.config.threads)
         # NumPy's BLAS calls here are small products (CFOG channels, masked sums) that gain nothing from
         # threads, but its idle threads spin after each call and take the cores from torch's threads: a
@@ -187,41 +164,48 @@ class CrossModalPipeline:
         with self._blas.limit(limits=1, user_api="blas"):
             best = function(*args)
         best.ms = (time.perf_counter() - start) * 1e3
+        best.stage_ms = dict(self._clock.ms)
         return best
 
     def _match_near(self, image0, image1, fits: list[np.ndarray], polish: PolishConfig) -> MatchResult:
         """`match_near` without the timing and thread settings."""
-        image0, image1 = to_gray(image0), to_gray(image1)
-        g0, sx0, sy0 = self._prepare(image0)
-        g1, sx1, sy1 = self._prepare(image1)
-        verifiers = DenseVerifier(image0, image1, self.config.verify), self._polish_verifier(image0, image1, polish)
+        with self._clock("prepare"):
+            image0, image1 = to_gray(image0), to_gray(image1)
+            g0, sx0, sy0 = self._prepare(image0)
+            g1, sx1, sy1 = self._prepare(image1)
+            verifiers = DenseVerifier(image0, image1, self.config.verify), self._polish_verifier(image0, image1, polish)
         return self._polished(fits, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), verifiers, polish=polish)
 
     def _match(self, image0: np.ndarray, image1: np.ndarray, prior_fits: list[np.ndarray]) -> MatchResult:
         """`match` without the timing and thread settings."""
-        # Grey once (a 512 px colour image takes ~7 ms): the resize and both verifiers start from it,
-        # and to_gray of a grey [0, 1] image is that image.
-        image0, image1 = to_gray(image0), to_gray(image1)
-        g0, sx0, sy0 = self._prepare(image0)
-        g1, sx1, sy1 = self._prepare(image1)
+        polish, clock = self.config.polish, self._clock
+        with clock("prepare"):
+            # Grey once (a 512 px colour image takes ~7 ms): the resize and both verifiers start from it,
+            # and to_gray of a grey [0, 1] image is that image.
+            image0, image1 = to_gray(image0), to_gray(image1)
+            g0, sx0, sy0 = self._prepare(image0)
+            g1, sx1, sy1 = self._prepare(image1)
+            verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
+            coarse = self._polish_verifier(image0, image1, polish) if polish.enabled and verifier is not None else None
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
-        verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
-        polish = self.config.polish
-        coarse = self._polish_verifier(image0, image1, polish) if polish.enabled and verifier is not None else None
         # With the prescreen the pool is ranked by the polish's own (coarse) score: the prescreen scores
         # every candidate again from there, so the full-size score of each would be spent for nothing.
         ranker = coarse if coarse is not None and (polish.prescreen_evals > 0 or polish.coarse_ranking) else verifier
         pool, local0 = [], None
         if self.config.search != "rotations":
-            local0 = self._local_maps(g0, self.net)  # the polish's guided matches reuse it
+            with clock("backbone"):
+                local0 = self._local_maps(g0, self.net)  # the polish's guided matches reuse it
             pool += self._dense_scored(g0, local0, g1, (sx0, sy0), (sx1, sy1), ranker)
         if self.config.search != "dense":
-            canvases = rotated_canvases(g1, self.config.rotations, self.config.rotation_canvas)  # shared by the nets
-            pool += self._scored(g0, (sx0, sy0), canvases, (sx1, sy1), size0, ranker, preselect=True)
+            with clock("rotations"):
+                canvases = rotated_canvases(g1, self.config.rotations, self.config.rotation_canvas)  # for every net
+                pool += self._scored(g0, (sx0, sy0), canvases, (sx1, sy1), size0, ranker, preselect=True)
         if verifier is not None and self.config.refine_top > 0:
-            seeds = distinct_best(pool, self.config.refine_top, size0)
-            refined = self.refine_canvases(g1, g0.shape, [r.homography.H for r in seeds], (sx0, sy0), (sx1, sy1))
-            pool += self._scored(g0, (sx0, sy0), refined, (sx1, sy1), size0, ranker, preselect=False)
+            with clock("refinement"):
+                seeds = distinct_best(pool, self.config.refine_top, size0)
+                fits = [r.homography.H for r in seeds]
+                refined = self.refine_canvases(g1, g0.shape, fits, (sx0, sy0), (sx1, sy1))
+                pool += self._scored(g0, (sx0, sy0), refined, (sx1, sy1), size0, ranker, preselect=False)
         best = pool[0]
         for result in pool[1:]:
             if better(result, best):
@@ -259,7 +243,13 @@ class CrossModalPipeline:
         verifier, with guided matches: mutual nearest local descriptors of image 0 and of image 1 aligned
         onto it by the polished fit; inliers are those within `homography.similarity_threshold_px` of it.
         verifiers: (full-size, coarse) DenseVerifier; polish: its settings; local0: `_local_maps(g0)` when run."""
-        cfg = polish
+        with self._clock("polish"):
+            polished, scores = self._polish_starts(starts, image0, image1, verifiers, polish)
+        with self._clock("guided"):
+            return self._guided(polished, scores, g0, g1, scale0, scale1, local0)
+
+    def _polish_starts(self, starts: list[np.ndarray], image0, image1, verifiers, cfg: PolishConfig):
+        """(polished fits, their full-size scores) of `_polished`."""
         verifier, coarse = verifiers
         size0, size1 = (image0.shape[1], image0.shape[0]), (image1.shape[1], image1.shape[0])
         if cfg.prescreen_evals > 0:
@@ -270,7 +260,10 @@ class CrossModalPipeline:
         polished = [
             p.H for p in self._map(lambda H: polish_fit(H, coarse.score, size0=size0, size1=size1, config=cfg), starts)
         ]
-        scores = self._map(verifier.score, polished)
+        return polished, self._map(verifier.score, polished)
+
+    def _guided(self, polished: list[np.ndarray], scores: list[float], g0, g1, scale0, scale1, local0) -> MatchResult:
+        """The best polished fit by its score, with the guided matches of `_polished`."""
         H = polished[int(np.argmax(scores))]
         canvas, back = aligned_canvas(g1, g0.shape, H, scale0, scale1)
         xy0, desc0 = self._local_keypoints(local0 if local0 is not None else self._local_maps(g0, self.net))
@@ -308,35 +301,47 @@ class CrossModalPipeline:
     def _dense_scored(self, g0: np.ndarray, local0, g1: np.ndarray, scale0, scale1, verifier) -> list[MatchResult]:
         """The dense search's peaks (`dense_search.py`) as verified similarity fits without matches;
         local0: `_local_maps(g0)`, the resized image 0's."""
-        rotations, stride = self.config.rotations, LocalFeatureNet.stride
-        split = split_turns(rotations, self.config.dense.turn_image0)
+        split = split_turns(self.config.rotations, self.config.dense.turn_image0)
         angles = sorted({deg for degs in split.values() for deg in degs})
-        canvases, desc1, valid = self._canvases.maps(g1, angles)
-        column = {deg: index for index, (deg, _) in enumerate(canvases)}
-        peaks = []  # (score, rotation deg, H input px 0 -> input px 1)
-        for turns, degs in split.items():
-            k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns
-            if k == 0 and self.search_local is self.net.local:
-                desc0 = local0[0]
-            else:
-                desc0 = self.search_local.describe(torch.from_numpy(np.ascontiguousarray(np.rot90(g0, k)))[None, None])
-            desc0 = F.normalize(desc0, dim=1)[0]
-            turned_to_0 = rot90_matrix(k, g0.shape[1], g0.shape[0])
-            columns = [column[deg] for deg in degs]
-            for peak in correlation_peaks(desc0, desc1[columns], valid[columns], self.config.dense):
-                deg, back = canvases[columns[peak.canvas]]
-                to_canvas = peak_to_canvas(peak, stride) @ np.linalg.inv(turned_to_0)
-                H = np.linalg.inv(pixel_scaling(*scale1)) @ back @ to_canvas @ pixel_scaling(*scale0)
-                peaks.append((peak.score, (deg + 90.0 * turns) % 360.0 if turns else deg, H / H[2, 2]))
-        peaks.sort(key=lambda p: -p[0])  # stable: ties keep the search order
+        with self._clock("backbone"):
+            canvases, desc1, valid = self._canvases.maps(g1, angles)
+            maps0 = {turns: self._search_map0(g0, local0, -turns % 4) for turns in split}
+        with self._clock("correlation"):
+            peaks = self._peaks(split, maps0, canvases, desc1, valid, g0.shape, scale0, scale1)
         results, empty = [], np.zeros((0, 2), np.float32)
         chosen = peaks[: self.config.dense.hypotheses]
-        for (_, deg, H), score in zip(chosen, self._map(verifier.score, [H for _, _, H in chosen]), strict=True):
+        with self._clock("ranking"):
+            scores = self._map(verifier.score, [H for _, _, H in chosen])
+        for (_, deg, H), score in zip(chosen, scores, strict=True):
             fit = HomographyResult(H, FitStatus.OK, np.zeros(0, bool), reprojection_rmse_px=float("nan"))
             result = MatchResult(empty, empty, np.zeros(0, np.float32), fit, rotation_deg=deg, source="dense")
             result.verify_score = score
             results.append(result)
         return results
+
+    def _search_map0(self, g0: np.ndarray, local0, k: int) -> torch.Tensor:
+        """Image 0 turned by k quarter turns, described by the search network: unit descriptors [D x h x w]."""
+        if k == 0 and self.search_local is self.net.local:
+            desc0 = local0[0]
+        else:
+            desc0 = self.search_local.describe(torch.from_numpy(np.ascontiguousarray(np.rot90(g0, k)))[None, None])
+        return F.normalize(desc0, dim=1)[0]
+
+    def _peaks(self, split, maps0, canvases, desc1, valid, shape0, scale0, scale1) -> list[tuple]:
+        """(score, rotation deg, H input px 0 -> input px 1) of the correlation peaks, best first."""
+        column = {deg: index for index, (deg, _) in enumerate(canvases)}
+        peaks = []
+        for turns, degs in split.items():
+            k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns
+            turned_to_0 = rot90_matrix(k, shape0[1], shape0[0])
+            columns = [column[deg] for deg in degs]
+            for peak in correlation_peaks(maps0[turns], desc1[columns], valid[columns], self.config.dense):
+                deg, back = canvases[columns[peak.canvas]]
+                to_canvas = peak_to_canvas(peak, LocalFeatureNet.stride) @ np.linalg.inv(turned_to_0)
+                H = np.linalg.inv(pixel_scaling(*scale1)) @ back @ to_canvas @ pixel_scaling(*scale0)
+                peaks.append((peak.score, (deg + 90.0 * turns) % 360.0 if turns else deg, H / H[2, 2]))
+        peaks.sort(key=lambda p: -p[0])  # stable: ties keep the search order
+        return peaks
 
     def refine_canvases(self, g1: np.ndarray, shape0, fits: list[np.ndarray], scale0, scale1) -> list:
         """(deg, canvas, canvas px -> resized image-1 px) per fit H [3 x 3] and `refine_canvases` kind."""

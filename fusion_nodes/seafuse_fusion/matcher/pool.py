@@ -9,7 +9,7 @@ import numpy as np
 from .geometry import FitStatus, warp_points
 
 if TYPE_CHECKING:
-    from .pipeline import MatchResult
+    from .result import MatchResult
 
 DISTINCT_PX = 8.0
 """Fits differ by more than this at some image-0 corner (input pixels of image 1)."""

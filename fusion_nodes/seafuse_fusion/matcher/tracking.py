@@ -11,16 +11,18 @@ pair is searched in full, and the tracked fit competes with the search's fits on
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from seafuse_bags.config import require
 
 from .geometry import FitStatus
-from .pipeline import CrossModalPipeline, MatchResult
+from .pipeline import CrossModalPipeline
 from .polish import PolishConfig
 from .pool import distinct_indices
+from .result import MatchResult
+from .stages import add_stages
 
 
 @dataclass
@@ -82,6 +84,8 @@ class TrackedMatch:
     """A full search ran for this pair."""
     ms: float
     """Wall time of the pair: the tracked polish plus the search when one ran, milliseconds."""
+    stage_ms: dict[str, float] = field(default_factory=dict)
+    """The pair's wall time per stage (`stages.STAGES`), milliseconds: the tracked polish's and the search's summed."""
 
     @property
     def tracked(self) -> bool:
@@ -125,17 +129,18 @@ class FitTracker:
         if sizes != self._sizes:
             self.reset()
             self._sizes = sizes
-        priors, spent = self.tracks, 0.0
+        priors, spent, spent_stages = self.tracks, 0.0, {}
         if self.config.enabled and self.tracks and not self._search_due():
             tracked = self.pipeline.match_near(image0, image1, self.tracks, polish=self._polish)
             tracked.source = "tracked"
             if self._holds(tracked):
-                return self._publish(TrackedMatch(tracked, searched=False, ms=tracked.ms))
-            priors, spent = [tracked.homography.H, *tracked.alternatives], tracked.ms
+                return self._publish(TrackedMatch(tracked, searched=False, ms=tracked.ms, stage_ms=tracked.stage_ms))
+            priors, spent, spent_stages = [tracked.homography.H, *tracked.alternatives], tracked.ms, tracked.stage_ms
         searched = self.pipeline.match(image0, image1, prior_fits=priors if self.config.enabled else [])
         self.reference_score = searched.verify_score
         self.since_search = 0
-        return self._publish(TrackedMatch(searched, searched=True, ms=searched.ms + spent))
+        stages = add_stages(spent_stages, searched.stage_ms)
+        return self._publish(TrackedMatch(searched, searched=True, ms=searched.ms + spent, stage_ms=stages))
 
     def _holds(self, tracked: MatchResult) -> bool:
         """The tracked fit passes the score tests."""

@@ -33,6 +33,7 @@ from seafuse_fusion.matcher.geometry import FitStatus
 from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.presets import fast_matching
+from seafuse_fusion.matcher.stages import format_stages
 from seafuse_fusion.matcher.tracking import FitTracker, TrackingConfig
 
 CAMERA_ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
@@ -162,6 +163,7 @@ class MatcherNode(SeaFuseNode):
         self.publish_counted(self.hom_pub, hom)
         self.diag.set_value("last_status", fit.status.name.lower())
         self.diag.set_value("last_match_ms", f"{match.ms:.1f}")  # the tracked polish plus any search
+        self.diag.set_value("last_stage_ms", format_stages(match.stage_ms))  # where that time went
         self.diag.set_value("last_verify_score", f"{res.verify_score:.3f}")  # dense CFOG score of the fit, [-1, 1]
         self.diag.set_value("last_rotation_deg", f"{res.rotation_deg:g}")
         self.diag.set_value("last_source", res.source)  # match source of the published fit

@@ -52,6 +52,11 @@ def test_tracker_searches_the_first_pair_then_tracks(pipeline, stream):
     assert all(_pck5(m.result.homography.H, s) >= 90.0 for m, s in zip(matches, stream, strict=True))
     assert tracker.since_search == 2 and len(tracker.tracks) >= 1
     assert matches[1].result.kpts0.shape[0] > 0  # tracked fits carry guided matches for Correspondences
+    # where the time went: the search's stages on the first pair, only the polish's on a tracked one
+    assert {"prepare", "backbone", "correlation", "ranking", "polish", "guided"} == set(matches[0].stage_ms)
+    assert set(matches[1].stage_ms) == {"prepare", "polish", "guided"}
+    for m in matches:  # the stages run one after another inside the timed call
+        assert 0.5 * m.ms <= sum(m.stage_ms.values()) <= m.ms
 
 
 def test_a_mount_change_fails_the_score_tests_and_searches_again(pipeline, stream):
@@ -63,6 +68,9 @@ def test_a_mount_change_fails_the_score_tests_and_searches_again(pipeline, strea
     match = tracker.match(other.image0, other.image1)
     assert match.searched and not match.tracked
     assert _pck5(match.result.homography.H, other) >= 90.0
+    # the pair paid the failed tracked polish and the search: both in its stage times and its total
+    assert match.stage_ms["polish"] > match.result.stage_ms["polish"] and "backbone" in match.stage_ms
+    assert match.ms > match.result.ms and sum(match.stage_ms.values()) <= match.ms
 
 
 def test_full_every_forces_a_search_and_replays_are_identical(pipeline, stream):

@@ -122,6 +122,8 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
     # the first pair is searched (the polished dense peak, with guided matches), the next two start from its fits
     assert h.counter("pairs_searched", "1") and h.counter("pairs_tracked", "2"), h.diag
     assert h.diag["last_source"] == "tracked", h.diag
+    stages = dict(part.rsplit(" ", 1) for part in h.diag["last_stage_ms"].split(", "))  # a tracked pair's stages
+    assert set(stages) == {"prepare", "polish", "guided"} and all(float(v) >= 0 for v in stages.values()), h.diag
     assert -1.0 <= float(h.diag["last_verify_score"]) <= 1.0, h.diag  # the dense score that chose the fit
 
 
