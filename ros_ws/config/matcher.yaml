@@ -20,6 +20,7 @@ cross_modal_matcher:
     matching.dense.steer: 1         # n > 1: one backbone pass per n rotations, its descriptor map turned to the others (lower PCK, docs/matcher.md)
     matching.dense.quarter_turns: false  # true: 9 backbone passes (18 non-square) instead of 36, maps turned by quarter turns; needs a quarter-turn equivariant net (lower PCK, docs/matcher.md "Faster FFT search, quarter turns tried")
     matching.dense.network: search16.pt  # the search's distilled width-16 local head (distill.py; half the backbone time, docs/matcher.md); empty = the primary network's
+    matching.dense.precision: auto  # local-head passes of a dense match: bfloat16 where the CPU has it in hardware (AVX512-BF16/AMX: ~0.75x the backbone time, same validation fits), else float32
     matching.dense.turn_image0: none  # half / quarter: image 0 takes the 180 / 90 deg turns (14 / 10 backbone passes instead of 25; lower PCK, docs/matcher.md)
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [rotation, aligned]  # with refine_top > 0: image 1 turned by the fit's angle, and warped onto image 0 by the fit

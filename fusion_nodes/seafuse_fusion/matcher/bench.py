@@ -27,6 +27,7 @@ from .evaluate import evaluate_samples
 from .matching_config import MatchingConfig
 from .pipeline import CrossModalPipeline
 from .polish import PolishConfig
+from .precision import resolve_precision
 from .presets import FAST_ROTATIONS, GRID_15, budget_matching, fast_matching, zero_deg_matching
 from .sim_pairs import tidal_flat_pairs, tidal_flat_streams
 from .stages import add_stages, format_stages
@@ -39,6 +40,9 @@ OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 
 NODE_MATCHING = fast_matching()
+NODE_FLOAT32_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, precision="float32"))
+"""The node default with its dense search's local heads in float32 (the node's `dense.precision: auto` runs them
+in bfloat16 where the CPU has it in hardware: precision.py)."""
 PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig())
 """The node default of 2026-12-19 22:50 - 2026-12-20 05:10: the same search on the primary network's local head."""
 GRID_15_MATCHING = fast_matching(**GRID_15)
@@ -63,6 +67,10 @@ HALF_TURN_MATCHING = fast_matching(
 REDUCED_MATCHING = budget_matching()
 """The node default with every cost knob turned down (`presets.budget_matching`, ros_ws/config/matcher_budget.yaml):
 192 px, 12 deg steps, 6 hypotheses, the verifier at 192 px, the polish at 96 px, 24 evaluations."""
+REDUCED_FLOAT32_MATCHING = dataclasses.replace(
+    REDUCED_MATCHING, dense=dataclasses.replace(REDUCED_MATCHING.dense, precision="float32")
+)
+"""The budget profile with float32 local heads."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=tuple(a for a in FAST_ROTATIONS if a <= 45.0 or a >= 315.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
@@ -84,6 +92,7 @@ def _methods(net, base: MatchingConfig) -> dict:
             dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
+        "ours, dense (node), float32 backbone": CrossModalPipeline(NODE_FLOAT32_MATCHING, net=net),
         "ours, dense, primary net searches (prev. node)": CrossModalPipeline(PRIMARY_SEARCH_MATCHING, net=net),
         "ours, dense 15 deg x 3 scales (prev. node)": CrossModalPipeline(GRID_15_MATCHING, net=net),
         "ours, dense 10 deg x 5, 6 hyp. (prev. node)": CrossModalPipeline(GRID_10_H6_MATCHING, net=net),
@@ -91,6 +100,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         "ours, dense, image-0 half turns (not shipped)": CrossModalPipeline(HALF_TURN_MATCHING, net=net),
         "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
         "ours, dense, reduced (192 px, 12 deg)": CrossModalPipeline(REDUCED_MATCHING, net=net),
+        "ours, dense, reduced, float32 backbone": CrossModalPipeline(REDUCED_FLOAT32_MATCHING, net=net),
         "ours, dense + refinement (prev.)": CrossModalPipeline(DENSE_REFINED_MATCHING, net=net),
         "ours, dense + polish, 1 seed": CrossModalPipeline(ONE_SEED_MATCHING, net=net),
         "ours, 0 deg only (prev. node)": CrossModalPipeline(ZERO_DEG_MATCHING, net=net),
@@ -109,6 +119,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
     variants = [
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
+        ("ours, dense (node), float32 backbone, 2 thr", NODE_FLOAT32_MATCHING),
         ("ours, dense, primary net searches (prev. node), 2 thr", PRIMARY_SEARCH_MATCHING),
         ("ours, dense 15 deg x 3 sc. (prev. node), 2 thr", GRID_15_MATCHING),
         ("ours, dense 10 x 5, 6 hyp. (prev. node), 2 thr", GRID_10_H6_MATCHING),
@@ -117,6 +128,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         ("ours, dense, image-0 half turns, 2 thr", HALF_TURN_MATCHING),
         ("ours, dense, +-45 deg, 2 threads", MOUNT_PRIOR_MATCHING),
         ("ours, dense, reduced (192 px, 12 deg), 2 thr", REDUCED_MATCHING),
+        ("ours, dense, reduced, float32 backbone, 2 thr", REDUCED_FLOAT32_MATCHING),
         ("ours, dense + refinement (prev.), 2 thr", DENSE_REFINED_MATCHING),
         ("ours, dense + polish 1 seed, 2 thr", ONE_SEED_MATCHING),
         ("ours, 1 rotation, 2 threads", dataclasses.replace(ZERO_DEG_MATCHING, threads=2)),
@@ -187,6 +199,7 @@ def run(args) -> dict:
     timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 7) if "timing" in parts else []
     streams = _streams(net, quick=args.quick) if "stream" in parts else []
     return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": base.threads, "load_average": os.getloadavg(),
+            "dense_precision_auto": str(resolve_precision("auto")).removeprefix("torch."),
             "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
             "streams": streams, "unix_time": time.time()}  # fmt: skip
 
@@ -213,6 +226,7 @@ def _streams(net, *, quick: bool) -> list[dict]:
 
 
 def print_table(report: dict) -> None:
+    print(f"\ndense.precision auto runs the local heads in {report.get('dense_precision_auto', 'float32')} here")
     print(
         f"\n{'dataset':34s} {'method':30s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'x SIFT':>7s} {'ok':>6s} {'ms/pair':>8s}"
     )

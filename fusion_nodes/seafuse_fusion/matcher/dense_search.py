@@ -99,6 +99,13 @@ class DenseSearchConfig:
     checkpoints folder); empty = the primary network's own local head. The verifier, the polish and the
     guided matches keep the primary network either way."""
 
+    precision: Literal["auto", "float32", "bfloat16"] = "auto"
+    """Arithmetic of the local-head passes of a dense match (the turned canvases, image 0's maps, the guided
+    matches' maps; precision.py): bfloat16 under CPU autocast, or float32. auto = bfloat16 where the CPU has
+    hardware bfloat16 (AVX512-BF16 / AMX), else float32. The backbone then takes ~0.75x its float32 time
+    (AMD EPYC Zen 4, 2 threads) and the H of all 56 validation pairs were identical to float32; results
+    differ between machines with and without it, never between two runs on one machine."""
+
     def validate(self) -> None:
         require(self.steer >= 1, "dense.steer must be >= 1")
         require(
@@ -112,6 +119,7 @@ class DenseSearchConfig:
         require(self.hypotheses >= 1, "dense.hypotheses must be >= 1")
         require(0 < self.min_overlap <= 1, "dense.min_overlap must be in (0, 1]")
         require(self.turn_image0 in TURNS, f"dense.turn_image0 must be one of {', '.join(TURNS)}")
+        require(self.precision in ("auto", "float32", "bfloat16"), "dense.precision must be auto, float32 or bfloat16")
 
 
 @dataclass

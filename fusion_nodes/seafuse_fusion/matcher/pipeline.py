@@ -35,6 +35,7 @@ from .matching_config import MatchingConfig
 from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
 from .polish import PolishConfig, polish_fit
 from .pool import better, distinct_best, distinct_indices
+from .precision import at_precision, resolve_precision
 from .result import MatchResult
 from .stages import StageClock
 from .verify import DenseVerifier
@@ -60,8 +61,12 @@ class CrossModalPipeline:
         # thread runs them side by side (10 scores at 256 px: 62 -> 42 ms, two polishes 69 -> 54 ms, 2 cores).
         self._workers = ThreadPoolExecutor(self.config.threads) if self.config.threads > 1 else None
         # The dense search's local head: the primary network's, or a distilled narrower one (distill.py)
-        search = self.config.dense.network
-        self.search_local = for_inference(load_search_net(resolve(search))) if search else self.net.local
+        search, dtype = self.config.dense.network, resolve_precision(self.config.dense.precision)
+        self.dense_dtype = dtype  # `dense.precision` resolved on this machine
+        self.dense_local = at_precision(self.net.local, dtype)  # the primary local head in a dense match
+        self.search_local = (
+            at_precision(for_inference(load_search_net(resolve(search))), dtype) if search else self.dense_local
+        )
         groups = 1 if search else self.net.cfg.turn_groups  # how a quarter turn acts on its descriptors
         self._canvases = CanvasMaps(self.search_local, self.config.dense, turn_groups=groups)  # keeps cell masks
         self._clock = StageClock()  # the current call's stage times (`MatchResult.stage_ms`), new per call
@@ -195,7 +200,7 @@ class CrossModalPipeline:
         pool, local0 = [], None
         if self.config.search != "rotations":
             with clock("backbone"):
-                local0 = self._local_maps(g0, self.net)  # the polish's guided matches reuse it
+                local0 = self._local_maps(g0, self.dense_local)  # the polish's guided matches reuse it
             pool += self._dense_scored(g0, local0, g1, (sx0, sy0), (sx1, sy1), ranker)
         if self.config.search != "dense":
             with clock("rotations"):
@@ -267,8 +272,8 @@ class CrossModalPipeline:
         """The best polished fit by its score, with the guided matches of `_polished`."""
         H = polished[int(np.argmax(scores))]
         canvas, back = aligned_canvas(g1, g0.shape, H, scale0, scale1)
-        xy0, desc0 = self._local_keypoints(local0 if local0 is not None else self._local_maps(g0, self.net))
-        xy1, desc1 = self._local_keypoints(self._local_maps(canvas, self.net))
+        xy0, desc0 = self._local_keypoints(local0 if local0 is not None else self._local_maps(g0, self.dense_local))
+        xy1, desc1 = self._local_keypoints(self._local_maps(canvas, self.dense_local))
         i0, i1, cos = _mutual_nn(desc0, desc1)
         p0 = (xy0[i0] + 0.5) / np.asarray(scale0) - 0.5
         p1 = (warp_points(back, xy1[i1]) + 0.5) / np.asarray(scale1) - 0.5
@@ -284,9 +289,9 @@ class CrossModalPipeline:
 
     @staticmethod
     @torch.inference_mode()
-    def _local_maps(gray: np.ndarray, net: MatcherNet) -> tuple[torch.Tensor, torch.Tensor]:
+    def _local_maps(gray: np.ndarray, local: torch.nn.Module) -> tuple[torch.Tensor, torch.Tensor]:
         """Local head of one grey image [h x w]: (descriptors [1 x D x h/8 x w/8], score logits [1 x 1 x h/8 x w/8])."""
-        return net.local(torch.from_numpy(np.ascontiguousarray(gray))[None, None])
+        return local(torch.from_numpy(np.ascontiguousarray(gray))[None, None])
 
     @torch.inference_mode()
     def _local_keypoints(self, local: tuple[torch.Tensor, torch.Tensor]) -> tuple[np.ndarray, torch.Tensor]:
@@ -322,7 +327,7 @@ class CrossModalPipeline:
 
     def _search_map0(self, g0: np.ndarray, local0, k: int) -> torch.Tensor:
         """Image 0 turned by k quarter turns, described by the search network: unit descriptors [D x h x w]."""
-        if k == 0 and self.search_local is self.net.local:
+        if k == 0 and self.search_local is self.dense_local:
             desc0 = local0[0]
         else:
             desc0 = self.search_local.describe(torch.from_numpy(np.ascontiguousarray(np.rot90(g0, k)))[None, None])

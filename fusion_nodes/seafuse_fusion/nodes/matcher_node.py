@@ -84,6 +84,11 @@ class MatcherNode(SeaFuseNode):
         super().__init__(self.NODE_NAME, config_cls=MatcherNodeConfig)
         cfg: MatcherNodeConfig = self.config
         self.pipeline = CrossModalPipeline(cfg.matching)
+        precision = str(self.pipeline.dense_dtype).removeprefix("torch.")
+        self.get_logger().info(
+            f"dense backbone precision: {precision} (matching.dense.precision {cfg.matching.dense.precision})"
+        )
+        self.diag.set_value("dense_precision", precision)
         self.tracker = FitTracker(self.pipeline, cfg.tracking)
         self._pair_counts = {"tracked": 0, "searched": 0}
         self.pairs = PairBuffer(cfg.pairing)

@@ -233,7 +233,7 @@ def test_turned_image_0_peaks_map_back_onto_a_quarter_turned_pair(turn, size):
         truth = np.linalg.inv(rot90_matrix(k, image0.shape[1], image0.shape[0]))  # image-0 px -> image-1 px
         g1, sx1, sy1 = pipe._prepare(image1)
         verifier = DenseVerifier(image0, image1)
-        best = pipe._dense_scored(g0, pipe._local_maps(g0, pipe.net), g1, (sx0, sy0), (sx1, sy1), verifier)[0]
+        best = pipe._dense_scored(g0, pipe._local_maps(g0, pipe.dense_local), g1, (sx0, sy0), (sx1, sy1), verifier)[0]
         score = pck(best.homography.H, truth, size0=image0.shape[1::-1], size1=image1.shape[1::-1])
         assert score["pck1"] == 100.0, (k, score)
         assert best.rotation_deg == pytest.approx(rotation_deg(truth))

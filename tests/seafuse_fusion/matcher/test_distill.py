@@ -79,5 +79,6 @@ def test_a_search_network_with_the_teachers_weights_gives_the_teachers_fits(tmp_
     ]
     assert np.allclose(results[0].homography.H, results[1].homography.H, atol=1e-6)
     assert results[0].verify_score == pytest.approx(results[1].verify_score, abs=1e-6)
-    pipe = CrossModalPipeline(fast_matching(**small, dense=DenseSearchConfig(network=str(tmp_path / "random.pt"))))
+    narrow = DenseSearchConfig(network=str(tmp_path / "random.pt"), precision="float32")
+    pipe = CrossModalPipeline(fast_matching(**small, dense=narrow))
     assert pipe.search_local is not pipe.net.local and pipe.search_local.encoder[0][0].out_channels == 8

@@ -153,7 +153,7 @@ def test_local_keypoints_are_the_full_keypoints_without_the_semantic_map():
     pipe = CrossModalPipeline(MatchingConfig(extra_checkpoints=(), max_keypoints=300))
     gray, *_ = pipe._prepare(load_pair(INFRARED, PAIR).image0)
     full = pipe._keypoints(gray, pipe.net)
-    xy, desc = pipe._local_keypoints(pipe._local_maps(gray, pipe.net))
+    xy, desc = pipe._local_keypoints(pipe._local_maps(gray, pipe.net.local))
     assert xy.shape == (300, 2) and desc.shape == (300, pipe.net.cfg.dim)
     np.testing.assert_array_equal(xy, full["xy_px"][0].numpy())
     np.testing.assert_array_equal(desc.numpy(), full["desc"][0].numpy())

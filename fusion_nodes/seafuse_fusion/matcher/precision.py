@@ -1,0 +1,74 @@
+"""Arithmetic precision of the dense search's backbone passes.
+
+Why: the backbone pass over the 36 turned canvases is compute-bound convolution (a fifth to a quarter of a
+512 px match). On a CPU that runs bfloat16 natively (AVX512-BF16 or AMX, through oneDNN) the same pass takes
+about half the time: `search16.pt` over 36 x 256 px canvases in batches of 6, 46 -> 25 ms, the primary
+network over 30 x 192 px canvases 50 -> 27 ms (AMD EPYC Zen 4, 2 threads), descriptors within cosine
+0.99998 of float32. Without native support oneDNN emulates bfloat16 and is slower, so `auto` keeps float32
+there. The descriptors feed an arg-max over discrete (rotation, scale, shift) cells, so such small changes
+rarely move a peak: the H of all 56 validation pairs were identical (docs/matcher.md, "Backbone in bfloat16").
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+from typing import Literal
+
+import torch
+from torch import nn
+
+from .model import LocalFeatureNet
+
+Precision = Literal["auto", "float32", "bfloat16"]
+PRECISIONS: tuple[str, ...] = ("auto", "float32", "bfloat16")
+NATIVE_BF16_FLAGS = ("avx512_bf16", "amx_bf16")
+"""/proc/cpuinfo flags of x86 CPUs whose bfloat16 dot products run in hardware."""
+
+
+@functools.cache
+def native_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
+    """True when oneDNN can run bfloat16 convolutions and the CPU has a hardware bfloat16 dot product."""
+    try:
+        flags = set(cpuinfo.read_text().split())
+    except OSError:  # not Linux, or no procfs: no way to tell, so no bfloat16
+        return False
+    return bool(flags & set(NATIVE_BF16_FLAGS)) and torch.backends.mkldnn.is_available()
+
+
+def resolve_precision(precision: str) -> torch.dtype:
+    """`auto` -> bfloat16 where `native_bf16()`, else float32; the other names as they say."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"backbone precision must be one of {PRECISIONS}, got {precision!r}")
+    if precision == "auto":
+        return torch.bfloat16 if native_bf16() else torch.float32
+    return torch.bfloat16 if precision == "bfloat16" else torch.float32
+
+
+class AutocastLocal(nn.Module):
+    """A LocalFeatureNet run under CPU autocast at a lower precision; its outputs come back as float32 (the
+    FFT search, the normalisation and the keypoint selection run in float32). Same interface: `forward`,
+    `describe`, `stride`."""
+
+    stride = LocalFeatureNet.stride
+
+    def __init__(self, local: nn.Module, dtype: torch.dtype) -> None:
+        super().__init__()
+        self.local = local
+        self.dtype = dtype
+
+    def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Grey image [B x 1 x H x W] -> descriptors [B x D x H/8 x W/8], score logits [B x 1 x H/8 x W/8]."""
+        with torch.autocast("cpu", dtype=self.dtype):
+            desc, score = self.local(image)
+        return desc.float(), score.float()
+
+    def describe(self, image: torch.Tensor) -> torch.Tensor:
+        """Grey image [B x 1 x H x W] -> descriptors [B x D x H/8 x W/8]."""
+        with torch.autocast("cpu", dtype=self.dtype):
+            return self.local.describe(image).float()
+
+
+def at_precision(local: nn.Module, dtype: torch.dtype) -> nn.Module:
+    """The local head itself for float32, else wrapped in `AutocastLocal`."""
+    return local if dtype == torch.float32 else AutocastLocal(local, dtype)

@@ -1,0 +1,83 @@
+"""Backbone precision (precision.py): bfloat16 autocast of the dense search's local-head passes."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import pytest
+import torch
+import torch.nn.functional as F  # noqa: N812
+
+from seafuse_bags.config import ConfigError
+from seafuse_fusion.matcher.data import load_pair
+from seafuse_fusion.matcher.dense_search import DenseSearchConfig
+from seafuse_fusion.matcher.geometry import pck
+from seafuse_fusion.matcher.pipeline import CrossModalPipeline
+from seafuse_fusion.matcher.precision import AutocastLocal, at_precision, native_bf16, resolve_precision
+from seafuse_fusion.matcher.presets import fast_matching
+from seafuse_fusion.matcher.train import SRIF_ROOT
+from seafuse_fusion.matcher.weights import SEARCH_CHECKPOINT, for_inference, load_search_net, resolve
+
+DEPTH = SRIF_ROOT / "Optical-Depth"
+
+
+def test_native_bf16_reads_the_cpu_flags(tmp_path):
+    with_flag, without = tmp_path / "with", tmp_path / "without"
+    with_flag.write_text("processor : 0\nflags : fpu sse2 avx2 avx512f avx512_bf16\n")
+    without.write_text("processor : 0\nflags : fpu sse2 avx2 avx512f avx512bw\n")
+    assert native_bf16(with_flag) == torch.backends.mkldnn.is_available()
+    assert not native_bf16(without)
+    assert not native_bf16(tmp_path / "missing")
+
+
+def test_resolve_precision_names_and_auto():
+    assert resolve_precision("float32") == torch.float32
+    assert resolve_precision("bfloat16") == torch.bfloat16
+    assert resolve_precision("auto") == (torch.bfloat16 if native_bf16() else torch.float32)
+    with pytest.raises(ValueError, match="float16"):
+        resolve_precision("float16")
+    with pytest.raises(ConfigError, match="dense.precision"):
+        DenseSearchConfig(precision="float16").validate()
+
+
+def test_float32_keeps_the_network_and_bfloat16_wraps_it():
+    net = for_inference(load_search_net(resolve(SEARCH_CHECKPOINT)))
+    assert at_precision(net, torch.float32) is net
+    wrapped = at_precision(net, torch.bfloat16)
+    assert isinstance(wrapped, AutocastLocal) and wrapped.local is net and wrapped.stride == 8
+
+
+def test_bfloat16_descriptors_are_float32_and_close_to_the_float32_ones():
+    """The search's descriptors under autocast: float32 tensors of the same shape, unit descriptors within
+    a small angle of the float32 pass (the search only needs its arg-max cells to stay)."""
+    torch.manual_seed(0)
+    images = F.avg_pool2d(torch.rand(3, 1, 136, 136), 9, stride=1)  # smooth content, 128 x 128
+    net = for_inference(load_search_net(resolve(SEARCH_CHECKPOINT)))
+    low = AutocastLocal(net, torch.bfloat16)
+    with torch.inference_mode():
+        exact, reduced = net.describe(images), low.describe(images)
+        desc, score = low(images)
+    assert reduced.dtype == torch.float32 and reduced.shape == exact.shape == (3, 64, 16, 16)
+    assert desc.dtype == score.dtype == torch.float32 and score.shape == (3, 1, 16, 16)
+    cosine = F.cosine_similarity(exact, reduced, dim=1)
+    assert cosine.min() > 0.995 and cosine.mean() > 0.999
+    assert not torch.equal(exact, reduced)  # it did run at the lower precision
+
+
+@pytest.mark.skipif(not (DEPTH / "gt_41.txt").exists(), reason="needs ../shared/data/real/srif")
+def test_a_bfloat16_dense_match_gives_the_float32_fit():
+    """The node's search on a real 512 px pair: the same discrete peak and polished fit at both precisions."""
+    sample = load_pair(DEPTH, 41)
+    image0, image1 = (cv2.resize(image, (512, 512)) for image in (sample.image0, sample.image1))
+    node = fast_matching()
+    fits = {}
+    for precision in ("float32", "bfloat16"):
+        pipe = CrossModalPipeline(dataclasses.replace(node, dense=dataclasses.replace(node.dense, precision=precision)))
+        assert pipe.dense_dtype == resolve_precision(precision)
+        fits[precision] = pipe.match(image0, image1)
+    exact, reduced = fits["float32"], fits["bfloat16"]
+    assert reduced.rotation_deg == pytest.approx(exact.rotation_deg, abs=0.5)
+    agreement = pck(reduced.homography.H, exact.homography.H, size0=(512, 512), size1=(512, 512))
+    assert agreement["pck1"] == 100.0, agreement
+    assert reduced.verify_score == pytest.approx(exact.verify_score, abs=0.01)
