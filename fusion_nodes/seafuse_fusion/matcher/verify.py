@@ -107,7 +107,9 @@ class DenseVerifier:
         self._channels0 = cfog(small, sigma_px=self.config.sigma_px, bins=self.config.bins)
         flat0 = self._channels0.reshape(self.config.bins, -1)
         self._power0 = np.einsum("kp,kp->p", flat0, flat0)  # [h*w] squared channel norm of image 0
-        self._ones1 = np.ones_like(self._g1)
+        # A uint8 mask source: a quarter of the float image's memory for the nearest-neighbour warp and the erosion
+        # (a 256 px score 0.91-0.94x, a 128 px one 0.82-0.97x, 2 cores; the same 0/1 mask, so the same scores).
+        self._ones1 = np.ones(self._g1.shape, np.uint8)
 
     def score(self, H: np.ndarray) -> float:
         """ZNCC in [-1, 1] of the channels over the overlap; -1 when the overlap is too small.
@@ -123,11 +125,11 @@ class DenseVerifier:
         except cv2.error:
             return -1.0
         mask = cv2.erode(mask, np.ones((5, 5), np.uint8))  # the warped image edge is a false gradient
-        count = float(mask.sum())
+        count = float(cv2.countNonZero(mask))
         if count < self.config.min_overlap * h * w:
             return -1.0
         bins = self.config.bins
-        inside = mask.reshape(-1)
+        inside = mask.reshape(-1).astype(np.float32)
         c0 = self._channels0.reshape(bins, -1)
         c1 = cfog(warped, sigma_px=self.config.sigma_px, bins=bins).reshape(bins, -1)
         # Masked ZNCC from the per-pixel channel products and the masked channel sums: no [bins x h*w]
