@@ -27,7 +27,7 @@ from .evaluate import evaluate_samples
 from .matching_config import MatchingConfig
 from .pipeline import CrossModalPipeline
 from .polish import PolishConfig
-from .precision import resolve_precision
+from .precision import precision_name, resolve_precision
 from .presets import FAST_ROTATIONS, GRID_15, budget_matching, fast_matching, zero_deg_matching
 from .sim_pairs import tidal_flat_pairs, tidal_flat_streams
 from .stages import add_stages, format_stages
@@ -199,7 +199,7 @@ def run(args) -> dict:
     timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 7) if "timing" in parts else []
     streams = _streams(net, quick=args.quick) if "stream" in parts else []
     return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": base.threads, "load_average": os.getloadavg(),
-            "dense_precision_auto": str(resolve_precision("auto")).removeprefix("torch."),
+            "dense_precision_auto": precision_name(resolve_precision("auto")),
             "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
             "streams": streams, "unix_time": time.time()}  # fmt: skip
 

@@ -29,6 +29,8 @@ import torch.nn.functional as F  # noqa: N812
 
 from seafuse_bags.config import require
 
+from .precision import PRECISIONS
+
 TURNS = {"quarter": 1, "half": 2, "none": 4}
 """Quarter turns per turn of image 0 (`DenseSearchConfig.turn_image0`); 4 = a full turn, none."""
 
@@ -119,7 +121,7 @@ class DenseSearchConfig:
         require(self.hypotheses >= 1, "dense.hypotheses must be >= 1")
         require(0 < self.min_overlap <= 1, "dense.min_overlap must be in (0, 1]")
         require(self.turn_image0 in TURNS, f"dense.turn_image0 must be one of {', '.join(TURNS)}")
-        require(self.precision in ("auto", "float32", "bfloat16"), "dense.precision must be auto, float32 or bfloat16")
+        require(self.precision in PRECISIONS, f"dense.precision must be one of {', '.join(PRECISIONS)}")
 
 
 @dataclass

@@ -13,15 +13,14 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from typing import Literal
 
 import torch
 from torch import nn
 
 from .model import LocalFeatureNet
 
-Precision = Literal["auto", "float32", "bfloat16"]
 PRECISIONS: tuple[str, ...] = ("auto", "float32", "bfloat16")
+"""The names of `DenseSearchConfig.precision`."""
 NATIVE_BF16_FLAGS = ("avx512_bf16", "amx_bf16")
 """/proc/cpuinfo flags of x86 CPUs whose bfloat16 dot products run in hardware."""
 
@@ -43,6 +42,11 @@ def resolve_precision(precision: str) -> torch.dtype:
     if precision == "auto":
         return torch.bfloat16 if native_bf16() else torch.float32
     return torch.bfloat16 if precision == "bfloat16" else torch.float32
+
+
+def precision_name(dtype: torch.dtype) -> str:
+    """torch.bfloat16 -> "bfloat16": the name a log line, /diagnostics or a bench report shows."""
+    return str(dtype).removeprefix("torch.")
 
 
 class AutocastLocal(nn.Module):

@@ -32,6 +32,7 @@ from seafuse_fusion.matcher.frontend import (
 from seafuse_fusion.matcher.geometry import FitStatus
 from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
+from seafuse_fusion.matcher.precision import precision_name
 from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.stages import format_stages
 from seafuse_fusion.matcher.tracking import FitTracker, TrackingConfig
@@ -84,7 +85,7 @@ class MatcherNode(SeaFuseNode):
         super().__init__(self.NODE_NAME, config_cls=MatcherNodeConfig)
         cfg: MatcherNodeConfig = self.config
         self.pipeline = CrossModalPipeline(cfg.matching)
-        precision = str(self.pipeline.dense_dtype).removeprefix("torch.")
+        precision = precision_name(self.pipeline.dense_dtype)
         self.get_logger().info(
             f"dense backbone precision: {precision} (matching.dense.precision {cfg.matching.dense.precision})"
         )

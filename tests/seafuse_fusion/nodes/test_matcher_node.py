@@ -10,7 +10,7 @@ import pytest
 from sensor_msgs.msg import Image
 
 from seafuse_bags.ros.convert import array_to_image, make_header, time_to_ns
-from seafuse_fusion.matcher.precision import resolve_precision
+from seafuse_fusion.matcher.precision import precision_name, resolve_precision
 from tests.helpers import ROOT, start_process
 from tests.node_harness import NodeHarness
 
@@ -127,7 +127,7 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
     assert set(stages) == {"prepare", "polish", "guided"} and all(float(v) >= 0 for v in stages.values()), h.diag
     assert -1.0 <= float(h.diag["last_verify_score"]) <= 1.0, h.diag  # the dense score that chose the fit
     # the node process runs on this machine, so `dense.precision: auto` resolves there as it does here
-    assert h.diag["dense_precision"] == str(resolve_precision("auto")).removeprefix("torch."), h.diag
+    assert h.diag["dense_precision"] == precision_name(resolve_precision("auto")), h.diag
 
 
 def test_bench_measures_the_node_default():
