@@ -48,6 +48,7 @@ def _add_record(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-size-mb", type=float, help="split: start a new file after this many MB of messages")
     p.add_argument("--max-duration-s", type=float, help="split: start a new file after this many seconds")
     p.add_argument("--duration", type=float, help="stop after this many seconds (default: until Ctrl-C)")
+    p.add_argument("--node-name", default="seafuse_bag_recorder", help="the recorder's ROS node name")
     p.set_defaults(func=_record)
 
 
@@ -73,11 +74,12 @@ def _record(args) -> int:
             compression=args.zstd,
             max_size_bytes=int(args.max_size_mb * 1e6) if args.max_size_mb else None,
             max_duration_ns=int(args.max_duration_s * 1e9) if args.max_duration_s else None,
+            node_name=args.node_name,
         )
         signal.signal(signal.SIGTERM, lambda *_: recorder.stop())
         signal.signal(signal.SIGINT, lambda *_: recorder.stop())
         stats = recorder.run(duration_s=args.duration)
-    except BagError as exc:
+    except (BagError, OSError) as exc:  # OSError: the output directory cannot be created
         print(f"seafuse bag record: {exc}", file=sys.stderr)
         return 2
     finally:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -9,12 +10,27 @@ import torch
 
 from seafuse_recon.export import clean_cloud, marching_tetrahedra, visible_faces, write_cloud_ply, write_mesh_ply
 
+StopCheck = Callable[[], bool] | None
+"""Polled between the export's steps (frames, grid chunks); True ends it with ExportCancelledError."""
 
-def surface_cloud(trainer, *, stride: int = 2, max_frames: int = 30) -> tuple[np.ndarray, np.ndarray]:
+
+class ExportCancelledError(RuntimeError):
+    """The caller's stop check turned true: a node shutting down does not wait out a 5-15 s export."""
+
+
+def _check(should_stop: StopCheck) -> None:
+    if should_stop is not None and should_stop():
+        raise ExportCancelledError("export cancelled")
+
+
+def surface_cloud(
+    trainer, *, stride: int = 2, max_frames: int = 30, should_stop: StopCheck = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Back-project rendered depth of the training views (opacity > 0.5), then SOR + voxel grid."""
     pts, cols = [], []
     slots = [s for s in sorted(trainer.frames) if trainer.frames[s].modality == "rgb"][:max_frames]
     for slot in slots:
+        _check(should_stop)
         f = trainer.frames[slot]
         h, w = f.size
         k = np.array(f.intrinsics, dtype=np.float64) / stride
@@ -31,7 +47,9 @@ def surface_cloud(trainer, *, stride: int = 2, max_frames: int = 30) -> tuple[np
 
 
 @torch.no_grad()
-def extract_mesh(trainer, *, resolution: int | None = None, cull: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+def extract_mesh(
+    trainer, *, resolution: int | None = None, cull: bool | None = None, should_stop: StopCheck = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Marching tetrahedra on the SDF zero level (or the density at alpha 0.5 over one cell),
     restricted to cells the occupancy grid marks and to space some training camera sees; with
     `cull` (default: config.mesh_visibility_cull) also to faces some training pixel's ray hits first."""
@@ -43,6 +61,7 @@ def extract_mesh(trainer, *, resolution: int | None = None, cull: bool | None = 
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     vals = []
     for chunk in torch.from_numpy(grid.astype(np.float32)).split(65536):
+        _check(should_stop)
         geo, _ = field.geometry(chunk)
         vals.append(geo)
     values = torch.cat(vals).reshape(res + 1, res + 1, res + 1).double().numpy()
@@ -51,12 +70,15 @@ def extract_mesh(trainer, *, resolution: int | None = None, cull: bool | None = 
         level = 0.0
     else:  # iso-surface on -sigma so that "inside" is below the level like an SDF
         values, level = -values, -np.log(2.0) / float(spacing.max())
+    _check(should_stop)
     verts, faces = marching_tetrahedra(values, level=level, origin=lo, spacing=spacing)
+    _check(should_stop)
     if len(faces):
         centroids = torch.from_numpy(verts[faces].mean(axis=1).astype(np.float32))
         keep = model.occupancy.occupied(centroids).numpy() & _seen(trainer, verts[faces].mean(axis=1))
         faces = faces[keep]
     if len(faces) and (trainer.config.mesh_visibility_cull if cull is None else cull):
+        _check(should_stop)
         faces = faces[visible_faces(verts, faces, training_cameras(trainer))]
     used, inverse = np.unique(faces.reshape(-1), return_inverse=True)
     return verts[used], inverse.reshape(-1, 3)

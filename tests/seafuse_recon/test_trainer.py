@@ -8,7 +8,7 @@ from seafuse_bags.config import from_flat
 from seafuse_recon.cli import build_config
 from seafuse_recon.config import PRESETS, ReconConfig
 from seafuse_recon.data import load_transforms
-from seafuse_recon.exporter import export_all
+from seafuse_recon.exporter import ExportCancelledError, export_all, extract_mesh, surface_cloud
 from seafuse_recon.trainer import Trainer
 
 SMALL = {"batch_rays": 64, "sampler.num_samples": 16, "field.num_levels": 4, "field.log2_hashmap_size": 12,
@@ -96,6 +96,31 @@ def test_export_writes_cloud_and_mesh(frames, tmp_path):
     info = export_all(trainer, tmp_path)
     assert (tmp_path / "cloud.ply").is_file() and (tmp_path / "mesh.ply").is_file()
     assert info["mesh_faces"] >= 0 and info["cloud_points"] >= 0
+
+
+def test_export_stops_at_its_next_step_when_asked(frames):
+    """The node's shutdown cancels a running export (trainer_node.close): the stop check is polled
+    between frames and grid chunks, and the export ends with ExportCancelledError at the first True."""
+    train, _ = frames
+    trainer = Trainer.from_frames(small_config(**{"field.mode": "sdf", "mesh_resolution": 48}), train)
+    trainer.fit(seconds=1e9, max_steps=2)
+    polls = []
+
+    def stop_after(n):
+        return lambda: polls.append(1) or len(polls) > n
+
+    extract_mesh(trainer, should_stop=stop_after(10**6))
+    full_polls = len(polls)
+    assert full_polls >= 4  # grid chunks (49^3 points: 2), before and after the tetrahedra, culling
+    for stop_at in (0, 1, full_polls - 1):
+        polls.clear()
+        with pytest.raises(ExportCancelledError):
+            extract_mesh(trainer, should_stop=stop_after(stop_at))
+        assert len(polls) == stop_at + 1
+    polls.clear()
+    with pytest.raises(ExportCancelledError):
+        surface_cloud(trainer, stride=8, should_stop=stop_after(1))
+    assert len(polls) == 2
 
 
 def test_pose_refinement_changes_poses(frames):

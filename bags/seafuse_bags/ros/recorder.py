@@ -33,7 +33,8 @@ from seafuse_bags.bagio import BagError, BagWriter
 from seafuse_bags.ros.bag_qos import subscription_qos, to_bag_qos
 from seafuse_bags.ros.messages import UnknownMessageTypeError, message_class
 
-_HIDDEN = {"/rosout", "/parameter_events"}
+HIDDEN_TOPICS = frozenset({"/rosout", "/parameter_events"})
+"""Recorded only when named explicitly (not by a regex or all_topics)."""
 
 
 @dataclass
@@ -102,7 +103,7 @@ class BagRecorder:
     def _wanted(self, topic: str) -> bool:
         if topic in self.topics:
             return True
-        if topic in _HIDDEN or (self.exclude and self.exclude.search(topic)):
+        if topic in HIDDEN_TOPICS or (self.exclude and self.exclude.search(topic)):
             return False
         return self.all_topics or bool(self.regex and self.regex.search(topic))
 

@@ -2,13 +2,15 @@
 
 The building block of `seafuse demo`, the replay regression tests, `make bench-suite` and
 `make soak`: start the suite's node processes (the `seafuse launch` process manager), record the
-output topics with `BagRecorder`, play the input bag with `BagPlayer` (lockstep or timed), then
+output topics with `seafuse bag record` in a child process (record_process.py says why not in
+this process), play the input bag with `BagPlayer` (lockstep or timed), then
 stop everything in order and return what happened.
 """
 
 from __future__ import annotations
 
 import io
+import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -20,7 +22,8 @@ from seafuse_bags.launcher import Suite
 from seafuse_bags.launcher.manager import Launcher
 from seafuse_bags.ros.monitor import SuiteMonitor
 from seafuse_bags.ros.player import BagPlayer, PlayStats
-from seafuse_bags.ros.recorder import BagRecorder
+from seafuse_bags.ros.record_process import RecorderProcess
+from seafuse_bags.ros.recorder import HIDDEN_TOPICS as RECORDER_HIDDEN
 
 
 @dataclass
@@ -49,6 +52,27 @@ def _wait_until(predicate, timeout_s: float) -> bool:
     return True
 
 
+def _output_topics(graph, regex: str) -> set[str]:
+    """Topics matching `regex` that some other participant publishes (the nodes' outputs)."""
+    pattern = re.compile(regex)
+    return {
+        topic
+        for topic, _ in graph.get_topic_names_and_types()
+        if pattern.search(topic) and topic not in RECORDER_HIDDEN and graph.count_publishers(topic) > 0
+    }
+
+
+def _recorder_subscribed(graph, recorder: RecorderProcess, topics: list[str]) -> bool:
+    """The recorder logged a subscription for each topic (or gave it up), and the graph shows it."""
+    wanted = set(topics) - recorder.skipped
+    if not wanted <= recorder.recording:
+        return False
+    return all(
+        any(info.node_name == recorder.node_name for info in graph.get_subscriptions_info_by_topic(topic))
+        for topic in wanted
+    )
+
+
 def replay_through_suite(
     bag_dir: str | Path,
     suite: Suite,
@@ -68,8 +92,9 @@ def replay_through_suite(
 ) -> ReplayResult:
     """Play `bag_dir` through `suite`, recording topics matching `record_regex` to `output_bag`.
 
-    `expect_topics`: output topics the recorder must have subscribed to before playback starts
-    (their publishers are created when the nodes start), so no early output is missed.
+    Playback starts once every node has published /diagnostics and the recorder has subscribed every
+    topic matching `record_regex` that has a publisher then, so no early output is missed.
+    `expect_topics`: further topics the recorder must have subscribed before playback starts.
     `settle_s`: time given after the last input for late outputs (periodic publishers) before the
     recorder and the nodes are stopped.
     """
@@ -82,19 +107,27 @@ def replay_through_suite(
     )
     context = rclpy.Context()
     rclpy.init(context=context)
-    recorder = BagRecorder(output_bag, regex=record_regex, compression=True, context=context)
-    record_thread = threading.Thread(target=recorder.run, daemon=True)
+    recorder = RecorderProcess(
+        output_bag,
+        regex=record_regex,
+        compression=True,
+        log_path=Path(log_dir) / "recorder.log" if log_dir else None,
+    )
     monitor = SuiteMonitor(context=context)
+    graph = rclpy.create_node("seafuse_replay_graph", context=context)
+    play_stats = PlayStats()
     try:
         launch_thread.start()
-        record_thread.start()
+        recorder.start()
         monitor.start(launcher)
-        if expect_topics and not recorder.wait_until_subscribed(expect_topics, timeout_s=discovery_timeout_s):
-            raise TimeoutError(f"output topics not discovered within {discovery_timeout_s} s: {expect_topics}")
-        if not lockstep:
-            # Timed replay starts the clock at once: wait until every node has finished starting
-            # (models loaded, first /diagnostics out), so start-up is not counted as dropped input.
-            _wait_until(lambda: len(monitor.diagnostics) >= len(suite.nodes), discovery_timeout_s)
+        # Every node has published /diagnostics, so its output publishers exist; play only once the
+        # recorder records all of them (and the graph shows its subscriptions), or the first outputs
+        # of a replay could be missed in one run and not the next.
+        _wait_until(lambda: len(monitor.diagnostics) >= len(suite.nodes), discovery_timeout_s)
+        outputs = sorted(set(expect_topics) | _output_topics(graph, record_regex))
+        if not _wait_until(lambda: _recorder_subscribed(graph, recorder, outputs), discovery_timeout_s):
+            missing = sorted(set(outputs) - recorder.recording)
+            raise TimeoutError(f"the recorder did not subscribe within {discovery_timeout_s} s: {missing}")
         player = BagPlayer(
             bag_dir,
             rate=rate,
@@ -111,17 +144,18 @@ def replay_through_suite(
         time.sleep(settle_s)
     finally:
         monitor.stop()
-        recorder.stop()
-        record_thread.join(timeout=30)
+        recorded = recorder.stop(check=False)
         launcher.request_stop("replay finished")
         launch_thread.join(timeout=suite.shutdown_timeout_s * 3 + 10)
+        graph.destroy_node()
         rclpy.try_shutdown(context=context)
+    recorder_log = "".join(f"  [recorder] {line}\n" for line in recorder.lines)
     return ReplayResult(
         output_bag=Path(output_bag),
         play=play_stats,
-        recorded=dict(recorder.stats.per_topic),
+        recorded=recorded,
         launcher_exit=launch_code[0] if launch_code else 1,
         wall_s=time.monotonic() - started,
-        log=log_stream.getvalue(),
+        log=log_stream.getvalue() + recorder_log,
         monitor=monitor,
     )

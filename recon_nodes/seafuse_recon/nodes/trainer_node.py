@@ -46,7 +46,7 @@ from seafuse_bags.ros.node import SeaFuseNode, run_node
 from seafuse_msgs.msg import ReconStatus
 from seafuse_recon.autosave import SessionCheckpointer
 from seafuse_recon.export import write_cloud_ply, write_mesh_ply
-from seafuse_recon.exporter import extract_mesh, surface_cloud
+from seafuse_recon.exporter import ExportCancelledError, extract_mesh, surface_cloud
 from seafuse_recon.nodes.background import BackgroundJob
 from seafuse_recon.nodes.trainer_config import TrainerNodeConfig
 from seafuse_recon.session import ReconSession
@@ -105,10 +105,13 @@ class ReconTrainerNode(SeaFuseNode):
         )
         self._discard_reported = False
         self._resume()
+        self._checkpoint_job = BackgroundJob(self.write_checkpoint, name="recon_checkpoint")
         if cfg.checkpoint_period_s > 0:
-            self.create_timer(cfg.checkpoint_period_s, self.write_checkpoint)
+            self.create_timer(cfg.checkpoint_period_s, self.checkpoint_tick)
         self._last_rays = (time.monotonic(), 0)
         self._running = True
+        self._closing = threading.Event()
+        """Set by close(): a running export stops at its next step instead of delaying the shutdown."""
         self._worker = None
         self._export_job = BackgroundJob(self._export_geometry, name="recon_export")
         self._preview_job = BackgroundJob(self._render_preview, name="recon_preview")
@@ -204,13 +207,24 @@ class ReconTrainerNode(SeaFuseNode):
                 time.sleep(self.config.worker_pause_s)
 
     def close(self) -> None:
+        """Stop training, cancel a running export, write the last checkpoint; logs what took how long
+        (the launcher escalates to SIGTERM after the suite's shutdown_timeout_s)."""
+        started = time.perf_counter()
         self._running = False
+        self._closing.set()
         if self._worker is not None:
             self._worker.join(timeout=30.0)
-        for job in (self._export_job, self._preview_job):
+        worker_s = time.perf_counter() - started
+        for job in (self._export_job, self._preview_job, self._checkpoint_job):
             job.join(timeout=30.0)
+        jobs_s = time.perf_counter() - started - worker_s
         if self.config.checkpoint_period_s > 0:
             self.write_checkpoint()  # a clean shutdown loses nothing
+        total_s = time.perf_counter() - started
+        self.get_logger().info(
+            f"shutdown took {total_s:.2f} s: training step {worker_s:.2f} s, background jobs {jobs_s:.2f} s, "
+            f"checkpoint {total_s - worker_s - jobs_s:.2f} s"
+        )
 
     # -- checkpoints -------------------------------------------------------------------------
     def _resume(self) -> None:
@@ -227,6 +241,14 @@ class ReconTrainerNode(SeaFuseNode):
         if outcome.resumed:
             self.diag.set_value("resumed_from_step", outcome.step)
             self.diag.set_value("resumed_train_s", f"{outcome.train_seconds:.1f}")
+
+    def checkpoint_tick(self) -> None:
+        """Timer: write the periodic checkpoint in its own thread. The copy needs the session lock,
+        which an export holds for seconds; waiting for it in the executor held back every input,
+        and a SIGINT then found spin() inside this callback until the export ended (the shutdown
+        overran the launcher's 15 s and got SIGTERM, then SIGKILL, on a loaded 2-core machine)."""
+        if not self._checkpoint_job.start():
+            self.diag.set_value("checkpoints_skipped_busy", self._checkpoint_job.skipped)
 
     def write_checkpoint(self, *, force: bool = False):
         """Atomically write output_dir/checkpoint.pt (None when there is nothing new to save)."""
@@ -312,8 +334,9 @@ class ReconTrainerNode(SeaFuseNode):
             trainer = self.session.trainer
             if trainer is None or not trainer.frames:
                 return None  # nothing to publish from a resumed model before its first keyframe
-            pts, cols = surface_cloud(trainer, stride=4, max_frames=8)
-            verts, faces = extract_mesh(trainer)
+            stop = self._closing.is_set
+            pts, cols = surface_cloud(trainer, stride=4, max_frames=8, should_stop=stop)
+            verts, faces = extract_mesh(trainer, should_stop=stop)
         return pts, cols, verts, faces
 
     def publish_geometry(self) -> None:
@@ -327,6 +350,8 @@ class ReconTrainerNode(SeaFuseNode):
         started = time.perf_counter()
         try:
             geo = self._geometry()
+        except ExportCancelledError:
+            return  # the node is shutting down
         except (RuntimeError, ValueError) as exc:  # a torch or mesh failure must not end the node
             self.get_logger().warning(f"geometry export failed: {exc}")
             self.diag.set_value("export_error", str(exc)[:200])
