@@ -54,7 +54,18 @@ def test_harbor_replay_is_deterministic(harbor_runs):
     a = bag_fingerprint(first.output_bag, exclude_prefixes=NONDETERMINISTIC)
     b = bag_fingerprint(second.output_bag, exclude_prefixes=NONDETERMINISTIC)
     assert {"/detector/boxes", "/icp/odom", "/matcher/homography"} <= set(a)
-    assert a == b
+    assert a == b, _differences(a, b)
+
+
+def _differences(a: dict[str, list[str]], b: dict[str, list[str]]) -> dict[str, str]:
+    """Per differing topic: message counts and the first index whose hashes differ."""
+    out = {}
+    for topic in sorted(set(a) | set(b)):
+        x, y = a.get(topic, []), b.get(topic, [])
+        if x != y:
+            first = next((i for i, (p, q) in enumerate(zip(x, y)) if p != q), min(len(x), len(y)))
+            out[topic] = f"{len(x)} vs {len(y)} messages, first difference at {first}"
+    return out
 
 
 def test_harbor_outputs_meet_thresholds(harbor_runs):
