@@ -27,9 +27,7 @@ def test_records_every_message_of_a_large_topic_and_counts_them(tmp_path, ros_no
     big = node.create_publisher(Image, BIG, 10)
     small = node.create_publisher(String, SMALL, 10)
     bag = tmp_path / "out"
-    with RecorderProcess(
-        bag, regex=r"^/rec_test/", node_name="rec_test_recorder", log_path=tmp_path / "rec.log"
-    ) as rec:
+    with RecorderProcess(bag, regex=r"^/rec_test/", node_name="rec_test_recorder", log_dir=tmp_path) as rec:
         assert rec.wait_until_recording([BIG, SMALL], timeout_s=60.0), rec.log
         spin_until(executor, lambda: big.get_subscription_count() and small.get_subscription_count(), 30.0)
         for i in range(20):
@@ -38,7 +36,7 @@ def test_records_every_message_of_a_large_topic_and_counts_them(tmp_path, ros_no
             executor.spin_once(timeout_sec=0.02)
         spin_until(executor, lambda: False, 2.0)  # let reliable repairs finish before SIGINT
     assert rec.per_topic == {BIG: 20, SMALL: 20}, rec.log
-    assert "recording /rec_test/big" in (tmp_path / "rec.log").read_text()
+    assert "recording /rec_test/big" in (tmp_path / "recorder.log").read_text()
     store = typestore()
     with BagReader(bag) as reader:
         frames = [store.deserialize_cdr(m.data, m.msgtype).header.frame_id for m in reader.messages([BIG])]

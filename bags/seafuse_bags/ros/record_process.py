@@ -10,7 +10,7 @@ heartbeat (3 s by default), and a sample repaired after the replay ended, or ove
 writer's history first, was simply missing from the recording: two lockstep replays of one bag
 then differed. The CLI applies the nodes' DDS choice to itself before `rclpy.init()`.
 
-    with RecorderProcess(out_bag, regex=r"^/icp/", node_name="replay_recorder") as rec:
+    with RecorderProcess(out_bag, regex=r"^/icp/", stream=sys.stdout, log_dir="out/logs") as rec:
         rec.wait_until_recording(["/icp/odom"], timeout_s=30.0)
         ...  # play
     rec.per_topic  # messages per topic, from the closed bag
@@ -18,16 +18,19 @@ then differed. The CLI applies the nodes' DDS choice to itself before `rclpy.ini
 
 from __future__ import annotations
 
+import io
+import os
 import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TextIO
 
 from seafuse_bags.bagio import BagError, BagReader
+from seafuse_bags.launcher.process import LineSink, ManagedProcess
 
 # The recorder's log lines for each topic it subscribes or gives up on (recorder.py `_subscribe`).
 _RECORDING = re.compile(r"(?<!not )\brecording (/\S+) \(")
@@ -38,8 +41,34 @@ class RecorderError(RuntimeError):
     """The recorder process ended with an error or did not stop when asked."""
 
 
+class _RecorderLines(LineSink):
+    """The recorder's output lines: written on to `stream` like a node's (prefixed), kept for errors, and
+    parsed once each for the topics they say it records or gave up on."""
+
+    def __init__(self, stream: TextIO | None) -> None:
+        super().__init__(stream if stream is not None else io.StringIO())
+        self.lines: list[str] = []
+        self.recording: set[str] = set()
+        self.skipped: set[str] = set()
+
+    def write(self, prefix: str, line: str) -> None:
+        super().write(prefix, line)
+        with self._lock:
+            self.lines.append(line.rstrip("\n"))
+            if match := _RECORDING.search(line):
+                self.recording.add(match.group(1))
+            elif match := _SKIPPED.search(line):
+                self.skipped.add(match.group(1))
+
+    def snapshot(self) -> tuple[list[str], set[str], set[str]]:
+        """Copies of (lines, recording, skipped), taken while no line is being added."""
+        with self._lock:
+            return list(self.lines), set(self.recording), set(self.skipped)
+
+
 class RecorderProcess:
-    """Runs `python -m seafuse_bags.cli bag record` until `stop()`; collects its output lines."""
+    """Runs `python -m seafuse_bags.cli bag record` until `stop()`, as the launcher runs a node
+    (`ManagedProcess`: own process group, ended with its parent, output prefixed `[recorder] `)."""
 
     def __init__(
         self,
@@ -48,25 +77,23 @@ class RecorderProcess:
         regex: str,
         compression: bool = True,
         node_name: str = "seafuse_replay_recorder",
-        log_path: str | Path | None = None,
+        stream: TextIO | None = None,
+        log_dir: str | Path | None = None,
     ) -> None:
+        """`stream`: where its output lines go besides `lines` (e.g. the launcher's log stream);
+        `log_dir`: also written to log_dir/recorder.log."""
         self.output_bag = Path(output_bag)
         self.node_name = node_name
-        self.log_path = Path(log_path) if log_path else None
-        self.lines: list[str] = []
         self.per_topic: dict[str, int] = {}
         """Messages per topic in the closed bag (filled by `stop()`)."""
-        self._command = [sys.executable, "-m", "seafuse_bags.cli", "bag", "record", "-o", str(self.output_bag)]
-        self._command += ["--regex", regex, "--node-name", node_name] + (["--zstd"] if compression else [])
-        self._proc: subprocess.Popen | None = None
-        self._reader: threading.Thread | None = None
-        self._lock = threading.Lock()
+        command = [sys.executable, "-m", "seafuse_bags.cli", "bag", "record", "-o", str(self.output_bag)]
+        command += ["--regex", regex, "--node-name", node_name] + (["--zstd"] if compression else [])
+        self._lines = _RecorderLines(stream)
+        self._process = ManagedProcess("recorder", command, dict(os.environ), self._lines, log_dir=log_dir)
 
     # -- lifecycle ---------------------------------------------------------------------------------
     def start(self) -> None:
-        self._proc = subprocess.Popen(self._command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        self._reader = threading.Thread(target=self._pump, name="recorder_log", daemon=True)
-        self._reader.start()
+        self._process.start()
 
     def __enter__(self) -> RecorderProcess:
         self.start()
@@ -75,27 +102,23 @@ class RecorderProcess:
     def __exit__(self, *exc) -> None:
         self.stop(check=exc[0] is None)
 
-    def _pump(self) -> None:
-        for line in self._proc.stdout:
-            with self._lock:
-                self.lines.append(line.rstrip("\n"))
+    @property
+    def lines(self) -> list[str]:
+        return self._lines.snapshot()[0]
 
     @property
     def recording(self) -> set[str]:
         """Topics the recorder has subscribed so far (from its log)."""
-        with self._lock:
-            return {m.group(1) for line in self.lines if (m := _RECORDING.search(line))}
+        return self._lines.snapshot()[1]
 
     @property
     def skipped(self) -> set[str]:
         """Topics the recorder will not record (e.g. a message type it cannot decode)."""
-        with self._lock:
-            return {m.group(1) for line in self.lines if (m := _SKIPPED.search(line))}
+        return self._lines.snapshot()[2]
 
     @property
     def log(self) -> str:
-        with self._lock:
-            return "\n".join(self.lines)
+        return "\n".join(self.lines)
 
     def wait_until_recording(self, topics: Sequence[str], *, timeout_s: float) -> bool:
         """Block until the recorder has subscribed (or given up on) all `topics`; False on timeout
@@ -104,7 +127,7 @@ class RecorderProcess:
         while time.monotonic() < deadline:
             if set(topics) <= self.recording | self.skipped:
                 return True
-            if self._proc is not None and self._proc.poll() is not None:
+            if self._process.poll() is not None:
                 return False
             time.sleep(0.05)
         return False
@@ -113,22 +136,20 @@ class RecorderProcess:
         """SIGINT (the CLI then closes the bag), wait, then count the bag's messages per topic.
 
         Raises RecorderError (with `check`) when the process failed or had to be killed."""
-        if self._proc is None:
+        popen = self._process.popen
+        if popen is None:
             return self.per_topic
         killed = False
-        if self._proc.poll() is None:
-            self._proc.send_signal(signal.SIGINT)
+        if self._process.running():
+            self._process.send(signal.SIGINT)
             try:
-                self._proc.wait(timeout=timeout_s)
+                popen.wait(timeout=timeout_s)
             except subprocess.TimeoutExpired:
-                self._proc.kill()
-                self._proc.wait()
+                self._process.kill_group()
+                popen.wait()
                 killed = True
-        self._reader.join(timeout=5.0)
-        if self.log_path is not None:
-            self.log_path.parent.mkdir(parents=True, exist_ok=True)
-            self.log_path.write_text(self.log + "\n")
-        code, self._proc = self._proc.returncode, None
+        code = self._process.poll()  # joins the log reader: the last lines are in
+        self._process.popen = None
         if check and (killed or code != 0):
             what = f"did not stop within {timeout_s:g} s" if killed else f"exited with {code}"
             raise RecorderError(f"bag recorder {what}:\n{self.log[-4000:]}")

@@ -107,12 +107,7 @@ def replay_through_suite(
     )
     context = rclpy.Context()
     rclpy.init(context=context)
-    recorder = RecorderProcess(
-        output_bag,
-        regex=record_regex,
-        compression=True,
-        log_path=Path(log_dir) / "recorder.log" if log_dir else None,
-    )
+    recorder = RecorderProcess(output_bag, regex=record_regex, compression=True, stream=log_stream, log_dir=log_dir)
     monitor = SuiteMonitor(context=context)
     graph = rclpy.create_node("seafuse_replay_graph", context=context)
     play_stats = PlayStats()
@@ -149,13 +144,12 @@ def replay_through_suite(
         launch_thread.join(timeout=suite.shutdown_timeout_s * 3 + 10)
         graph.destroy_node()
         rclpy.try_shutdown(context=context)
-    recorder_log = "".join(f"  [recorder] {line}\n" for line in recorder.lines)
     return ReplayResult(
         output_bag=Path(output_bag),
         play=play_stats,
         recorded=recorded,
         launcher_exit=launch_code[0] if launch_code else 1,
         wall_s=time.monotonic() - started,
-        log=log_stream.getvalue() + recorder_log,
+        log=log_stream.getvalue(),
         monitor=monitor,
     )

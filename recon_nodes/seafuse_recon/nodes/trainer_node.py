@@ -109,9 +109,8 @@ class ReconTrainerNode(SeaFuseNode):
         if cfg.checkpoint_period_s > 0:
             self.create_timer(cfg.checkpoint_period_s, self.checkpoint_tick)
         self._last_rays = (time.monotonic(), 0)
-        self._running = True
         self._closing = threading.Event()
-        """Set by close(): a running export stops at its next step instead of delaying the shutdown."""
+        """Set by close(): the worker stops after its step, a running export at its next step."""
         self._worker = None
         self._export_job = BackgroundJob(self._export_geometry, name="recon_export")
         self._preview_job = BackgroundJob(self._render_preview, name="recon_preview")
@@ -200,7 +199,7 @@ class ReconTrainerNode(SeaFuseNode):
 
     # -- training ----------------------------------------------------------------------------
     def _train_loop(self) -> None:
-        while self._running:
+        while not self._closing.is_set():
             if self.session.train(1) == 0:
                 time.sleep(0.1)
             elif self.config.worker_pause_s:
@@ -210,7 +209,6 @@ class ReconTrainerNode(SeaFuseNode):
         """Stop training, cancel a running export, write the last checkpoint; logs what took how long
         (the launcher escalates to SIGTERM after the suite's shutdown_timeout_s)."""
         started = time.perf_counter()
-        self._running = False
         self._closing.set()
         if self._worker is not None:
             self._worker.join(timeout=30.0)
