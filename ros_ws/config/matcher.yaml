@@ -15,7 +15,7 @@ cross_modal_matcher:
     matching.dense.scales: [0.8, 0.9, 1.0, 1.12, 1.25]  # scale factors of image 1's descriptor map searched (10 deg x 5 scales: docs/matcher.md "Finer grid")
     matching.dense.components: 16   # principal axes of image 0's descriptors correlated (0 = all 64)
     matching.dense.hypotheses: 10   # best (rotation, scale, shift) peaks verified densely (6 -> 10: test sim PCK@5 87.4 -> 93.7, docs/matcher.md)
-    matching.dense.min_overlap: 0.25  # least fraction of image 0's cells overlapping image 1 at a shift
+    matching.dense.min_overlap: 0.5  # least fraction of image 0's cells overlapping image 1 at a shift (0.25 until 2026-12-21: small-overlap shifts won wrong peaks; 0.7 loses real ones, docs/matcher.md "Half the cells must overlap")
     matching.dense.rescale: image1  # image0: image 0's map takes the scales (half the FFT time; validation infrared PCK@5 90 vs 95)
     matching.dense.steer: 1         # n > 1: one backbone pass per n rotations, its descriptor map turned to the others (lower PCK, docs/matcher.md)
     matching.dense.quarter_turns: false  # true: 9 backbone passes (18 non-square) instead of 36, maps turned by quarter turns; needs a quarter-turn equivariant net (lower PCK, docs/matcher.md "Faster FFT search, quarter turns tried")

@@ -43,6 +43,8 @@ NODE_MATCHING = fast_matching()
 NODE_FLOAT32_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, precision="float32"))
 """The node default with its dense search's local heads in float32 (the node's `dense.precision: auto` runs them
 in bfloat16 where the CPU has it in hardware: precision.py)."""
+NODE_OVERLAP_025_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, min_overlap=0.25))
+"""The node default of 2026-12-20 05:10 - 2026-12-21: the same search with `dense.min_overlap` 0.25 (now 0.5)."""
 PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig())
 """The node default of 2026-12-19 22:50 - 2026-12-20 05:10: the same search on the primary network's local head."""
 GRID_15_MATCHING = fast_matching(**GRID_15)
@@ -71,6 +73,10 @@ REDUCED_FLOAT32_MATCHING = dataclasses.replace(
     REDUCED_MATCHING, dense=dataclasses.replace(REDUCED_MATCHING.dense, precision="float32")
 )
 """The budget profile with float32 local heads."""
+REDUCED_OVERLAP_025_MATCHING = dataclasses.replace(
+    REDUCED_MATCHING, dense=dataclasses.replace(REDUCED_MATCHING.dense, min_overlap=0.25)
+)
+"""The budget profile until 2026-12-21, `dense.min_overlap` 0.25 (now 0.5)."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=tuple(a for a in FAST_ROTATIONS if a <= 45.0 or a >= 315.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
@@ -93,6 +99,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
         "ours, dense (node), float32 backbone": CrossModalPipeline(NODE_FLOAT32_MATCHING, net=net),
+        "ours, dense, min_overlap 0.25 (prev. node)": CrossModalPipeline(NODE_OVERLAP_025_MATCHING, net=net),
         "ours, dense, primary net searches (prev. node)": CrossModalPipeline(PRIMARY_SEARCH_MATCHING, net=net),
         "ours, dense 15 deg x 3 scales (prev. node)": CrossModalPipeline(GRID_15_MATCHING, net=net),
         "ours, dense 10 deg x 5, 6 hyp. (prev. node)": CrossModalPipeline(GRID_10_H6_MATCHING, net=net),
@@ -101,6 +108,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
         "ours, dense, reduced (192 px, 12 deg)": CrossModalPipeline(REDUCED_MATCHING, net=net),
         "ours, dense, reduced, float32 backbone": CrossModalPipeline(REDUCED_FLOAT32_MATCHING, net=net),
+        "ours, dense, reduced, min_overlap 0.25 (prev.)": CrossModalPipeline(REDUCED_OVERLAP_025_MATCHING, net=net),
         "ours, dense + refinement (prev.)": CrossModalPipeline(DENSE_REFINED_MATCHING, net=net),
         "ours, dense + polish, 1 seed": CrossModalPipeline(ONE_SEED_MATCHING, net=net),
         "ours, 0 deg only (prev. node)": CrossModalPipeline(ZERO_DEG_MATCHING, net=net),
@@ -114,12 +122,15 @@ def _methods(net, base: MatchingConfig) -> dict:
     }
 
 
-def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
+def _timing(net, base: MatchingConfig, sample, repeats: int, wanted: list[str]) -> list[dict]:
+    """Median ms per variant at 256 / 512 / 1024 px (round-robin); wanted: method-name substrings (all when
+    empty; SIFT+MAGSAC always runs, the ratios are taken against it)."""
     rows = []
     variants = [
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
         ("ours, dense (node), float32 backbone, 2 thr", NODE_FLOAT32_MATCHING),
+        ("ours, dense, min_overlap 0.25 (prev. node), 2 thr", NODE_OVERLAP_025_MATCHING),
         ("ours, dense, primary net searches (prev. node), 2 thr", PRIMARY_SEARCH_MATCHING),
         ("ours, dense 15 deg x 3 sc. (prev. node), 2 thr", GRID_15_MATCHING),
         ("ours, dense 10 x 5, 6 hyp. (prev. node), 2 thr", GRID_10_H6_MATCHING),
@@ -129,6 +140,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         ("ours, dense, +-45 deg, 2 threads", MOUNT_PRIOR_MATCHING),
         ("ours, dense, reduced (192 px, 12 deg), 2 thr", REDUCED_MATCHING),
         ("ours, dense, reduced, float32 backbone, 2 thr", REDUCED_FLOAT32_MATCHING),
+        ("ours, dense, reduced, min_overlap 0.25 (prev.), 2 thr", REDUCED_OVERLAP_025_MATCHING),
         ("ours, dense + refinement (prev.), 2 thr", DENSE_REFINED_MATCHING),
         ("ours, dense + polish 1 seed, 2 thr", ONE_SEED_MATCHING),
         ("ours, 1 rotation, 2 threads", dataclasses.replace(ZERO_DEG_MATCHING, threads=2)),
@@ -136,11 +148,13 @@ def _timing(net, base: MatchingConfig, sample, repeats: int) -> list[dict]:
         ("ours, 1 rotation (prev. node), 1 thr", ZERO_DEG_MATCHING),
         ("unverified paper pipe, 0 deg", paper_pipeline(base, (0.0,))),
     ]
+    variants = [(name, cfg) for name, cfg in variants if not wanted or any(w in name for w in wanted)]
     for side in (256, 512, 1024):
         im0 = cv2.resize(sample.image0, (side, side), interpolation=cv2.INTER_LINEAR)
         im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
         native = ("ours native res, 1 rot, 1 thr", dataclasses.replace(ZERO_DEG_MATCHING, max_side=min(side, 512)))
-        matchers = {name: CrossModalPipeline(cfg, net=net) for name, cfg in [*variants, native]}
+        chosen = [*variants, native] if not wanted or any(w in native[0] for w in wanted) else variants
+        matchers = {name: CrossModalPipeline(cfg, net=net) for name, cfg in chosen}
         matchers["SIFT+MAGSAC"] = ClassicalMatcher("sift")
         rows += _interleaved_medians(matchers, im0, im1, repeats, side=side)
     return rows
@@ -173,8 +187,8 @@ def run(args) -> dict:
     net = load_net(args.checkpoint) if args.checkpoint else load_net()
     base = MatchingConfig(checkpoint=args.checkpoint or "")
     methods = _methods(net, base)
-    if args.methods:  # a subset (by name substring); SIFT stays: the ratios are taken against it
-        wanted = [w.strip() for w in args.methods.split(",")]
+    wanted = [w.strip() for w in args.methods.split(",")] if args.methods else []
+    if wanted:  # a subset (by name substring); SIFT stays: the ratios are taken against it
         methods = {k: v for k, v in methods.items() if k == "SIFT+MAGSAC" or any(w in k for w in wanted)}
     datasets = {}
     parts = set(args.parts.split(","))
@@ -196,7 +210,8 @@ def run(args) -> dict:
     for r in results:
         base_row = next(b for b in results if b["dataset"] == r["dataset"] and b["method"] == "SIFT+MAGSAC")
         r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
-    timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 7) if "timing" in parts else []
+    sample = load_pair(SRIF_ROOT / "Optical-Depth", 41)
+    timing = _timing(net, base, sample, 7, wanted) if "timing" in parts else []
     streams = _streams(net, quick=args.quick) if "stream" in parts else []
     return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": base.threads, "load_average": os.getloadavg(),
             "dense_precision_auto": precision_name(resolve_precision("auto")),
@@ -256,7 +271,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--parts", default="depth,infrared,sim,timing,stream", help="comma list of depth,infrared,sim,timing,stream"
     )
-    p.add_argument("--methods", default="", help="comma list of method-name substrings to run (default: all)")
+    p.add_argument(
+        "--methods", default="", help="comma list of method-name substrings to run, timing too (default: all)"
+    )
     args = p.parse_args(argv)
     report = run(args)
     print_table(report)

@@ -18,6 +18,7 @@ Cost on 2 cores for a 256 px processed pair: one batched backbone pass over the 
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -57,7 +58,8 @@ class DenseSearchConfig:
     74.2 / 68.4, test split 100.0 / 68.9 / 87.4 -> 100.0 / 73.9 / 87.4 -> 100.0 / 73.9 / 93.7 -> 100.0 /
     69.2 / 93.7 (a right peak 10th by correlation has the best raw CFOG score of the 16 on sim pair 1)."""
     min_overlap: float = 0.25
-    """Shifts where less than this fraction of image 0's cells overlaps image 1 are not considered."""
+    """Shifts where less than this fraction of image 0's cells overlaps image 1 are not considered (the node
+    default and the budget profile: 0.5, `presets.DENSE_MIN_OVERLAP`; small-overlap shifts won wrong peaks)."""
     turn_image0: Literal["none", "half", "quarter"] = "none"
     """Which turns of each rotation image 0 takes instead of image 1 (exact pixel rotations, so one
     backbone pass per turn instead of one per rotation: image 1 turned by t + r deg against image 0 is
@@ -204,14 +206,34 @@ def _project(desc0: torch.Tensor, desc1: torch.Tensor, components: int) -> tuple
 
 def _rescaled(desc1: torch.Tensor, valid1: torch.Tensor, scale: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Map [B x C x h x w] and mask [B x h x w] resampled by scale; the map centred over its valid cells."""
-    if scale != 1.0:
-        rows = resize_matrix(desc1.shape[2], max(1, round(desc1.shape[2] * scale)))
-        cols = resize_matrix(desc1.shape[3], max(1, round(desc1.shape[3] * scale)))
-        desc1 = rows @ desc1 @ cols.T
-        valid1 = (rows @ valid1 @ cols.T > 0.99).float()
-    count = valid1.sum((1, 2)).clamp(min=1)[:, None, None, None]
-    mean = (desc1 * valid1[:, None]).sum((2, 3), keepdim=True) / count
-    return (desc1 - mean) * valid1[:, None], valid1
+    valid = _rescaled_cells(valid1, scale)
+    return _centred(_resampled(desc1, valid.shape[1:]), valid, _cell_counts(valid)), valid
+
+
+def _resampled(maps: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
+    """Maps [... x h x w] resampled (bilinear, `resize_matrix`) to shape (h', w'); as they are at their own shape."""
+    if tuple(maps.shape[-2:]) == tuple(shape):
+        return maps
+    return resize_matrix(maps.shape[-2], shape[0]) @ maps @ resize_matrix(maps.shape[-1], shape[1]).T
+
+
+def _rescaled_cells(valid1: torch.Tensor, scale: float) -> torch.Tensor:
+    """Valid cells [B x h x w] resampled by scale: a cell is valid where all the cells it interpolates are."""
+    if scale == 1.0:
+        return valid1
+    shape = (max(1, round(valid1.shape[1] * scale)), max(1, round(valid1.shape[2] * scale)))
+    return (_resampled(valid1, shape) > 0.99).float()
+
+
+def _cell_counts(valid: torch.Tensor) -> torch.Tensor:
+    """[B x 1 x 1 x 1] valid cells per map (at least 1)."""
+    return valid.sum((1, 2)).clamp(min=1)[:, None, None, None]
+
+
+def _centred(maps: torch.Tensor, valid: torch.Tensor, counts: torch.Tensor) -> torch.Tensor:
+    """Maps [B x C x h x w] minus their mean over the valid cells [B x h x w], zero outside them."""
+    mean = (maps * valid[:, None]).sum((2, 3), keepdim=True) / counts
+    return (maps - mean) * valid[:, None]
 
 
 @functools.cache
@@ -230,23 +252,91 @@ def resize_matrix(size: int, new_size: int) -> torch.Tensor:
     return matrix
 
 
+@dataclass
+class ShiftGeometry:
+    """What the FFT search of one scale needs of the canvas geometry alone (not of the descriptors)."""
+
+    valid: torch.Tensor
+    """[B x h x w] cells of the rescaled canvas maps that carry content."""
+    cells: torch.Tensor
+    """[B x 1 x 1 x 1] their number per map (at least 1)."""
+    size: tuple[int, int]
+    """The FFT size (`fft_size`)."""
+    count: torch.Tensor
+    """[B x H x W] overlapping valid cells per shift (at least 1)."""
+    skipped: torch.Tensor
+    """[B x H x W] true at the shifts that are not considered: below `min_overlap`, or aliased (`_admissible`)."""
+
+
+class ShiftGeometries:
+    """`ShiftGeometry` per (valid cells, image-0 map shape, scale, min_overlap), the last `keep` kept.
+
+    Why: the valid cells, their overlap counts (one forward and one inverse FFT per scale) and the shifts
+    to skip depend on the image sizes and the rotation grid only, so a stream of same-sized pairs computes them
+    once. Keyed by the masks' content, so a call's result never depends on earlier calls (the same values as
+    computed afresh, bit for bit)."""
+
+    def __init__(self, keep: int = 8) -> None:
+        self.keep = keep
+        self._held: dict[tuple, ShiftGeometry] = {}
+
+    def get(self, valid1: torch.Tensor, shape0: tuple[int, int], scale: float, min_overlap: float) -> ShiftGeometry:
+        """The geometry of the canvas cells valid1 [B x h1 x w1] against an image-0 map of shape0 (h0, w0)."""
+        digest = hashlib.blake2b(valid1.numpy().tobytes(), digest_size=16).digest()
+        key = (digest, tuple(valid1.shape), tuple(shape0), float(scale), float(min_overlap))
+        if key not in self._held:
+            if len(self._held) >= self.keep:
+                del self._held[next(iter(self._held))]  # the oldest
+            self._held[key] = shift_geometry(valid1, shape0, scale, min_overlap)
+        return self._held[key]
+
+
+def shift_geometry(valid1: torch.Tensor, shape0: tuple[int, int], scale: float, min_overlap: float) -> ShiftGeometry:
+    """`ShiftGeometry` of the canvas cells valid1 [B x h1 x w1] rescaled by scale against an image-0 map of shape0."""
+    h0, w0 = shape0
+    valid = _rescaled_cells(valid1, scale)
+    size = fft_size(shape0, valid.shape[1:], min_overlap)
+    ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
+    # Overlap counts are whole numbers: rounded, the FFT's error (~3e-5) cannot decide a shift whose count
+    # is exactly the threshold (3 of the 180 best shifts of a 512 px pair sat there; the FFT size flipped them).
+    count = torch.fft.irfft2(torch.fft.rfft2(valid, s=size) * ones0[None], s=size).round()
+    skipped = (count < min_overlap * h0 * w0) | ~_admissible(size, shape0, valid.shape[1:], min_overlap)
+    return ShiftGeometry(valid, _cell_counts(valid), size, count.clamp(min=1), skipped)
+
+
 @torch.inference_mode()
 def correlation_peaks(
-    desc0: torch.Tensor, desc1: torch.Tensor, valid1: torch.Tensor, config: DenseSearchConfig
+    desc0: torch.Tensor,
+    desc1: torch.Tensor,
+    valid1: torch.Tensor,
+    config: DenseSearchConfig,
+    *,
+    geometries: ShiftGeometries | None = None,
 ) -> list[ShiftPeak]:
     """Best shift per (canvas, scale), best first.
 
     desc0 [D x h0 x w0] (image 0's unit-norm descriptor map), desc1 [B x D x h1 x w1] (one map per
     canvas of image 1), valid1 [B x h1 x w1] (cells with content). Linear (zero-padded) correlation, so
-    no shift wraps around; the score is normalised by the overlapping cell count.
+    no shift wraps around; the score is normalised by the overlapping cell count. geometries: where the
+    geometry-only terms are kept between calls (the same peaks either way).
     """
     a, b = _project(desc0, desc1, config.components)
-    peaks = _peaks_rescaling_image0(a, b, valid1, config) if config.rescale == "image0" else []
-    for scale in config.scales if config.rescale == "image1" else ():
-        m, valid = _rescaled(b, valid1, scale)
-        size = fft_size(a.shape[1:], m.shape[2:], config.min_overlap)
-        spectra = torch.fft.rfft2(m, s=size), torch.fft.rfft2(valid, s=size)
-        peaks += _best_shifts(a, spectra, (size, m.shape[2:]), scale, "image1", config)
+    if config.rescale == "image0":
+        peaks = _peaks_rescaling_image0(a, b, valid1, config)
+    else:
+        peaks, spectra0 = [], {}
+        for scale in config.scales:
+            shape0 = tuple(a.shape[1:])
+            if geometries is None:
+                geometry = shift_geometry(valid1, shape0, scale, config.min_overlap)
+            else:
+                geometry = geometries.get(valid1, shape0, scale, config.min_overlap)
+            m = _centred(_resampled(b, geometry.valid.shape[1:]), geometry.valid, geometry.cells)
+            if geometry.size not in spectra0:  # image 0's spectrum, shared by the scales of one FFT size
+                spectra0[geometry.size] = torch.fft.rfft2(a, s=geometry.size).conj()
+            product = torch.fft.rfft2(m, s=geometry.size) * spectra0[geometry.size][None]
+            num = torch.fft.irfft2(product.sum(1), s=geometry.size)
+            peaks += _peaks_of(num / geometry.count, geometry.skipped, geometry.size, shape0, scale, "image1")
     peaks.sort(key=lambda p: -p.score)
     return peaks[: config.hypotheses]
 
@@ -280,12 +370,15 @@ def _best_shifts(
     spectrum1, valid_spectrum = spectra
     num = torch.fft.irfft2((spectrum1 * torch.fft.rfft2(a, s=size).conj()[None]).sum(1), s=size)
     ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
-    # Overlap counts are whole numbers: rounded, the FFT's error (~3e-5) cannot decide a shift whose count
-    # is exactly the threshold (3 of the 180 best shifts of a 512 px pair sat there; the FFT size flipped them).
-    count = torch.fft.irfft2(valid_spectrum * ones0[None], s=size).round()
+    count = torch.fft.irfft2(valid_spectrum * ones0[None], s=size).round()  # whole numbers (`shift_geometry`)
     low = (count < config.min_overlap * h0 * w0) | ~_admissible(size, (h0, w0), shape1, config.min_overlap)
-    score = (num / count.clamp(min=1)).masked_fill(low, -1.0)
-    best = score.flatten(1).max(1)
+    return _peaks_of(num / count.clamp(min=1), low, size, (h0, w0), scale, rescaled)
+
+
+def _peaks_of(score: torch.Tensor, skipped: torch.Tensor, size, shape0, scale: float, rescaled: str) -> list[ShiftPeak]:
+    """The best shift of each canvas from its scores [B x H x W] at the FFT indices (skipped ones excluded)."""
+    h0, w0 = shape0
+    best = score.masked_fill(skipped, -1.0).flatten(1).max(1)
     peaks = []
     for canvas, (value, index) in enumerate(zip(best.values.tolist(), best.indices.tolist())):
         dy, dx = divmod(index, size[1])

@@ -29,7 +29,7 @@ from seafuse_bags.config import require
 from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg
 from .canvas_maps import CanvasMaps
 from .data import normalize, resize_to_side, to_gray
-from .dense_search import correlation_peaks, peak_to_canvas, split_turns
+from .dense_search import ShiftGeometries, correlation_peaks, peak_to_canvas, split_turns
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity, warp_points
 from .matching_config import MatchingConfig
 from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
@@ -46,7 +46,7 @@ T, R = TypeVar("T"), TypeVar("R")
 
 class CrossModalPipeline:
     """Holds the networks; `match(image0, image1)` -> MatchResult. Its only state between calls is derived
-    from the image size (the dense search's cell masks) and the last call's stage clock (timing only), so a
+    from the image size (the dense search's cell masks and overlap counts) and the last call's stage clock (timing only), so a
     call's result never depends on earlier ones."""
 
     def __init__(self, config: MatchingConfig | None = None, *, net: MatcherNet | None = None) -> None:
@@ -69,6 +69,7 @@ class CrossModalPipeline:
         )
         groups = 1 if search else self.net.cfg.turn_groups  # how a quarter turn acts on its descriptors
         self._canvases = CanvasMaps(self.search_local, self.config.dense, turn_groups=groups)  # keeps cell masks
+        self._geometries = ShiftGeometries()  # keeps the FFT search's overlap counts, keyed by those masks
         self._clock = StageClock()  # the current call's stage times (`MatchResult.stage_ms`), new per call
         self._plain = None
         if self.config.semantic == "plain_cnn":
@@ -341,7 +342,10 @@ class CrossModalPipeline:
             k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns
             turned_to_0 = rot90_matrix(k, shape0[1], shape0[0])
             columns = [column[deg] for deg in degs]
-            for peak in correlation_peaks(maps0[turns], desc1[columns], valid[columns], self.config.dense):
+            found = correlation_peaks(
+                maps0[turns], desc1[columns], valid[columns], self.config.dense, geometries=self._geometries
+            )
+            for peak in found:
                 deg, back = canvases[columns[peak.canvas]]
                 to_canvas = peak_to_canvas(peak, LocalFeatureNet.stride) @ np.linalg.inv(turned_to_0)
                 H = np.linalg.inv(pixel_scaling(*scale1)) @ back @ to_canvas @ pixel_scaling(*scale0)

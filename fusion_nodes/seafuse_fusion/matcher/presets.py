@@ -18,6 +18,11 @@ GRID_15 = {
     "dense": DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6),
 }
 """The node's dense search until 2026-12-19 21:50 (every 15 deg, 3 scales, 6 hypotheses): `fast_matching(**GRID_15)`."""
+DENSE_MIN_OVERLAP = 0.5
+"""`dense.min_overlap` of the node default and the budget profile since 2026-12-21 (0.25 before; docs/matcher.md,
+"Half the cells must overlap"): shifts that overlap less than half of image 0 were winning wrong peaks. Validation
+PCK@5 (SRIF infrared / depth, sim) of the node 0.25 -> 0.5 -> 0.6 -> 0.7: 90.0 / 78.8 / 70.8 -> 90.0 / 79.2 / 82.5
+-> 90.0 / 79.2 / 84.4 -> 90.0 / 57.1 / 70.2; 0.5 keeps a margin from that cliff."""
 
 
 def fast_matching(**overrides) -> MatchingConfig:
@@ -31,7 +36,7 @@ def fast_matching(**overrides) -> MatchingConfig:
     config = MatchingConfig(
         rotations=FAST_ROTATIONS,
         search="dense",
-        dense=DenseSearchConfig(network=SEARCH_CHECKPOINT),
+        dense=DenseSearchConfig(network=SEARCH_CHECKPOINT, min_overlap=DENSE_MIN_OVERLAP),
         extra_checkpoints=(),
         sources=("attention", "descriptor"),
         refine_top=0,
@@ -62,7 +67,7 @@ def budget_matching(**overrides) -> MatchingConfig:
     config = fast_matching(
         max_side=192,
         rotations=BUDGET_ROTATIONS,
-        dense=DenseSearchConfig(hypotheses=6),
+        dense=DenseSearchConfig(hypotheses=6, min_overlap=DENSE_MIN_OVERLAP),
         verify=VerifyConfig(side=192, sigma_px=2.25),
         polish=PolishConfig(enabled=True, side=96, max_evals=24),
     )

@@ -14,6 +14,7 @@ from seafuse_fusion.matcher.canvas import rot90_matrix, rotated_canvases, rotati
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.dense_search import (
     DenseSearchConfig,
+    ShiftGeometries,
     ShiftPeak,
     correlation_peaks,
     fft_length,
@@ -75,6 +76,31 @@ def test_overlap_below_min_overlap_is_never_a_peak():
     dx, dy = peak.shift_cells
     overlap = (16 - abs(dx)) * (16 - abs(dy))
     assert overlap >= 0.25 * 256 and peak.shift_cells != (-12, -12)
+
+
+def _peak_keys(peaks: list[ShiftPeak]) -> list[tuple]:
+    return [(p.score, p.canvas, p.scale, p.shift_cells) for p in peaks]
+
+
+def test_kept_shift_geometries_give_the_peaks_of_a_fresh_search_bit_for_bit():
+    """The overlap counts and skipped shifts kept between calls are keyed by the masks' content: equal masks
+    in another tensor reuse them, other masks get their own, and every call returns the fresh search's peaks."""
+    g = torch.Generator().manual_seed(7)
+    desc0 = F.normalize(torch.randn(16, 12, 12, generator=g), dim=0)
+    desc1 = F.normalize(torch.randn(4, 16, 14, 14, generator=g), dim=1)
+    valid = (torch.rand(4, 14, 14, generator=g) > 0.3).float()
+    cfg = DenseSearchConfig(scales=(0.8, 1.0, 1.25), components=8, hypotheses=12)
+    geometries = ShiftGeometries(keep=4)
+    fresh = _peak_keys(correlation_peaks(desc0, desc1, valid, cfg))
+    assert _peak_keys(correlation_peaks(desc0, desc1, valid, cfg, geometries=geometries)) == fresh
+    assert len(geometries._held) == 3  # one per scale
+    again = correlation_peaks(desc0, desc1 * 1.0, valid.clone(), cfg, geometries=geometries)
+    assert _peak_keys(again) == fresh and len(geometries._held) == 3  # same masks: reused
+    other = torch.ones_like(valid)
+    expected = _peak_keys(correlation_peaks(desc0, desc1, other, cfg))
+    assert _peak_keys(correlation_peaks(desc0, desc1, other, cfg, geometries=geometries)) == expected
+    assert expected != fresh and len(geometries._held) == 4  # the oldest two dropped for the new three
+    assert _peak_keys(correlation_peaks(desc0, desc1, valid, cfg, geometries=geometries)) == fresh
 
 
 def _brute_force_best_shift(desc0: torch.Tensor, desc1: torch.Tensor, valid1: torch.Tensor, min_overlap: float):
