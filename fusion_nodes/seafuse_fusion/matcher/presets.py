@@ -22,7 +22,8 @@ DENSE_MIN_OVERLAP = 0.5
 """`dense.min_overlap` of the node default and the budget profile since 2026-12-21 (0.25 before; docs/matcher.md,
 "Half the cells must overlap"): shifts that overlap less than half of image 0 were winning wrong peaks. Validation
 PCK@5 (SRIF infrared / depth, sim) of the node 0.25 -> 0.5 -> 0.6 -> 0.7: 90.0 / 78.8 / 70.8 -> 90.0 / 79.2 / 82.5
--> 90.0 / 79.2 / 84.4 -> 90.0 / 57.1 / 70.2; 0.5 keeps a margin from that cliff."""
+-> 90.0 / 79.2 / 84.4 -> 90.0 / 57.1 / 70.2. 0.5 is below the smallest true overlap of every validation and test
+pair (0.56, an SRIF depth pair; sim 0.65-0.67); a mount whose images overlap less needs a lower value."""
 
 
 def fast_matching(**overrides) -> MatchingConfig:
@@ -62,8 +63,9 @@ def budget_matching(**overrides) -> MatchingConfig:
     "reduced"; docs/matcher.md "Faster FFT search, quarter turns tried" and "A distilled search network"):
     192 px, every 12 deg, 6 verified peaks, the verifier at 192 px, the polish at 96 px with 24 evaluations,
     the primary network searching (the width-16 search network was distilled at 256 px and lost the sim
-    target at 192 px). It keeps the PCK@5 targets on the test split (SRIF depth / infrared 62.5 / 96.3,
-    sim 91.2) at about half the node default's time, with PCK@1 a third to a half lower."""
+    target at 192 px), shifts overlapping at least half of image 0. It keeps the PCK@5 targets on the test split
+    (SRIF depth / infrared 70.5 / 96.3, sim 90.8) at about half the node default's time, with PCK@1 a third to a
+    half lower."""
     config = fast_matching(
         max_side=192,
         rotations=BUDGET_ROTATIONS,
