@@ -17,9 +17,6 @@ Cost on 2 cores for a 256 px processed pair: one batched backbone pass over the 
 
 from __future__ import annotations
 
-import functools
-import hashlib
-import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -31,6 +28,15 @@ import torch.nn.functional as F  # noqa: N812
 from seafuse_bags.config import require
 
 from .precision import PRECISIONS
+from .shift_geometry import (
+    ShiftGeometries,
+    admissible,
+    cell_counts,
+    fft_size,
+    resampled,
+    rescaled_cells,
+    shift_geometry,
+)
 
 TURNS = {"quarter": 1, "half": 2, "none": 4}
 """Quarter turns per turn of image 0 (`DenseSearchConfig.turn_image0`); 4 = a full turn, none."""
@@ -206,102 +212,14 @@ def _project(desc0: torch.Tensor, desc1: torch.Tensor, components: int) -> tuple
 
 def _rescaled(desc1: torch.Tensor, valid1: torch.Tensor, scale: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Map [B x C x h x w] and mask [B x h x w] resampled by scale; the map centred over its valid cells."""
-    valid = _rescaled_cells(valid1, scale)
-    return _centred(_resampled(desc1, valid.shape[1:]), valid, _cell_counts(valid)), valid
-
-
-def _resampled(maps: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
-    """Maps [... x h x w] resampled (bilinear, `resize_matrix`) to shape (h', w'); as they are at their own shape."""
-    if tuple(maps.shape[-2:]) == tuple(shape):
-        return maps
-    return resize_matrix(maps.shape[-2], shape[0]) @ maps @ resize_matrix(maps.shape[-1], shape[1]).T
-
-
-def _rescaled_cells(valid1: torch.Tensor, scale: float) -> torch.Tensor:
-    """Valid cells [B x h x w] resampled by scale: a cell is valid where all the cells it interpolates are."""
-    if scale == 1.0:
-        return valid1
-    shape = (max(1, round(valid1.shape[1] * scale)), max(1, round(valid1.shape[2] * scale)))
-    return (_resampled(valid1, shape) > 0.99).float()
-
-
-def _cell_counts(valid: torch.Tensor) -> torch.Tensor:
-    """[B x 1 x 1 x 1] valid cells per map (at least 1)."""
-    return valid.sum((1, 2)).clamp(min=1)[:, None, None, None]
+    valid = rescaled_cells(valid1, scale)
+    return _centred(resampled(desc1, valid.shape[1:]), valid, cell_counts(valid)), valid
 
 
 def _centred(maps: torch.Tensor, valid: torch.Tensor, counts: torch.Tensor) -> torch.Tensor:
     """Maps [B x C x h x w] minus their mean over the valid cells [B x h x w], zero outside them."""
     mean = (maps * valid[:, None]).sum((2, 3), keepdim=True) / counts
     return (maps - mean) * valid[:, None]
-
-
-@functools.cache
-def resize_matrix(size: int, new_size: int) -> torch.Tensor:
-    """[new_size x size] bilinear resampling of one axis, the weights of `F.interpolate(mode="bilinear",
-    align_corners=False)` (its result within a few float ulps). Why: the two products `rows @ map @ cols.T`
-    resample the 576 small maps of a search (36 canvases x 16 components) 3-5x faster than interpolate."""
-    ratio = torch.tensor(size / new_size, dtype=torch.float32)
-    source = ((torch.arange(new_size, dtype=torch.float32) + 0.5) * ratio - 0.5).clamp(min=0)
-    first = source.floor().long().clamp(max=size - 1)
-    weight = source - first
-    matrix = torch.zeros(new_size, size)
-    index = torch.arange(new_size)
-    matrix[index, first] += 1 - weight
-    matrix[index, (first + 1).clamp(max=size - 1)] += weight
-    return matrix
-
-
-@dataclass
-class ShiftGeometry:
-    """What the FFT search of one scale needs of the canvas geometry alone (not of the descriptors)."""
-
-    valid: torch.Tensor
-    """[B x h x w] cells of the rescaled canvas maps that carry content."""
-    cells: torch.Tensor
-    """[B x 1 x 1 x 1] their number per map (at least 1)."""
-    size: tuple[int, int]
-    """The FFT size (`fft_size`)."""
-    count: torch.Tensor
-    """[B x H x W] overlapping valid cells per shift (at least 1)."""
-    skipped: torch.Tensor
-    """[B x H x W] true at the shifts that are not considered: below `min_overlap`, or aliased (`_admissible`)."""
-
-
-class ShiftGeometries:
-    """`ShiftGeometry` per (valid cells, image-0 map shape, scale, min_overlap), the last `keep` kept.
-
-    Why: the valid cells, their overlap counts (one forward and one inverse FFT per scale) and the shifts
-    to skip depend on the image sizes and the rotation grid only, so a stream of same-sized pairs computes them
-    once. Keyed by the masks' content, so a call's result never depends on earlier calls (the same values as
-    computed afresh, bit for bit)."""
-
-    def __init__(self, keep: int = 8) -> None:
-        self.keep = keep
-        self._held: dict[tuple, ShiftGeometry] = {}
-
-    def get(self, valid1: torch.Tensor, shape0: tuple[int, int], scale: float, min_overlap: float) -> ShiftGeometry:
-        """The geometry of the canvas cells valid1 [B x h1 x w1] against an image-0 map of shape0 (h0, w0)."""
-        digest = hashlib.blake2b(valid1.numpy().tobytes(), digest_size=16).digest()
-        key = (digest, tuple(valid1.shape), tuple(shape0), float(scale), float(min_overlap))
-        if key not in self._held:
-            if len(self._held) >= self.keep:
-                del self._held[next(iter(self._held))]  # the oldest
-            self._held[key] = shift_geometry(valid1, shape0, scale, min_overlap)
-        return self._held[key]
-
-
-def shift_geometry(valid1: torch.Tensor, shape0: tuple[int, int], scale: float, min_overlap: float) -> ShiftGeometry:
-    """`ShiftGeometry` of the canvas cells valid1 [B x h1 x w1] rescaled by scale against an image-0 map of shape0."""
-    h0, w0 = shape0
-    valid = _rescaled_cells(valid1, scale)
-    size = fft_size(shape0, valid.shape[1:], min_overlap)
-    ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
-    # Overlap counts are whole numbers: rounded, the FFT's error (~3e-5) cannot decide a shift whose count
-    # is exactly the threshold (3 of the 180 best shifts of a 512 px pair sat there; the FFT size flipped them).
-    count = torch.fft.irfft2(torch.fft.rfft2(valid, s=size) * ones0[None], s=size).round()
-    skipped = (count < min_overlap * h0 * w0) | ~_admissible(size, shape0, valid.shape[1:], min_overlap)
-    return ShiftGeometry(valid, _cell_counts(valid), size, count.clamp(min=1), skipped)
 
 
 @torch.inference_mode()
@@ -331,7 +249,7 @@ def correlation_peaks(
                 geometry = shift_geometry(valid1, shape0, scale, config.min_overlap)
             else:
                 geometry = geometries.get(valid1, shape0, scale, config.min_overlap)
-            m = _centred(_resampled(b, geometry.valid.shape[1:]), geometry.valid, geometry.cells)
+            m = _centred(resampled(b, geometry.valid.shape[1:]), geometry.valid, geometry.cells)
             if geometry.size not in spectra0:  # image 0's spectrum, shared by the scales of one FFT size
                 spectra0[geometry.size] = torch.fft.rfft2(a, s=geometry.size).conj()
             product = torch.fft.rfft2(m, s=geometry.size) * spectra0[geometry.size][None]
@@ -371,7 +289,7 @@ def _best_shifts(
     num = torch.fft.irfft2((spectrum1 * torch.fft.rfft2(a, s=size).conj()[None]).sum(1), s=size)
     ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
     count = torch.fft.irfft2(valid_spectrum * ones0[None], s=size).round()  # whole numbers (`shift_geometry`)
-    low = (count < config.min_overlap * h0 * w0) | ~_admissible(size, (h0, w0), shape1, config.min_overlap)
+    low = (count < config.min_overlap * h0 * w0) | ~admissible(size, (h0, w0), shape1, config.min_overlap)
     return _peaks_of(num / count.clamp(min=1), low, size, (h0, w0), scale, rescaled)
 
 
@@ -385,43 +303,6 @@ def _peaks_of(score: torch.Tensor, skipped: torch.Tensor, size, shape0, scale: f
         dy, dx = dy - size[0] if dy > size[0] - h0 else dy, dx - size[1] if dx > size[1] - w0 else dx
         peaks.append(ShiftPeak(value, canvas, float(scale), (dx, dy), rescaled))
     return peaks
-
-
-def _least_overlap(length0: int, min_overlap: float) -> int:
-    """Cells of image 0 along one axis that any shift with `min_overlap` of its cells overlapped must cover:
-    count >= f * h0 * w0 and count <= rows * w0 need rows >= f * h0 (rounded down, the safe side)."""
-    return max(1, math.floor(min_overlap * length0 + 1e-9))
-
-
-def fft_size(shape0, shape1, min_overlap: float) -> tuple[int, int]:
-    """The circular correlation size (3-smooth, `fft_length`) at which every shift that can reach `min_overlap` has its
-    exact linear-correlation value: n >= n0 + n1 - q per axis, q = `_least_overlap` (the shifts that
-    alias onto such a shift overlap nothing). The full linear size n0 + n1 - 1 costs a third more FFT work
-    for a 32-cell image 0 (72 instead of 64 cells at scale 1.25); 61 = 32 + 29 is prime: 2-3x the time of 64."""
-    return tuple(fft_length(n0 + n1 - _least_overlap(n0, min_overlap)) for n0, n1 in zip(shape0, shape1, strict=True))
-
-
-def _admissible(size, shape0, shape1, min_overlap: float) -> torch.Tensor:
-    """[H x W] true at the FFT indices of shifts d in [q - n0, n1 - q] per axis (the only ones that can reach
-    `min_overlap`; index d mod n): the others hold aliased sums and are masked."""
-    axes = []
-    for n, n0, n1 in zip(size, shape0, shape1, strict=True):
-        q, index = _least_overlap(n0, min_overlap), torch.arange(n)
-        axes.append((index <= n1 - q) | (index >= n + q - n0))
-    return axes[0][:, None] & axes[1][None, :]
-
-
-def fft_length(n: int) -> int:
-    """The smallest 2^a 3^b >= n (n >= 1). Why no factor 5: torch's FFT of the node's [36 x 16] maps took 7.6 ms
-    at 50 x 50 and 5.1-5.4 ms at 60 x 60, against 4.0 ms at 54 x 54 and 4.2-4.5 ms at 64 x 64 (2 threads)."""
-    while True:
-        m = n
-        for p in (2, 3):
-            while m % p == 0:
-                m //= p
-        if m == 1:
-            return n
-        n += 1
 
 
 def peak_to_canvas(peak: ShiftPeak, stride: int) -> np.ndarray:

@@ -29,7 +29,7 @@ from seafuse_bags.config import require
 from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg
 from .canvas_maps import CanvasMaps
 from .data import normalize, resize_to_side, to_gray
-from .dense_search import ShiftGeometries, correlation_peaks, peak_to_canvas, split_turns
+from .dense_search import correlation_peaks, peak_to_canvas, split_turns
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity, warp_points
 from .matching_config import MatchingConfig
 from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
@@ -37,6 +37,7 @@ from .polish import PolishConfig, polish_fit
 from .pool import better, distinct_best, distinct_indices
 from .precision import at_precision, resolve_precision
 from .result import MatchResult
+from .shift_geometry import ShiftGeometries
 from .stages import StageClock
 from .verify import DenseVerifier
 from .weights import DEFAULT_CHECKPOINT, for_inference, load_net, load_search_net, resolve

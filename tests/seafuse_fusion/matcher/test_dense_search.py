@@ -14,13 +14,9 @@ from seafuse_fusion.matcher.canvas import rot90_matrix, rotated_canvases, rotati
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.dense_search import (
     DenseSearchConfig,
-    ShiftGeometries,
     ShiftPeak,
     correlation_peaks,
-    fft_length,
-    fft_size,
     peak_to_canvas,
-    resize_matrix,
     split_turns,
     valid_cells,
 )
@@ -28,6 +24,7 @@ from seafuse_fusion.matcher.geometry import FitStatus, pck
 from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.presets import fast_matching
+from seafuse_fusion.matcher.shift_geometry import ShiftGeometries, fft_length, fft_size, resize_matrix
 from seafuse_fusion.matcher.verify import DenseVerifier
 from tests.helpers import REAL_DATA
 from tests.seafuse_fusion.matcher.equivariant import cell_statistics, smooth_image
