@@ -30,11 +30,9 @@ from seafuse_bags.config import require
 from .precision import PRECISIONS
 from .shift_geometry import (
     ShiftGeometries,
-    admissible,
     cell_counts,
     fft_size,
     resampled,
-    rescaled_cells,
     shift_geometry,
 )
 
@@ -210,12 +208,6 @@ def _project(desc0: torch.Tensor, desc1: torch.Tensor, components: int) -> tuple
     return (basis @ flat0).view(components, *desc0.shape[1:]), (basis @ desc1.reshape(b, d, -1)).view(b, -1, h1, w1)
 
 
-def _rescaled(desc1: torch.Tensor, valid1: torch.Tensor, scale: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Map [B x C x h x w] and mask [B x h x w] resampled by scale; the map centred over its valid cells."""
-    valid = rescaled_cells(valid1, scale)
-    return _centred(resampled(desc1, valid.shape[1:]), valid, cell_counts(valid)), valid
-
-
 def _centred(maps: torch.Tensor, valid: torch.Tensor, counts: torch.Tensor) -> torch.Tensor:
     """Maps [B x C x h x w] minus their mean over the valid cells [B x h x w], zero outside them."""
     mean = (maps * valid[:, None]).sum((2, 3), keepdim=True) / counts
@@ -242,55 +234,47 @@ def correlation_peaks(
     if config.rescale == "image0":
         peaks = _peaks_rescaling_image0(a, b, valid1, config)
     else:
+        shape0 = tuple(a.shape[1:])
+        if geometries is None:
+            found = [shift_geometry(valid1, shape0, scale, config.min_overlap) for scale in config.scales]
+        else:
+            found = geometries.get(valid1, shape0, config.scales, config.min_overlap)
         peaks, spectra0 = [], {}
-        for scale in config.scales:
-            shape0 = tuple(a.shape[1:])
-            if geometries is None:
-                geometry = shift_geometry(valid1, shape0, scale, config.min_overlap)
-            else:
-                geometry = geometries.get(valid1, shape0, scale, config.min_overlap)
+        for scale, geometry in zip(config.scales, found, strict=True):
             m = _centred(resampled(b, geometry.valid.shape[1:]), geometry.valid, geometry.cells)
             if geometry.size not in spectra0:  # image 0's spectrum, shared by the scales of one FFT size
                 spectra0[geometry.size] = torch.fft.rfft2(a, s=geometry.size).conj()
-            product = torch.fft.rfft2(m, s=geometry.size) * spectra0[geometry.size][None]
-            num = torch.fft.irfft2(product.sum(1), s=geometry.size)
+            num = _correlation(torch.fft.rfft2(m, s=geometry.size), spectra0[geometry.size], geometry.size)
             peaks += _peaks_of(num / geometry.count, geometry.skipped, geometry.size, shape0, scale, "image1")
     peaks.sort(key=lambda p: -p.score)
     return peaks[: config.hypotheses]
+
+
+def _correlation(spectrum1: torch.Tensor, spectrum0_conj: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """[B x H x W] channel-summed circular correlation at `size`: spectrum1 [B x k x F] of the canvas maps,
+    spectrum0_conj [k x F] the conjugate spectrum of image 0's map."""
+    return torch.fft.irfft2((spectrum1 * spectrum0_conj[None]).sum(1), s=size)
 
 
 def _peaks_rescaling_image0(a: torch.Tensor, b: torch.Tensor, valid1: torch.Tensor, config) -> list[ShiftPeak]:
     """`correlation_peaks` with image 0's projected map a [k x h0 x w0] resampled by 1 / scale against the
     canvas maps b [B x k x h1 x w1] as they are: one FFT size (that of the largest image-0 map) for all."""
     _, h0, w0 = a.shape
-    m, valid = _rescaled(b, valid1, 1.0)
+    m = _centred(b, valid1, cell_counts(valid1))
     shapes = {scale: (max(1, round(h0 / scale)), max(1, round(w0 / scale))) for scale in config.scales}
     sizes = [fft_size(shape, m.shape[2:], config.min_overlap) for shape in shapes.values()]
     size = (max(h for h, _ in sizes), max(w for _, w in sizes))
-    spectra = torch.fft.rfft2(m, s=size), torch.fft.rfft2(valid, s=size)
+    spectrum1 = torch.fft.rfft2(m, s=size)
     peaks = []
     for scale, shape in shapes.items():
         rescaled = (
             a if shape == (h0, w0) else F.interpolate(a[None], size=shape, mode="bilinear", align_corners=False)[0]
         )
         rescaled = rescaled - rescaled.mean((1, 2), keepdim=True)
-        peaks += _best_shifts(rescaled, spectra, (size, m.shape[2:]), scale, "image0", config)
+        geometry = shift_geometry(valid1, shape, 1.0, config.min_overlap, size=size)
+        num = _correlation(spectrum1, torch.fft.rfft2(rescaled, s=size).conj(), size)
+        peaks += _peaks_of(num / geometry.count, geometry.skipped, size, shape, scale, "image0")
     return peaks
-
-
-def _best_shifts(
-    a: torch.Tensor, spectra, sizes: tuple[tuple[int, int], tuple[int, int]], scale: float, rescaled: str, config
-) -> list[ShiftPeak]:
-    """The best shift of each canvas: a [k x h0 x w0] image 0's map, spectra (rfft2 of the centred canvas
-    maps [B x k x F], of their valid masks [B x F]) at the FFT size; sizes: (FFT size, canvas map size)."""
-    _, h0, w0 = a.shape
-    size, shape1 = sizes
-    spectrum1, valid_spectrum = spectra
-    num = torch.fft.irfft2((spectrum1 * torch.fft.rfft2(a, s=size).conj()[None]).sum(1), s=size)
-    ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
-    count = torch.fft.irfft2(valid_spectrum * ones0[None], s=size).round()  # whole numbers (`shift_geometry`)
-    low = (count < config.min_overlap * h0 * w0) | ~admissible(size, (h0, w0), shape1, config.min_overlap)
-    return _peaks_of(num / count.clamp(min=1), low, size, (h0, w0), scale, rescaled)
 
 
 def _peaks_of(score: torch.Tensor, skipped: torch.Tensor, size, shape0, scale: float, rescaled: str) -> list[ShiftPeak]:

@@ -77,22 +77,36 @@ class ShiftGeometries:
         self.keep = keep
         self._held: dict[tuple, ShiftGeometry] = {}
 
-    def get(self, valid1: torch.Tensor, shape0: tuple[int, int], scale: float, min_overlap: float) -> ShiftGeometry:
-        """The geometry of the canvas cells valid1 [B x h1 x w1] against an image-0 map of shape0 (h0, w0)."""
+    def get(
+        self, valid1: torch.Tensor, shape0: tuple[int, int], scales: tuple[float, ...], min_overlap: float
+    ) -> list[ShiftGeometry]:
+        """The geometry of the canvas cells valid1 [B x h1 x w1] against an image-0 map of shape0 (h0, w0), one per
+        scale (the masks hashed once for all of them)."""
         digest = hashlib.blake2b(valid1.numpy().tobytes(), digest_size=16).digest()
-        key = (digest, tuple(valid1.shape), tuple(shape0), float(scale), float(min_overlap))
-        if key not in self._held:
-            if len(self._held) >= self.keep:
-                del self._held[next(iter(self._held))]  # the oldest
-            self._held[key] = shift_geometry(valid1, shape0, scale, min_overlap)
-        return self._held[key]
+        found = []
+        for scale in scales:
+            key = (digest, tuple(valid1.shape), tuple(shape0), float(scale), float(min_overlap))
+            if key not in self._held:
+                if len(self._held) >= self.keep:
+                    del self._held[next(iter(self._held))]  # the oldest
+                self._held[key] = shift_geometry(valid1, shape0, scale, min_overlap)
+            found.append(self._held[key])
+        return found
 
 
-def shift_geometry(valid1: torch.Tensor, shape0: tuple[int, int], scale: float, min_overlap: float) -> ShiftGeometry:
-    """`ShiftGeometry` of the canvas cells valid1 [B x h1 x w1] rescaled by scale against an image-0 map of shape0."""
+def shift_geometry(
+    valid1: torch.Tensor,
+    shape0: tuple[int, int],
+    scale: float,
+    min_overlap: float,
+    *,
+    size: tuple[int, int] | None = None,
+) -> ShiftGeometry:
+    """`ShiftGeometry` of the canvas cells valid1 [B x h1 x w1] rescaled by scale against an image-0 map of shape0;
+    size: the FFT size when the caller shares one across image-0 shapes (at least `fft_size`), else `fft_size`."""
     h0, w0 = shape0
     valid = rescaled_cells(valid1, scale)
-    size = fft_size(shape0, valid.shape[1:], min_overlap)
+    size = size or fft_size(shape0, valid.shape[1:], min_overlap)
     ones0 = torch.fft.rfft2(torch.ones(h0, w0), s=size).conj()
     # Overlap counts are whole numbers: rounded, the FFT's error (~3e-5) cannot decide a shift whose count
     # is exactly the threshold (3 of the 180 best shifts of a 512 px pair sat there; the FFT size flipped them).
