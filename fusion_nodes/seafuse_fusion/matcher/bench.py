@@ -43,10 +43,14 @@ NODE_MATCHING = fast_matching()
 NODE_FLOAT32_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, precision="float32"))
 """The node default with its dense search's local heads in float32 (the node's `dense.precision: auto` runs them
 in bfloat16 where the CPU has it in hardware: precision.py)."""
-NODE_OVERLAP_025_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, min_overlap=0.25))
-"""The node default of 2026-12-20 05:10 - 2026-12-21: the same search with `dense.min_overlap` 0.25 (now 0.5)."""
+NODE_16_AXES_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, components=16))
+"""The node default of 2026-12-21 16:40-19:30: the same search correlating 16 principal axes (now 12)."""
+NODE_OVERLAP_025_MATCHING = dataclasses.replace(
+    NODE_16_AXES_MATCHING, dense=dataclasses.replace(NODE_16_AXES_MATCHING.dense, min_overlap=0.25)
+)
+"""The node default of 2026-12-20 05:10 - 2026-12-21 16:40: `NODE_16_AXES_MATCHING` with `dense.min_overlap` 0.25."""
 PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig())
-"""The node default of 2026-12-19 22:50 - 2026-12-20 05:10: the same search on the primary network's local head."""
+"""The node default of 2026-12-19 22:50 - 2026-12-20 05:10: every 10 deg on the primary network's local head."""
 GRID_15_MATCHING = fast_matching(**GRID_15)
 """The node default of 2026-12-19 02:15-21:50: the same search on every 15 deg and 3 scales, 6 hypotheses."""
 GRID_10_H6_MATCHING = fast_matching(dense=DenseSearchConfig(hypotheses=6))
@@ -99,6 +103,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
         "ours, dense (node), float32 backbone": CrossModalPipeline(NODE_FLOAT32_MATCHING, net=net),
+        "ours, dense, 16 axes (prev. node)": CrossModalPipeline(NODE_16_AXES_MATCHING, net=net),
         "ours, dense, min_overlap 0.25 (prev. node)": CrossModalPipeline(NODE_OVERLAP_025_MATCHING, net=net),
         "ours, dense, primary net searches (prev. node)": CrossModalPipeline(PRIMARY_SEARCH_MATCHING, net=net),
         "ours, dense 15 deg x 3 scales (prev. node)": CrossModalPipeline(GRID_15_MATCHING, net=net),
@@ -130,6 +135,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int, wanted: list[str]) 
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
         ("ours, dense (node), float32 backbone, 2 thr", NODE_FLOAT32_MATCHING),
+        ("ours, dense, 16 axes (prev. node), 2 thr", NODE_16_AXES_MATCHING),
         ("ours, dense, min_overlap 0.25 (prev. node), 2 thr", NODE_OVERLAP_025_MATCHING),
         ("ours, dense, primary net searches (prev. node), 2 thr", PRIMARY_SEARCH_MATCHING),
         ("ours, dense 15 deg x 3 sc. (prev. node), 2 thr", GRID_15_MATCHING),

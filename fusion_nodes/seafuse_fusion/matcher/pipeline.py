@@ -12,6 +12,7 @@ homography by MAGSAC optional); the dense verifier (verify.py) picks one.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -19,6 +20,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from typing import TypeVar
 
+import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
@@ -169,7 +171,7 @@ class CrossModalPipeline:
         # NumPy's BLAS calls here are small products (CFOG channels, masked sums) that gain nothing from
         # threads, but its idle threads spin after each call and take the cores from torch's threads: a
         # backbone batch right after a verifier score took 17 instead of 8 ms (2 cores, AMD EPYC).
-        with self._blas.limit(limits=1, user_api="blas"):
+        with self._blas.limit(limits=1, user_api="blas"), _opencv_threads(1):
             best = function(*args)
         best.ms = (time.perf_counter() - start) * 1e3
         best.stage_ms = dict(self._clock.ms)
@@ -401,3 +403,17 @@ def _mutual_nn(d0: torch.Tensor, d1: torch.Tensor) -> tuple[np.ndarray, np.ndarr
     idx0 = torch.arange(len(d0))
     keep = nn10[nn01] == idx0
     return idx0[keep].numpy(), nn01[keep].numpy(), sim[idx0, nn01][keep].numpy()
+
+
+@contextlib.contextmanager
+def _opencv_threads(count: int) -> Iterator[None]:
+    """OpenCV's own thread pool set to `count` inside the block, restored after. Why: the dense scores and
+    polishes already run on one worker per core, and each blur or warp that also split its rows over OpenCV's
+    pool took the other worker's core (10 scores at 256 px: 29 -> 22 ms, two polishes 43 -> 38 ms, 2 cores;
+    the same values, OpenCV's row split does not change them)."""
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(count)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(previous)

@@ -12,7 +12,11 @@ from .verify import VerifyConfig
 from .weights import SEARCH_CHECKPOINT
 
 FAST_ROTATIONS = tuple(float(a) for a in range(0, 360, 10))
-"""The node's rotation grid: every 10 deg (15 deg until 2026-12-19 21:50, docs/matcher.md "Finer grid")."""
+"""The node's rotation grid: every 10 deg (15 deg until 2026-12-19 21:50, docs/matcher.md "Finer grid"; 12 and
+11.25 deg tried on 2026-12-21, section "Twelve principal axes")."""
+DENSE_COMPONENTS = 12
+"""`dense.components` of the node default since 2026-12-21 (16 before): the width-16 search network's maps need
+fewer principal axes than the primary network's (docs/matcher.md, "Twelve principal axes")."""
 GRID_15 = {
     "rotations": tuple(float(a) for a in range(0, 360, 15)),
     "dense": DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6),
@@ -27,17 +31,17 @@ pair (0.56, an SRIF depth pair; sim 0.65-0.67); a mount whose images overlap les
 
 
 def fast_matching(**overrides) -> MatchingConfig:
-    """The node default (docs/matcher.md, "Dense search", "Finer grid" and "A distilled search network"): dense
-    descriptor correlation over every 10 deg and 5 scales with the distilled width-16 network (`SEARCH_CHECKPOINT`;
-    its best 10 peaks verified), then the polish of the best two on the CFOG score (polish.py) with guided
-    matches of the primary network, 2 torch threads. `dense=DenseSearchConfig()` is the 2026-12-20 02:44
+    """The node default (docs/matcher.md, "Dense search", "Finer grid", "A distilled search network" and "Twelve
+    principal axes"): dense descriptor correlation over every 10 deg and 5 scales with the distilled width-16
+    network (`SEARCH_CHECKPOINT`; 12 principal axes, its best 10 peaks verified), then the polish of the best two
+    on the CFOG score (polish.py) with guided matches of the primary network, 2 torch threads. `dense=DenseSearchConfig()` is the 2026-12-20 02:44
     default (the primary network's local head searches). No attention refinement: the polish is
     more accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
     without polish on `GRID_15` is the default of 2026-12-19 00:30)."""
     config = MatchingConfig(
         rotations=FAST_ROTATIONS,
         search="dense",
-        dense=DenseSearchConfig(network=SEARCH_CHECKPOINT, min_overlap=DENSE_MIN_OVERLAP),
+        dense=DenseSearchConfig(network=SEARCH_CHECKPOINT, min_overlap=DENSE_MIN_OVERLAP, components=DENSE_COMPONENTS),
         extra_checkpoints=(),
         sources=("attention", "descriptor"),
         refine_top=0,
@@ -63,13 +67,13 @@ def budget_matching(**overrides) -> MatchingConfig:
     "reduced"; docs/matcher.md "Faster FFT search, quarter turns tried" and "A distilled search network"):
     192 px, every 12 deg, 6 verified peaks, the verifier at 192 px, the polish at 96 px with 24 evaluations,
     the primary network searching (the width-16 search network was distilled at 256 px and lost the sim
-    target at 192 px), shifts overlapping at least half of image 0. It keeps the PCK@5 targets on the test split
-    (SRIF depth / infrared 70.5 / 96.3, sim 90.8) at about half the node default's time, with PCK@1 a third to a
-    half lower."""
+    target at 192 px) on 16 principal axes (12 lost SRIF depth test PCK@5 70.5 -> 63.4), shifts overlapping at
+    least half of image 0. It keeps the PCK@5 targets on the test split (SRIF depth / infrared 70.5 / 96.3, sim
+    90.8) at about half the node default's time, with PCK@1 a third to a half lower."""
     config = fast_matching(
         max_side=192,
         rotations=BUDGET_ROTATIONS,
-        dense=DenseSearchConfig(hypotheses=6, min_overlap=DENSE_MIN_OVERLAP),
+        dense=DenseSearchConfig(hypotheses=6, min_overlap=DENSE_MIN_OVERLAP, components=16),
         verify=VerifyConfig(side=192, sigma_px=2.25),
         polish=PolishConfig(enabled=True, side=96, max_evals=24),
     )

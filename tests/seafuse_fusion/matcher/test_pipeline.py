@@ -1,6 +1,8 @@
 """The verified pipeline on a real cross-modal pair: the dense score picks the right rotation where
 counting inliers picks the attention matcher's position prior (docs/matcher.md)."""
 
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -194,3 +196,41 @@ def test_worker_threads_give_the_fit_of_the_sequential_run():
     np.testing.assert_array_equal(a.kpts0, b.kpts0)
     sizes = {"size0": sample.image0.shape[1::-1], "size1": sample.image1.shape[1::-1]}
     assert pck(a.homography.H, sample.H, **sizes)["pck5"] > 90.0
+
+
+def test_a_match_runs_opencv_on_one_thread_and_gives_its_pool_back():
+    """Inside a match OpenCV's own pool is one thread (the workers already take the cores), outside it keeps the
+    caller's setting, also when the match raises; and the fit is the one OpenCV's full pool gives."""
+    import cv2
+
+    from seafuse_fusion.matcher import pipeline
+    from seafuse_fusion.matcher.presets import fast_matching
+
+    sample = load_pair(INFRARED, PAIR)
+    pipe = CrossModalPipeline(fast_matching(threads=2))
+    seen = []
+    make_verifier = pipe._polish_verifier  # called once per match, inside the thread settings
+
+    def spy(*args):
+        seen.append(cv2.getNumThreads())
+        return make_verifier(*args)
+
+    previous = cv2.getNumThreads()
+    try:
+        cv2.setNumThreads(2)
+        pipe._polish_verifier = spy
+        result = pipe.match(sample.image0, sample.image1)
+        assert seen == [1] and cv2.getNumThreads() == 2
+        with pytest.raises(RuntimeError), pipeline._opencv_threads(1):
+            assert cv2.getNumThreads() == 1
+            raise RuntimeError
+        assert cv2.getNumThreads() == 2
+        with_pool = CrossModalPipeline(fast_matching(threads=2))
+        pipeline_threads, pipeline._opencv_threads = pipeline._opencv_threads, lambda count: contextlib.nullcontext()
+        try:
+            full = with_pool.match(sample.image0, sample.image1)
+        finally:
+            pipeline._opencv_threads = pipeline_threads
+        np.testing.assert_array_equal(result.homography.H, full.homography.H)
+    finally:
+        cv2.setNumThreads(previous)
