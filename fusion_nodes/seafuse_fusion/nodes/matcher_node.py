@@ -56,14 +56,14 @@ class MatcherNodeConfig:
     matching: MatchingConfig = field(default_factory=fast_matching)
     """The fast search (docs/matcher.md, "Dense search", "Finer grid", "Ten hypotheses", "A distilled search
     network"): dense descriptor correlation over every 10 deg and 5 scales on the distilled width-16 search
-    network (shifts overlapping at least half of image 0, "Half the cells must overlap"), its best 10 peaks
-    verified, then the polish of the best two on the CFOG score with guided matches of the primary network,
-    2 threads (219.5 ms per 512 px pair on the 2-core box of 2026-12-21, 2.2x SIFT+MAGSAC there; test split
-    PCK@5 SRIF depth / infrared 89.6 / 100.0, sim 93.7). A known mount may narrow `rotations` to its roll range
-    (+-45 deg: 0.64-0.71x the time, sim PCK@5 99.9); ros_ws/config/matcher_budget.yaml
-    (`presets.budget_matching`: 192 px with the other cost knobs down; 117.4 ms in the same run, SRIF PCK@5
-    70.5 / 96.3, sim 90.8, PCK@1 a third to half lower) is the cheapest measured setting that keeps the PCK@5
-    targets. A rigid mount with a good extrinsic guess may instead try 0 deg only (search:
+    network (12 principal axes, "Twelve principal axes"; shifts overlapping at least half of image 0, "Half the
+    cells must overlap"), its best 10 peaks verified, then the polish of the best two on the CFOG score with
+    guided matches of the primary network, 2 threads (173.5 ms per 512 px pair on the 2-core box of 2026-12-21
+    night, 1.48x SIFT+MAGSAC there; test split PCK@5 SRIF depth / infrared 89.6 / 100.0, sim 93.7). A known mount
+    may narrow `rotations` to its roll range (+-45 deg: 0.64-0.71x the time, sim PCK@5 99.9);
+    ros_ws/config/matcher_budget.yaml (`presets.budget_matching`: 192 px with the other cost knobs down; 102.8 ms
+    in the same run, SRIF PCK@5 70.5 / 96.3, sim 90.8, PCK@1 a third to half lower) is the cheapest measured
+    setting that keeps the PCK@5 targets. A rigid mount with a good extrinsic guess may instead try 0 deg only (search:
     rotations, rotations: [0.0], refine_top: 0, polish.enabled: false: the default before the dense
     search, SRIF PCK@5 25 / 8). search: rotations with the 24 rotations and
     matching.extra_checkpoints: [matcher_rotary.pt] is the CLI's accurate mode (20 s a pair)."""
