@@ -2,8 +2,9 @@
 # (seafuse_fusion.matcher.presets.budget_matching, bench row "reduced"). Layer it over matcher.yaml:
 #   params_files: [matcher.yaml, matcher_budget.yaml]
 # Test split PCK@5 (SRIF depth / infrared / sim): 70.5 / 96.3 / 90.8 against the default's 89.6 / 100.0 / 93.7,
-# PCK@1 a third to a half lower; 0.59x the default's time (102.8 against 173.5 ms per 512 px pair, 2 cores, 2026-12-21
-# night; docs/matcher.md, "A distilled search network", "Half the cells must overlap", "Twelve principal axes").
+# PCK@1 a third to a half lower, sim PCK@5 87.5 on 48 validation pairs; 0.59x the default's time (102.8 against
+# 173.5 ms per 512 px pair, 2 cores, 2026-12-21 night; docs/matcher.md, "A distilled search network", "Half the
+# cells must overlap", "Twelve principal axes").
 cross_modal_matcher:
   ros__parameters:
     matching.max_side: 192            # px, longer side of the processed images

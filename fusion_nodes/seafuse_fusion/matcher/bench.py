@@ -44,11 +44,11 @@ NODE_FLOAT32_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.de
 """The node default with its dense search's local heads in float32 (the node's `dense.precision: auto` runs them
 in bfloat16 where the CPU has it in hardware: precision.py)."""
 NODE_16_AXES_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, components=16))
-"""The node default of 2026-12-21 16:40-19:30: the same search correlating 16 principal axes (now 12)."""
+"""The node default of 2026-12-21 16:32-17:41: the same search correlating 16 principal axes (now 12)."""
 NODE_OVERLAP_025_MATCHING = dataclasses.replace(
     NODE_16_AXES_MATCHING, dense=dataclasses.replace(NODE_16_AXES_MATCHING.dense, min_overlap=0.25)
 )
-"""The node default of 2026-12-20 05:10 - 2026-12-21 16:40: `NODE_16_AXES_MATCHING` with `dense.min_overlap` 0.25."""
+"""The node default of 2026-12-20 05:10 - 2026-12-21 16:32: `NODE_16_AXES_MATCHING` with `dense.min_overlap` 0.25."""
 PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig())
 """The node default of 2026-12-19 22:50 - 2026-12-20 05:10: every 10 deg on the primary network's local head."""
 GRID_15_MATCHING = fast_matching(**GRID_15)

@@ -34,9 +34,9 @@ def fast_matching(**overrides) -> MatchingConfig:
     """The node default (docs/matcher.md, "Dense search", "Finer grid", "A distilled search network" and "Twelve
     principal axes"): dense descriptor correlation over every 10 deg and 5 scales with the distilled width-16
     network (`SEARCH_CHECKPOINT`; 12 principal axes, its best 10 peaks verified), then the polish of the best two
-    on the CFOG score (polish.py) with guided matches of the primary network, 2 torch threads. `dense=DenseSearchConfig()` is the 2026-12-20 02:44
-    default (the primary network's local head searches). No attention refinement: the polish is
-    more accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
+    on the CFOG score (polish.py) with guided matches of the primary network, 2 torch threads.
+    `dense=DenseSearchConfig()` is the 2026-12-20 02:44 default (the primary network's local head searches). No
+    attention refinement: the polish is more accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
     without polish on `GRID_15` is the default of 2026-12-19 00:30)."""
     config = MatchingConfig(
         rotations=FAST_ROTATIONS,

@@ -200,7 +200,7 @@ def test_worker_threads_give_the_fit_of_the_sequential_run():
 
 def test_a_match_runs_opencv_on_one_thread_and_gives_its_pool_back():
     """Inside a match OpenCV's own pool is one thread (the workers already take the cores), outside it keeps the
-    caller's setting, also when the match raises; and the fit is the one OpenCV's full pool gives."""
+    caller's setting (also when the block raises); and the fit is the one OpenCV's full pool gives."""
     import cv2
 
     from seafuse_fusion.matcher import pipeline
