@@ -235,10 +235,8 @@ def correlation_peaks(
         peaks = _peaks_rescaling_image0(a, b, valid1, config)
     else:
         shape0 = tuple(a.shape[1:])
-        if geometries is None:
-            found = [shift_geometry(valid1, shape0, scale, config.min_overlap) for scale in config.scales]
-        else:
-            found = geometries.get(valid1, shape0, config.scales, config.min_overlap)
+        geometries = geometries if geometries is not None else ShiftGeometries()  # none kept: this call's own
+        found = geometries.get(valid1, shape0, config.scales, config.min_overlap)
         peaks, spectra0 = [], {}
         for scale, geometry in zip(config.scales, found, strict=True):
             m = _centred(resampled(b, geometry.valid.shape[1:]), geometry.valid, geometry.cells)

@@ -49,8 +49,8 @@ T, R = TypeVar("T"), TypeVar("R")
 
 class CrossModalPipeline:
     """Holds the networks; `match(image0, image1)` -> MatchResult. Its only state between calls is derived
-    from the image size (the dense search's cell masks and overlap counts) and the last call's stage clock (timing only), so a
-    call's result never depends on earlier ones."""
+    from the image size (the dense search's cell masks and overlap counts) and the last call's stage clock
+    (timing only), so a call's result never depends on earlier ones."""
 
     def __init__(self, config: MatchingConfig | None = None, *, net: MatcherNet | None = None) -> None:
         self.config = config or MatchingConfig()

@@ -65,7 +65,8 @@ class MatcherNodeConfig:
     in the same run, SRIF PCK@5 70.5 / 96.3, sim 90.8, PCK@1 a third to half lower) is the cheapest measured
     setting that keeps the PCK@5 targets on the test split (its sim PCK@5 is 87.5 on 48 validation pairs). A rigid
     mount with a good extrinsic guess may instead try 0 deg only (search: rotations, rotations: [0.0],
-    refine_top: 0, polish.enabled: false: the default before the dense search, SRIF PCK@5 25 / 8). search: rotations with the 24 rotations and
+    refine_top: 0, polish.enabled: false: the default before the dense search, SRIF PCK@5 25 / 8). search:
+    rotations with the 24 rotations and
     matching.extra_checkpoints: [matcher_rotary.pt] is the CLI's accurate mode (20 s a pair)."""
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     """Each pair starts from the previous pair's fits (docs/matcher.md, "Tracking along a stream")."""
