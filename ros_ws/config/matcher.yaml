@@ -25,13 +25,15 @@ cross_modal_matcher:
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [rotation, aligned]  # with refine_top > 0: image 1 turned by the fit's angle, and warped onto image 0 by the fit
     matching.polish.enabled: true   # pattern search of the chosen fit on the CFOG score, then guided matches (Correspondences)
-    matching.polish.seeds: 2        # best distinct fits polished (1: ~12 % faster, validation sim PCK@5 51 vs 65)
+    matching.polish.method: quadratic  # each round 8 +-step trials and the parabola vertex (coordinate: the 2026-12-21 search, ~31 scores a seed)
+    matching.polish.first_round_repeats: 2  # the first round again while its best moved a full step
+    matching.polish.seeds: 1        # best distinct fits polished (2: ~25 ms more; validation PCK@5 depth 87.8 -> 80.5, sim 93.3 -> 94.4)
     matching.polish.prescreen: 12   # with prescreen_evals > 0: best distinct fits given a short polish first
     matching.polish.prescreen_evals: 0  # off: 9 raised validation PCK@5 but lost on the test split (depth 55 vs 66)
     matching.polish.coarse_ranking: false  # true: the pool ranked at polish.side (~50 ms less; test sim PCK@5 83 vs 94)
     matching.polish.side: 128       # px, longer side of image 0 for the search's score
-    matching.polish.max_evals: 40   # score evaluations (~1.4 ms each at 128 px)
-    matching.polish.rounds: 4       # step-halving rounds
+    matching.polish.max_evals: 40   # score evaluations (~0.9 ms each at 128 px; the quadratic search takes ~27)
+    matching.polish.rounds: 2       # step-halving rounds (the coordinate search: 4)
     matching.polish.rotation_step_deg: 4.0
     matching.polish.scale_step: 0.04   # first step of the log scale
     matching.polish.shift_step: 0.02   # first shift step, fraction of image 1's longer side
@@ -54,6 +56,7 @@ cross_modal_matcher:
     tracking.full_every: 5          # a full search at least every this many pairs, competing with the tracks (0 = only on failure)
     tracking.polish_rounds: 2       # the tracks' polish: the last two rounds of the search's (matching.polish)
     tracking.polish_max_evals: 20
+    tracking.polish_method: coordinate  # the search the tracks' steps were chosen with
     tracking.rotation_step_deg: 1.0
     tracking.scale_step: 0.01
     tracking.shift_step: 0.005

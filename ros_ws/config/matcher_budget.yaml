@@ -1,10 +1,10 @@
 # Budget profile of the cross-modal matcher: every cost knob of the dense search turned down
 # (seafuse_fusion.matcher.presets.budget_matching, bench row "reduced"). Layer it over matcher.yaml:
 #   params_files: [matcher.yaml, matcher_budget.yaml]
-# Test split PCK@5 (SRIF depth / infrared / sim): 70.5 / 96.3 / 90.8 against the default's 89.6 / 100.0 / 93.7,
-# PCK@1 a third to a half lower, sim PCK@5 87.5 on 48 validation pairs; 0.59x the default's time (102.8 against
-# 173.5 ms per 512 px pair, 2 cores, 2026-12-21 night; docs/matcher.md, "A distilled search network", "Half the
-# cells must overlap", "Twelve principal axes").
+# Test split PCK@5 (SRIF depth / infrared / sim): 70.5 / 96.3 / 90.8 against the default's 82.9 / 100.0 / 93.4,
+# PCK@1 a third to a half lower, sim PCK@5 87.5 on 48 validation pairs; 0.62-0.73x the default's time (107.5-150.9
+# against 154.5-205.6 ms per 512 px pair, 2 cores, 2026-12-21 late evening; docs/matcher.md, "A distilled search
+# network", "Half the cells must overlap", "Twelve principal axes", "A quadratic polish, one seed").
 cross_modal_matcher:
   ros__parameters:
     matching.max_side: 192            # px, longer side of the processed images
@@ -16,3 +16,6 @@ cross_modal_matcher:
     matching.verify.sigma_px: 2.25    # CFOG smoothing at 192 px (3.0 at 256 px)
     matching.polish.side: 96          # px, the polish's score
     matching.polish.max_evals: 24     # score evaluations per polish
+    matching.polish.method: coordinate  # the quadratic search lost sim here (48 validation pairs PCK@5 87.5 -> 85.2)
+    matching.polish.rounds: 4         # step-halving rounds
+    matching.polish.seeds: 2          # best distinct fits polished

@@ -43,17 +43,23 @@ NODE_MATCHING = fast_matching()
 NODE_FLOAT32_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, precision="float32"))
 """The node default with its dense search's local heads in float32 (the node's `dense.precision: auto` runs them
 in bfloat16 where the CPU has it in hardware: precision.py)."""
-NODE_16_AXES_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, components=16))
-"""The node default of 2026-12-21 16:32-17:41: the same search correlating 16 principal axes (now 12)."""
+COORDINATE_POLISH = PolishConfig(enabled=True)
+"""The node's polish until 2026-12-21 19:40: the coordinate search (4 rounds, 40 evaluations) of the best 2 fits."""
+NODE_COORDINATE_POLISH_MATCHING = fast_matching(polish=COORDINATE_POLISH)
+"""The node default of 2026-12-21 17:41-19:40: the same search, the coordinate polish of 2 seeds (now quadratic, 1)."""
+NODE_16_AXES_MATCHING = fast_matching(
+    dense=dataclasses.replace(NODE_MATCHING.dense, components=16), polish=COORDINATE_POLISH
+)
+"""The node default of 2026-12-21 16:32-17:41: `NODE_COORDINATE_POLISH_MATCHING` on 16 principal axes (now 12)."""
 NODE_OVERLAP_025_MATCHING = dataclasses.replace(
     NODE_16_AXES_MATCHING, dense=dataclasses.replace(NODE_16_AXES_MATCHING.dense, min_overlap=0.25)
 )
 """The node default of 2026-12-20 05:10 - 2026-12-21 16:32: `NODE_16_AXES_MATCHING` with `dense.min_overlap` 0.25."""
-PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig())
+PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig(), polish=COORDINATE_POLISH)
 """The node default of 2026-12-19 22:50 - 2026-12-20 05:10: every 10 deg on the primary network's local head."""
-GRID_15_MATCHING = fast_matching(**GRID_15)
+GRID_15_MATCHING = fast_matching(**GRID_15, polish=COORDINATE_POLISH)
 """The node default of 2026-12-19 02:15-21:50: the same search on every 15 deg and 3 scales, 6 hypotheses."""
-GRID_10_H6_MATCHING = fast_matching(dense=DenseSearchConfig(hypotheses=6))
+GRID_10_H6_MATCHING = fast_matching(dense=DenseSearchConfig(hypotheses=6), polish=COORDINATE_POLISH)
 """The node default of 2026-12-19 21:50-22:50: every 10 deg and 5 scales, 6 hypotheses."""
 ZERO_DEG_MATCHING = zero_deg_matching()
 DENSE_REFINED_MATCHING = fast_matching(**GRID_15, refine_top=1, refine_canvases=("aligned",), polish=PolishConfig())
@@ -67,7 +73,9 @@ PRESCREEN_MATCHING = fast_matching(
 )
 """Tried 2026-12-19 19:40, not shipped: 12 dense peaks, each briefly polished, the best one polished fully."""
 HALF_TURN_MATCHING = fast_matching(
-    rotations=GRID_15["rotations"], dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6, turn_image0="half")
+    rotations=GRID_15["rotations"],
+    dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6, turn_image0="half"),
+    polish=COORDINATE_POLISH,
 )
 """Tried 2026-12-19 21:45, not shipped: image 0 takes the half turns, 12 + 2 backbone passes instead of 24 + 1."""
 REDUCED_MATCHING = budget_matching()
@@ -103,6 +111,9 @@ def _methods(net, base: MatchingConfig) -> dict:
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
         "ours, dense (node), float32 backbone": CrossModalPipeline(NODE_FLOAT32_MATCHING, net=net),
+        "ours, dense, coordinate polish, 2 seeds (prev. node)": CrossModalPipeline(
+            NODE_COORDINATE_POLISH_MATCHING, net=net
+        ),
         "ours, dense, 16 axes (prev. node)": CrossModalPipeline(NODE_16_AXES_MATCHING, net=net),
         "ours, dense, min_overlap 0.25 (prev. node)": CrossModalPipeline(NODE_OVERLAP_025_MATCHING, net=net),
         "ours, dense, primary net searches (prev. node)": CrossModalPipeline(PRIMARY_SEARCH_MATCHING, net=net),
@@ -135,6 +146,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int, wanted: list[str]) 
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
         ("ours, dense (node), float32 backbone, 2 thr", NODE_FLOAT32_MATCHING),
+        ("ours, dense, coordinate polish, 2 seeds (prev. node), 2 thr", NODE_COORDINATE_POLISH_MATCHING),
         ("ours, dense, 16 axes (prev. node), 2 thr", NODE_16_AXES_MATCHING),
         ("ours, dense, min_overlap 0.25 (prev. node), 2 thr", NODE_OVERLAP_025_MATCHING),
         ("ours, dense, primary net searches (prev. node), 2 thr", PRIMARY_SEARCH_MATCHING),

@@ -10,6 +10,9 @@ refinement: PCK@1 12.4 -> 60.2 (infrared), 41.0 -> 48.6 (depth), 9.4 -> 28.5 (si
 73.0 -> 74.4, 50.2 -> 51.1. A wrong seed stays wrong: the search is local. The optional prescreen
 (`prescreen_evals`) gives a short polish to each of the best `prescreen` fits and polishes fully only the
 best of those, for right dense peaks off the grid that score below wrong ones until polished.
+The quadratic method (`method: quadratic`, the node default) sweeps all four +-steps about one point,
+then also tries the vertex of the parabola through each parameter's three values: the same optimum in
+fewer evaluations, as the vertex gives the sub-step precision that more halving rounds otherwise buy.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ import numpy as np
 
 from seafuse_bags.config import require
 
+POLISH_METHODS = ("coordinate", "quadratic")
+"""`PolishConfig.method` values."""
+
 
 @dataclass
 class PolishConfig:
@@ -30,11 +36,25 @@ class PolishConfig:
     enabled: bool = False
     """Polish the chosen fit (on in the node default `presets.fast_matching`; off for the CLI search,
     whose refinement was validated without it)."""
+    method: str = "coordinate"
+    """`coordinate`: each +-step trial kept at once when it improves, sweeps repeated until none does, then the
+    steps halved (the budget profile, the tracks). `quadratic` (the node default): each round one sweep of the
+    8 trials about the same point plus the parabola vertex of each parameter, the best of them kept; the first
+    round repeated up to `first_round_repeats` times while its best moved a full step. Validation (SRIF infrared
+    / depth 1-20, 48 sim pairs), node default with 1 seed, PCK@1 / PCK@5: coordinate (4 rounds) 60.9 / 86.5,
+    56.7 / 84.1, 46.0 / 91.9 in ~31 evaluations; quadratic (2 rounds) 82.5 / 90.0, 58.6 / 87.8, 57.6 / 93.3
+    in ~27 (docs/matcher.md, "A quadratic polish")."""
+    first_round_repeats: int = 2
+    """`quadratic` only: the first round runs again at the same steps, at most this many times, while its best
+    point moved a full step in some parameter (the seed is more than one step off). Validation as above: 1
+    gave PCK@1 82.5 / 57.9 / 56.8 in ~25 evaluations; on the smooth test score of test_polish.py 1 stopped 4.7 px
+    off the optimum, 2 within 0.03 px."""
     seeds: int = 2
     """This many distinct fits are polished fully and the full verifier picks among them: the best by
     their raw score, or with the prescreen the best after it. Validation PCK@5 (SRIF infrared / depth
     1-20, sim seeds 200), no prescreen, 1 -> 2: 77.4 -> 80.9, 74.4 -> 71.9, 51.1 -> 65.0 at ~60 ms more;
-    3 gave the same as 2."""
+    3 gave the same as 2. With the quadratic search (the node default, 1): 2 gave 90.3 / 80.5 / 94.4 against
+    90.0 / 87.8 / 93.3 on the 48-pair validation set at ~25 ms more."""
     prescreen: int = 12
     """With `prescreen_evals` > 0: the distinct fits of the pool (best raw scores first) that get a
     short polish, whose score then picks the `seeds`."""
@@ -64,6 +84,8 @@ class PolishConfig:
     """First shift step, fraction of image 1's longer side (5 px of a 256 px image: under one 8 px cell)."""
 
     def validate(self) -> None:
+        require(self.method in POLISH_METHODS, f"polish.method must be one of {POLISH_METHODS}, got {self.method!r}")
+        require(self.first_round_repeats >= 0, "polish.first_round_repeats must be >= 0")
         require(self.seeds >= 1, "polish.seeds must be >= 1")
         require(self.prescreen >= 1, "polish.prescreen must be >= 1")
         require(self.prescreen_evals >= 0, "polish.prescreen_evals must be >= 0")
@@ -84,8 +106,9 @@ class PolishResult:
     score: float
     """Its score (the search's own score function, at `PolishConfig.side`)."""
     evaluations: int
-    """Trials of the search (the budget is checked between sweeps of 8, so up to `max_evals` + 7); exact
-    repeats are counted but not scored again."""
+    """Trials of the search (the budget is checked between sweeps of 8, so up to `max_evals` + 7; for the
+    quadratic method before each round of 9, never over `max_evals`); exact repeats are counted but not scored
+    again."""
 
 
 def similarity_about(center: np.ndarray, params: np.ndarray) -> np.ndarray:
@@ -105,37 +128,95 @@ def polish_fit(
     size1: tuple[int, int],
     config: PolishConfig,
 ) -> PolishResult:
-    """Coordinate search of T(params) @ H maximising score(T @ H), T a similarity about H(image-0 centre).
+    """Search of T(params) @ H maximising score(T @ H), T a similarity about H(image-0 centre).
 
     H [3 x 3] maps image-0 px to image-1 px; size0 / size1: (w, h) of the images; score: H -> float,
-    higher is better (the dense CFOG score). Each round tries +-step on each parameter, keeps any
-    improvement, repeats until none (or `max_evals`), then halves the steps.
+    higher is better (the dense CFOG score); config.method picks the search (`coordinate_search` or
+    `quadratic_search`).
     """
     H = np.asarray(H, np.float64)
     centre = H @ np.array([size0[0] / 2.0, size0[1] / 2.0, 1.0])
     centre = centre[:2] / centre[2]
     shift = config.shift_step * max(size1)
     steps = np.array([math.radians(config.rotation_step_deg), config.scale_step, shift, shift])
+    trials = _MemoTrials(lambda params: float(score(similarity_about(centre, params) @ H)))
+    search = quadratic_search if config.method == "quadratic" else coordinate_search
+    params, best = search(trials, steps, config)
+    out = similarity_about(centre, params) @ H
+    return PolishResult(out / out[2, 2], best, trials.evaluations)
+
+
+class _MemoTrials:
+    """score(params) with exact repeats looked up: a repeat still counts as an evaluation, so the search path
+    is the same as without the memo (the -step trial right after a +step move is the point just left, and
+    later sweeps revisit points too: about a quarter of the coordinate search's trials)."""
+
+    def __init__(self, score: Callable[[np.ndarray], float]) -> None:
+        self._score, self._seen, self.evaluations = score, {}, 0
+
+    def __call__(self, params: np.ndarray) -> float:
+        key = tuple(params)
+        if key not in self._seen:
+            self._seen[key] = self._score(params)
+        self.evaluations += 1
+        return self._seen[key]
+
+
+def coordinate_search(trials: _MemoTrials, steps: np.ndarray, config: PolishConfig) -> tuple[np.ndarray, float]:
+    """(params [4], score) of the coordinate search: each round tries +-step on each parameter, keeps any
+    improvement, repeats until none (or `max_evals`), then halves the steps [4]."""
     params = np.zeros(4)
-    best, evaluations = float(score(H)), 1
-    # The -step trial right after a +step move is the point just left, and later sweeps revisit points
-    # too (about a quarter of all trials): exact repeats are looked up, but still count as evaluations,
-    # so the search path is the same as without the memo.
-    seen = {tuple(params): best}
+    best = trials(params)
     for _ in range(config.rounds):
         improved = True
-        while improved and evaluations < config.max_evals:
+        while improved and trials.evaluations < config.max_evals:
             improved = False
             for k in range(4):
                 for sign in (1.0, -1.0):
                     trial = params.copy()
                     trial[k] += sign * steps[k]
-                    key = tuple(trial)
-                    if key not in seen:
-                        seen[key] = float(score(similarity_about(centre, trial) @ H))
-                    value, evaluations = seen[key], evaluations + 1
+                    value = trials(trial)
                     if value > best:
                         best, params, improved = value, trial, True
         steps = steps / 2
-    out = similarity_about(centre, params) @ H
-    return PolishResult(out / out[2, 2], best, evaluations)
+    return params, best
+
+
+def quadratic_search(trials: _MemoTrials, steps: np.ndarray, config: PolishConfig) -> tuple[np.ndarray, float]:
+    """(params [4], score) of the quadratic search: each round scores the 8 +-step trials about the current
+    point and the point at each parameter's parabola vertex (within +-1 step; toward the better side where the
+    three values are not concave), keeps the best of the 10 points, then halves the steps [4]. The first round
+    runs again at the same steps, up to `first_round_repeats` times, while its best point moved a full step in
+    some parameter: the seed may be more than a step off."""
+    params = np.zeros(4)
+    best = trials(params)
+    done, repeats = 0, 0
+    while done < config.rounds and trials.evaluations + 9 <= config.max_evals:
+        axial = []
+        for k in range(4):
+            for sign in (1.0, -1.0):
+                axial.append(params.copy())
+                axial[-1][k] += sign * steps[k]
+        values = np.array([trials(trial) for trial in axial]).reshape(4, 2)  # [parameter x (+step, -step)]
+        candidates = [(best, params), *zip(values.reshape(-1).tolist(), axial, strict=True)]
+        edge = [False] + [True] * 8
+        offsets = _vertex_offsets(best, values[:, 0], values[:, 1])
+        vertex = params + offsets * steps
+        candidates.append((trials(vertex), vertex))
+        edge.append(bool(np.any(np.abs(offsets) == 1.0)))
+        winner = max(range(len(candidates)), key=lambda i: candidates[i][0])  # first of equals: the current point
+        moved_full_step = edge[winner] and candidates[winner][0] > best
+        best, params = candidates[winner]
+        if moved_full_step and done == 0 and repeats < config.first_round_repeats:
+            repeats += 1
+            continue
+        steps, done = steps / 2, done + 1
+    return params, best
+
+
+def _vertex_offsets(centre: float, plus: np.ndarray, minus: np.ndarray) -> np.ndarray:
+    """[4] offsets, in steps, of the vertex of each parabola through (-1, minus), (0, centre), (+1, plus),
+    clipped to [-1, 1]; +-1 toward the better side where the values are not concave (no maximum inside)."""
+    curvature = 2.0 * centre - plus - minus
+    vertex = 0.5 * (plus - minus) / np.maximum(curvature, 1e-12)
+    return np.clip(np.where(curvature > 1e-12, vertex, np.where(plus > minus, 1.0, -1.0)), -1.0, 1.0)

@@ -31,10 +31,11 @@ pair (0.56, an SRIF depth pair; sim 0.65-0.67); a mount whose images overlap les
 
 
 def fast_matching(**overrides) -> MatchingConfig:
-    """The node default (docs/matcher.md, "Dense search", "Finer grid", "A distilled search network" and "Twelve
-    principal axes"): dense descriptor correlation over every 10 deg and 5 scales with the distilled width-16
-    network (`SEARCH_CHECKPOINT`; 12 principal axes, its best 10 peaks verified), then the polish of the best two
-    on the CFOG score (polish.py) with guided matches of the primary network, 2 torch threads.
+    """The node default (docs/matcher.md, "Dense search", "Finer grid", "A distilled search network", "Twelve
+    principal axes" and "A quadratic polish, one seed"): dense descriptor correlation over every 10 deg and 5 scales with the distilled width-16
+    network (`SEARCH_CHECKPOINT`; 12 principal axes, its best 10 peaks verified), then the quadratic polish of the
+    best one on the CFOG score (polish.py, "A quadratic polish, one seed") with guided matches of the primary
+    network, 2 torch threads.
     `dense=DenseSearchConfig()` is the 2026-12-20 02:44 default (the primary network's local head searches). No
     attention refinement: the polish is more accurate than it on the validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)`
     without polish on `GRID_15` is the default of 2026-12-19 00:30)."""
@@ -45,7 +46,7 @@ def fast_matching(**overrides) -> MatchingConfig:
         extra_checkpoints=(),
         sources=("attention", "descriptor"),
         refine_top=0,
-        polish=PolishConfig(enabled=True),
+        polish=PolishConfig(enabled=True, method="quadratic", rounds=2, seeds=1),
         threads=2,
     )
     return dataclasses.replace(config, **overrides)
@@ -75,6 +76,6 @@ def budget_matching(**overrides) -> MatchingConfig:
         rotations=BUDGET_ROTATIONS,
         dense=DenseSearchConfig(hypotheses=6, min_overlap=DENSE_MIN_OVERLAP, components=16),
         verify=VerifyConfig(side=192, sigma_px=2.25),
-        polish=PolishConfig(enabled=True, side=96, max_evals=24),
+        polish=PolishConfig(enabled=True, method="coordinate", side=96, max_evals=24, rounds=4, seeds=2),
     )
     return dataclasses.replace(config, **overrides)

@@ -19,7 +19,7 @@ from seafuse_bags.config import require
 
 from .geometry import FitStatus
 from .pipeline import CrossModalPipeline
-from .polish import PolishConfig
+from .polish import POLISH_METHODS, PolishConfig
 from .pool import distinct_indices
 from .result import MatchResult
 from .stages import add_stages
@@ -49,6 +49,9 @@ class TrackingConfig:
     search's (whose first steps of 4 deg, 0.04 and 2 % are halved 4 times) and ends at the same step sizes."""
     polish_max_evals: int = 20
     """Score evaluations per track (the search's polish: 40)."""
+    polish_method: str = "coordinate"
+    """Search of the tracks' polish (`matching.polish.method` values): the coordinate search these steps,
+    rounds and budget were chosen with (the search's own polish is quadratic in the node default)."""
     rotation_step_deg: float = 1.0
     """First rotation step of the tracks' polish, degrees."""
     scale_step: float = 0.01
@@ -59,7 +62,7 @@ class TrackingConfig:
     def track_polish(self, search: PolishConfig) -> PolishConfig:
         """The tracks' polish: the search's (`matching.polish`) with this section's steps, rounds and budget."""
         return dataclasses.replace(
-            search, enabled=True, rounds=self.polish_rounds, max_evals=self.polish_max_evals,
+            search, enabled=True, method=self.polish_method, rounds=self.polish_rounds, max_evals=self.polish_max_evals,
             rotation_step_deg=self.rotation_step_deg, scale_step=self.scale_step, shift_step=self.shift_step,
         )  # fmt: skip
 
@@ -68,6 +71,7 @@ class TrackingConfig:
         require(-1 <= self.min_score < 1, "tracking.min_score must be in [-1, 1)")
         require(self.full_every >= 0, "tracking.full_every must be >= 0")
         require(self.polish_rounds >= 1, "tracking.polish_rounds must be >= 1")
+        require(self.polish_method in POLISH_METHODS, f"tracking.polish_method must be one of {POLISH_METHODS}")
         require(self.polish_max_evals >= 1, "tracking.polish_max_evals must be >= 1")
         require(
             min(self.rotation_step_deg, self.scale_step, self.shift_step) > 0,

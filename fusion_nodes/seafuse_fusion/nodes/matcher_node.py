@@ -57,12 +57,13 @@ class MatcherNodeConfig:
     """The fast search (docs/matcher.md, "Dense search", "Finer grid", "Ten hypotheses", "A distilled search
     network"): dense descriptor correlation over every 10 deg and 5 scales on the distilled width-16 search
     network (12 principal axes, "Twelve principal axes"; shifts overlapping at least half of image 0, "Half the
-    cells must overlap"), its best 10 peaks verified, then the polish of the best two on the CFOG score with
-    guided matches of the primary network, 2 threads (173.5 ms per 512 px pair on the 2-core box of 2026-12-21
-    night, 1.48x SIFT+MAGSAC there; test split PCK@5 SRIF depth / infrared 89.6 / 100.0, sim 93.7). A known mount
-    may narrow `rotations` to its roll range (+-45 deg: 0.64-0.71x the time, sim PCK@5 99.9);
-    ros_ws/config/matcher_budget.yaml (`presets.budget_matching`: 192 px with the other cost knobs down; 102.8 ms
-    in the same run, SRIF PCK@5 70.5 / 96.3, sim 90.8, PCK@1 a third to half lower) is the cheapest measured
+    cells must overlap"), its best 10 peaks verified, then the quadratic polish of the best one on the CFOG score
+    ("A quadratic polish, one seed") with guided matches of the primary network, 2 threads (154.5-205.6 ms per
+    512 px pair on the 2-core box of 2026-12-21 late evening, 1.19-1.41x SIFT+MAGSAC there; test split PCK@5 SRIF
+    depth / infrared 82.9 / 100.0, sim 93.4). A known mount may narrow `rotations` to its roll range (+-45 deg:
+    0.64-0.71x the time, sim PCK@5 99.9); ros_ws/config/matcher_budget.yaml (`presets.budget_matching`: 192 px
+    with the other cost knobs down; 107.5-150.9 ms in the same runs, SRIF PCK@5 70.5 / 96.3, sim 90.8, PCK@1 a
+    third to half lower) is the cheapest measured
     setting that keeps the PCK@5 targets on the test split (its sim PCK@5 is 87.5 on 48 validation pairs). A rigid
     mount with a good extrinsic guess may instead try 0 deg only (search: rotations, rotations: [0.0],
     refine_top: 0, polish.enabled: false: the default before the dense search, SRIF PCK@5 25 / 8). search:

@@ -62,7 +62,8 @@ def test_polish_climbs_to_the_optimum_of_a_smooth_score():
 
 def test_polish_scores_each_trial_point_once(monkeypatch):
     """The -step trial right after a +step move returns to the point just left: it is looked up, not
-    scored again, and still counts as an evaluation (so the search path is the one without the memo)."""
+    scored again, and still counts as an evaluation (so the search path is the one without the memo).
+    The seed is scored as the zero similarity about its centre (the identity, so score(seed) itself)."""
     truth = _similarity(-20.0, 0.9, 30.0, 12.0)
     built = []  # the params of every similarity the search builds: one per scored trial, one for the result
     monkeypatch.setattr(polish, "similarity_about", lambda c, p: built.append(tuple(p)) or similarity_about(c, p))
@@ -74,15 +75,55 @@ def test_polish_scores_each_trial_point_once(monkeypatch):
 
     config = PolishConfig(enabled=True, max_evals=200, rounds=8)
     result = polish_fit(_similarity(-26.0, 0.95, 36.0, 8.0), score, size0=SIZE, size1=SIZE, config=config)
-    trials = built[:-1]
-    assert len(scores) == 1 + len(trials)  # the seed, then one score per built trial
-    assert len(set(trials)) == len(trials) and (0.0, 0.0, 0.0, 0.0) not in trials  # none scored twice
+    trials = built[:-1]  # the seed (the zero similarity), then one per scored trial
+    assert len(scores) == len(trials) and trials[0] == (0.0, 0.0, 0.0, 0.0)
+    assert len(set(trials)) == len(trials)  # none scored twice
     assert len(scores) < 0.9 * result.evaluations  # repeats exist and were skipped
     assert _corner_error(result.H, truth) < 1.5 and result.score == max(scores)
 
 
+def test_quadratic_search_reaches_a_smooth_optimum_in_fewer_evaluations():
+    """On a smooth score (minus the squared corner error) the vertex trials reach sub-step precision: two
+    quadratic rounds end much closer to the optimum than the coordinate search given the same evaluations
+    (measured 0.03 px in 37 evaluations; 1.5 px for the coordinate search in 41)."""
+    truth = _similarity(-20.0, 0.9, 30.0, 12.0)
+    seed = _similarity(-26.0, 0.95, 36.0, 8.0)
+
+    def score(H):
+        return -float(np.sum((warp_points(H, CORNERS) - warp_points(truth, CORNERS)) ** 2))
+
+    quadratic = PolishConfig(enabled=True, method="quadratic", rounds=2)
+    result = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=quadratic)
+    assert result.evaluations <= 1 + 9 * (quadratic.rounds + quadratic.first_round_repeats)  # rounds of 9 trials
+    coordinate = polish_fit(
+        seed, score, size0=SIZE, size1=SIZE, config=PolishConfig(max_evals=result.evaluations, rounds=4)
+    )
+    assert coordinate.evaluations >= result.evaluations - 1
+    assert _corner_error(seed, truth) > 20.0
+    assert _corner_error(result.H, truth) < 0.25 * _corner_error(coordinate.H, truth)
+    assert _corner_error(result.H, truth) < 0.1
+    assert result.H[2, 2] == 1.0 and math.isclose(result.score, score(result.H))
+    # a budget below one round of 9 leaves the seed as it is
+    short = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=PolishConfig(method="quadratic", max_evals=9))
+    assert short.evaluations == 1 and np.allclose(short.H, seed / seed[2, 2])
+
+
+def test_vertex_offsets_of_the_quadratic_search():
+    centre = 0.0
+    offsets = [0.3, -0.6, 0.0]  # the maxima of -(x - a)^2 sampled at -1, 0, +1
+    plus = np.array([-((1 - a) ** 2) + a**2 for a in offsets] + [1.0])
+    minus = np.array([-((-1 - a) ** 2) + a**2 for a in offsets] + [2.0])
+    found = polish._vertex_offsets(centre, plus, minus)  # centre value -a^2 shifted to 0 by the + a^2
+    np.testing.assert_allclose(found[:3], offsets, atol=1e-12)
+    assert found[3] == -1.0  # not concave (both neighbours above the centre): a full step to the better side
+    far = polish._vertex_offsets(0.0, np.array([2.6, -1, -1, -1]), np.array([-4.6, -1, -1, -1]))
+    assert far[0] == 1.0 and far[1] == 0.0  # the vertex of -(x - 1.8)^2 + 1.8^2 is clipped to one step
+
+
 def test_polish_config_is_validated():
     for bad in (
+        dict(method="newton"),
+        dict(first_round_repeats=-1),
         dict(seeds=0),
         dict(prescreen=0),
         dict(prescreen_evals=-1),
@@ -97,7 +138,7 @@ def test_polish_config_is_validated():
     cfg = fast_matching()
     with pytest.raises(ConfigError, match="polish"):
         MatchingConfig(polish=PolishConfig(enabled=True), verify=VerifyConfig(enabled=False)).validate()
-    assert cfg.polish.enabled and cfg.polish.seeds == 2 and cfg.refine_top == 0
+    assert cfg.polish.enabled and cfg.polish.seeds == 1 and cfg.polish.method == "quadratic" and cfg.refine_top == 0
     assert cfg.polish.prescreen_evals == 0 and cfg.dense.hypotheses == 10  # prescreen not shipped
 
 
@@ -110,17 +151,19 @@ def _pck5(H, sample) -> float:
 
 
 @needs_srif
-def test_polish_pulls_a_coarse_real_seed_onto_the_ground_truth():
+@pytest.mark.parametrize("method", ["coordinate", "quadratic"])
+def test_polish_pulls_a_coarse_real_seed_onto_the_ground_truth(method):
     """SRIF infrared pair 19 (training split): the GT disturbed by a dense-search-grid error (7 deg, 6 %
     scale, 2.5 % shift) scores low; the CFOG pattern search at 128 px brings it back (measured PCK@5
-    37.0 -> 94.75; the basin is local: 7 deg with a 0.94 scale and 3 % shift stays at 27)."""
+    37.0 -> 94.75 coordinate, 4 rounds; quadratic, 2 rounds: -> 92.5; the basin is local: 7 deg with a
+    0.94 scale and 3 % shift stays at 27)."""
     sample = load_pair(INFRARED, 19)
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
     gt = np.asarray(sample.H, np.float64)
     centre = warp_points(gt, np.array([[size0[0] / 2, size0[1] / 2]]))[0]
     shift = 0.025 * max(size1)
     seed = similarity_about(centre, np.array([math.radians(7.0), math.log(1.06), shift, -shift])) @ gt
-    config = PolishConfig(enabled=True)
+    config = PolishConfig(enabled=True, method=method, rounds=4 if method == "coordinate" else 2)
     verifier = DenseVerifier(sample.image0, sample.image1, VerifyConfig(side=config.side, sigma_px=1.5))
     result = polish_fit(seed, verifier.score, size0=size0, size1=size1, config=config)
     assert _pck5(seed, sample) < 45.0

@@ -138,9 +138,11 @@ def test_config_is_validated(pipeline):
         TrackingConfig(polish_rounds=0).validate()
     with pytest.raises(ConfigError, match="shift_step"):
         TrackingConfig(shift_step=0.0).validate()
-    assert TrackingConfig().track_polish(PolishConfig(side=96)) == PolishConfig(
+    with pytest.raises(ConfigError, match="tracking.polish_method"):
+        TrackingConfig(polish_method="newton").validate()
+    assert TrackingConfig().track_polish(PolishConfig(side=96, method="quadratic")) == PolishConfig(
         enabled=True, side=96, rounds=2, max_evals=20, rotation_step_deg=1.0, scale_step=0.01, shift_step=0.005
-    )
+    )  # the tracks keep the coordinate search their steps were chosen with
     unpolished = CrossModalPipeline(dataclasses.replace(fast_matching(), polish=PolishConfig(enabled=False)))
     with pytest.raises(ConfigError, match="polish.enabled"):
         FitTracker(unpolished, TrackingConfig())
