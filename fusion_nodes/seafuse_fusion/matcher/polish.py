@@ -11,8 +11,8 @@ refinement: PCK@1 12.4 -> 60.2 (infrared), 41.0 -> 48.6 (depth), 9.4 -> 28.5 (si
 (`prescreen_evals`) gives a short polish to each of the best `prescreen` fits and polishes fully only the
 best of those, for right dense peaks off the grid that score below wrong ones until polished.
 The quadratic method (`method: quadratic`, the node default) sweeps all four +-steps about one point,
-then also tries the vertex of the parabola through each parameter's three values: the same optimum in
-fewer evaluations, as the vertex gives the sub-step precision that more halving rounds otherwise buy.
+then also tries the vertex of the parabola through each parameter's three values: the vertex gives the
+sub-step precision that more halving rounds otherwise buy (~27 scores a seed on validation, against ~31).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ class PolishConfig:
     round repeated up to `first_round_repeats` times while its best moved a full step. Validation (SRIF infrared
     / depth 1-20, 48 sim pairs), node default with 1 seed, PCK@1 / PCK@5: coordinate (4 rounds) 60.9 / 86.5,
     56.7 / 84.1, 46.0 / 91.9 in ~31 evaluations; quadratic (2 rounds) 82.5 / 90.0, 58.6 / 87.8, 57.6 / 93.3
-    in ~27 (docs/matcher.md, "A quadratic polish")."""
+    in ~27 (docs/matcher.md, "A quadratic polish, one seed")."""
     first_round_repeats: int = 2
     """`quadratic` only: the first round runs again at the same steps, at most this many times, while its best
     point moved a full step in some parameter (the seed is more than one step off). Validation as above: 1
