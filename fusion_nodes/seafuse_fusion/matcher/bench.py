@@ -138,6 +138,11 @@ def _methods(net, base: MatchingConfig) -> dict:
     }
 
 
+def _is_wanted(name: str, wanted: list[str]) -> bool:
+    """`--methods`: the method runs when its name holds one of the wanted substrings (all run when none)."""
+    return not wanted or any(w in name for w in wanted)
+
+
 def _timing(net, base: MatchingConfig, sample, repeats: int, wanted: list[str]) -> list[dict]:
     """Median ms per variant at 256 / 512 / 1024 px (round-robin); wanted: method-name substrings (all when
     empty; SIFT+MAGSAC always runs, the ratios are taken against it)."""
@@ -166,12 +171,12 @@ def _timing(net, base: MatchingConfig, sample, repeats: int, wanted: list[str]) 
         ("ours, 1 rotation (prev. node), 1 thr", ZERO_DEG_MATCHING),
         ("unverified paper pipe, 0 deg", paper_pipeline(base, (0.0,))),
     ]
-    variants = [(name, cfg) for name, cfg in variants if not wanted or any(w in name for w in wanted)]
+    variants = [(name, cfg) for name, cfg in variants if _is_wanted(name, wanted)]
     for side in (256, 512, 1024):
         im0 = cv2.resize(sample.image0, (side, side), interpolation=cv2.INTER_LINEAR)
         im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
         native = ("ours native res, 1 rot, 1 thr", dataclasses.replace(ZERO_DEG_MATCHING, max_side=min(side, 512)))
-        chosen = [*variants, native] if not wanted or any(w in native[0] for w in wanted) else variants
+        chosen = [*variants, native] if _is_wanted(native[0], wanted) else variants
         matchers = {name: CrossModalPipeline(cfg, net=net) for name, cfg in chosen}
         matchers["SIFT+MAGSAC"] = ClassicalMatcher("sift")
         rows += _interleaved_medians(matchers, im0, im1, repeats, side=side)
@@ -207,7 +212,7 @@ def run(args) -> dict:
     methods = _methods(net, base)
     wanted = [w.strip() for w in args.methods.split(",")] if args.methods else []
     if wanted:  # a subset (by name substring); SIFT stays: the ratios are taken against it
-        methods = {k: v for k, v in methods.items() if k == "SIFT+MAGSAC" or any(w in k for w in wanted)}
+        methods = {k: v for k, v in methods.items() if k == "SIFT+MAGSAC" or _is_wanted(k, wanted)}
     datasets = {}
     parts = set(args.parts.split(","))
     test_pairs = list(range(41, 61)) if not args.quick else list(range(41, 46))
@@ -228,8 +233,7 @@ def run(args) -> dict:
     for r in results:
         base_row = next(b for b in results if b["dataset"] == r["dataset"] and b["method"] == "SIFT+MAGSAC")
         r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
-    sample = load_pair(SRIF_ROOT / "Optical-Depth", 41)
-    timing = _timing(net, base, sample, 7, wanted) if "timing" in parts else []
+    timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 7, wanted) if "timing" in parts else []
     streams = _streams(net, quick=args.quick) if "stream" in parts else []
     return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": base.threads, "load_average": os.getloadavg(),
             "dense_precision_auto": precision_name(resolve_precision("auto")),

@@ -199,13 +199,13 @@ def quadratic_search(trials: _MemoTrials, steps: np.ndarray, config: PolishConfi
                 axial[-1][k] += sign * steps[k]
         values = np.array([trials(trial) for trial in axial]).reshape(4, 2)  # [parameter x (+step, -step)]
         candidates = [(best, params), *zip(values.reshape(-1).tolist(), axial, strict=True)]
-        edge = [False] + [True] * 8
         offsets = _vertex_offsets(best, values[:, 0], values[:, 1])
         vertex = params + offsets * steps
         candidates.append((trials(vertex), vertex))
-        edge.append(bool(np.any(np.abs(offsets) == 1.0)))
         winner = max(range(len(candidates)), key=lambda i: candidates[i][0])  # first of equals: the current point
-        moved_full_step = edge[winner] and candidates[winner][0] > best
+        # A full step: an axial trial (1-8), or the vertex (9) clipped to one step in some parameter.
+        full_step = winner <= 8 or bool(np.any(np.abs(offsets) == 1.0))
+        moved_full_step = winner > 0 and full_step and candidates[winner][0] > best
         best, params = candidates[winner]
         if moved_full_step and done == 0 and repeats < config.first_round_repeats:
             repeats += 1
