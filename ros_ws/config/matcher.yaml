@@ -50,6 +50,7 @@ cross_modal_matcher:
     matching.verify.enabled: true   # the dense CFOG score picks the fit (false: most inliers wins)
     matching.verify.side: 256       # px, longer side of image 0 for the score
     matching.verify.sigma_px: 3.0   # smoothing of the oriented-gradient channels, px at verify.side
+    matching.verify.harmonics: 2    # the score on 5 orientation Fourier components of the 9 channels (0 = the channels)
     tracking.enabled: true          # each pair starts from the previous pair's fits (polished); false = every pair searched in full
     tracking.min_score_ratio: 0.7   # the tracked fit is kept while its dense score is >= this x the last search's
     tracking.min_score: 0.05        # ... and >= this (right fits score 0.15-0.45, wrong ones ~0-0.05)

@@ -14,6 +14,7 @@ cross_modal_matcher:
     matching.dense.network: ""        # the primary network searches (search16.pt was distilled at 256 px)
     matching.verify.side: 192         # px, the verifier's image-0 side
     matching.verify.sigma_px: 2.25    # CFOG smoothing at 192 px (3.0 at 256 px)
+    matching.verify.harmonics: 2      # the score on 5 orientation Fourier components (0 = the 9 channels)
     matching.polish.side: 96          # px, the polish's score
     matching.polish.max_evals: 24     # score evaluations per polish
     matching.polish.method: coordinate  # the quadratic search lost sim here (48 validation pairs PCK@5 87.5 -> 85.2)

@@ -34,6 +34,7 @@ from .stages import add_stages, format_stages
 from .stream_eval import evaluate_streams
 from .tracking import TrackingConfig
 from .train import SRIF_ROOT
+from .verify import VerifyConfig
 from .weights import CHECKPOINT_DIR, ROTARY_CHECKPOINT, load_net
 
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
@@ -43,39 +44,49 @@ NODE_MATCHING = fast_matching()
 NODE_FLOAT32_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, precision="float32"))
 """The node default with its dense search's local heads in float32 (the node's `dense.precision: auto` runs them
 in bfloat16 where the CPU has it in hardware: precision.py)."""
+NINE_CHANNELS = VerifyConfig()
+"""The node's dense score until 2026-12-21 21:00: the 9 CFOG channels themselves (now 5 orientation harmonics)."""
+NODE_NINE_CHANNELS_MATCHING = fast_matching(verify=NINE_CHANNELS)
+"""The node default of 2026-12-21 19:40-21:00: the same search and polish on the 9-channel score."""
 COORDINATE_POLISH = PolishConfig(enabled=True)
 """The node's polish until 2026-12-21 19:40: the coordinate search (4 rounds, 40 evaluations) of the best 2 fits."""
-NODE_COORDINATE_POLISH_MATCHING = fast_matching(polish=COORDINATE_POLISH)
+NODE_COORDINATE_POLISH_MATCHING = fast_matching(polish=COORDINATE_POLISH, verify=NINE_CHANNELS)
 """The node default of 2026-12-21 17:41-19:40: the same search, the coordinate polish of 2 seeds (now quadratic, 1)."""
 NODE_16_AXES_MATCHING = fast_matching(
-    dense=dataclasses.replace(NODE_MATCHING.dense, components=16), polish=COORDINATE_POLISH
+    dense=dataclasses.replace(NODE_MATCHING.dense, components=16), polish=COORDINATE_POLISH, verify=NINE_CHANNELS
 )
 """The node default of 2026-12-21 16:32-17:41: `NODE_COORDINATE_POLISH_MATCHING` on 16 principal axes (now 12)."""
 NODE_OVERLAP_025_MATCHING = dataclasses.replace(
     NODE_16_AXES_MATCHING, dense=dataclasses.replace(NODE_16_AXES_MATCHING.dense, min_overlap=0.25)
 )
 """The node default of 2026-12-20 05:10 - 2026-12-21 16:32: `NODE_16_AXES_MATCHING` with `dense.min_overlap` 0.25."""
-PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig(), polish=COORDINATE_POLISH)
+PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig(), polish=COORDINATE_POLISH, verify=NINE_CHANNELS)
 """The node default of 2026-12-19 22:50 - 2026-12-20 05:10: every 10 deg on the primary network's local head."""
-GRID_15_MATCHING = fast_matching(**GRID_15, polish=COORDINATE_POLISH)
+GRID_15_MATCHING = fast_matching(**GRID_15, polish=COORDINATE_POLISH, verify=NINE_CHANNELS)
 """The node default of 2026-12-19 02:15-21:50: the same search on every 15 deg and 3 scales, 6 hypotheses."""
-GRID_10_H6_MATCHING = fast_matching(dense=DenseSearchConfig(hypotheses=6), polish=COORDINATE_POLISH)
+GRID_10_H6_MATCHING = fast_matching(
+    dense=DenseSearchConfig(hypotheses=6), polish=COORDINATE_POLISH, verify=NINE_CHANNELS
+)
 """The node default of 2026-12-19 21:50-22:50: every 10 deg and 5 scales, 6 hypotheses."""
 ZERO_DEG_MATCHING = zero_deg_matching()
-DENSE_REFINED_MATCHING = fast_matching(**GRID_15, refine_top=1, refine_canvases=("aligned",), polish=PolishConfig())
+DENSE_REFINED_MATCHING = fast_matching(
+    **GRID_15, refine_top=1, refine_canvases=("aligned",), polish=PolishConfig(), verify=NINE_CHANNELS
+)
 """The node default of 2026-12-19 00:30: the dense search, then one attention refinement, no polish."""
-ONE_SEED_MATCHING = fast_matching(**GRID_15, polish=PolishConfig(enabled=True, seeds=1))
+ONE_SEED_MATCHING = fast_matching(**GRID_15, polish=PolishConfig(enabled=True, seeds=1), verify=NINE_CHANNELS)
 """The node default of 2026-12-19 01:40: the polish of the best fit only."""
 PRESCREEN_MATCHING = fast_matching(
     rotations=GRID_15["rotations"],
     dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=12),
     polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9),
+    verify=NINE_CHANNELS,
 )
 """Tried 2026-12-19 19:40, not shipped: 12 dense peaks, each briefly polished, the best one polished fully."""
 HALF_TURN_MATCHING = fast_matching(
     rotations=GRID_15["rotations"],
     dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6, turn_image0="half"),
     polish=COORDINATE_POLISH,
+    verify=NINE_CHANNELS,
 )
 """Tried 2026-12-19 21:45, not shipped: image 0 takes the half turns, 12 + 2 backbone passes instead of 24 + 1."""
 REDUCED_MATCHING = budget_matching()
@@ -86,9 +97,11 @@ REDUCED_FLOAT32_MATCHING = dataclasses.replace(
 )
 """The budget profile with float32 local heads."""
 REDUCED_OVERLAP_025_MATCHING = dataclasses.replace(
-    REDUCED_MATCHING, dense=dataclasses.replace(REDUCED_MATCHING.dense, min_overlap=0.25)
+    REDUCED_MATCHING,
+    dense=dataclasses.replace(REDUCED_MATCHING.dense, min_overlap=0.25),
+    verify=dataclasses.replace(REDUCED_MATCHING.verify, harmonics=0),
 )
-"""The budget profile until 2026-12-21, `dense.min_overlap` 0.25 (now 0.5)."""
+"""The budget profile until 2026-12-21, `dense.min_overlap` 0.25 (now 0.5), on the 9-channel score (now 5 harmonics)."""
 MOUNT_PRIOR_MATCHING = fast_matching(rotations=tuple(a for a in FAST_ROTATIONS if a <= 45.0 or a >= 315.0))
 """The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
 
@@ -111,6 +124,7 @@ def _methods(net, base: MatchingConfig) -> dict:
         ),
         "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
         "ours, dense (node), float32 backbone": CrossModalPipeline(NODE_FLOAT32_MATCHING, net=net),
+        "ours, dense, 9 CFOG channels (prev. node)": CrossModalPipeline(NODE_NINE_CHANNELS_MATCHING, net=net),
         "ours, dense, coordinate polish, 2 seeds (prev. node)": CrossModalPipeline(
             NODE_COORDINATE_POLISH_MATCHING, net=net
         ),
@@ -151,6 +165,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int, wanted: list[str]) 
         ("ours, 24 rotations, 1 thread", base),
         ("ours, dense search (node), 2 thr", NODE_MATCHING),
         ("ours, dense (node), float32 backbone, 2 thr", NODE_FLOAT32_MATCHING),
+        ("ours, dense, 9 CFOG channels (prev. node), 2 thr", NODE_NINE_CHANNELS_MATCHING),
         ("ours, dense, coordinate polish, 2 seeds (prev. node), 2 thr", NODE_COORDINATE_POLISH_MATCHING),
         ("ours, dense, 16 axes (prev. node), 2 thr", NODE_16_AXES_MATCHING),
         ("ours, dense, min_overlap 0.25 (prev. node), 2 thr", NODE_OVERLAP_025_MATCHING),

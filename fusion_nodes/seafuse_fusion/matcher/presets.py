@@ -29,16 +29,20 @@ PCK@5 (SRIF infrared / depth, sim) of the node 0.25 -> 0.5 -> 0.6 -> 0.7: 90.0 /
 -> 90.0 / 79.2 / 84.4 -> 90.0 / 57.1 / 70.2. 0.5 is below the smallest true overlap of every validation and test
 pair (0.56, an SRIF depth pair; sim 0.65-0.67); a mount whose images overlap less needs a lower value."""
 
+VERIFY_HARMONICS = 2
+"""`verify.harmonics` of the node default and the budget profile since 2026-12-21 21:00 (0 before): the dense score
+on 5 orientation Fourier components instead of the 9 channels (docs/matcher.md, "Five orientation harmonics")."""
+
 
 def fast_matching(**overrides) -> MatchingConfig:
     """The node default (docs/matcher.md, "Dense search", "Finer grid", "A distilled search network", "Twelve
-    principal axes" and "A quadratic polish, one seed"): dense descriptor correlation over every 10 deg and 5
-    scales with the distilled width-16 network (`SEARCH_CHECKPOINT`; 12 principal axes, its best 10 peaks
-    verified), then the quadratic polish of the best one on the CFOG score (polish.py) with guided matches of
-    the primary network, 2 torch threads. `dense=DenseSearchConfig()` is the 2026-12-20 02:44 default (the
-    primary network's local head searches). No attention refinement: the polish is more accurate than it on the
-    validation pairs and cheaper (`refine_top=1, refine_canvases=("aligned",)` without polish on `GRID_15` is
-    the default of 2026-12-19 00:30)."""
+    principal axes", "A quadratic polish, one seed" and "Five orientation harmonics"): dense descriptor
+    correlation over every 10 deg and 5 scales with the distilled width-16 network (`SEARCH_CHECKPOINT`; 12
+    principal axes, its best 10 peaks verified), then the quadratic polish of the best one on the CFOG score
+    (polish.py, on 5 orientation harmonics) with guided matches of the primary network, 2 torch threads.
+    `dense=DenseSearchConfig()` is the 2026-12-20 02:44 default (the primary network's local head searches). No
+    attention refinement: the polish is more accurate than it on the validation pairs and cheaper
+    (`refine_top=1, refine_canvases=("aligned",)` without polish on `GRID_15` is the default of 2026-12-19 00:30)."""
     config = MatchingConfig(
         rotations=FAST_ROTATIONS,
         search="dense",
@@ -46,6 +50,7 @@ def fast_matching(**overrides) -> MatchingConfig:
         extra_checkpoints=(),
         sources=("attention", "descriptor"),
         refine_top=0,
+        verify=VerifyConfig(harmonics=VERIFY_HARMONICS),
         polish=PolishConfig(enabled=True, method="quadratic", rounds=2, seeds=1),
         threads=2,
     )
@@ -75,7 +80,7 @@ def budget_matching(**overrides) -> MatchingConfig:
         max_side=192,
         rotations=BUDGET_ROTATIONS,
         dense=DenseSearchConfig(hypotheses=6, min_overlap=DENSE_MIN_OVERLAP, components=16),
-        verify=VerifyConfig(side=192, sigma_px=2.25),
+        verify=VerifyConfig(side=192, sigma_px=2.25, harmonics=VERIFY_HARMONICS),
         polish=PolishConfig(enabled=True, method="coordinate", side=96, max_evals=24, rounds=4, seeds=2),
     )
     return dataclasses.replace(config, **overrides)

@@ -42,32 +42,48 @@ class VerifyConfig:
     """Orientation channels over [0, 180) deg."""
     min_overlap: float = 0.25
     """A hypothesis that maps less than this fraction of image 0 into image 1 scores -1."""
+    harmonics: int = 0
+    """0: the score compares the `bins` orientation channels themselves. h >= 1: it compares their first 2 h + 1
+    Fourier components over orientation instead (`cfog`), an orthonormal change of the channel basis, truncated.
+    The score only takes sums and dot products over channels, so it does not change with the basis; the dropped
+    components hold almost nothing after |cos| and the [1 2 1] mix (harmonic 3 has 1.4 % of the constant's amplitude,
+    4 has 0.1 %). So fewer planes are blurred: with 2 (5 planes of 9, the node default), a 256 px score took 0.64-0.71x
+    the time and moved the score by at most 2e-5 on 60 fits of two SRIF pairs (docs/matcher.md, "Five orientation
+    harmonics")."""
 
     def validate(self) -> None:
         require(self.side >= 32, "verify.side must be >= 32")
         require(self.sigma_px > 0, "verify.sigma_px must be > 0")
         require(self.bins >= 2, "verify.bins must be >= 2")
         require(0 < self.min_overlap <= 1, "verify.min_overlap must be in (0, 1]")
+        require(
+            self.harmonics >= 0 and 2 * self.harmonics + 1 <= self.bins,
+            f"verify.harmonics must be in [0, (bins - 1) / 2], got {self.harmonics} for {self.bins} bins",
+        )
 
 
-def cfog(gray: np.ndarray, *, sigma_px: float, bins: int) -> np.ndarray:
+def cfog(gray: np.ndarray, *, sigma_px: float, bins: int, harmonics: int = 0) -> np.ndarray:
     """Grey image [h x w] -> [bins x h x w] oriented-gradient channels, unit norm per pixel.
 
     Channel k holds |g . (cos t_k, sin t_k)|, t_k = k * 180 / bins deg (sign-free: a contrast
     inversion gives the same channels), Gaussian-smoothed in space and [1 2 1]/4 across orientation
     (both linear, so the orientation mix runs first, as one small matrix product).
+    harmonics h >= 1: [2 h + 1 x h x w], the channels' first Fourier components over orientation in an
+    orthonormal basis (`_fourier_rows`), taken before the blur (linear too), so only those planes are blurred;
+    dot products and sums over channels are those of the bins channels, less the dropped components.
     """
     g = np.asarray(gray, np.float32)
     h, w = g.shape
     grad = np.stack([cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)])
     grad = grad.reshape(2, -1)
-    flat = np.empty((bins, h * w), np.float32)
+    to_channels = _channel_transform(bins, harmonics)
+    flat = np.empty((len(to_channels), h * w), np.float32)
     # Blocks of pixels that stay in cache: one product over a 256 x 256 image took 3.3 ms, its blocks
     # 0.3 ms, with the same values (each output column is the same dot product either way).
     for start in range(0, h * w, CFOG_BLOCK):
         block = slice(start, start + CFOG_BLOCK)
-        np.matmul(_orientation_mix(bins), np.abs(_directions(bins) @ grad[:, block]), out=flat[:, block])
-    channels = flat.reshape(bins, h, w)
+        np.matmul(to_channels, np.abs(_directions(bins) @ grad[:, block]), out=flat[:, block])
+    channels = flat.reshape(len(to_channels), h, w)
     for plane in channels:  # one call per plane: faster than one multi-channel blur here (docs/matcher.md)
         cv2.GaussianBlur(plane, (0, 0), sigma_px, dst=plane)
     flat /= np.sqrt(np.einsum("kp,kp->p", flat, flat)) + 1e-3
@@ -88,6 +104,26 @@ def _orientation_mix(bins: int) -> np.ndarray:
     return _read_only((0.5 * eye + 0.25 * np.roll(eye, 1, axis=0) + 0.25 * np.roll(eye, -1, axis=0)).astype(np.float32))
 
 
+@functools.cache
+def _fourier_rows(bins: int, harmonics: int) -> np.ndarray:
+    """[2 h + 1 x bins] the first rows of the orthonormal real Fourier basis over the bins orientations: the
+    constant, then cos and sin of harmonic n = 1..h (n whole periods over 180 deg)."""
+    angle = 2 * np.pi * np.arange(bins) / bins
+    rows = [np.full(bins, 1 / np.sqrt(bins))]
+    for n in range(1, harmonics + 1):
+        rows += [np.sqrt(2 / bins) * np.cos(n * angle), np.sqrt(2 / bins) * np.sin(n * angle)]
+    return _read_only(np.stack(rows).astype(np.float32))
+
+
+@functools.cache
+def _channel_transform(bins: int, harmonics: int) -> np.ndarray:
+    """[K x bins] orientation responses -> the planes `cfog` blurs: the [1 2 1] mix (K = bins) for 0 harmonics,
+    else the first 2 h + 1 Fourier components of the mixed channels."""
+    if harmonics == 0:
+        return _orientation_mix(bins)
+    return _read_only(_fourier_rows(bins, harmonics) @ _orientation_mix(bins))
+
+
 def _read_only(array: np.ndarray) -> np.ndarray:
     """The array, frozen: the cached constants above are shared by every call."""
     array.setflags(write=False)
@@ -104,8 +140,11 @@ class DenseVerifier:
         self._scale = self.config.side / max(g0.shape)
         small = cv2.resize(g0, None, fx=self._scale, fy=self._scale, interpolation=cv2.INTER_AREA)
         self._shape = small.shape
-        self._channels0 = cfog(small, sigma_px=self.config.sigma_px, bins=self.config.bins)
-        flat0 = self._channels0.reshape(self.config.bins, -1)
+        self._cfog = functools.partial(
+            cfog, sigma_px=self.config.sigma_px, bins=self.config.bins, harmonics=self.config.harmonics
+        )
+        self._channels0 = self._cfog(small)
+        flat0 = self._channels0.reshape(len(self._channels0), -1)
         self._power0 = np.einsum("kp,kp->p", flat0, flat0)  # [h*w] squared channel norm of image 0
         # A uint8 mask source: a quarter of the float image's memory for the nearest-neighbour warp and the erosion
         # (a 256 px score 0.91-0.94x, a 128 px one 0.82-0.97x, 2 cores; the same 0/1 mask, so the same scores).
@@ -128,10 +167,10 @@ class DenseVerifier:
         count = float(cv2.countNonZero(mask))
         if count < self.config.min_overlap * h * w:
             return -1.0
-        bins = self.config.bins
+        planes = len(self._channels0)
         inside = mask.reshape(-1).astype(np.float32)
-        c0 = self._channels0.reshape(bins, -1)
-        c1 = cfog(warped, sigma_px=self.config.sigma_px, bins=bins).reshape(bins, -1)
+        c0 = self._channels0.reshape(planes, -1)
+        c1 = self._cfog(warped).reshape(planes, -1)
         # Masked ZNCC from the per-pixel channel products and the masked channel sums: no [bins x h*w]
         # temporary is formed (a third of the score's time at 256 px went to forming and summing them).
         s0, s1 = (c0 @ inside).astype(np.float64), (c1 @ inside).astype(np.float64)

@@ -102,6 +102,44 @@ def test_score_equals_the_explicit_masked_zncc():
         assert abs(verifier.score(H) - expected) < 1e-5, (verifier.score(H), expected)
 
 
+def test_all_harmonics_are_an_orthonormal_change_of_the_channel_basis():
+    """harmonics = (bins - 1) / 2 keeps every Fourier component: per-pixel dot products and norms of the
+    9 channels are unchanged, so the score is too (up to float rounding)."""
+    gray = _scene(5).astype(np.float32) / 255
+    channels = cfog(gray, sigma_px=1.5, bins=9)
+    fourier = cfog(gray, sigma_px=1.5, bins=9, harmonics=4)
+    assert fourier.shape == channels.shape
+    shifted = np.roll(gray, 3, axis=1)
+    dots = np.einsum("khw,khw->hw", channels, cfog(shifted, sigma_px=1.5, bins=9))
+    np.testing.assert_allclose(np.einsum("khw,khw->hw", fourier, cfog(shifted, sigma_px=1.5, bins=9, harmonics=4)),
+                               dots, atol=1e-5)  # fmt: skip
+    assert not np.allclose(fourier, channels, atol=1e-3)  # another basis, not the same planes
+
+
+@pytest.mark.parametrize("harmonics, tolerance", [(4, 1e-5), (2, 2e-4)])
+def test_score_on_fewer_harmonics_stays_the_channel_score(harmonics, tolerance):
+    """2 harmonics (5 planes, the node default) move the score by far less than a wrong fit's drop; 1 more
+    than that: the truncation error grows with each harmonic dropped."""
+    image0 = _scene(6)
+    A = cv2.getRotationMatrix2D((96, 96), 25.0, 0.95)
+    image1 = _other_modality(image0, A)
+    full = DenseVerifier(image0, image1, VerifyConfig(side=96, sigma_px=1.5))
+    fewer = DenseVerifier(image0, image1, VerifyConfig(side=96, sigma_px=1.5, harmonics=harmonics))
+    one = DenseVerifier(image0, image1, VerifyConfig(side=96, sigma_px=1.5, harmonics=1))
+    fits = [to_homography(A) @ np.array([[1, 0, dx], [0, 1, dy], [0, 0, 1.0]]) for dx, dy in ((0, 0), (2, -1), (7, 4))]
+    errors = [abs(fewer.score(H) - full.score(H)) for H in fits]
+    assert max(errors) < tolerance, errors
+    assert max(abs(one.score(H) - full.score(H)) for H in fits) > max(errors)
+    assert full.score(fits[0]) > full.score(fits[2]) + 0.05 and fewer.score(fits[0]) > fewer.score(fits[2]) + 0.05
+
+
+def test_harmonics_must_fit_the_bins():
+    VerifyConfig(bins=9, harmonics=4).validate()
+    for harmonics in (-1, 5):
+        with pytest.raises(ConfigError, match="harmonics"):
+            VerifyConfig(bins=9, harmonics=harmonics).validate()
+
+
 @pytest.mark.parametrize("keep_size", [False, True])
 @pytest.mark.parametrize("deg", [30.0, 90.0, 200.0])
 def test_rotate_canvas_maps_rotated_pixels_back(deg, keep_size):
