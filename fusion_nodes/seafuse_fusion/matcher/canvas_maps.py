@@ -15,9 +15,19 @@ import torch.nn.functional as F  # noqa: N812
 from .canvas import rot90_matrix, rotated_canvases, same_canvas_back, transposed_canvas
 from .dense_search import DenseSearchConfig, turned_maps, valid_cells
 from .model import LocalFeatureNet, turn_descriptor_map
+from .precision import element_size
 
-DENSE_BATCH = 6
-"""Turned canvases per backbone call (a cache-size choice, not a result knob)."""
+DENSE_BATCH_BYTES = 6 * 256 * 256 * 4
+"""Input bytes of the turned canvases per backbone call: 6 float32 canvases of 256 x 256 px, 12 in bfloat16 (a
+cache-size choice, not a result knob: `dense_batch`)."""
+
+
+def dense_batch(canvas_shape: tuple[int, int], bytes_per_value: int) -> int:
+    """Turned canvases of canvas_shape (h, w) per backbone call at `DENSE_BATCH_BYTES`, at least 1. Why bytes: in
+    float32 one call of all 24 canvases spilled the caches of a 2-core box (116 ms for 24 x 256 px at once vs 68
+    in batches of 6, AMD EPYC, 2 threads); bfloat16 activations take half the bytes, and 12 bfloat16 canvases a
+    call took 0.8x the time of 6 (36 x 256 px)."""
+    return max(1, DENSE_BATCH_BYTES // (canvas_shape[0] * canvas_shape[1] * bytes_per_value))
 
 
 class CanvasMaps:
@@ -50,9 +60,8 @@ class CanvasMaps:
             canvases = rotated_canvases(g1, described, "same")  # one size: a single batched pass
             backs = [same_canvas_back(g1.shape, deg) for deg in angles]
         images = torch.from_numpy(np.stack([image for _, image, _ in canvases]))[:, None]
-        # Batches of a few canvases: one batch of all 24 spills the caches of a 2-core box (measured
-        # 116 ms for 24 x 256 px at once vs 68 ms in batches of 6, AMD EPYC, 2 threads).
-        maps = torch.cat([self.local.describe(batch) for batch in images.split(DENSE_BATCH)])
+        batch = dense_batch(tuple(images.shape[2:]), element_size(self.local))
+        maps = torch.cat([self.local.describe(chunk) for chunk in images.split(batch)])
         valid = self._cells(g1.shape, angles, backs, tuple(images.shape[2:]), transposed=transposed)
         if steer > 1:
             source = [index for index, run in enumerate(runs) for _ in run]

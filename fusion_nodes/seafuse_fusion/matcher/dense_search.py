@@ -109,9 +109,9 @@ class DenseSearchConfig:
 
     precision: Literal["auto", "float32", "bfloat16"] = "auto"
     """Arithmetic of the local-head passes of a dense match (the turned canvases, image 0's maps, the guided
-    matches' maps; precision.py): bfloat16 under CPU autocast, or float32. auto = bfloat16 where the CPU has
-    hardware bfloat16 (AVX512-BF16 / AMX), else float32. The backbone then takes ~0.75x its float32 time
-    (AMD EPYC Zen 4, 2 threads) and the H of all 56 validation pairs were identical to float32; results
+    matches' maps; precision.py): bfloat16 (a converted copy of the network), or float32. auto = bfloat16
+    where the CPU has hardware bfloat16 (AVX512-BF16 / AMX), else float32. The backbone then takes ~0.75x its
+    float32 time (AMD EPYC Zen 4, 2 threads) and the H of all 56 validation pairs were identical to float32; results
     differ between machines with and without it, never between two runs on one machine."""
 
     def validate(self) -> None:

@@ -218,7 +218,7 @@ def test_quarter_turned_maps_give_the_peaks_of_turned_canvases_for_equivariant_d
     peaks = {}
     for quarter in (False, True):
         pipe = CrossModalPipeline(fast_matching(max_side=max(shape), dense=DenseSearchConfig(quarter_turns=quarter)))
-        pipe.net.local.describe = cell_statistics
+        pipe.search_local.describe = cell_statistics  # the exact turn-equivariant stand-in, at any precision
         image0 = smooth_image(*shape, seed=7)
         for k in (1, 2, 3):
             image1 = np.ascontiguousarray(np.rot90(image0, k))

@@ -1,4 +1,4 @@
-"""Backbone precision (precision.py): bfloat16 autocast of the dense search's local-head passes."""
+"""Backbone precision (precision.py): bfloat16 copies of the dense search's local heads."""
 
 from __future__ import annotations
 
@@ -10,11 +10,18 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 
 from seafuse_bags.config import ConfigError
+from seafuse_fusion.matcher.canvas_maps import DENSE_BATCH_BYTES, dense_batch
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.geometry import pck
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
-from seafuse_fusion.matcher.precision import AutocastLocal, at_precision, native_bf16, resolve_precision
+from seafuse_fusion.matcher.precision import (
+    LowPrecisionLocal,
+    at_precision,
+    element_size,
+    native_bf16,
+    resolve_precision,
+)
 from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.train import SRIF_ROOT
 from seafuse_fusion.matcher.weights import SEARCH_CHECKPOINT, for_inference, load_search_net, resolve
@@ -45,16 +52,40 @@ def test_float32_keeps_the_network_and_bfloat16_wraps_it():
     net = for_inference(load_search_net(resolve(SEARCH_CHECKPOINT)))
     assert at_precision(net, torch.float32) is net
     wrapped = at_precision(net, torch.bfloat16)
-    assert isinstance(wrapped, AutocastLocal) and wrapped.local is net and wrapped.stride == 8
+    assert isinstance(wrapped, LowPrecisionLocal) and wrapped.stride == 8 and wrapped.dtype == torch.bfloat16
+    assert all(p.dtype == torch.bfloat16 for p in wrapped.parameters())
+    assert all(p.dtype == torch.float32 for p in net.parameters())  # a converted copy: the network itself stays
+    assert element_size(net) == 4 and element_size(wrapped) == 2
+
+
+def test_bfloat16_copy_gives_the_autocast_values_bit_for_bit():
+    """Weights converted once give exactly what CPU autocast of the float32 network gives (it converts them at
+    every call)."""
+    torch.manual_seed(1)
+    images = torch.rand(2, 1, 64, 96)
+    net = for_inference(load_search_net(resolve(SEARCH_CHECKPOINT)))
+    low = LowPrecisionLocal(net, torch.bfloat16)
+    with torch.inference_mode():
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            autocast_desc, autocast_score = net(images)
+        desc, score = low(images)
+        assert torch.equal(desc, autocast_desc.float()) and torch.equal(score, autocast_score.float())
+        assert torch.equal(low.describe(images), desc)
+
+
+def test_dense_batch_holds_the_same_bytes_at_each_precision():
+    assert dense_batch((256, 256), 4) == 6 and dense_batch((256, 256), 2) == 12
+    assert dense_batch((144, 256), 2) == DENSE_BATCH_BYTES // (144 * 256 * 2) == 21
+    assert dense_batch((4096, 4096), 4) == 1
 
 
 def test_bfloat16_descriptors_are_float32_and_close_to_the_float32_ones():
-    """The search's descriptors under autocast: float32 tensors of the same shape, unit descriptors within
+    """The search's descriptors at bfloat16: float32 tensors of the same shape, unit descriptors within
     a small angle of the float32 pass (the search only needs its arg-max cells to stay)."""
     torch.manual_seed(0)
     images = F.avg_pool2d(torch.rand(3, 1, 136, 136), 9, stride=1)  # smooth content, 128 x 128
     net = for_inference(load_search_net(resolve(SEARCH_CHECKPOINT)))
-    low = AutocastLocal(net, torch.bfloat16)
+    low = LowPrecisionLocal(net, torch.bfloat16)
     with torch.inference_mode():
         exact, reduced = net.describe(images), low.describe(images)
         desc, score = low(images)
