@@ -1,10 +1,11 @@
 # Budget profile of the cross-modal matcher: every cost knob of the dense search turned down
 # (seafuse_fusion.matcher.presets.budget_matching, bench row "reduced"). Layer it over matcher.yaml:
 #   params_files: [matcher.yaml, matcher_budget.yaml]
-# Test split PCK@5 (SRIF depth / infrared / sim): 70.5 / 96.3 / 90.8 against the default's 82.9 / 100.0 / 93.4,
-# PCK@1 a third to a half lower, sim PCK@5 87.5 on 48 validation pairs; 0.62-0.73x the default's time (107.5-150.9
-# against 154.5-205.6 ms per 512 px pair, 2 cores, 2026-12-21 late evening; docs/matcher.md, "A distilled search
-# network", "Half the cells must overlap", "Twelve principal axes", "A quadratic polish, one seed").
+# Test split PCK@5 (SRIF depth / infrared / sim): 70.5 / 96.3 / 90.8 against the default's 83.1 / 100.0 / 93.4,
+# PCK@1 a third to a half lower, sim PCK@5 87.5 on 48 validation pairs; 0.65-0.73x the default's time (57.4-63.1
+# against 78.2-92.0 ms per 512 px pair, 2 cores, 2026-12-21 night; docs/matcher.md, "A distilled search network",
+# "Half the cells must overlap", "Twelve principal axes", "A quadratic polish, one seed", "Five orientation
+# harmonics, bfloat16 copies").
 cross_modal_matcher:
   ros__parameters:
     matching.max_side: 192            # px, longer side of the processed images

@@ -31,18 +31,19 @@ pair (0.56, an SRIF depth pair; sim 0.65-0.67); a mount whose images overlap les
 
 VERIFY_HARMONICS = 2
 """`verify.harmonics` of the node default and the budget profile since 2026-12-21 21:00 (0 before): the dense score
-on 5 orientation Fourier components instead of the 9 channels (docs/matcher.md, "Five orientation harmonics")."""
+on 5 orientation Fourier components instead of the 9 channels (docs/matcher.md, "Five orientation harmonics,
+bfloat16 copies")."""
 
 
 def fast_matching(**overrides) -> MatchingConfig:
     """The node default (docs/matcher.md, "Dense search", "Finer grid", "A distilled search network", "Twelve
-    principal axes", "A quadratic polish, one seed" and "Five orientation harmonics"): dense descriptor
-    correlation over every 10 deg and 5 scales with the distilled width-16 network (`SEARCH_CHECKPOINT`; 12
-    principal axes, its best 10 peaks verified), then the quadratic polish of the best one on the CFOG score
+    principal axes", "A quadratic polish, one seed" and "Five orientation harmonics, bfloat16 copies"): dense
+    descriptor correlation over every 10 deg and 5 scales with the distilled width-16 network (`SEARCH_CHECKPOINT`;
+    12 principal axes, its best 10 peaks verified), then the quadratic polish of the best one on the CFOG score
     (polish.py, on 5 orientation harmonics) with guided matches of the primary network, 2 torch threads.
     `dense=DenseSearchConfig()` is the 2026-12-20 02:44 default (the primary network's local head searches). No
-    attention refinement: the polish is more accurate than it on the validation pairs and cheaper
-    (`refine_top=1, refine_canvases=("aligned",)` without polish on `GRID_15` is the default of 2026-12-19 00:30)."""
+    attention refinement: the polish is more accurate than it on the validation pairs and cheaper (`refine_top=1,
+    refine_canvases=("aligned",)` without polish on `GRID_15` is the default of 2026-12-19 00:30)."""
     config = MatchingConfig(
         rotations=FAST_ROTATIONS,
         search="dense",

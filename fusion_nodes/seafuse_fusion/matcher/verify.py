@@ -47,9 +47,9 @@ class VerifyConfig:
     Fourier components over orientation instead (`cfog`), an orthonormal change of the channel basis, truncated.
     The score only takes sums and dot products over channels, so it does not change with the basis; the dropped
     components hold almost nothing after |cos| and the [1 2 1] mix (harmonic 3 has 1.4 % of the constant's amplitude,
-    4 has 0.1 %). So fewer planes are blurred: with 2 (5 planes of 9, the node default), a 256 px score took 0.64-0.71x
+    4 has 0.1 %). So fewer planes are blurred: with 2 (5 planes of 9, the node default), a 256 px score took 0.63-0.71x
     the time and moved the score by at most 2e-5 on 60 fits of two SRIF pairs (docs/matcher.md, "Five orientation
-    harmonics")."""
+    harmonics, bfloat16 copies")."""
 
     def validate(self) -> None:
         require(self.side >= 32, "verify.side must be >= 32")
