@@ -117,11 +117,13 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
         size0, size1 = (cam_msg.width, cam_msg.height), (amb_msg.width, amb_msg.height)
         scores.append(_pck5(np.array(hom.h).reshape(3, 3), H_gt, size0, size1))
     assert np.mean(scores) > REPLAY_MIN_PCK5, scores
-    # the node default searches every 15 deg densely, then polishes the angle; the tidal_flat camera and
+    # the first pair is searched (the polished dense peak, with guided matches), the next two start from its fits;
+    # waiting for these counters also waits for a /diagnostics message published after the third pair (the
+    # tracked pairs can all be done between two diagnostics periods)
+    assert h.counter("pairs_searched", "1") and h.counter("pairs_tracked", "2"), h.diag
+    # the node default searches every 10 deg densely, then polishes the angle; the tidal_flat camera and
     # ambient views are upright (measured 2 deg)
     assert abs((float(h.diag["last_rotation_deg"]) + 180.0) % 360.0 - 180.0) <= 10.0, h.diag
-    # the first pair is searched (the polished dense peak, with guided matches), the next two start from its fits
-    assert h.counter("pairs_searched", "1") and h.counter("pairs_tracked", "2"), h.diag
     assert h.diag["last_source"] == "tracked", h.diag
     stages = dict(part.rsplit(" ", 1) for part in h.diag["last_stage_ms"].split(", "))  # a tracked pair's stages
     assert set(stages) == {"prepare", "polish", "guided"} and all(float(v) >= 0 for v in stages.values()), h.diag
