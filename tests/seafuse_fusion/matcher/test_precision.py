@@ -48,7 +48,7 @@ def test_resolve_precision_names_and_auto():
         DenseSearchConfig(precision="float16").validate()
 
 
-def test_float32_keeps_the_network_and_bfloat16_wraps_it():
+def test_float32_keeps_the_network_and_bfloat16_copies_it():
     net = for_inference(load_search_net(resolve(SEARCH_CHECKPOINT)))
     assert at_precision(net, torch.float32) is net
     wrapped = at_precision(net, torch.bfloat16)
