@@ -10,8 +10,19 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
-REAL_DATA = SHARED / "data" / "real"
+REAL_DATA = Path(os.environ.get("SEAFUSE_DATA") or SHARED / "data" / "real")
 PYTHON = sys.executable
+
+
+def real_data(name: str) -> Path:
+    """The third-party data set `name` under $SEAFUSE_DATA (default ../shared/data/real); skips the
+    calling test, with the reason, when it is absent."""
+    import pytest
+
+    path = REAL_DATA / name
+    if not path.exists():
+        pytest.skip(f"third-party data set {name} not found at {path} (set SEAFUSE_DATA; README, Development)")
+    return path
 
 
 def spin_until(executor, predicate, timeout_s: float) -> bool:

@@ -5,7 +5,8 @@
     seafuse bag play bags/harbor --rate 2 --loop --exclude /gt/depth --clock
     seafuse bag play bags/harbor --lockstep --lockstep-nodes /icp_aligner,/bev_detector
     seafuse bag info bags/harbor [--json] [--recover]
-    seafuse bag import /work/shared/data/real/ouster_os1_128/OS-1-128_v2.3.0_1024x10_lb_n3.osf -o out/ouster
+    seafuse bag import ../shared/data/real/ouster_os1_128/OS-1-128_v2.3.0_1024x10_lb_n3.osf -o out/ouster
+    seafuse bag import astyx ../shared/data/real/astyx_hires2019 -o out/astyx_val --frames 240-299
 
 Exit codes: 0 ok, 1 playback finished with missing acks, 2 bad arguments or unreadable bag.
 """
@@ -27,7 +28,7 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     _add_record(sub.add_parser("record", help="record live topics into a rosbag2/MCAP bag"))
     _add_play(sub.add_parser("play", help="publish a bag on live topics (timed or lockstep)"))
     _add_info(sub.add_parser("info", help="summarise a bag: duration, topics, types, counts, rates, sizes"))
-    _add_import(sub.add_parser("import", help="convert a real recording (Ouster OSF) into a bag"))
+    _add_import(sub.add_parser("import", help="convert a real recording (Ouster OSF, Astyx HiRes2019) into a bag"))
     parser.set_defaults(func=lambda _args: parser.print_help() or 2)
 
 
@@ -179,28 +180,62 @@ def _info(args) -> int:
 
 # -- import -------------------------------------------------------------------------------------
 def _add_import(p: argparse.ArgumentParser) -> None:
-    p.add_argument("source", help="recording to convert (Ouster .osf)")
+    p.add_argument("source", nargs="+", metavar="[FORMAT] SOURCE",
+                   help="recording to convert, optionally after its format (ouster: an .osf file; astyx: an Astyx "
+                   "HiRes2019 folder); without FORMAT it is read from SOURCE")  # fmt: skip
     p.add_argument("-o", "--output", type=cli_output_path, required=True, help="bag directory to create")
     p.add_argument("--zstd", action="store_true", help="zstd chunk compression")
-    p.add_argument("--max-scans", type=int, help="convert at most this many scans")
-    p.add_argument("--no-reflectivity", action="store_true", help="leave out /lidar/reflectivity")
+    p.add_argument("--max-scans", type=int, help="ouster: convert at most this many scans")
+    p.add_argument("--no-reflectivity", action="store_true", help="ouster: leave out /lidar/reflectivity")
+    p.add_argument("--frames", help="astyx: frame numbers to import, e.g. 240-299 (default: every frame)")
+    p.add_argument("--rate-hz", type=float, default=5.0, help="astyx: stamp the frames at this steady rate")
     p.set_defaults(func=_import)
+
+
+IMPORT_FORMATS = ("ouster", "astyx")
+
+
+def import_format(source: list[str]) -> tuple[str, str]:
+    """[FORMAT] SOURCE -> (format, source); without FORMAT: astyx for a folder with radar_6455/, else ouster.
+
+    Raises:
+        ValueError: an unknown format or more than two words.
+    """
+    if len(source) == 2:
+        if source[0] not in IMPORT_FORMATS:
+            raise ValueError(f"unknown format {source[0]!r} (one of {', '.join(IMPORT_FORMATS)})")
+        return source[0], source[1]
+    if len(source) != 1:
+        raise ValueError("expected [FORMAT] SOURCE")
+    from pathlib import Path
+
+    return ("astyx" if (Path(source[0]) / "radar_6455").is_dir() else "ouster"), source[0]
 
 
 def _import(args) -> int:
     from seafuse_bags.bagio import BagError
-    from seafuse_bags.ros.ouster_import import import_osf
 
     try:
-        result = import_osf(
-            args.source,
-            args.output,
-            compression=args.zstd,
-            max_scans=args.max_scans,
-            reflectivity=not args.no_reflectivity,
-        )
+        fmt, source = import_format(args.source)
+        if fmt == "astyx":
+            return _import_astyx(source, args)
+        from seafuse_bags.ros.ouster_import import import_osf
+
+        result = import_osf(source, args.output, compression=args.zstd, max_scans=args.max_scans,
+                            reflectivity=not args.no_reflectivity)  # fmt: skip
     except (BagError, OSError, ValueError) as exc:
         print(f"seafuse bag import: {exc}", file=sys.stderr)
         return 2
     print(f"imported {result.scans} scans ({result.points} points) into {args.output}")
+    return 0
+
+
+def _import_astyx(source: str, args) -> int:
+    from seafuse_bags.astyx import parse_frames
+    from seafuse_bags.ros.astyx_import import import_astyx
+
+    frames = parse_frames(args.frames) if args.frames else None
+    result = import_astyx(source, args.output, frames=frames, rate_hz=args.rate_hz, compression=args.zstd,
+                          log=lambda line: print(line, file=sys.stderr))  # fmt: skip
+    print(f"imported {result.frames} Astyx frames into {args.output} ({len(result.skipped)} skipped)")
     return 0

@@ -14,6 +14,14 @@ import os
 from pathlib import Path
 
 OUTPUT_ROOT_ENV = "SEAFUSE_OUTPUT_ROOT"
+DATA_ENV = "SEAFUSE_DATA"
+"""Folder of the third-party data sets (srif/, astyx_hires2019/, ...); default ../shared/data/real."""
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def real_data_dir() -> Path:
+    """Where the third-party data sets live: $SEAFUSE_DATA, else ../shared/data/real beside the repository."""
+    return Path(os.environ.get(DATA_ENV) or REPO_ROOT.parent / "shared" / "data" / "real")
 
 
 class PathEscapeError(ValueError):

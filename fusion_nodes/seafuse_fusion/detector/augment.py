@@ -48,6 +48,37 @@ def mount_jitter(image: np.ndarray, mask: np.ndarray, camera_k: np.ndarray, sigm
     return rotate_camera(image, camera_k, rot), warped_mask
 
 
+def scene_rotation(angle_rad: float, camera_k: np.ndarray, ext_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The world turned by angle_rad about base_link z (a training augmentation): (Rz [3 x 3] for points
+    and boxes in base_link, image homography [3 x 3] of what the camera then sees).
+
+    The homography K R_cb^T Rz R_cb K^-1 is exact for a camera at the rotation axis; the Astyx camera
+    sits 4 cm from the radar origin, so the parallax it ignores is below a pixel beyond 2 m.
+    """
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    r_cb = np.asarray(ext_camera, np.float64)[:3, :3]
+    return rz, rotation_homography(camera_k, r_cb.T @ rz.T @ r_cb)
+
+
+def rotate_scene(frame: dict, angle_rad: float) -> dict:
+    """image, mask, radar and boxes of a frame record (`dataset.load_frames` keys) with the world turned by
+    angle_rad about base_link z (`scene_rotation`); the calibration is unchanged, as for a real turn."""
+    rz, hom = scene_rotation(angle_rad, frame["camera_k"], frame["ext_camera"])
+    image, mask = frame["image"], frame["mask"]
+    size = (image.shape[1], image.shape[0])
+    ext_radar = np.asarray(frame["ext_radar"], np.float64)
+    radar = np.array(frame["radar"], np.float32, copy=True)
+    base = radar[:, :3] @ ext_radar[:3, :3].T + ext_radar[:3, 3]
+    radar[:, :3] = ((base @ rz.T) - ext_radar[:3, 3]) @ ext_radar[:3, :3]
+    boxes = np.array(frame["boxes"], np.float32, copy=True)
+    boxes[:, :3] = boxes[:, :3] @ rz.T.astype(np.float32)
+    boxes[:, 6] += angle_rad
+    return {**frame, "radar": radar, "boxes": boxes,
+            "image": cv2.warpPerspective(image, hom, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
+            "mask": cv2.warpPerspective(mask, hom, size, flags=cv2.INTER_NEAREST)}  # fmt: skip
+
+
 def camera_projection(camera_k: np.ndarray, ext_camera: np.ndarray) -> np.ndarray:
     """[3 x 4] float32 P = K [R^T | -R^T t]: base_link points -> pixels, from the intrinsics K and the
     camera pose (R, t) in base_link (the extrinsic). Only the calibration-dependent baseline reads it."""

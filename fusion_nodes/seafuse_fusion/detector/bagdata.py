@@ -1,10 +1,14 @@
 """Frames from a bag (camera image, radar points, ground-truth boxes) for `seafuse detect eval`.
 
-Pure data reading via rosbags (no rclpy): messages are decoded with the bag's own typestore.
+Pure data reading via rosbags (no rclpy): messages are decoded with the bag's own typestore. Ground
+truth comes from /gt/boxes (BevBoxArray); boxes whose label is not a detector class are ignored
+regions in the evaluation. A bag imported from a labelled data set may carry `gt_occlusion.json`
+beside it (`{stamp_ns: [occlusion per /gt/boxes box]}`), which gives the per-difficulty scores.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -15,10 +19,7 @@ from seafuse_fusion.detector.config import CLASSES
 from seafuse_fusion.detector.types import Boxes
 
 TOPICS = ("/camera/image_raw", "/radar/points", "/gt/boxes")
-
-
-def _radar(msg) -> np.ndarray:
-    return cloud_fields(msg, ("x", "y", "z", "doppler", "rcs"))
+OCCLUSION_FILE = "gt_occlusion.json"
 
 
 def boxes_from_msg(msg, classes: tuple[str, ...] = CLASSES) -> Boxes:
@@ -36,8 +37,19 @@ def boxes_from_msg(msg, classes: tuple[str, ...] = CLASSES) -> Boxes:
     )
 
 
-def read_bag_frames(path: str | Path, *, max_dt_s: float = 0.05) -> list[dict]:
-    """[{'stamp_ns', 'rgb', 'radar' [N x 5] or None, 'gt' Boxes}] for every image with ground truth."""
+def box_rows(msg, classes: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Decoded BevBoxArray -> (boxes [M x 8] of the detector's classes, ignored boxes [K x 8] of the
+    other labels, class -1); rows (x, y, z, l, w, h, yaw, class)."""
+    rows = [[b.center.x, b.center.y, b.center.z, b.size.x, b.size.y, b.size.z, b.yaw,
+             classes.index(b.label) if b.label in classes else -1] for b in msg.boxes]  # fmt: skip
+    arr = np.asarray(rows, np.float32).reshape(-1, 8)
+    return arr[arr[:, 7] >= 0], arr[arr[:, 7] < 0]
+
+
+def read_bag_frames(path: str | Path, *, classes: tuple[str, ...] = CLASSES, intensity_field: str = "rcs",
+                    max_dt_s: float = 0.05) -> list[dict]:  # fmt: skip
+    """[{'stamp_ns', 'rgb', 'radar' [N x 5] or None, 'boxes' [M x 8], 'ignore' [K x 8]
+    (+ 'occlusion' [M] with gt_occlusion.json)}] for every image with ground truth."""
     store = typestore()
     images, radars, gts = {}, {}, {}
     with BagReader(path) as reader:
@@ -45,16 +57,25 @@ def read_bag_frames(path: str | Path, *, max_dt_s: float = 0.05) -> list[dict]:
             msg = store.deserialize_cdr(m.data, m.msgtype)
             target = {"/camera/image_raw": images, "/radar/points": radars, "/gt/boxes": gts}[m.topic]
             target[stamp_ns(msg)] = msg
+    occlusion_file = Path(path) / OCCLUSION_FILE
+    occlusion = json.loads(occlusion_file.read_text()) if occlusion_file.is_file() else None
     r_stamps = np.array(sorted(radars), np.int64)
     g_stamps = np.array(sorted(gts), np.int64)
     frames = []
+    fields = ("x", "y", "z", "doppler", intensity_field)
     for stamp in sorted(images):
         gt = _nearest(g_stamps, stamp, max_dt_s)
         if gt is None:
             continue
         rs = _nearest(r_stamps, stamp, max_dt_s)
-        frames.append({"stamp_ns": stamp, "rgb": image_array(images[stamp]), "radar": None if rs is None else _radar(radars[rs]),
-                       "gt": boxes_from_msg(gts[gt])})  # fmt: skip
+        boxes, ignore = box_rows(gts[gt], classes)
+        frame = {"stamp_ns": stamp, "rgb": image_array(images[stamp]), "boxes": boxes, "ignore": ignore,
+                 "radar": None if rs is None else cloud_fields(radars[rs], fields)}  # fmt: skip
+        if occlusion is not None:
+            levels = np.asarray(occlusion.get(str(gt), []), np.int64)
+            labelled = np.array([b.label in classes for b in gts[gt].boxes], bool)
+            frame["occlusion"] = levels[labelled] if len(levels) == len(labelled) else np.zeros(len(boxes), np.int64)
+        frames.append(frame)
     return frames
 
 

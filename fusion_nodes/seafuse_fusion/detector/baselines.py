@@ -2,6 +2,8 @@
 
 - `RadarClusterBaseline`: DBSCAN on the radar points (base_link, via the radar extrinsic), an
   oriented minimum-area box per cluster grown to class size priors, class from size / height.
+- `CarClusterBaseline`: the same for a one-class automotive rig (Astyx): every cluster of car-like
+  extent becomes a car box.
 - `ProjectionLateFusion`: the same clusters, projected into the image with the camera and radar
   extrinsics; a cluster is kept and scored by the image foreground (pixels that differ from the
   row-median water/sky colour) under its projected points. With wrong extrinsics the projected
@@ -95,6 +97,48 @@ class RadarClusterBaseline:
             classes.append(cls)
             scores.append(1.0 - np.exp(-len(idx) / 3.0))
         return boxes_from_rows(rows, classes, scores)
+
+
+@dataclass
+class CarClusterBaseline:
+    """DBSCAN + oriented box fit on the radar points of an automotive rig: clusters no larger than a car
+    are cars (class 0), the box grown to the car prior and pushed away from the sensor (the returns
+    come from the near faces)."""
+
+    eps: float = 1.5
+    """DBSCAN neighbourhood radius, metres (chosen on Astyx frames 200-239 among 0.8 / 1.0 / 1.2 / 1.5)."""
+    min_samples: int = 4
+    """DBSCAN core point neighbours (including itself)."""
+    prior: tuple[float, float, float] = (4.4, 1.8, 1.5)
+    """(l, w, h) of the car box, metres."""
+    max_extent: tuple[float, float] = (7.0, 3.5)
+    """Clusters longer or wider than this (walls, rails, vegetation) are no car, metres."""
+    straight_below: float = 2.5
+    """A cluster shorter than this has no usable orientation: the box gets yaw 0 (along the road), metres."""
+
+    def detect(self, points: np.ndarray, ext_radar: np.ndarray) -> Boxes:
+        xyz = to_base(points, ext_radar)
+        ok = np.nonzero(np.isfinite(xyz).all(axis=1))[0]
+        labels = dbscan(xyz[ok, :2], self.eps, self.min_samples)
+        rows, scores = [], []
+        for c in range(labels.max() + 1 if len(labels) else 0):
+            cluster = xyz[ok[labels == c]]
+            (cx, cy), (a, b), ang = cv2.minAreaRect(cluster[:, :2].astype(np.float32))
+            length, width, yaw = (a, b, np.radians(ang)) if a >= b else (b, a, np.radians(ang + 90))
+            if length > self.max_extent[0] or width > self.max_extent[1]:
+                continue
+            if length < self.straight_below:
+                yaw = 0.0
+            pl, pw, ph = self.prior
+            sight = np.array([cx, cy]) / max(np.hypot(cx, cy), 1e-6)
+            axis = np.array([np.cos(yaw), np.sin(yaw)])
+            # Extent of the grown box along the line of sight minus what the returns cover there.
+            along = abs(sight @ axis) * pl + abs(sight[0] * axis[1] - sight[1] * axis[0]) * pw
+            seen = np.ptp(cluster[:, :2] @ sight)
+            centre = np.array([cx, cy]) + sight * max(0.0, along - seen) / 2
+            rows.append([centre[0], centre[1], float(np.median(cluster[:, 2])), pl, pw, ph, yaw])
+            scores.append(1.0 - np.exp(-len(cluster) / 8.0))
+        return boxes_from_rows(rows, [0] * len(rows), scores)
 
 
 def boxes_from_rows(rows: list, classes: list, scores: list) -> Boxes:

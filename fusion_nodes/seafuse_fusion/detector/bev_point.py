@@ -9,8 +9,8 @@ Clip((G - p2) / (p98 - p2), 0, 1). The CNN that follows lives in model.py (Radar
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
-from scipy.ndimage import correlate
 
 from seafuse_fusion.detector.config import BevPointConfig
 
@@ -59,7 +59,7 @@ def rasterize(points: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
     kernel = gaussian_kernel(cfg.kernel, cfg.sigma)
     for ch in range(len(grids)):
         # Symmetric kernel: correlation == convolution; cells outside the grid contribute nothing.
-        grids[ch] = correlate(grids[ch], kernel, mode="constant", cval=0.0)
+        grids[ch] = cv2.filter2D(grids[ch], -1, kernel, borderType=cv2.BORDER_CONSTANT)
     return grids
 
 

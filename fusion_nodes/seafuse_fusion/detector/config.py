@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Literal
 
-from seafuse_bags.config import require
+import yaml
+
+from seafuse_bags.config import ConfigError, from_flat, require
 
 CLASSES: tuple[str, ...] = ("boat", "buoy", "debris")
 
@@ -30,6 +33,8 @@ class BevPointConfig:
     value_channel: Literal["doppler", "rcs", "both"] = "doppler"
     """Value channel(s) after height and density: radial velocity (doppler, abs), reflectivity (rcs, dBsm)
     or both (a fourth channel, rcs after |doppler|: static buoys and sea clutter share a Doppler, not an RCS)."""
+    intensity_field: str = "rcs"
+    """Radar point field read as the reflectivity value: rcs (dBsm, simulator) or magnitude (Astyx, uncalibrated)."""
 
     @property
     def channels(self) -> int:
@@ -43,6 +48,7 @@ class BevPointConfig:
         require(self.kernel >= 1 and self.kernel % 2 == 1, "encoder.kernel must be odd and >= 1")
         require(0 <= self.clip_low_pct < self.clip_high_pct <= 100, "encoder.clip_low_pct < clip_high_pct in [0, 100]")
         require(self.value_channel in ("doppler", "rcs", "both"), "encoder.value_channel: doppler, rcs or both")
+        require(self.intensity_field.isidentifier(), "encoder.intensity_field must be a point field name")
 
 
 @dataclass
@@ -89,12 +95,16 @@ class ModelConfig:
     """Nominal camera horizontal field of view (co-located mounting assumption, no calibration)."""
     attn_dim: int = 32
     """Query/key width of the BEV cross-attention."""
+    attn_pool: int = 1
+    """Extra pooling of the cross-attention's queries and keys, cells (1 = queries at the grid, keys 2x pooled)."""
     use_mam: bool = True
     """Mobile Self-Attention Module on the FV features (False = ablation 'without MAM')."""
     fusion: Literal["triple", "concat"] = "triple"
     """'triple' = cross-attention + SCF (paper); 'concat' = ablation 'without fusion module'."""
     use_radar: bool = True
     """False = camera-only ablation (radar branch removed)."""
+    use_camera: bool = True
+    """False = radar-only network (image branch removed; the radar BEV goes to the head)."""
     lift: Literal["nominal", "calibrated"] = "nominal"
     """Image -> BEV lift. 'nominal' = RCF-Free (view-decoupling MLPs, nominal FOV only, no calibration);
     'calibrated' = the calibration-dependent baseline of the bench: every BEV cell is projected into the
@@ -110,6 +120,8 @@ class ModelConfig:
         require(self.fusion in ("triple", "concat"), "model.fusion must be 'triple' or 'concat'")
         require(self.lift in ("nominal", "calibrated"), "model.lift must be 'nominal' or 'calibrated'")
         require(len(self.lift_heights_m) >= 1, "model.lift_heights_m needs at least one height")
+        require(self.attn_pool >= 1, "model.attn_pool must be >= 1")
+        require(self.use_radar or self.use_camera, "model.use_radar and model.use_camera cannot both be false")
 
 
 @dataclass
@@ -174,12 +186,35 @@ class DetectorConfig:
         require(len(self.classes) >= 1, "classes must not be empty")
         unknown = sorted(set(self.post.radar_refine_classes) - set(self.classes))
         require(not unknown, f"post.radar_refine_classes not in classes: {unknown}")
+        pool = 2 * self.model.attn_pool
+        require(self.grid.cells_x % pool == 0 and self.grid.cells_y % pool == 0,
+                "grid.cells_x and grid.cells_y must be multiples of 2 model.attn_pool")  # fmt: skip
         require(self.grid.x_max <= self.encoder.range_m, "grid.x_max must be <= encoder.range_m")
         require(self.grid.y_half <= self.encoder.range_m, "grid.y_half must be <= encoder.range_m")
 
     def with_image_size(self, width: int, height: int) -> DetectorConfig:
         """This config with another network input image size, pixels (the rest unchanged)."""
         return replace(self, model=replace(self.model, image_width=width, image_height=height))
+
+
+PROFILES = Path(__file__).resolve().parent / "profiles"
+"""Network profiles for other rigs (YAML of flat dotted DetectorConfig names over the defaults)."""
+
+
+def load_profile(name: str) -> DetectorConfig:
+    """The DetectorConfig of a profile: a name in PROFILES ('astyx') or a YAML file path.
+
+    Raises:
+        ConfigError: unknown profile, unreadable file, or a bad or unknown field.
+    """
+    path = Path(name) if name.endswith((".yaml", ".yml")) else PROFILES / f"{name}.yaml"
+    try:
+        values = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"detector profile {name!r} ({path}): {exc}") from None
+    if not isinstance(values, dict):
+        raise ConfigError(f"detector profile {path}: expected a mapping of dotted names")
+    return from_flat(DetectorConfig, {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 
 @dataclass
@@ -202,11 +237,16 @@ class TrainConfig:
     """Wall-clock budget, minutes: the cosine LR decay follows max(step, time) progress and training stops at the budget."""
     max_iters: int = 0
     """Stop after this many steps (0 = no limit); the smoke test uses 2."""
+    val_every: int = 1
+    """Validate (the curve in the .png) every this many epochs, and after the last one."""
     mask_weight: float = 1.0
     """Weight of the FV/BEV mask supervision of the view-decoupling MLPs."""
     mount_noise_deg: float = 0.0
     """Std of a random roll/pitch/yaw of the camera mount applied to each training image, degrees
     (0 = off): the network must not learn the one exact extrinsic of the simulated rig."""
+    scene_rotation_deg: float = 0.0
+    """Largest turn of the whole scene (radar, boxes, image) about base_link z per training sample, degrees
+    (uniform; 0 = off). The image warp assumes the camera at the radar origin: real rigs like Astyx only."""
     radar_dropout: float = 0.0
     """Probability that a training sample's radar is emptied, so the image branch also learns to detect
     alone (paper 003 Table 8: empty point clouds); 0 = never (the recipes before 2026-12-15)."""
@@ -218,4 +258,6 @@ class TrainConfig:
         require(self.lr > 0 and self.weight_decay >= 0, "train.lr > 0 and train.weight_decay >= 0")
         require(self.threads >= 1 and self.max_minutes > 0, "train.threads >= 1 and train.max_minutes > 0")
         require(self.mount_noise_deg >= 0, "train.mount_noise_deg must be >= 0")
+        require(self.val_every >= 1, "train.val_every must be >= 1")
         require(0 <= self.radar_dropout < 1, "train.radar_dropout must be in [0, 1)")
+        require(0 <= self.scene_rotation_deg <= 45, "train.scene_rotation_deg must be in [0, 45]")

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 import torch
 
-from seafuse_fusion.detector.augment import camera_projection, flipped_projection, mount_jitter
+from seafuse_fusion.detector.augment import camera_projection, flipped_projection, mount_jitter, rotate_scene
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.geometry import rasterize_boxes
@@ -230,12 +230,15 @@ def fv_label(mask: np.ndarray, cfg: DetectorConfig) -> np.ndarray:
 
 class DetectionDataset(torch.utils.data.Dataset):
     """Frames -> network inputs and targets; `flip` mirrors y (image, raster, masks, boxes);
-    `mount_noise_deg` > 0 warps image and mask as a camera with a randomly rotated mount sees them."""
+    `mount_noise_deg` > 0 warps image and mask as a camera with a randomly rotated mount sees them;
+    `scene_rotation_deg` > 0 turns the whole scene (radar, boxes, image) by up to that angle about z."""
 
     def __init__(self, frames: list[dict], cfg: DetectorConfig, *, flip: bool = False, seed: int = 0,
-                 mount_noise_deg: float = 0.0, radar_dropout: float = 0.0) -> None:  # fmt: skip
+                 mount_noise_deg: float = 0.0, radar_dropout: float = 0.0,
+                 scene_rotation_deg: float = 0.0) -> None:  # fmt: skip
         self.frames, self.cfg, self.flip = frames, cfg, flip
         self.mount_noise_deg = mount_noise_deg
+        self.scene_rotation_deg = scene_rotation_deg
         self.radar_dropout = radar_dropout
         self._empty_raster = encode(np.zeros((0, 5), np.float32), cfg.encoder).astype(np.float32)
         self.rng = np.random.default_rng(seed)
@@ -252,7 +255,12 @@ class DetectionDataset(torch.utils.data.Dataset):
 
     def __getitem__(self, i: int) -> dict:
         f, g = self.frames[i], self.cfg.grid
-        image, raster, mask, boxes = f["image"], self.raster(i), f["mask"], f["boxes"].copy()
+        if self.scene_rotation_deg > 0:  # a new raster for the turned points (not cached)
+            f = rotate_scene(f, np.radians(self.rng.uniform(-self.scene_rotation_deg, self.scene_rotation_deg)))
+            raster = encode(f["radar"], self.cfg.encoder).astype(np.float32)
+        else:
+            raster = self.raster(i)
+        image, mask, boxes = f["image"], f["mask"], f["boxes"].copy()
         # Drawn only when enabled, so the random sequence of the recipes without it stays the same.
         if self.radar_dropout > 0 and self.rng.random() < self.radar_dropout:
             raster = self._empty_raster  # what the encoder makes of an empty cloud (camera-only frame)

@@ -75,6 +75,21 @@ def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def iou_matrix_3d(a: np.ndarray, b: np.ndarray, za: np.ndarray, zb: np.ndarray) -> np.ndarray:
+    """[N x M] IoU of the volumes of boxes with footprints a [N x 5], b [M x 5] (x, y, l, w, yaw) and vertical
+    extents za [N x 2], zb [M x 2] (centre z, height), metres; the boxes stand upright (roll = pitch = 0)."""
+    a, b = np.asarray(a, np.float64).reshape(-1, 5), np.asarray(b, np.float64).reshape(-1, 5)
+    za, zb = np.asarray(za, np.float64).reshape(-1, 2), np.asarray(zb, np.float64).reshape(-1, 2)
+    iou = iou_matrix(a, b)
+    area_a, area_b = a[:, 2] * a[:, 3], b[:, 2] * b[:, 3]
+    inter_bev = iou * (area_a[:, None] + area_b[None, :]) / (1 + iou)  # from IoU = I / (A + B - I)
+    top = np.minimum((za[:, 0] + za[:, 1] / 2)[:, None], (zb[:, 0] + zb[:, 1] / 2)[None, :])
+    bottom = np.maximum((za[:, 0] - za[:, 1] / 2)[:, None], (zb[:, 0] - zb[:, 1] / 2)[None, :])
+    inter = inter_bev * np.clip(top - bottom, 0, None)
+    union = (area_a * za[:, 1])[:, None] + (area_b * zb[:, 1])[None, :] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
 def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, *, max_keep: int = 1000) -> np.ndarray:
     """Indices of boxes kept by greedy rotated NMS, by descending score.
 
@@ -127,13 +142,19 @@ def rasterize_boxes(boxes: np.ndarray, labels: np.ndarray, *, x_max: float, y_ha
     cell_x, cell_y = x_max / rows, 2 * y_half / cols
     xs = x_max - (np.arange(rows) + 0.5) * cell_x
     ys = y_half - (np.arange(cols) + 0.5) * cell_y
-    gx, gy = np.meshgrid(xs, ys, indexing="ij")
     out = np.full((rows, cols), fill, np.int64)
     for box, label in zip(np.asarray(boxes, np.float64).reshape(-1, 5), labels):
-        dx, dy = gx - box[0], gy - box[1]
-        c, s = np.cos(box[4]), np.sin(box[4])
-        u, v = c * dx + s * dy, -s * dx + c * dy
         # Enlarge tiny boxes to half a cell so that every object marks at least its own cell.
         hl, hw = max(box[2], cell_x) / 2, max(box[3], cell_y) / 2
-        out[(np.abs(u) <= hl) & (np.abs(v) <= hw)] = int(label) + 1
+        # Only the cells within the box's bounding circle can be inside it.
+        reach = np.hypot(hl, hw)
+        r0, r1 = np.searchsorted(-xs, [-(box[0] + reach), -(box[0] - reach)], side="left")
+        c0, c1 = np.searchsorted(-ys, [-(box[1] + reach), -(box[1] - reach)], side="left")
+        if r0 >= r1 or c0 >= c1:
+            continue
+        dx, dy = xs[r0:r1, None] - box[0], ys[None, c0:c1] - box[1]
+        c, s = np.cos(box[4]), np.sin(box[4])
+        u, v = c * dx + s * dy, -s * dx + c * dy
+        window = out[r0:r1, c0:c1]
+        window[(np.abs(u) <= hl) & (np.abs(v) <= hw)] = int(label) + 1
     return out

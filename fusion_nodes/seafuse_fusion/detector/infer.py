@@ -19,6 +19,8 @@ from seafuse_fusion.detector.refine import refine_centers_with_radar
 from seafuse_fusion.detector.types import Boxes, Detections
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "rcf_free.pt"
+ASTYX_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "astyx_cc-by-nc-sa-4.0" / "rcf_free_astyx.pt"
+"""Trained on Astyx HiRes2019 frames 0-239: CC BY-NC-SA 4.0 like its data (research and evaluation only)."""
 
 
 def prepare_image(rgb: np.ndarray, cfg: DetectorConfig) -> np.ndarray:
@@ -79,6 +81,26 @@ def postprocess(head: torch.Tensor, cfg: DetectorConfig, *, score_threshold: flo
             boxes = boxes.select(ranked[boxes.score[ranked] >= thr])
         out.append(boxes)
     return out
+
+
+def resolve_checkpoint(path: str | Path) -> Path:
+    """A checkpoint parameter -> its file: empty = DEFAULT_CHECKPOINT; a relative path that does not exist
+    from the working directory is taken relative to the shipped checkpoints folder."""
+    if not str(path):
+        return DEFAULT_CHECKPOINT
+    path = Path(path)
+    return DEFAULT_CHECKPOINT.parent / path if not path.is_absolute() and not path.exists() else path
+
+
+def default_checkpoint(source: str | Path, *, astyx: bool = False) -> Path:
+    """The checkpoint for a data source: ASTYX_CHECKPOINT for Astyx data (astyx=True, or a bag whose
+    sensors.yaml names `source: astyx_hires2019`), else the shipped simulator checkpoint."""
+    sensors = Path(source) / "sensors.yaml"
+    if not astyx and sensors.is_file():
+        import yaml
+
+        astyx = (yaml.safe_load(sensors.read_text()) or {}).get("source") == "astyx_hires2019"
+    return ASTYX_CHECKPOINT if astyx else DEFAULT_CHECKPOINT
 
 
 def save_checkpoint(path: str | Path, model: RCFFree, cfg: DetectorConfig, **meta) -> None:

@@ -142,7 +142,9 @@ def detection_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
     l_obj_pos = (bce * is_pos).sum() / is_pos.sum().clamp(min=1)
     l_obj_neg = (bce * (1 - is_pos)).sum() / (1 - is_pos).sum().clamp(min=1)
     l_obj = l_obj_pos + l_obj_neg
-    l_fv = F.cross_entropy(out["fv_mask"], batch["fv_label"])
-    l_bev = F.cross_entropy(out["bev_mask"], batch["bev_label"])
-    total = l_box + l_cls + l_obj + mask_weight * (l_fv + l_bev)
-    return {"total": total, "box": l_box, "cls": l_cls, "obj": l_obj, "fv_mask": l_fv, "bev_mask": l_bev}
+    losses = {"box": l_box, "cls": l_cls, "obj": l_obj}
+    if "fv_mask" in out:  # the image branch's view-decoupling supervision (absent in a radar-only network)
+        losses["fv_mask"] = F.cross_entropy(out["fv_mask"], batch["fv_label"])
+        losses["bev_mask"] = F.cross_entropy(out["bev_mask"], batch["bev_label"])
+    total = l_box + l_cls + l_obj + mask_weight * (losses.get("fv_mask", zero) + losses.get("bev_mask", zero))
+    return {"total": total, **losses}

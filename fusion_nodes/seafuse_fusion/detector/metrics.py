@@ -1,4 +1,9 @@
-"""mAP_BEV@0.5 (rotated IoU on the ground plane), per-class AP and mIoU_BEV."""
+"""mAP_BEV@0.5 (rotated IoU on the ground plane), AP_3D (rotated IoU of the volumes), per-class AP and mIoU_BEV.
+
+Ignored boxes (KITTI convention: other vehicle classes, objects harder than the evaluated difficulty)
+count neither way: a detection matched to no scored box but overlapping an ignored one by the IoU
+threshold is dropped instead of counted as a false positive.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from seafuse_fusion.detector.config import GridConfig
-from seafuse_fusion.detector.geometry import iou_matrix, rasterize_boxes
+from seafuse_fusion.detector.geometry import iou_matrix, iou_matrix_3d, rasterize_boxes
 from seafuse_fusion.detector.types import Boxes
 
 
@@ -50,6 +55,8 @@ class BevEvaluator:
     hfov_deg: float = 70.0
     """Nominal camera FOV bounding the evaluated area."""
     iou_threshold: float = 0.5
+    volume: bool = False
+    """True = AP_3D (IoU of the boxes' volumes), False = AP_BEV (IoU of the ground-plane footprints)."""
     miou_score: float = 0.3
     """Score above which predicted boxes count for mIoU_BEV."""
     miou_cell: float = 0.25
@@ -64,22 +71,37 @@ class BevEvaluator:
         k = len(self.classes)
         self._n_gt, self._inter, self._union = np.zeros(k, np.int64), np.zeros(k), np.zeros(k)
 
-    def add(self, pred: Boxes, gt: Boxes) -> None:
+    def add(self, pred: Boxes, gt: Boxes, ignore: Boxes | None = None) -> None:
+        """One frame: predictions, scored ground truth and ignored boxes (class_id -1 = ignored for every class)."""
         pred, gt = in_area(pred, self.grid, self.hfov_deg), in_area(gt, self.grid, self.hfov_deg)
         self.frames += 1
         for c in range(len(self.classes)):
             p, g = pred.select(pred.class_id == c), gt.select(gt.class_id == c)
             self._n_gt[c] += len(g)
-            matched = np.zeros(len(p), bool)
-            if len(p) and len(g):
-                iou = iou_matrix(p.bev, g.bev)
-                taken = np.zeros(len(g), bool)
-                for i in np.argsort(-p.score, kind="stable"):
-                    j = int(np.argmax(np.where(taken, -1.0, iou[i])))
-                    if iou[i, j] >= self.iou_threshold and not taken[j]:
-                        matched[i], taken[j] = True, True
-            self._dets.append((c, p.score.astype(np.float64), matched))
+            matched = self._match(p, g)
+            keep = np.ones(len(p), bool)
+            if ignore is not None and len(ignore) and (~matched).any():
+                dont_care = ignore.select((ignore.class_id == c) | (ignore.class_id < 0))
+                keep = matched | ~(self._iou(p, dont_care) >= self.iou_threshold).any(axis=1)
+            self._dets.append((c, p.score[keep].astype(np.float64), matched[keep]))
         self._add_occupancy(pred.select(pred.score >= self.miou_score), gt)
+
+    def _iou(self, a: Boxes, b: Boxes) -> np.ndarray:
+        if not self.volume:
+            return iou_matrix(a.bev, b.bev)
+        return iou_matrix_3d(a.bev, b.bev, np.c_[a.centers[:, 2], a.sizes[:, 2]], np.c_[b.centers[:, 2], b.sizes[:, 2]])
+
+    def _match(self, p: Boxes, g: Boxes) -> np.ndarray:
+        """[len(p)] bool: greedy matching by descending score, each ground-truth box taken once."""
+        matched = np.zeros(len(p), bool)
+        if len(p) and len(g):
+            iou = self._iou(p, g)
+            taken = np.zeros(len(g), bool)
+            for i in np.argsort(-p.score, kind="stable"):
+                j = int(np.argmax(np.where(taken, -1.0, iou[i])))
+                if iou[i, j] >= self.iou_threshold and not taken[j]:
+                    matched[i], taken[j] = True, True
+        return matched
 
     def _add_occupancy(self, pred: Boxes, gt: Boxes) -> None:
         rows = round(self.grid.x_max / self.miou_cell)

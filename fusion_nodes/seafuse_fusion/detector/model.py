@@ -189,10 +189,12 @@ class BevCrossAttention(nn.Module):
     """F_out = F_q + CrossAtt(F_q, F_kv) with softmax(Q K^T / sqrt(d)) V over BEV cells (Sec. 3.3).
 
     Queries are the radar BEV cells (the residual keeps the radar features), keys/values the
-    image BEV cells (2x pooled to bound the cost); learned positional embeddings on both.
+    image BEV cells (2x pooled to bound the cost); learned positional embeddings on both. With
+    pool > 1 queries and keys are pooled by that factor more and the attended features are
+    upsampled back to the grid before the residual (large grids: the cost falls with pool^4).
     """
 
-    def __init__(self, channels: int, attn_dim: int, cells: tuple[int, int]) -> None:
+    def __init__(self, channels: int, attn_dim: int, cells: tuple[int, int], pool: int = 1) -> None:
         super().__init__()
         self.pos = nn.Parameter(torch.zeros(1, channels, *cells))
         nn.init.normal_(self.pos, std=0.02)
@@ -201,15 +203,21 @@ class BevCrossAttention(nn.Module):
         self.v = nn.Conv2d(channels, channels, 1)
         self.out = nn.Conv2d(channels, channels, 1)
         self.scale = attn_dim**-0.5
+        self.pool = pool
 
     def forward(self, query_bev: torch.Tensor, kv_bev: torch.Tensor) -> torch.Tensor:
         b, c, h, w = query_bev.shape
-        q = self.q(query_bev + self.pos).flatten(2).transpose(1, 2)  # [B x HW x d]
-        kv = F.avg_pool2d(kv_bev + self.pos, 2)
-        k = self.k(kv).flatten(2)  # [B x d x HW/4]
-        v = self.v(kv).flatten(2).transpose(1, 2)  # [B x HW/4 x C]
+        query = query_bev + self.pos
+        if self.pool > 1:
+            query = F.avg_pool2d(query, self.pool)
+        q = self.q(query).flatten(2).transpose(1, 2)  # [B x HW/pool^2 x d]
+        kv = F.avg_pool2d(kv_bev + self.pos, 2 * self.pool)
+        k = self.k(kv).flatten(2)  # [B x d x HW/(2 pool)^2]
+        v = self.v(kv).flatten(2).transpose(1, 2)  # [B x HW/(2 pool)^2 x C]
         att = torch.softmax(q @ k * self.scale, dim=-1)
-        fused = (att @ v).transpose(1, 2).reshape(b, c, h, w)
+        fused = (att @ v).transpose(1, 2).reshape(b, c, h // self.pool, w // self.pool)
+        if self.pool > 1:
+            fused = F.interpolate(fused, size=(h, w), mode="bilinear", align_corners=False)
         return query_bev + self.out(fused)
 
 
@@ -257,24 +265,26 @@ class RCFFree(nn.Module):
         m, k = cfg.model, len(cfg.classes)
         self.cfg = cfg
         c, hf = m.channels, m.image_height // 8
-        self.backbone = ImageBackbone(c)
-        self.to_fv = ColumnMLP(hf, m.fv_rows, c)
-        if m.lift == "calibrated":
-            self.lift = CalibratedLift(cfg)
-        else:
-            self.to_polar_bev = ColumnMLP(hf, m.depth_bins, c)
-            self.register_buffer("polar_grid", polar_sampling_grid(cfg), persistent=False)
-        self.mam = MobileSelfAttention(c) if m.use_mam else nn.Identity()
-        self.fv_mask = nn.Conv2d(c, k + 1, 1)
-        self.bev_mask = nn.Conv2d(c, k + 1, 1)
+        if m.use_camera:
+            self.backbone = ImageBackbone(c)
+            self.to_fv = ColumnMLP(hf, m.fv_rows, c)
+            if m.lift == "calibrated":
+                self.lift = CalibratedLift(cfg)
+            else:
+                self.to_polar_bev = ColumnMLP(hf, m.depth_bins, c)
+                self.register_buffer("polar_grid", polar_sampling_grid(cfg), persistent=False)
+            self.mam = MobileSelfAttention(c) if m.use_mam else nn.Identity()
+            self.fv_mask = nn.Conv2d(c, k + 1, 1)
+            self.bev_mask = nn.Conv2d(c, k + 1, 1)
         cells = (cfg.grid.cells_x, cfg.grid.cells_y)
         self.radar = RadarBranch(cfg) if m.use_radar else None
-        if m.use_radar and m.fusion == "triple":
-            self.cross = BevCrossAttention(c, m.attn_dim, cells)
-        if m.fusion == "triple":
+        self.triple = m.fusion == "triple" and m.use_camera
+        if self.triple:
+            if m.use_radar:
+                self.cross = BevCrossAttention(c, m.attn_dim, cells, m.attn_pool)
             self.scf = SimilarityCrossFusion(cfg)
         else:
-            self.concat = conv_bn(2 * c if m.use_radar else c, c)
+            self.concat = conv_bn(c * (int(m.use_radar) + int(m.use_camera)), c)
         self.head = DetectionHead(c, k)
 
     def image_views(
@@ -297,8 +307,17 @@ class RCFFree(nn.Module):
         projection [B x 3 x 4] base_link -> pixels: read only by the calibrated-lift baseline
         (`model.lift = 'calibrated'`, which requires it); RCF-Free ignores it.
 
-        Returns head [B x (1+K+8) x Gx x Gy], fv_mask [B x (K+1) x Zf x Wf], bev_mask [B x (K+1) x Gx x Gy].
+        Returns head [B x (1+K+8) x Gx x Gy] and, with the image branch, fv_mask [B x (K+1) x Zf x Wf],
+        bev_mask [B x (K+1) x Gx x Gy].
         """
+        radar_bev = None
+        if self.radar is not None:
+            if raster is None:
+                raster = image.new_zeros(image.shape[0], self.cfg.encoder.channels, self.cfg.encoder.size,
+                                         self.cfg.encoder.size)  # fmt: skip
+            radar_bev = self.radar(raster)
+        if not self.cfg.model.use_camera:
+            return {"head": self.head(self.concat(radar_bev))}
         lift_grid = None
         if self.cfg.model.lift == "calibrated":
             if projection is None:
@@ -306,12 +325,8 @@ class RCFFree(nn.Module):
             lift_grid = self.lift.sample_grid(projection)  # [B x Nh x Gx x Gy x 2], used twice below
         fv, img_bev = self.image_views(image, lift_grid)
         out = {"fv_mask": self.fv_mask(fv), "bev_mask": self.bev_mask(img_bev)}
-        if self.radar is not None:
-            if raster is None:
-                raster = image.new_zeros(image.shape[0], 3, self.cfg.encoder.size, self.cfg.encoder.size)
-            radar_bev = self.radar(raster)
-        if self.cfg.model.fusion == "triple":
-            bev = self.cross(radar_bev, img_bev) if self.radar is not None else img_bev
+        if self.triple:
+            bev = self.cross(radar_bev, img_bev) if radar_bev is not None else img_bev
             # The calibrated baseline finds a cell's FV column by projecting it (water level) too.
             column = None
             if lift_grid is not None:
@@ -319,7 +334,7 @@ class RCFFree(nn.Module):
                 column[..., 1] = torch.where(column[..., 0].abs() <= 1, 0.0, 2.0)
             bev = self.scf(fv, bev, column)
         else:
-            bev = self.concat(torch.cat([radar_bev, img_bev], 1) if self.radar is not None else img_bev)
+            bev = self.concat(torch.cat([radar_bev, img_bev], 1) if radar_bev is not None else img_bev)
         out["head"] = self.head(bev)
         return out
 

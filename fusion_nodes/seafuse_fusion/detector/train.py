@@ -43,6 +43,7 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
         seed=tcfg.seed,
         mount_noise_deg=tcfg.mount_noise_deg,
         radar_dropout=tcfg.radar_dropout,
+        scene_rotation_deg=tcfg.scene_rotation_deg,
     )
     gen = torch.Generator().manual_seed(tcfg.seed)
     loader = torch.utils.data.DataLoader(
@@ -79,7 +80,8 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
                 )
             if progress >= 1.0:
                 break
-        if val_frames:
+        last = progress >= 1.0 or epoch == tcfg.epochs - 1
+        if val_frames and ((epoch + 1) % tcfg.val_every == 0 or last):
             res = evaluate_model(model, cfg, val_frames)
             hist["val_epoch"].append(epoch)
             hist["val_map"].append(res["map_bev50"])
@@ -90,7 +92,7 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
         hist["minutes"] = (time.monotonic() - t0) / 60
         if out is not None:
             save_checkpoint(out, model, cfg, epoch=epoch, steps=step, minutes=hist["minutes"], seed=tcfg.seed)
-        if progress >= 1.0:
+        if last:
             break
     if out is not None:
         save_curves(hist, Path(out).with_suffix(".png"))

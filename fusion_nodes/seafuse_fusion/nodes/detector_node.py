@@ -1,6 +1,7 @@
 """RCF-Free radar-camera BEV detector node (thin: messages -> seafuse_fusion.detector -> messages).
 
-Subscribes /camera/image_raw (rgb8/bgr8) and /radar/points (x, y, z, doppler, rcs); pairs them by
+Subscribes /camera/image_raw (rgb8/bgr8) and /radar/points (x, y, z, doppler and the checkpoint's
+intensity field: rcs for the simulator's network, magnitude for the Astyx one); pairs them by
 stamp (|dt| <= pair_max_dt_s); publishes /detector/boxes (BevBoxArray), /detector/markers
 (MarkerArray: boxes + class/score labels) and, if publish_bev_image, /detector/bev_image.
 An empty radar cloud, or no radar within radar_wait_s of an image, gives camera-only output
@@ -14,7 +15,6 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import Point, Vector3
@@ -26,10 +26,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 from seafuse_bags.config import require
 from seafuse_bags.ros.convert import ConversionError, image_to_array, make_header, pointcloud2_to_array, time_to_ns
 from seafuse_bags.ros.node import SeaFuseNode, run_node
-from seafuse_fusion.detector.infer import DEFAULT_CHECKPOINT, Detector
+from seafuse_fusion.detector.infer import Detector, resolve_checkpoint
 from seafuse_fusion.detector.types import Boxes
 
-RADAR_FIELDS = ("x", "y", "z", "doppler", "rcs")
 CLASS_COLOURS = ((1.0, 0.3, 0.1), (1.0, 0.85, 0.0), (0.2, 0.9, 0.4), (0.6, 0.6, 1.0))
 
 
@@ -38,7 +37,7 @@ class DetectorNodeConfig:
     """Parameters of the detector node."""
 
     checkpoint: str = ""
-    """Checkpoint (.pt); empty = the shipped seafuse_fusion/detector/checkpoints/rcf_free.pt."""
+    """Checkpoint (.pt): a path, or one relative to seafuse_fusion/detector/checkpoints/; empty = rcf_free.pt there."""
     score_threshold: float = 0.3
     """Minimum published box score."""
     radar_refine: bool = True
@@ -129,12 +128,13 @@ class DetectorNode(SeaFuseNode):
         import torch
 
         torch.set_num_threads(self.config.threads)
-        path = Path(self.config.checkpoint) if self.config.checkpoint else DEFAULT_CHECKPOINT
+        path = resolve_checkpoint(self.config.checkpoint)
         post = {"score_threshold": self.config.score_threshold}
         if not self.config.radar_refine:
             post["radar_refine_classes"] = ()
         self.detector = Detector.from_checkpoint(path, post=post)
-        self.get_logger().info(f"loaded detector checkpoint {path}")
+        self.radar_fields = ("x", "y", "z", "doppler", self.detector.cfg.encoder.intensity_field)
+        self.get_logger().info(f"loaded detector checkpoint {path} (radar fields {', '.join(self.radar_fields)})")
         self.pending_image: tuple[int, np.ndarray, float] | None = None  # stamp, rgb, arrival (monotonic)
         self.pending_radar: tuple[int, np.ndarray] | None = None
         self.camera_only_frames = 0
@@ -174,10 +174,10 @@ class DetectorNode(SeaFuseNode):
             cloud = pointcloud2_to_array(msg)
         except ConversionError as exc:
             return self.reject(topic, "bad_cloud", str(exc), stamp_ns=stamp)
-        missing = [f for f in RADAR_FIELDS if f not in (cloud.dtype.names or ())]
+        missing = [f for f in self.radar_fields if f not in (cloud.dtype.names or ())]
         if missing:
             return self.reject(topic, "missing_fields", f"radar cloud lacks {missing}", stamp_ns=stamp)
-        points = np.stack([cloud[f].astype(np.float32) for f in RADAR_FIELDS], axis=1)
+        points = np.stack([cloud[f].astype(np.float32) for f in self.radar_fields], axis=1)
         if not np.isfinite(points).all():
             return self.reject(
                 topic, "nan_points", f"{int((~np.isfinite(points)).any(1).sum())} non-finite points", stamp_ns=stamp

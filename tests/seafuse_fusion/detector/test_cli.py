@@ -25,7 +25,7 @@ def test_train_takes_the_image_size_option():
 def test_train_takes_the_radar_value_channel_option():
     parser = argparse.ArgumentParser()
     add_parser(parser)
-    assert parser.parse_args(["train", "--out", "x.pt"]).value_channel == "doppler"
+    assert parser.parse_args(["train", "--out", "x.pt"]).value_channel is None  # the profile's
     assert parser.parse_args(["train", "--out", "x.pt", "--value-channel", "both"]).value_channel == "both"
     with pytest.raises(SystemExit):
         parser.parse_args(["train", "--out", "x.pt", "--value-channel", "intensity"])

@@ -45,3 +45,26 @@ def test_wrong_class_and_outside_area_ignored():
     res = ev.result()
     assert res["gt_per_class"]["boat"] == 1
     assert res["ap_per_class"]["boat"] == 0.0
+
+
+def test_3d_iou_needs_the_heights_to_overlap():
+    from seafuse_fusion.detector.geometry import iou_matrix_3d
+
+    box = np.array([[20.0, 0.0, 4.0, 2.0, 0.3]])
+    same = iou_matrix_3d(box, box, [[0.7, 1.5]], [[0.7, 1.5]])
+    half = iou_matrix_3d(box, box, [[0.7, 1.5]], [[1.45, 1.5]])  # shifted up by half its height
+    apart = iou_matrix_3d(box, box, [[0.7, 1.5]], [[3.0, 1.5]])
+    assert same[0, 0] == pytest.approx(1.0) and half[0, 0] == pytest.approx(1 / 3) and apart[0, 0] == 0.0
+
+
+def test_a_detection_on_an_ignored_box_is_no_false_positive():
+    gt = boxes([[20, 0, 4, 2, 0, 0]])
+    ignored = boxes([[40, 5, 9, 2.5, 0, 0]])
+    ignored.class_id[:] = -1
+    pred = boxes([[40, 5, 9, 2.5, 0, 0], [20, 0, 4, 2, 0, 0], [30, -3, 4, 2, 0, 0]], score=[0.9, 0.8, 0.7])
+    ev = BevEvaluator(CLASSES, GridConfig())
+    ev.add(pred, gt, ignored)
+    assert ev.result()["ap_per_class"]["boat"] == pytest.approx(100.0)  # the miss at 30 m ranks last
+    ev = BevEvaluator(CLASSES, GridConfig())
+    ev.add(pred, gt)  # without the ignored region the top box is a false positive
+    assert ev.result()["ap_per_class"]["boat"] == pytest.approx(50.0)

@@ -104,3 +104,25 @@ def test_committed_calibrated_baseline_loads_and_reads_its_calibration():
     assert det.detect(frame["image"], frame["radar"], projection=proj).camera_only is False
     with pytest.raises(ValueError, match="needs the camera projection"):
         det.detect(frame["image"], frame["radar"])
+
+
+def test_radar_only_network_and_pooled_cross_attention_shapes():
+    from seafuse_fusion.detector.config import load_profile
+    from seafuse_fusion.detector.losses import detection_loss
+
+    cfg = load_profile("astyx")
+    image = torch.rand(2, 3, cfg.model.image_height, cfg.model.image_width)
+    raster = torch.rand(2, cfg.encoder.channels, cfg.encoder.size, cfg.encoder.size)
+    head_channels = 1 + len(cfg.classes) + 8
+    out = RCFFree(cfg)(image, raster)
+    assert out["head"].shape == (2, head_channels, 64, 64) and out["bev_mask"].shape == (2, 2, 64, 64)
+    radar_only = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_camera=False))
+    net = RCFFree(radar_only)
+    assert not hasattr(net, "backbone")
+    out = net(image, raster)
+    assert set(out) == {"head"} and out["head"].shape == (2, head_channels, 64, 64)
+    batch = {"index": torch.full((2, 64, 64), -1), "boxes": torch.zeros(2, 4, 8)}
+    batch["index"][0, 10, 20] = 0
+    batch["boxes"][0, 0] = torch.tensor([67.0, 14.0, 0.5, 4.4, 1.8, 1.5, 0.0, 0.0])
+    losses = detection_loss(out, batch, radar_only)
+    assert set(losses) == {"total", "box", "cls", "obj"} and torch.isfinite(losses["total"])
