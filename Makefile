@@ -7,14 +7,14 @@ ENV := source ros_ws/env.sh &&
 BENCH_ENV := OMP_NUM_THREADS=2 MKL_NUM_THREADS=2 SEAFUSE_THREADS=2
 PYTEST_ARGS ?=
 
-.PHONY: help setup test lint format demo clean bench-sim bench-recon bench-matcher bench-detector bench-detector-ceiling bench-icp bench-suite bench-stream soak
+.PHONY: help setup test lint format demo clean bench-sim bench-recon bench-matcher bench-detector bench-detector-real bench-detector-ceiling bench-icp bench-suite bench-stream soak
 
 help:
 	@echo "make setup    create .venv, install pinned packages, build ros_ws (idempotent)"
 	@echo "make test     set up if needed, then run the test suite"
 	@echo "make demo     set up if needed, then run the end-to-end demo"
 	@echo "make lint     ruff check + format check"
-	@echo "make bench-{sim,recon,matcher,detector,detector-ceiling,icp,suite,stream}, make soak: benchmarks (tables + JSON)"
+	@echo "make bench-{sim,recon,matcher,detector,detector-real,detector-ceiling,icp,suite,stream}, make soak: benchmarks (tables + JSON)"
 
 setup:
 	@bash ros_ws/setup.sh
@@ -42,6 +42,10 @@ bench-matcher: setup
 
 bench-detector: setup
 	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.detector.bench
+
+# Real radar + camera: Astyx HiRes2019 validation frames 240-299 (from $SEAFUSE_DATA, default ../shared/data/real).
+bench-detector-real: setup
+	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.detector.bench_real --frames 240-299 --out out/bench_detector_real.json
 
 bench-detector-ceiling: setup
 	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.detector.ceiling --split test --out out/detector_ceiling.json

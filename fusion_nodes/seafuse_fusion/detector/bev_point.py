@@ -3,7 +3,8 @@
 Points (x, y, z, v) are projected onto an S x S grid over [-R, R]^2 (forward up, left on the
 left: row = S/2 - x/r, col = S/2 - y/r with r = 2R/S), each point diffuses its density (1),
 height (z) and value (|doppler|, rcs, or both as two channels) into a 5 x 5 neighbourhood with weights
-w = exp(-(du^2 + dv^2) / (2 sigma^2)) (sigma = 1.5), and every channel is normalised with
+w = exp(-(du^2 + dv^2) / (2 sigma^2)) (sigma = 1.5); with `mean_values` the height and value
+channels are then divided by the density (weighted means instead of sums); every channel is normalised with
 Clip((G - p2) / (p98 - p2), 0, 1). The CNN that follows lives in model.py (RadarBranch).
 """
 
@@ -54,12 +55,16 @@ def rasterize(points: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
     rows, cols, inside = grid_indices(pts[:, :2], cfg)
     rows, cols = rows[inside], cols[inside]
     alphas = (pts[inside, 2], np.ones(len(rows)), *(v[inside] for v in value_columns(pts, cfg)))
-    for ch, alpha in enumerate(alphas):
-        np.add.at(grids[ch], (rows, cols), alpha)
+    cells = rows * cfg.size + cols
     kernel = gaussian_kernel(cfg.kernel, cfg.sigma)
-    for ch in range(len(grids)):
+    for ch, alpha in enumerate(alphas):
+        grids[ch] = np.bincount(cells, weights=alpha, minlength=cfg.size**2).reshape(cfg.size, cfg.size)
         # Symmetric kernel: correlation == convolution; cells outside the grid contribute nothing.
         grids[ch] = cv2.filter2D(grids[ch], -1, kernel, borderType=cv2.BORDER_CONSTANT)
+    if cfg.mean_values:
+        weight = np.where(grids[1] > 0, grids[1], 1.0)
+        for ch in (0, *range(2, len(grids))):
+            grids[ch] /= weight
     return grids
 
 

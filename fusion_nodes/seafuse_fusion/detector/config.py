@@ -33,6 +33,8 @@ class BevPointConfig:
     value_channel: Literal["doppler", "rcs", "both"] = "doppler"
     """Value channel(s) after height and density: radial velocity (doppler, abs), reflectivity (rcs, dBsm)
     or both (a fourth channel, rcs after |doppler|: static buoys and sea clutter share a Doppler, not an RCS)."""
+    mean_values: bool = False
+    """Height and value channels as diffusion-weighted means of the points' values (False = sums, which grow with the count)."""
     intensity_field: str = "rcs"
     """Radar point field read as the reflectivity value: rcs (dBsm, simulator) or magnitude (Astyx, uncalibrated)."""
 
@@ -239,6 +241,8 @@ class TrainConfig:
     """Stop after this many steps (0 = no limit); the smoke test uses 2."""
     val_every: int = 1
     """Validate (the curve in the .png) every this many epochs, and after the last one."""
+    objectness: Literal["balanced", "quality_focal"] = "balanced"
+    """Objectness loss: BCE with positives and negatives averaged apart, or the quality focal loss (GFL)."""
     mask_weight: float = 1.0
     """Weight of the FV/BEV mask supervision of the view-decoupling MLPs."""
     mount_noise_deg: float = 0.0
@@ -247,6 +251,8 @@ class TrainConfig:
     scene_rotation_deg: float = 0.0
     """Largest turn of the whole scene (radar, boxes, image) about base_link z per training sample, degrees
     (uniform; 0 = off). The image warp assumes the camera at the radar origin: real rigs like Astyx only."""
+    point_dropout: float = 0.0
+    """Largest fraction of a training sample's radar points dropped at random (uniform per sample; 0 = off)."""
     radar_dropout: float = 0.0
     """Probability that a training sample's radar is emptied, so the image branch also learns to detect
     alone (paper 003 Table 8: empty point clouds); 0 = never (the recipes before 2026-12-15)."""
@@ -261,3 +267,4 @@ class TrainConfig:
         require(self.val_every >= 1, "train.val_every must be >= 1")
         require(0 <= self.radar_dropout < 1, "train.radar_dropout must be in [0, 1)")
         require(0 <= self.scene_rotation_deg <= 45, "train.scene_rotation_deg must be in [0, 45]")
+        require(0 <= self.point_dropout < 1, "train.point_dropout must be in [0, 1)")

@@ -231,14 +231,16 @@ def fv_label(mask: np.ndarray, cfg: DetectorConfig) -> np.ndarray:
 class DetectionDataset(torch.utils.data.Dataset):
     """Frames -> network inputs and targets; `flip` mirrors y (image, raster, masks, boxes);
     `mount_noise_deg` > 0 warps image and mask as a camera with a randomly rotated mount sees them;
-    `scene_rotation_deg` > 0 turns the whole scene (radar, boxes, image) by up to that angle about z."""
+    `scene_rotation_deg` > 0 turns the whole scene (radar, boxes, image) by up to that angle about z;
+    `point_dropout` > 0 drops a random fraction, up to that, of the radar points."""
 
     def __init__(self, frames: list[dict], cfg: DetectorConfig, *, flip: bool = False, seed: int = 0,
                  mount_noise_deg: float = 0.0, radar_dropout: float = 0.0,
-                 scene_rotation_deg: float = 0.0) -> None:  # fmt: skip
+                 scene_rotation_deg: float = 0.0, point_dropout: float = 0.0) -> None:  # fmt: skip
         self.frames, self.cfg, self.flip = frames, cfg, flip
         self.mount_noise_deg = mount_noise_deg
         self.scene_rotation_deg = scene_rotation_deg
+        self.point_dropout = point_dropout
         self.radar_dropout = radar_dropout
         self._empty_raster = encode(np.zeros((0, 5), np.float32), cfg.encoder).astype(np.float32)
         self.rng = np.random.default_rng(seed)
@@ -255,8 +257,12 @@ class DetectionDataset(torch.utils.data.Dataset):
 
     def __getitem__(self, i: int) -> dict:
         f, g = self.frames[i], self.cfg.grid
-        if self.scene_rotation_deg > 0:  # a new raster for the turned points (not cached)
+        if self.scene_rotation_deg > 0:
             f = rotate_scene(f, np.radians(self.rng.uniform(-self.scene_rotation_deg, self.scene_rotation_deg)))
+        if self.point_dropout > 0:
+            keep = self.rng.random(len(f["radar"])) >= self.rng.uniform(0, self.point_dropout)
+            f = {**f, "radar": f["radar"][keep]}
+        if self.scene_rotation_deg > 0 or self.point_dropout > 0:  # a new raster for the changed points
             raster = encode(f["radar"], self.cfg.encoder).astype(np.float32)
         else:
             raster = self.raster(i)

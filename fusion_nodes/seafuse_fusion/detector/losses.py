@@ -114,7 +114,7 @@ def box_loss(pred: torch.Tensor, z: torch.Tensor, h: torch.Tensor, target: torch
 
 
 def detection_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], cfg: DetectorConfig,
-                   *, mask_weight: float = 1.0) -> dict[str, torch.Tensor]:  # fmt: skip
+                   *, mask_weight: float = 1.0, objectness: str = "balanced") -> dict[str, torch.Tensor]:  # fmt: skip
     """Loss terms of one batch.
 
     batch: index [B x Gx x Gy] (target box per cell or -1), boxes [B x M x 8] (padded),
@@ -138,10 +138,15 @@ def detection_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
         l_cls = F.binary_cross_entropy_with_logits(raw_cls, F.one_hot(tgt[:, 7].long(), k).float())
         obj_t[b_idx, g_idx] = box_quality(pred.detach(), tgt).clamp(0.0, 1.0)
     bce = F.binary_cross_entropy_with_logits(raw_obj, obj_t, reduction="none")
-    # Balanced BCE: positives and negatives averaged separately (a few objects in ~1000 cells).
-    l_obj_pos = (bce * is_pos).sum() / is_pos.sum().clamp(min=1)
-    l_obj_neg = (bce * (1 - is_pos)).sum() / (1 - is_pos).sum().clamp(min=1)
-    l_obj = l_obj_pos + l_obj_neg
+    if objectness == "quality_focal":
+        # Quality focal loss (GFL, Li et al. 2020): BCE against the soft IoU target, each cell weighted by
+        # its squared error, summed over all cells and divided by the positives.
+        l_obj = (bce * (torch.sigmoid(raw_obj) - obj_t).pow(2)).sum() / is_pos.sum().clamp(min=1)
+    else:
+        # Balanced BCE: positives and negatives averaged separately (a few objects in ~1000 cells).
+        l_obj_pos = (bce * is_pos).sum() / is_pos.sum().clamp(min=1)
+        l_obj_neg = (bce * (1 - is_pos)).sum() / (1 - is_pos).sum().clamp(min=1)
+        l_obj = l_obj_pos + l_obj_neg
     losses = {"box": l_box, "cls": l_cls, "obj": l_obj}
     if "fv_mask" in out:  # the image branch's view-decoupling supervision (absent in a radar-only network)
         losses["fv_mask"] = F.cross_entropy(out["fv_mask"], batch["fv_label"])

@@ -44,6 +44,7 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
         mount_noise_deg=tcfg.mount_noise_deg,
         radar_dropout=tcfg.radar_dropout,
         scene_rotation_deg=tcfg.scene_rotation_deg,
+        point_dropout=tcfg.point_dropout,
     )
     gen = torch.Generator().manual_seed(tcfg.seed)
     loader = torch.utils.data.DataLoader(
@@ -59,7 +60,11 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
         model.train()
         for batch in loader:
             losses = detection_loss(
-                model(batch["image"], batch["raster"], batch["projection"]), batch, cfg, mask_weight=tcfg.mask_weight
+                model(batch["image"], batch["raster"], batch["projection"]),
+                batch,
+                cfg,
+                mask_weight=tcfg.mask_weight,
+                objectness=tcfg.objectness,
             )
             opt.zero_grad(set_to_none=True)
             losses["total"].backward()

@@ -31,6 +31,7 @@ OUTPUT_REGEX = r"^/(recon|matcher|detector|icp)/"
 SUMMARY = [
     ("detector", "map_bev50", "mAP_BEV@0.5 %"),
     ("detector", "miou_bev", "mIoU_BEV %"),
+    ("detector", "ap_bev50_car", "car AP_BEV@0.5 % (real)"),
     ("matcher", "pck5", "PCK@5 %"),
     ("matcher", "ok_ratio", "homography ok ratio"),
     ("icp", "ate_rmse_m", "ICP ATE RMSE m"),
@@ -48,6 +49,7 @@ def add_parser(parser) -> None:
     parser.add_argument("--suite", default=str(ROOT / "ros_ws" / "config" / "suite_demo.yaml"), help="suite file")
     parser.add_argument("--nodes", default="", help="comma-separated suite labels to run (default: all)")
     parser.add_argument("--train-s", type=float, default=45.0, help="trainer time after each bag, seconds")
+    parser.add_argument("--no-real", action="store_true", help="leave out the real-radar (Astyx) detector section")
     parser.set_defaults(func=run)
 
 
@@ -75,6 +77,34 @@ def _replay(scene: str, suite, out_dir: Path, args):
     )
 
 
+ASTYX_FRAMES = list(range(240, 260))
+"""Real radar + camera frames the demo replays (Astyx HiRes2019 validation frames, never trained on)."""
+
+
+def _replay_astyx(out_dir: Path, args):
+    """Import Astyx frames into a bag and replay it through suite_astyx (the detector alone), or None
+    when the data set (SEAFUSE_DATA) or the Astyx checkpoint is missing."""
+    from seafuse_bags.launcher import load_suite
+    from seafuse_bags.paths import real_data_dir
+    from seafuse_bags.ros.astyx_import import import_astyx
+    from seafuse_bags.ros.replay import replay_through_suite
+    from seafuse_fusion.detector.infer import ASTYX_CHECKPOINT
+
+    source = real_data_dir() / "astyx_hires2019"
+    if not (source / "radar_6455").is_dir() or not ASTYX_CHECKPOINT.is_file():
+        print(f"demo: no real-radar section ({source} or {ASTYX_CHECKPOINT.name} missing)", flush=True)
+        return None
+    input_bag, output_bag = out_dir / "astyx_input", out_dir / "astyx_outputs"
+    for bag in (input_bag, output_bag):
+        if bag.exists():
+            shutil.rmtree(bag)
+    import_astyx(source, input_bag, frames=ASTYX_FRAMES, compression=True)
+    print(f"demo: replaying {len(ASTYX_FRAMES)} real Astyx frames through the detector in lockstep ...", flush=True)
+    return replay_through_suite(input_bag, load_suite(ROOT / "ros_ws" / "config" / "suite_astyx.yaml"), output_bag,
+                                record_regex=r"^/detector/", lockstep=True, lockstep_nodes=(NODE_NAMES["detector"],),
+                                log_dir=out_dir / "logs" / "astyx")  # fmt: skip
+
+
 def _print_summary(results: dict, replays: dict) -> None:
     scenes = list(results)
     print()
@@ -82,7 +112,7 @@ def _print_summary(results: dict, replays: dict) -> None:
     for node, key, label in SUMMARY:
         cells = []
         for s in scenes:
-            value = results[s][node]["metrics"].get(key)
+            value = results[s].get(node, {"metrics": {}})["metrics"].get(key)
             cells.append("-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.3g}")
         print(f"{label:<26}" + "".join(f"{c:>14}" for c in cells))
     print(f"{'replay wall time s':<26}" + "".join(f"{replays[s].wall_s:>14.1f}" for s in scenes))
@@ -109,6 +139,13 @@ def run(args) -> int:
         if replays[scene].launcher_exit != 0:
             print(replays[scene].log[-4000:], file=sys.stderr)
         results[scene] = evaluate_scene(scene, ROOT / "bags" / "data" / scene, replays[scene].output_bag, out_dir)
+    if not args.no_real and (replay := _replay_astyx(out_dir, args)) is not None:
+        from seafuse_fusion.detector.infer import ASTYX_CHECKPOINT, load_checkpoint
+        from seafuse_fusion.suite.report import evaluate_real_detector
+
+        replays["astyx_real"] = replay
+        results["astyx_real"] = evaluate_real_detector("astyx_real", out_dir / "astyx_input", replay.output_bag, out_dir,
+                                                       load_checkpoint(ASTYX_CHECKPOINT)[1])  # fmt: skip
     header = {
         "scenes": ", ".join(results),
         "wall time s": f"{time.monotonic() - started:.0f}",

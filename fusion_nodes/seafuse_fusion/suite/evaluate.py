@@ -16,16 +16,19 @@ from seafuse_fusion.matcher.geometry import pck
 from seafuse_fusion.suite.outputs import by_stamp, pose_matrix, stamp_ns
 
 
-def detector_metrics(pred_msgs: list, gt_msgs: list) -> dict:
-    """mAP_BEV@0.5 / mIoU_BEV of the node's boxes against /gt/boxes, frames paired by stamp."""
-    evaluator = BevEvaluator(classes=CLASSES, grid=GridConfig())
+def detector_metrics(pred_msgs: list, gt_msgs: list, cfg=None) -> dict:
+    """mAP_BEV@0.5 / mIoU_BEV of the node's boxes against /gt/boxes, frames paired by stamp; `cfg`: the
+    network's DetectorConfig (classes, grid, FOV), default the simulator's."""
+    classes, grid = (CLASSES, GridConfig()) if cfg is None else (cfg.classes, cfg.grid)
+    hfov = 70.0 if cfg is None else cfg.model.nominal_hfov_deg
+    evaluator = BevEvaluator(classes=classes, grid=grid, hfov_deg=hfov)
     gt = by_stamp(gt_msgs)
     best = (None, None, -1)
     for msg in pred_msgs:
         gt_msg = gt.get(stamp_ns(msg))
         if gt_msg is None:
             continue
-        p, g = boxes_from_msg(msg), boxes_from_msg(gt_msg)
+        p, g = boxes_from_msg(msg, classes), boxes_from_msg(gt_msg, classes)
         evaluator.add(p, g)
         if len(g) > best[2]:
             best = (p, g, len(g))

@@ -72,11 +72,15 @@ def mesh_view(vertices: np.ndarray, path: Path, title: str, max_triangles: int =
     return _save(fig, path)
 
 
-def bev_boxes(pred, gt, path: Path, title: str, min_score: float = 0.3) -> str:
-    """Ground-truth and detected boxes (score >= min_score) seen from above."""
+def bev_boxes(pred, gt, path: Path, title: str, min_score: float = 0.3, *, extent: tuple[float, float] = (64.0, 32.0),
+              points: np.ndarray | None = None) -> str:  # fmt: skip
+    """Ground-truth and detected boxes (score >= min_score) seen from above; extent = (x_max, y_half) of
+    the plot, metres; points: [N x >=2] radar points (base_link) drawn under the boxes."""
     if pred is not None and len(pred):
         pred = pred.select(pred.score >= min_score)
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    fig, ax = plt.subplots(figsize=(4.5, 4.5 * extent[0] / (2 * extent[1])))
+    if points is not None and len(points):
+        ax.scatter(-points[:, 1], points[:, 0], s=1.5, c="0.55", lw=0, label="radar returns")
     for boxes, colour, label in (
         (gt, "tab:green", "ground truth"),
         (pred, "tab:red", f"detected, score >= {min_score}"),
@@ -88,8 +92,8 @@ def bev_boxes(pred, gt, path: Path, title: str, min_score: float = 0.3) -> str:
             ax.add_patch(
                 Polygon(corners[:, ::-1] * [-1, 1], fill=False, ec=colour, lw=1.5, label=label if i == 0 else None)
             )
-    ax.set_xlim(-32, 32)
-    ax.set_ylim(0, 64)
+    ax.set_xlim(-extent[1], extent[1])
+    ax.set_ylim(0, extent[0])
     ax.set_xlabel("-y (m, right)")
     ax.set_ylabel("x (m, forward)")
     ax.set_aspect("equal")

@@ -83,6 +83,30 @@ def _detector_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
     return {"metrics": metrics, "figures": [figures.bev_boxes(pred, gt, fig_dir / f"{scene}_detector_bev.png", title)]}
 
 
+def evaluate_real_detector(scene: str, input_bag: Path, output_bag: Path, fig_dir: Path, cfg) -> dict:
+    """{"detector": {"metrics", "figures"}} of the detector node replayed on an imported real-data bag
+    (Astyx): AP_BEV@0.5 of its boxes for the network's classes, and one BEV figure with the radar returns."""
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    out = read_topics(output_bag, ["/detector/boxes"])
+    inp = read_topics(input_bag, ["/gt/boxes", "/radar/points"])
+    metrics = evaluate.detector_metrics(out.get("/detector/boxes", []), inp.get("/gt/boxes", []), cfg)
+    pred, gt = metrics.pop("example")
+    metrics["ap_bev50_" + cfg.classes[0]] = metrics.pop("map_bev50")
+    stamp = next(
+        (
+            stamp_ns(m)
+            for m in inp.get("/gt/boxes", [])
+            if len(evaluate.boxes_from_msg(m, cfg.classes)) == len(gt or [])
+        ),
+        None,
+    )
+    radar = by_stamp(inp.get("/radar/points", [])).get(stamp)
+    title = f"{scene}: real radar, {cfg.classes[0]} AP_BEV@0.5 {metrics['ap_bev50_' + cfg.classes[0]]:.1f} %"
+    figure = figures.bev_boxes(pred, gt, fig_dir / f"{scene}_detector_bev.png", title, extent=(cfg.grid.x_max, cfg.grid.y_half),
+                               points=None if radar is None else cloud_xyz(radar))  # fmt: skip
+    return {"detector": {"metrics": metrics, "figures": [figure]}}
+
+
 def _icp_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
     metrics = evaluate.trajectory_metrics(out.get("/icp/odom", []), inp.get("/gt/odom", []))
     figs = []

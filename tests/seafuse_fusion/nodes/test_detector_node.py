@@ -138,3 +138,50 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
     res = ev.result()
     assert res["gt_per_class"]["boat"] > 0
     assert res["ap_per_class"]["boat"] >= BOAT_AP_MIN, res
+
+
+# The Astyx network on frames 240-259 (validation frames) imported into a bag, node at score >= 0.05:
+# car AP_BEV@0.5 measured ASTYX_AP_MEASURED %; asserted with margin. The node's boxes equal the core's.
+ASTYX_AP_MEASURED = 50.0
+ASTYX_AP_MIN = 0.8 * ASTYX_AP_MEASURED
+
+
+def test_replay_of_imported_astyx_frames_matches_the_core(ros_node, tmp_path):
+    from seafuse_bags.ros.astyx_import import import_astyx
+    from seafuse_fusion.detector.bagdata import read_bag_frames
+    from seafuse_fusion.detector.evaluate import score
+    from seafuse_fusion.detector.infer import ASTYX_CHECKPOINT, Detector
+    from seafuse_fusion.nodes.detector_node import msg_to_boxes
+    from tests.helpers import real_data
+
+    root = real_data("astyx_hires2019")
+    bag = tmp_path / "astyx"
+    assert import_astyx(root, bag, frames=list(range(240, 260)), compression=True).frames == 20
+    node, executor = ros_node
+    config = ROOT / "ros_ws" / "config"
+    proc = start_process(["detector_node", "--ros-args", "--params-file", str(config / "detector.yaml"),
+                          "--params-file", str(config / "detector_astyx.yaml"), "-p", "node.diagnostics_period_s:=0.2",
+                          "-p", "score_threshold:=0.05", "-p", "radar_wait_s:=30.0"])  # fmt: skip
+    try:
+        h = detector_harness(node, executor)
+        stats = play_lockstep(h, bag, topics=["/camera/image_raw", "/radar/points"])
+        assert stats.acks_missing == 0, stats
+        assert spin_until(executor, lambda: len(h.received["/detector/boxes"]) >= 20, 20.0)
+        assert spin_until(executor, lambda: "time inference ms.p95" in h.diag, 10.0), h.diag
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    published = {time_to_ns(m.header.stamp): m for m in h.received["/detector/boxes"]}
+    core = Detector.from_checkpoint(ASTYX_CHECKPOINT, post={"score_threshold": 0.05})
+    frames = read_bag_frames(bag, classes=core.cfg.classes, intensity_field=core.cfg.encoder.intensity_field)
+    preds = []
+    for f in frames:
+        mine, theirs = core.detect(f["rgb"], f["radar"]).boxes, msg_to_boxes(published[f["stamp_ns"]])
+        assert len(mine) == len(theirs) and not published[f["stamp_ns"]].camera_only
+        np.testing.assert_allclose(theirs.centers, mine.centers, atol=1e-4)
+        np.testing.assert_allclose(theirs.score, mine.score, atol=1e-5)
+        preds.append(theirs)
+    res = score(preds, frames, core.cfg)
+    assert res["ap_bev50"]["car"] >= ASTYX_AP_MIN, res["ap_bev50"]
+    assert set(res["ap_bev50_by_difficulty"]["car"]) == {"easy", "moderate", "hard"}

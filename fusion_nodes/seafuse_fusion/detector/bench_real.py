@@ -1,0 +1,161 @@
+"""`make bench-detector-real`: RCF-Free on real radar + camera frames (Astyx HiRes2019, CC BY-NC-SA 4.0).
+
+python -m seafuse_fusion.detector.bench_real [--frames 240-299] [--out out/bench_detector_real.json]
+
+One run, the same frames for every method: the shipped Astyx network; paper 003's ablations (no MAM,
+no fusion module, camera only) and the radar-only network, each trained by the shipped recipe; the
+radar DBSCAN + box fit; the calibration-dependent network (image features lifted into BEV with the
+camera extrinsic). Then the calibration study (paper 003 Sec. 4.3.3 on real data): every axis of the
+camera extrinsic off by +-level degrees (random sign per frame and axis), or its translation off by
++-level metres per axis. Two protocols: 'extrinsic' (the calibration a method is given is wrong; the
+image is the real one) and 'mount' (the camera really turned: the image warped by the rotation, the
+calibration nominal; rotations only, a shifted camera cannot be re-rendered from one image). Each
+method's loss is against its own clean score. Last, end-to-end latency (JPEG decoding, radar
+encoding, network, NMS) of the shipped network, median and p95.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from seafuse_bags.astyx import parse_frames
+from seafuse_bags.paths import real_data_dir
+from seafuse_fusion.detector.astyx_data import load_records
+from seafuse_fusion.detector.augment import rotate_camera
+from seafuse_fusion.detector.baselines import CarClusterBaseline
+from seafuse_fusion.detector.evaluate import predict, score
+from seafuse_fusion.detector.infer import ASTYX_CHECKPOINT, Detector, load_checkpoint
+
+FOLDER = ASTYX_CHECKPOINT.parent
+NETWORKS = {
+    "RCF-Free (shipped)": ASTYX_CHECKPOINT,
+    "ablation: no MAM": FOLDER / "ablations" / "no_mam.pt",
+    "ablation: no fusion module (concat)": FOLDER / "ablations" / "no_fusion.pt",
+    "ablation: camera only": FOLDER / "ablations" / "camera_only.pt",
+    "radar-only network": FOLDER / "ablations" / "radar_only.pt",
+    "calibration-dependent: calibrated lift": FOLDER / "baselines" / "calibrated_lift.pt",
+}
+ROTATION_DEG = (0.5, 1.0, 2.0, 5.0)
+SHIFT_M = (0.1, 0.2)
+STUDIED = ("RCF-Free (shipped)", "calibration-dependent: calibrated lift")
+DEFAULT_OUT = Path(__file__).resolve().parents[3] / "out" / "bench_detector_real.json"
+
+
+def signed_offsets(count: int, magnitude: float, seed: int) -> np.ndarray:
+    """[count x 3] offsets of exactly +-magnitude on every axis, random signs (seeded)."""
+    return magnitude * np.random.default_rng(seed).choice([-1.0, 1.0], size=(count, 3))
+
+
+def extrinsic_error(frames: list[dict], *, rot_deg: float = 0.0, shift_m: float = 0.0, seed: int = 0) -> list[dict]:
+    """Frames whose camera extrinsic is off by +-rot_deg about every camera axis and +-shift_m along every
+    base_link axis; image, radar and the real mounting unchanged."""
+    rots = signed_offsets(len(frames), rot_deg, seed)
+    shifts = signed_offsets(len(frames), shift_m, seed + 1)
+    out = []
+    for f, rot, shift in zip(frames, rots, shifts):
+        ext = np.array(f["ext_camera"], np.float64, copy=True)
+        ext[:3, :3] = ext[:3, :3] @ Rotation.from_euler("xyz", rot, degrees=True).as_matrix()
+        ext[:3, 3] += shift
+        out.append({**f, "ext_camera": ext.astype(np.float32)})
+    return out
+
+
+def mount_error(frames: list[dict], *, rot_deg: float, seed: int = 0) -> list[dict]:
+    """Frames whose camera really turned by +-rot_deg about every axis: the image is what it then sees."""
+    rots = signed_offsets(len(frames), rot_deg, seed)
+    return [{**f, "image": rotate_camera(f["image"], f["camera_k"], Rotation.from_euler("xyz", r, degrees=True).as_matrix())}
+            for f, r in zip(frames, rots)]  # fmt: skip
+
+
+def end_to_end_ms(detector: Detector, root: Path, frames: list[dict]) -> tuple[float, float]:
+    """(median, p95) ms per frame from the JPEG bytes and the radar array to the boxes, batch 1."""
+    times = []
+    for f in frames:
+        jpeg = np.fromfile(root / "camera_front" / f"{f['index']:06d}.jpg", np.uint8)
+        t0 = time.perf_counter()
+        detector.detect(cv2.imdecode(jpeg, cv2.IMREAD_COLOR)[:, :, ::-1], f["radar"])
+        times.append(1000 * (time.perf_counter() - t0))
+    return float(np.median(times)), float(np.percentile(times, 95))
+
+
+def row(name: str, res: dict, clean: dict | None = None) -> str:
+    diff = res["ap_bev50_by_difficulty"]["car"]
+    delta = f"{res['map_bev50'] - clean['map_bev50']:+7.1f}" if clean else " " * 7
+    return (f"{name:<42} {res['map_bev50']:6.1f} {delta} {diff['easy']:6.1f} {diff['moderate']:6.1f} "
+            f"{diff['hard']:6.1f} {res['ap3d50']['car']:6.1f} {res['map_bev25']:6.1f}")  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", default="", help="Astyx folder (default $SEAFUSE_DATA/astyx_hires2019)")
+    parser.add_argument("--frames", default="240-299", help="frames to score (default: the validation frames)")
+    parser.add_argument("--out", default=str(DEFAULT_OUT))
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    root = Path(args.data) if args.data else real_data_dir() / "astyx_hires2019"
+    if not (root / "radar_6455").is_dir():
+        print(f"bench-detector-real: no Astyx HiRes2019 folder at {root} (set SEAFUSE_DATA)")
+        return 2
+    models = {name: load_checkpoint(path)[:2] for name, path in NETWORKS.items() if path.exists()}
+    _, cfg = models["RCF-Free (shipped)"]
+    frames, skipped = load_records(root, parse_frames(args.frames), cfg)
+    results: dict = {"frames": args.frames, "scored_frames": len(frames), "skipped": skipped, "methods": {}}
+    header = (f"{'method':<42} {'AP50':>6} {'':>7} {'easy':>6} {'mod.':>6} {'hard':>6} {'AP3D':>6} {'AP25':>6}"
+              "   (car AP_BEV@0.5 %, difficulty by occlusion; AP_3D@0.5; AP_BEV@0.25)")  # fmt: skip
+    lines = [header]
+    for name, (model, m_cfg) in models.items():
+        res = score(predict(model, m_cfg, frames), frames, m_cfg)
+        results["methods"][name] = res
+        lines.append(row(name, res))
+    cluster = CarClusterBaseline()
+    res = score([cluster.detect(f["radar"], f["ext_radar"]) for f in frames], frames, cfg, miou_score=0.3)
+    results["methods"]["radar DBSCAN + box fit"] = res
+    lines.append(row("radar DBSCAN + box fit", res))
+    radar_only = max(v["map_bev50"] for k, v in results["methods"].items() if k.startswith("radar"))
+    shipped = results["methods"]["RCF-Free (shipped)"]["map_bev50"]
+    lines.append(f"radar + camera over the best radar-only method: {shipped - radar_only:+.1f} points")
+    lines += ["", "calibration study: loss against each method's own clean AP_BEV@0.5"]
+    results["calibration"] = calibration_study({k: models[k] for k in STUDIED if k in models}, frames, results, lines)
+    detector = Detector(*models["RCF-Free (shipped)"])
+    median, p95 = end_to_end_ms(detector, root, frames)
+    results["ms_per_frame"], results["ms_per_frame_p95"] = median, p95
+    lines += ["", f"RCF-Free end to end (JPEG decode, radar encoding, network, NMS): {median:.1f} ms median, "
+              f"{p95:.1f} ms p95 per frame, batch 1, {args.threads} threads; {len(frames)} frames {args.frames}"]  # fmt: skip
+    print("\n".join(lines))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(results, indent=2))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def calibration_study(models: dict, frames: list[dict], results: dict, lines: list[str]) -> dict:
+    """AP_BEV@0.5 of each model under every perturbation (module docstring); appends table lines."""
+    names = list(models)
+    lines.append(f"{'protocol':<10} {'error':>10} " + " ".join(f"{n[:30]:>30} {'delta':>6}" for n in names))
+    cases = [("extrinsic", f"{d} deg", dict(rot_deg=d)) for d in ROTATION_DEG]
+    cases += [("extrinsic", f"{m} m", dict(shift_m=m)) for m in SHIFT_M]
+    cases += [("mount", f"{d} deg", dict(rot_deg=d)) for d in ROTATION_DEG]
+    table: dict = {}
+    for protocol, label, kwargs in cases:
+        noisy = (extrinsic_error if protocol == "extrinsic" else mount_error)(frames, seed=123, **kwargs)
+        cells = []
+        for name, (model, cfg) in models.items():
+            ap = score(predict(model, cfg, noisy), noisy, cfg)["map_bev50"]
+            clean = results["methods"][name]["map_bev50"]
+            table.setdefault(protocol, {}).setdefault(label, {})[name] = {"map_bev50": ap, "delta": ap - clean}
+            cells.append(f"{ap:30.1f} {ap - clean:+6.1f}")
+        lines.append(f"{protocol:<10} {label:>10} " + " ".join(cells))
+    return table
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
