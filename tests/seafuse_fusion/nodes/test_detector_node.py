@@ -155,6 +155,8 @@ def test_replay_of_imported_astyx_frames_matches_the_core(ros_node, tmp_path):
     from tests.helpers import real_data
 
     root = real_data("astyx_hires2019")
+    if not ASTYX_CHECKPOINT.is_file():
+        pytest.skip(f"{ASTYX_CHECKPOINT} not trained yet")
     bag = tmp_path / "astyx"
     assert import_astyx(root, bag, frames=list(range(240, 260)), compression=True).frames == 20
     node, executor = ros_node
