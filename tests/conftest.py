@@ -29,3 +29,15 @@ def ros_node(request):
     executor.shutdown()
     node.destroy_node()
     rclpy.try_shutdown(context=context)
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """When third-party data sets are absent, say how many tests skipped for it and where they were looked for."""
+    from tests.helpers import DATA_SKIP, REAL_DATA
+
+    skipped = [r for r in terminalreporter.stats.get("skipped", []) if DATA_SKIP in str(getattr(r, "longrepr", ""))]
+    if skipped:
+        terminalreporter.write_line(
+            f"{len(skipped)} tests skipped: third-party data not found under {REAL_DATA} "
+            "(set SEAFUSE_DATA to the folder with srif/, small_gicp/, ouster_os1_128/, astyx_hires2019/; README, Development)"
+        )

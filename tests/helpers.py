@@ -14,15 +14,33 @@ REAL_DATA = Path(os.environ.get("SEAFUSE_DATA") or SHARED / "data" / "real")
 PYTHON = sys.executable
 
 
-def real_data(name: str) -> Path:
-    """The third-party data set `name` under $SEAFUSE_DATA (default ../shared/data/real); skips the
-    calling test, with the reason, when it is absent."""
+DATA_SKIP = "third-party data not found"
+"""Start of the skip reason of every test that needs a data set absent here (counted at the end of a run)."""
+
+
+def data_path(relative: str) -> Path:
+    """A path inside the third-party data folder ($SEAFUSE_DATA, default ../shared/data/real), unchecked."""
+    return REAL_DATA / relative
+
+
+def _missing(relative: str) -> str:
+    return f"{DATA_SKIP}: {data_path(relative)} (set SEAFUSE_DATA; README, Development)"
+
+
+def requires_data(relative: str):
+    """pytest mark: skip the test, with the reason, when `relative` is absent from the data folder."""
     import pytest
 
-    path = REAL_DATA / name
-    if not path.exists():
-        pytest.skip(f"third-party data set {name} not found at {path} (set SEAFUSE_DATA; README, Development)")
-    return path
+    return pytest.mark.skipif(not data_path(relative).exists(), reason=_missing(relative))
+
+
+def real_data(relative: str) -> Path:
+    """`data_path(relative)`; skips the calling test, with the reason, when it is absent."""
+    import pytest
+
+    if not data_path(relative).exists():
+        pytest.skip(_missing(relative))
+    return data_path(relative)
 
 
 def spin_until(executor, predicate, timeout_s: float) -> bool:

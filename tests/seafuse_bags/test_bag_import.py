@@ -1,4 +1,4 @@
-"""`seafuse bag import` of the real Ouster OS-1-128 recording (read from ../shared/data/real)."""
+"""`seafuse bag import` of the real Ouster OS-1-128 recording (from the third-party data folder)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ from seafuse_bags.bagio import BagReader
 from seafuse_bags.ros.convert import image_to_array, pointcloud2_to_array
 from seafuse_bags.ros.messages import deserialize
 from seafuse_bags.ros.ouster_import import import_osf
-from tests.helpers import REAL_DATA
+from tests.helpers import data_path, requires_data
 
-OSF = REAL_DATA / "ouster_os1_128" / "OS-1-128_v2.3.0_1024x10_lb_n3.osf"
-pytestmark = pytest.mark.skipif(not OSF.exists(), reason=f"real Ouster recording not found at {OSF}")
+OSF = data_path("ouster_os1_128/OS-1-128_v2.3.0_1024x10_lb_n3.osf")
+pytestmark = requires_data("ouster_os1_128/OS-1-128_v2.3.0_1024x10_lb_n3.osf")
 
 
 @pytest.fixture(scope="module")

@@ -18,8 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from seafuse_bags.paths import real_data_dir
+
 ROOT = Path(__file__).resolve().parents[3] if (Path(__file__).resolve().parents[3] / "bags").is_dir() else Path.cwd()
-REAL = Path(os.environ.get("SEAFUSE_REAL_DATA", str(Path("/work/shared/data/real"))))
+REAL = real_data_dir()
 BANDS = {"small (<=10deg/0.5m)": ((0.0, 10.0), (0.0, 0.5)), "medium (10-30deg/1-2m)": ((10.0, 30.0), (1.0, 2.0)),
          "large (30-60deg/2-4m)": ((30.0, 60.0), (2.0, 4.0))}  # fmt: skip
 

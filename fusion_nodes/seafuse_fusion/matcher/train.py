@@ -23,11 +23,12 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 
 from seafuse_bags.config import require
+from seafuse_bags.paths import real_data_dir
 
 from .data import PairSample, load_pair, make_training_pair
 from .model import LocalFeatureNet, MatcherNet, ModelConfig, dual_softmax, keypoint_set, turn_descriptor_map
 
-SRIF_ROOT = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "real" / "srif"
+SRIF_ROOT = real_data_dir() / "srif"
 
 
 @dataclass

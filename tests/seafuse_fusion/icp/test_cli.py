@@ -3,17 +3,15 @@
 import json
 
 import numpy as np
-import pytest
 
 from seafuse_fusion.icp import se3
-from tests.helpers import REAL_DATA, start_process
+from tests.helpers import data_path, real_data, start_process
 
-PAIR = REAL_DATA / "small_gicp"
+PAIR = data_path("small_gicp")
 
 
 def test_register_real_pair_writes_report(tmp_path):
-    if not (PAIR / "source.ply").is_file():
-        pytest.skip("real data missing")
+    real_data("small_gicp/source.ply")
     init = tmp_path / "init.txt"
     np.savetxt(init, np.eye(4))
     report = tmp_path / "out.json"

@@ -8,15 +8,14 @@ from seafuse_fusion.icp import se3
 from seafuse_fusion.icp.config import RegistrationConfig
 from seafuse_fusion.icp.preprocess import CloudError
 from seafuse_fusion.icp.registration import CloudRegistrar, read_cloud
-from tests.helpers import REAL_DATA
+from tests.helpers import data_path, real_data
 
-PAIR = REAL_DATA / "small_gicp"
+PAIR = data_path("small_gicp")
 
 
 @pytest.fixture(scope="module")
 def real_pair():
-    if not (PAIR / "source.ply").is_file():
-        pytest.skip(f"real data missing: {PAIR}")
+    real_data("small_gicp/source.ply")
     registrar = CloudRegistrar()
     source, target = read_cloud(PAIR / "source.ply"), read_cloud(PAIR / "target.ply")
     return registrar, source, registrar.prepare(target), np.loadtxt(PAIR / "T_target_source.txt")

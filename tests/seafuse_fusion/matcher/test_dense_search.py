@@ -26,10 +26,10 @@ from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.shift_geometry import ShiftGeometries, fft_length, fft_size, resize_matrix
 from seafuse_fusion.matcher.verify import DenseVerifier
-from tests.helpers import REAL_DATA
+from tests.helpers import data_path, requires_data
 from tests.seafuse_fusion.matcher.equivariant import cell_statistics, smooth_image
 
-INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
+INFRARED = data_path("srif/Optical-Infrared")
 PAIR = 46  # development split; GT rotation -69 deg
 
 
@@ -240,7 +240,7 @@ def test_quarter_turns_config_is_validated():
         DenseSearchConfig(quarter_turns=True, turn_image0="half").validate()
 
 
-@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 @pytest.mark.parametrize("turn", ["none", "half", "quarter"])
 @pytest.mark.parametrize("size", [(160, 160), (128, 224)])
 def test_turned_image_0_peaks_map_back_onto_a_quarter_turned_pair(turn, size):
@@ -273,7 +273,7 @@ def test_dense_search_config_is_validated():
         dataclasses.replace(cfg, verify=dataclasses.replace(cfg.verify, enabled=False)).validate()
 
 
-@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_fast_dense_search_finds_a_turned_real_pair():
     """The node's fast configuration (dense search over 24 rotations, then the polish) on a real
     optical/infrared pair turned by -69 deg: without a right rotation hypothesis no fit lands."""
@@ -317,7 +317,7 @@ def test_peak_to_canvas_with_image_0_rescaled_maps_cell_centres(scale):
         np.testing.assert_allclose((H @ centre0)[:2], canvas_px, atol=1e-9)
 
 
-@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_cell_masks_kept_between_calls_follow_the_image_size():
     """The dense search keeps the last image size's cell masks: after a pair of another size the result
     is that of a fresh pipeline, and the masks held are those of the new size."""

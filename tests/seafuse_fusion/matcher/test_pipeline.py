@@ -13,13 +13,13 @@ from seafuse_fusion.matcher.geometry import FitStatus, pck
 from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.verify import VerifyConfig
-from tests.helpers import REAL_DATA
+from tests.helpers import data_path, requires_data
 
-INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
+INFRARED = data_path("srif/Optical-Infrared")
 PAIR = 46  # development split; GT rotation -69 deg, within 10 deg of the 300 deg candidate
 
 
-@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_dense_verification_picks_the_rotation_inlier_counting_misses():
     sample = load_pair(INFRARED, PAIR)
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
@@ -38,7 +38,7 @@ def test_dense_verification_picks_the_rotation_inlier_counting_misses():
     assert pck(counted.homography.H, sample.H, size0=size0, size1=size1)["pck5"] < 10.0
 
 
-@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_two_shipped_networks_share_one_verified_pool():
     pipe = CrossModalPipeline(MatchingConfig(rotations=(0.0, 300.0)))
     assert len(pipe.nets) == 2
@@ -50,7 +50,7 @@ def test_two_shipped_networks_share_one_verified_pool():
     assert score["pck5"] > 90.0
 
 
-@pytest.mark.skipif(not (INFRARED / "gt_18.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data("srif/Optical-Infrared/gt_18.txt")
 def test_local_descriptor_candidates_find_the_fit_semantic_candidates_miss():
     """SRIF infrared pair 18 at 0 deg: the attention matcher restricted to semantic candidates and the
     raw mutual nearest neighbours give wrong fits; the same matcher with candidate sets from the local
@@ -74,10 +74,10 @@ def test_unknown_match_source_is_refused():
         MatchingConfig(sources=("attention", "sift")).validate()
 
 
-DEPTH = REAL_DATA / "srif" / "Optical-Depth"
+DEPTH = data_path("srif/Optical-Depth")
 
 
-@pytest.mark.skipif(not (DEPTH / "gt_7.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data("srif/Optical-Depth/gt_7.txt")
 def test_same_size_canvas_finds_the_fit_the_fitted_canvas_misses():
     """SRIF depth pair 7 (16:9) under the 315 deg rotation: on the canvas that holds all of the rotated
     image (another aspect ratio, so the content moves in normalised coordinates) the attention matcher
@@ -112,7 +112,7 @@ def test_both_canvases_run_an_exact_pixel_rotation_once():
         MatchingConfig(rotation_canvas="crop").validate()
 
 
-@pytest.mark.skipif(not (INFRARED / "gt_19.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data("srif/Optical-Infrared/gt_19.txt")
 def test_refinement_on_the_aligned_canvases_recovers_the_fit_the_grid_leaves_coarse():
     """SRIF infrared pair 19 (training split), 0 deg only, primary network: the search's best fit is
     coarse (PCK@5 62 %); matching again on image 1 turned by that fit's own angle and warped onto
@@ -136,7 +136,7 @@ def test_refine_canvases_are_validated():
         MatchingConfig(refine_canvases=("rotation", "bogus")).validate()
 
 
-@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_match_starts_from_grey_images_it_would_make_itself():
     """`match` converts both images to grey once: to_gray of its own output is that output (uint8 colour,
     uint16 ambient), so every stage sees the same pixels as when it converted the raw image itself."""
@@ -148,7 +148,7 @@ def test_match_starts_from_grey_images_it_would_make_itself():
         np.testing.assert_array_equal(to_gray(gray), gray)
 
 
-@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_local_keypoints_are_the_full_keypoints_without_the_semantic_map():
     """The polish's guided matches use the local head only: the same cells, positions and descriptors as
     the full keypoint set (which also samples the semantic map)."""
@@ -179,7 +179,7 @@ def test_inference_copy_has_channels_last_weights_and_the_same_outputs():
     torch.testing.assert_close(fast, reference, atol=1e-4, rtol=1e-4)
 
 
-@pytest.mark.skipif(not (INFRARED / f"gt_{PAIR}.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_worker_threads_give_the_fit_of_the_sequential_run():
     """With `threads` > 1 the dense scores and the polishes run on worker threads: the same fit, score and
     matches as one after the other."""
@@ -198,6 +198,7 @@ def test_worker_threads_give_the_fit_of_the_sequential_run():
     assert pck(a.homography.H, sample.H, **sizes)["pck5"] > 90.0
 
 
+@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_a_match_runs_opencv_on_one_thread_and_gives_its_pool_back():
     """Inside a match OpenCV's own pool is one thread (the workers already take the cores), outside it keeps the
     caller's setting (also when the block raises); and the fit is the one OpenCV's full pool gives."""

@@ -18,7 +18,7 @@ from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.polish import PolishConfig, polish_fit, similarity_about
 from seafuse_fusion.matcher.presets import GRID_15, fast_matching
 from seafuse_fusion.matcher.verify import DenseVerifier, VerifyConfig
-from tests.helpers import REAL_DATA
+from tests.helpers import data_path, requires_data
 
 SIZE = (256, 192)
 CORNERS = np.array([[0.0, 0.0], [SIZE[0], 0.0], [0.0, SIZE[1]], [SIZE[0], SIZE[1]]])
@@ -142,8 +142,8 @@ def test_polish_config_is_validated():
     assert cfg.polish.prescreen_evals == 0 and cfg.dense.hypotheses == 10  # prescreen not shipped
 
 
-INFRARED = REAL_DATA / "srif" / "Optical-Infrared"
-needs_srif = pytest.mark.skipif(not (INFRARED / "gt_19.txt").exists(), reason="needs ../shared/data/real/srif")
+INFRARED = data_path("srif/Optical-Infrared")
+needs_srif = requires_data("srif/Optical-Infrared/gt_19.txt")
 
 
 def _pck5(H, sample) -> float:

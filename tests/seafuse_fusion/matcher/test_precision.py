@@ -23,10 +23,10 @@ from seafuse_fusion.matcher.precision import (
     resolve_precision,
 )
 from seafuse_fusion.matcher.presets import fast_matching
-from seafuse_fusion.matcher.train import SRIF_ROOT
 from seafuse_fusion.matcher.weights import SEARCH_CHECKPOINT, for_inference, load_search_net, resolve
+from tests.helpers import data_path, requires_data
 
-DEPTH = SRIF_ROOT / "Optical-Depth"
+DEPTH = data_path("srif/Optical-Depth")
 
 
 def test_native_bf16_reads_the_cpu_flags(tmp_path):
@@ -96,7 +96,7 @@ def test_bfloat16_descriptors_are_float32_and_close_to_the_float32_ones():
     assert not torch.equal(exact, reduced)  # it did run at the lower precision
 
 
-@pytest.mark.skipif(not (DEPTH / "gt_41.txt").exists(), reason="needs ../shared/data/real/srif")
+@requires_data("srif/Optical-Depth/gt_41.txt")
 def test_a_bfloat16_dense_match_gives_the_float32_fit():
     """The node's search on a real 512 px pair: the same discrete peak and polished fit at both precisions."""
     sample = load_pair(DEPTH, 41)
