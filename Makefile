@@ -45,7 +45,8 @@ bench-detector: setup
 
 # Real radar + camera: Astyx HiRes2019 validation frames 240-299 (from $SEAFUSE_DATA, default ../shared/data/real).
 bench-detector-real: setup
-	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.detector.bench_real --frames 240-299 --out out/bench_detector_real.json
+	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.detector.bench_real --frames 240-299 --out out/bench_detector_real.json \
+		--figures out/bench_detector_real
 
 bench-detector-ceiling: setup
 	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.detector.ceiling --split test --out out/detector_ceiling.json

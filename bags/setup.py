@@ -20,6 +20,7 @@ setup(
     entry_points={
         "console_scripts": [
             "seafuse = seafuse_bags.cli:main",
+            "sensor_tf_node = seafuse_bags.nodes.sensor_tf_node:main",
         ],
     },
 )

@@ -4,7 +4,8 @@
 #  2. creates .venv and installs the pinned requirements (skipped when unchanged),
 #  3. installs Debian libusb-1.0-0 for Open3D when missing,
 #  4. rewrites the manylinux include paths in the ROS cmake exports (idempotent),
-#  5. builds the colcon workspace ros_ws/ (skipped when no package file changed).
+#  5. builds the colcon workspace ros_ws/ (skipped when no package file changed), with the vendored
+#     interface packages of ros_ws/vendor/ (tf2_msgs, vision_msgs) only where ROS lacks them.
 # Every step writes its stamp only after success, so a failed run is simply re-run.
 set -euo pipefail
 
@@ -74,17 +75,31 @@ fix_cmake_paths() {
   done
 }
 
+ros_has_package() {
+  # A package installed in ROS outside this workspace (the venv's wheels or a system install).
+  local prefix
+  for prefix in $(echo "$VENV:${AMENT_PREFIX_PATH:-}" | tr ':' ' '); do
+    case "$prefix" in "$WS"/install*) continue ;; esac
+    [ -f "$prefix/share/$1/package.xml" ] && return 0
+  done
+  return 1
+}
+
 build_workspace() {
-  local want have
+  local want have vendored="" pkg
+  for pkg in tf2_msgs vision_msgs; do
+    ros_has_package "$pkg" || vendored="$vendored $WS/vendor/$pkg"
+  done
   want="$(cd "$ROOT" && hash_files requirements*.txt msgs/CMakeLists.txt msgs/package.xml msgs/msg/*.msg \
-          */package.xml */setup.py */setup.cfg)"
+          */package.xml */setup.py */setup.cfg ros_ws/vendor/*/CMakeLists.txt ros_ws/vendor/*/package.xml \
+          ros_ws/vendor/*/msg/*.msg; echo "$vendored")"
   have="$(cat "$WS/install/.seafuse-stamp" 2>/dev/null || true)"
   if [ "$want" = "$have" ]; then say "workspace up to date"; return; fi
-  say "building colcon workspace"
+  say "building colcon workspace${vendored:+ (with the vendored interfaces:$(for p in $vendored; do printf ' %s' "$(basename "$p")"; done))}"
   # A build dir made without --symlink-install cannot be switched; start clean on any failure.
   local log="$WS/colcon-build.log"
   if ! (cd "$WS" && export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV" PATH="$VENV/bin:$PATH" \
-        && "$VENV/bin/colcon" --log-base log build --symlink-install \
+        && "$VENV/bin/colcon" --log-base log build --symlink-install --base-paths src $vendored \
              --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF) >"$log" 2>&1; then
     tail -30 "$log" >&2
     rm -rf "$WS/build" "$WS/install"

@@ -49,28 +49,31 @@ class BagError(RuntimeError):
     """A bag cannot be read or written; the message names the file and the reason."""
 
 
-def _seafuse_msg_dirs() -> list[Path]:
-    dirs = []
+REGISTERED_PACKAGES = {"seafuse_msgs": "msgs/msg", "vision_msgs": "ros_ws/vendor/vision_msgs/msg"}
+"""Interface packages added to the Jazzy typestore: package -> its .msg folder in this repository (used
+when the ROS installation does not list the package)."""
+
+
+def _msg_dir(package: str, fallback: str) -> Path | None:
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        candidate = Path(prefix) / "share" / "seafuse_msgs" / "msg"
-        if candidate.is_dir():
-            dirs.append(candidate)
-    source = Path(__file__).resolve().parents[2] / "msgs" / "msg"
-    if source.is_dir():
-        dirs.append(source)
-    return dirs
+        candidate = Path(prefix) / "share" / package / "msg"
+        if candidate.is_dir() and any(candidate.glob("*.msg")):
+            return candidate
+    source = Path(__file__).resolve().parents[2] / fallback
+    return source if source.is_dir() else None
 
 
 @functools.cache
 def typestore():
-    """ROS 2 Jazzy typestore with the seafuse_msgs types registered."""
+    """ROS 2 Jazzy typestore with the seafuse_msgs and vision_msgs types registered."""
     store = get_typestore(Stores.ROS2_JAZZY)
-    dirs = _seafuse_msg_dirs()
-    if not dirs:
-        raise BagError("seafuse_msgs .msg files not found (build the workspace: make setup)")
     types = {}
-    for path in sorted(dirs[0].glob("*.msg")):
-        types.update(get_types_from_msg(path.read_text(), f"seafuse_msgs/msg/{path.stem}"))
+    for package, fallback in REGISTERED_PACKAGES.items():
+        folder = _msg_dir(package, fallback)
+        if folder is None:
+            raise BagError(f"{package} .msg files not found (build the workspace: make setup)")
+        for path in sorted(folder.glob("*.msg")):
+            types.update(get_types_from_msg(path.read_text(), f"{package}/msg/{path.stem}"))
     store.register(types)
     return store
 

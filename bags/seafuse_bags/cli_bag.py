@@ -3,6 +3,7 @@
     seafuse bag record -o out/run1 /lidar/points /camera/image_raw --zstd --max-size-mb 100
     seafuse bag record -o out/run2 --regex '^/(camera|lidar)/' --max-duration-s 30
     seafuse bag play bags/harbor --rate 2 --loop --exclude /gt/depth --clock
+    seafuse bag play other_robot_bag --remap /ouster/points:=/lidar/points /zed/left/image_raw:=/camera/image_raw
     seafuse bag play bags/harbor --lockstep --lockstep-nodes /icp_aligner,/bev_detector
     seafuse bag info bags/harbor [--json] [--recover]
     seafuse bag import ../shared/data/real/ouster_os1_128/OS-1-128_v2.3.0_1024x10_lb_n3.osf -o out/ouster
@@ -100,6 +101,8 @@ def _add_play(p: argparse.ArgumentParser) -> None:
     p.add_argument("--loop", "-l", action="store_true", help="play the bag again and again")
     p.add_argument("--topics", nargs="+", help="play only these topics")
     p.add_argument("--exclude", nargs="+", help="do not play these topics")
+    p.add_argument("--remap", "-m", action="extend", nargs="+", default=[], metavar="FROM:=TO", type=remap_rule,
+                   help="publish bag topic FROM as TO (repeatable), e.g. /ouster/points:=/lidar/points")  # fmt: skip
     p.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds of the bag")
     p.add_argument("--clock", action="store_true", help="publish rosgraph_msgs/Clock on /clock (use_sim_time)")
     p.add_argument("--lockstep", action="store_true", help="wait for each node's ack before the next message")
@@ -109,6 +112,14 @@ def _add_play(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wait-for-subscribers", action="store_true", help="wait until every topic has a subscriber")
     p.add_argument("--recover", action="store_true", help="play the readable part of a damaged bag")
     p.set_defaults(func=_play)
+
+
+def remap_rule(text: str) -> tuple[str, str]:
+    """'FROM:=TO' -> (FROM, TO); argparse type of --remap."""
+    source, sep, target = text.partition(":=")
+    if not sep or not source or not target:
+        raise argparse.ArgumentTypeError(f"expected FROM:=TO, got {text!r}")
+    return source, target
 
 
 def _play(args) -> int:
@@ -125,6 +136,7 @@ def _play(args) -> int:
             lockstep_nodes=tuple(args.lockstep_nodes),
             topics=args.topics,
             exclude=args.exclude,
+            remap=dict(args.remap),
             loop=args.loop,
             start_offset_s=args.start_offset,
             publish_clock=args.clock,

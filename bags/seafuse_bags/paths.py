@@ -19,6 +19,15 @@ DATA_ENV = "SEAFUSE_DATA"
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
+def config_file(path: str | os.PathLike) -> Path:
+    """A configuration file parameter -> its file: a path as given, or (a bare name that does not
+    exist from the working directory) the file of that name in ros_ws/config."""
+    path = Path(path)
+    if path.is_absolute() or path.exists() or len(path.parts) != 1:
+        return path
+    return REPO_ROOT / "ros_ws" / "config" / path
+
+
 def real_data_dir() -> Path:
     """Where the third-party data sets live: $SEAFUSE_DATA, else ../shared/data/real beside the repository."""
     return Path(os.environ.get(DATA_ENV) or REPO_ROOT.parent / "shared" / "data" / "real")

@@ -25,7 +25,8 @@ def mission_area(bag_dir: str | Path) -> list[float]:
 
 
 def configure_for_rig(suite: Suite, bag_dir: str | Path) -> None:
-    """Set the trainer's survey area and the ICP node's base_link -> lidar extrinsic in `suite`.
+    """Set the trainer's survey area, and the rig's sensors.yaml for the ICP node (base_link -> lidar) and
+    the sensor tf node (/tf_static) in `suite`.
 
     Without the extrinsic the pose prior is fused on the wrong axes: tidal_flat's LiDAR is pitched
     about 88 deg, and the node's ATE there is 45 m instead of 0.93 m (issue 7)."""
@@ -33,5 +34,5 @@ def configure_for_rig(suite: Suite, bag_dir: str | Path) -> None:
     for spec in suite.nodes:
         if spec.label == "recon" and (bag_dir / "scene_mesh.ply").is_file():
             spec.parameters["aabb"] = mission_area(bag_dir)
-        if spec.label == "icp" and (bag_dir / "sensors.yaml").is_file():
+        if spec.label in ("icp", "tf") and (bag_dir / "sensors.yaml").is_file():
             spec.parameters["sensors_file"] = str(bag_dir / "sensors.yaml")

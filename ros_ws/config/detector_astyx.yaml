@@ -6,3 +6,4 @@ bev_detector:
     checkpoint: astyx_cc-by-nc-sa-4.0/rcf_free_astyx.pt   # relative to the shipped checkpoints folder
     radar_refine: false       # the refinement is for buoys; the Astyx network has none to refine
     threads: 2                # the detector runs alone in suite_astyx
+    image_transport: compressed   # the published JPEG (3.8 MB raw frames lose fragments over best-effort UDP)

@@ -12,7 +12,9 @@ icp_aligner:
     sensors_file: ""
     local_map_period_s: 1.0       # /icp/local_map at most this often (by message stamps)
     local_map_max_points: 50000
-    odom_frame: map
+    map_frame: map
+    odom_frame: odom
+    publish_tf: true              # /tf: map -> odom -> base_link (REP-105)
     base_frame: base_link
     # Scan-to-map odometry (KISS-ICP config, mapped 1:1)
     odometry.max_range: 100.0

@@ -71,6 +71,7 @@ def test_import_writes_the_bag_and_its_sidecars(folder, tmp_path):
     with BagReader(out) as reader:
         assert reader.topics == {
             "/camera/image_raw": "sensor_msgs/msg/Image", "/camera/camera_info": "sensor_msgs/msg/CameraInfo",
+            "/camera/image_raw/compressed": "sensor_msgs/msg/CompressedImage",
             "/radar/points": "sensor_msgs/msg/PointCloud2", "/gt/boxes": "seafuse_msgs/msg/BevBoxArray",
         }  # fmt: skip
         msgs = [(m.topic, m.log_time_ns, deserialize(m.data, m.msgtype)) for m in reader.messages()]
@@ -78,6 +79,8 @@ def test_import_writes_the_bag_and_its_sidecars(folder, tmp_path):
     assert np.diff(stamps).tolist() == [250_000_000]  # steady 4 Hz
     cloud = pointcloud2_to_array(next(m for t, _, m in msgs if t == "/radar/points"))
     assert cloud.dtype.names == ("x", "y", "z", "doppler", "magnitude") and cloud.size == 90
+    jpeg = next(m for t, _, m in msgs if t == "/camera/image_raw/compressed")
+    assert jpeg.format == "jpeg" and bytes(jpeg.data) == (folder / "camera_front" / "000000.jpg").read_bytes()
     info = next(m for t, _, m in msgs if t == "/camera/camera_info")
     assert (info.width, info.height) == (2048, 618) and info.k[0] == pytest.approx(1817.98)
     boxes = next(m for t, _, m in msgs if t == "/gt/boxes")

@@ -11,8 +11,12 @@ from seafuse_bags.launcher.suite import SuiteError, load_suite
 from tests.helpers import PYTHON, ROOT, start_process
 
 CONFIG = ROOT / "ros_ws" / "config"
-SHIPPED = {"suite_usv.yaml": {"detector", "icp", "matcher", "recon"}, "suite_uav.yaml": {"icp", "matcher", "recon"}}
-SHIPPED["suite_rov.yaml"] = {"recon"}
+SHIPPED = {
+    "suite_usv.yaml": {"tf", "detector", "icp", "matcher", "recon"},
+    "suite_uav.yaml": {"tf", "icp", "matcher", "recon"},
+}
+SHIPPED["suite_rov.yaml"] = {"tf", "recon"}
+SHIPPED["suite_astyx.yaml"] = {"tf", "detector"}
 
 
 def suite_file(tmp_path, text: str):

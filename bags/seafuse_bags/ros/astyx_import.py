@@ -2,8 +2,10 @@
 
 Per frame, stamped at a steady `rate_hz` (the published frames carry no time stamps and are not
 consecutive sensor cycles), header stamp = log time:
-- /camera/image_raw (sensor_msgs/Image rgb8, 2048 x 618, frame camera_optical) and
-  /camera/camera_info (the published K; no distortion is published: plumb_bob zeros);
+- /camera/image_raw (sensor_msgs/Image rgb8, 2048 x 618, frame camera_optical), the same image as
+  published, JPEG bytes unchanged, on /camera/image_raw/compressed (sensor_msgs/CompressedImage:
+  a tenth of the size, what a camera driver sends over a network) and /camera/camera_info (the
+  published K; no distortion is published: plumb_bob zeros);
 - /radar/points (sensor_msgs/PointCloud2, frame radar): x, y, z (float32, m), doppler (float32, m/s:
   V_r as published, not ego-motion compensated), magnitude (float32: the published Mag, an
   uncalibrated return level, not an RCS in dBsm; the detector's raster reads it where the
@@ -27,8 +29,9 @@ import numpy as np
 import yaml
 from geometry_msgs.msg import Point, Vector3
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from sensor_msgs.msg import CompressedImage
 
-from seafuse_bags.astyx import AstyxError, AstyxFrame, frame_numbers, read_frame
+from seafuse_bags.astyx import AstyxError, AstyxFrame, frame_files, frame_numbers, read_frame
 from seafuse_bags.bagio import BagError, BagWriter
 from seafuse_bags.ros.bag_qos import to_bag_qos
 from seafuse_bags.ros.convert import (
@@ -90,14 +93,15 @@ def boxes_msg(frame: AstyxFrame, stamp_ns: int):
     return msg
 
 
-def frame_messages(frame: AstyxFrame, stamp_ns: int) -> list[tuple[str, object]]:
-    """(topic, message) pairs of one frame (see the module docstring)."""
+def frame_messages(frame: AstyxFrame, stamp_ns: int, jpeg: bytes) -> list[tuple[str, object]]:
+    """(topic, message) pairs of one frame (see the module docstring); jpeg: its image file's bytes."""
     h, w = frame.rgb.shape[:2]
     k = frame.camera_k
     intrinsics = CameraIntrinsics(width=w, height=h, fx=k[0, 0], fy=k[1, 1], cx=k[0, 2], cy=k[1, 2])
     camera_header = make_header(stamp_ns, FRAME_CAMERA)
     return [
         ("/camera/image_raw", array_to_image(frame.rgb, encoding="rgb8", header=camera_header)),
+        ("/camera/image_raw/compressed", CompressedImage(header=camera_header, format="jpeg", data=jpeg)),
         ("/camera/camera_info", intrinsics_to_camera_info(intrinsics, header=camera_header)),
         (
             "/radar/points",
@@ -159,7 +163,8 @@ def import_astyx(
                 log(f"seafuse bag import: skipped {exc}")
                 continue
             stamp = START_NS + round(result.frames * 1e9 / rate_hz)
-            for topic, msg in frame_messages(frame, stamp):
+            jpeg = frame_files(source, index)[2].read_bytes()
+            for topic, msg in frame_messages(frame, stamp, jpeg):
                 name = type_name(msg)
                 bag.add_topic(topic, name, qos=gt_qos if topic.startswith("/gt/") else sensor_qos)
                 bag.write(topic, name, stamp, serialize(msg))

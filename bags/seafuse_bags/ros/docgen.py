@@ -22,6 +22,7 @@ NODES = {
     "cross_modal_matcher": ("matcher_node", "seafuse_fusion.nodes.matcher_node:MatcherNodeConfig"),
     "bev_detector": ("detector_node", "seafuse_fusion.nodes.detector_node:DetectorNodeConfig"),
     "icp_aligner": ("icp_node", "seafuse_fusion.icp.config:IcpNodeConfig"),
+    "sensor_tf": ("sensor_tf_node", "seafuse_bags.nodes.sensor_tf_node:SensorTfConfig"),
 }
 
 

@@ -10,8 +10,10 @@ Python API (tests, demo, replay benchmarks)::
     assert stats.acks_missing == 0
 
 `BagPlayer(bag_path, *, rate=1.0, lockstep=False, lockstep_nodes=(), topics=None, exclude=None,
-loop=False, start_offset_s=0.0, publish_clock=False, ack_timeout_s=10.0, discovery_timeout_s=10.0,
-wait_for_subscribers=False, max_loops=None, recover=False, context=None, node_name=...)`.
+remap=None, loop=False, start_offset_s=0.0, publish_clock=False, ack_timeout_s=10.0,
+discovery_timeout_s=10.0, wait_for_subscribers=False, max_loops=None, recover=False, context=None,
+node_name=...)`. `remap` {bag topic: live topic} publishes a bag topic under another name (a bag of
+another robot: `{"/ouster/points": "/lidar/points"}`); `topics` and `exclude` name bag topics.
 `.run() -> PlayStats` blocks until the bag is played (`loop=True`: until `.stop()` from another
 thread, `max_loops`, or Ctrl-C). The player creates its own node and executor in `context` (the
 default context if None; rclpy.init must have been called on it) and destroys them at the end, so
@@ -118,6 +120,24 @@ class _AckBook:
         return True
 
 
+def live_topics(topics: dict[str, str], remap: dict[str, str], bag_path: Path) -> dict[str, str]:
+    """{bag topic: the topic it is published on} under `remap` {bag topic: live topic}.
+
+    Raises:
+        BagError: a remapped topic is not among the played ones, a target is no absolute topic
+            name, or two topics would be published on one name.
+    """
+    if unknown := sorted(set(remap) - set(topics)):
+        raise BagError(f"--remap names topics that {bag_path} does not play: {', '.join(unknown)}")
+    if bad := sorted(t for t in remap.values() if not t.startswith("/") or " " in t):
+        raise BagError(f"--remap targets must be absolute topic names: {', '.join(bad)}")
+    live = {t: remap.get(t, t) for t in topics}
+    if len(set(live.values())) < len(live):
+        clashes = sorted({name for name in live.values() if list(live.values()).count(name) > 1})
+        raise BagError(f"--remap would publish two bag topics on {', '.join(clashes)}")
+    return live
+
+
 class BagPlayer:
     """Publish a bag on live topics; see the module docstring for the API and semantics."""
 
@@ -130,6 +150,7 @@ class BagPlayer:
         lockstep_nodes: tuple[str, ...] | list[str] = (),
         topics: list[str] | None = None,
         exclude: list[str] | None = None,
+        remap: dict[str, str] | None = None,
         loop: bool = False,
         start_offset_s: float = 0.0,
         publish_clock: bool = False,
@@ -163,6 +184,7 @@ class BagPlayer:
         self.topics = {t: ty for t, ty in self._reader.topics.items() if t in wanted}
         if topics and (unknown := sorted(set(topics) - set(self._reader.topics))):
             raise BagError(f"topics not in bag {self.bag_path}: {', '.join(unknown)}")
+        self._live = live_topics(self.topics, remap or {}, self.bag_path)
         self._classes = self._resolve_types()
 
     def _resolve_types(self) -> dict[str, type]:
@@ -197,7 +219,7 @@ class BagPlayer:
                 # Reliable offers match best-effort and reliable subscribers alike; a message
                 # lost on the way would cost a missing ack and the replay's determinism.
                 qos.reliability = QoSReliabilityPolicy.RELIABLE
-            self._pubs[topic] = self._node.create_publisher(self._classes[topic], topic, qos)
+            self._pubs[topic] = self._node.create_publisher(self._classes[topic], self._live[topic], qos)
         self._clock_pub = None
         if self.publish_clock:
             from rosgraph_msgs.msg import Clock
@@ -237,7 +259,7 @@ class BagPlayer:
     def _lockstep_subscribers(self, nodes: set[str]) -> dict[str, list[str]]:
         found = {}
         for topic in self.topics:
-            infos = self._node.get_subscriptions_info_by_topic(topic)
+            infos = self._node.get_subscriptions_info_by_topic(self._live[topic])
             found[topic] = sorted({_fqn(i.node_namespace, i.node_name) for i in infos} & nodes)
         return found
 
@@ -352,7 +374,7 @@ class BagPlayer:
 
         def done() -> bool:
             for node in list(pending):
-                if self._acks.take(node, msg.topic, stamp):
+                if self._acks.take(node, self._live[msg.topic], stamp):
                     pending.discard(node)
             return not pending
 

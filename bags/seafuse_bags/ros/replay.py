@@ -41,6 +41,8 @@ class ReplayResult:
     """The nodes' prefixed log lines."""
     monitor: SuiteMonitor | None = None
     """Last /diagnostics per node and per-process CPU/RSS/fd/thread samples."""
+    publishers: dict[str, list[str]] = field(default_factory=dict)
+    """Per recorded output topic, the fully qualified names of the nodes publishing it (before playback)."""
 
 
 def _wait_until(predicate, timeout_s: float) -> bool:
@@ -60,6 +62,12 @@ def _output_topics(graph, regex: str) -> set[str]:
         for topic, _ in graph.get_topic_names_and_types()
         if pattern.search(topic) and topic not in RECORDER_HIDDEN and graph.count_publishers(topic) > 0
     }
+
+
+def _publisher_names(graph, topic: str) -> list[str]:
+    """Fully qualified names of the nodes publishing `topic` (the graph node itself excluded)."""
+    names = {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in graph.get_publishers_info_by_topic(topic)}
+    return sorted(names - {graph.get_fully_qualified_name()})
 
 
 def _recorder_subscribed(graph, recorder: RecorderProcess, topics: list[str]) -> bool:
@@ -111,6 +119,7 @@ def replay_through_suite(
     monitor = SuiteMonitor(context=context)
     graph = rclpy.create_node("seafuse_replay_graph", context=context)
     play_stats = PlayStats()
+    publishers: dict[str, list[str]] = {}
     try:
         launch_thread.start()
         recorder.start()
@@ -123,6 +132,7 @@ def replay_through_suite(
         if not _wait_until(lambda: _recorder_subscribed(graph, recorder, outputs), discovery_timeout_s):
             missing = sorted(set(outputs) - recorder.recording)
             raise TimeoutError(f"the recorder did not subscribe within {discovery_timeout_s} s: {missing}")
+        publishers = {topic: _publisher_names(graph, topic) for topic in outputs}
         player = BagPlayer(
             bag_dir,
             rate=rate,
@@ -152,4 +162,5 @@ def replay_through_suite(
         wall_s=time.monotonic() - started,
         log=log_stream.getvalue(),
         monitor=monitor,
+        publishers=publishers,
     )

@@ -99,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", default="240-299", help="frames to score (default: the validation frames)")
     parser.add_argument("--out", default=str(DEFAULT_OUT))
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--figures", default="", help="also draw the BEV and calibration figures into this folder")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     root = Path(args.data) if args.data else real_data_dir() / "astyx_hires2019"
@@ -131,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     lines += ["", f"RCF-Free end to end (JPEG decode, radar encoding, network, NMS): {median:.1f} ms median, "
               f"{p95:.1f} ms p95 per frame, batch 1, {args.threads} threads; {len(frames)} frames {args.frames}"]  # fmt: skip
     print("\n".join(lines))
+    if args.figures:
+        draw_figures(Path(args.figures), models["RCF-Free (shipped)"], frames, results)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(results, indent=2))
     print(f"wrote {args.out}")
@@ -155,6 +158,55 @@ def calibration_study(models: dict, frames: list[dict], results: dict, lines: li
             cells.append(f"{ap:30.1f} {ap - clean:+6.1f}")
         lines.append(f"{protocol:<10} {label:>10} " + " ".join(cells))
     return table
+
+
+def draw_figures(folder: Path, shipped: tuple, frames: list[dict], results: dict) -> None:
+    """detector_real_bev.png (three frames: radar returns, ground truth, detections with score >= 0.3) and
+    detector_real_calibration.png (AP_BEV@0.5 against the rotation error, both protocols)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    from seafuse_fusion.detector.dataset import gt_boxes
+    from seafuse_fusion.detector.geometry import corners
+
+    folder.mkdir(parents=True, exist_ok=True)
+    model, cfg = shipped
+    picks = [frames[i] for i in np.linspace(0, len(frames) - 1, 3).round().astype(int)]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 6.5))
+    for ax, f, pred in zip(axes, picks, predict(model, cfg, picks)):
+        ax.scatter(-f["radar"][:, 1], f["radar"][:, 0], s=1.5, c="0.6", lw=0)
+        for boxes, colour in ((gt_boxes(f["boxes"]), "tab:green"), (pred.select(pred.score >= 0.3), "tab:red")):
+            for poly in corners(boxes.bev):
+                ax.add_patch(Polygon(poly[:, ::-1] * [-1, 1], fill=False, ec=colour, lw=1.3))
+        half = np.radians(cfg.model.nominal_hfov_deg) / 2
+        ax.plot([-cfg.grid.x_max * np.tan(half), 0, cfg.grid.x_max * np.tan(half)], [cfg.grid.x_max, 0, cfg.grid.x_max],
+                ":", c="0.3", lw=0.8)  # fmt: skip
+        ax.set(xlim=(-cfg.grid.y_half, cfg.grid.y_half), ylim=(0, cfg.grid.x_max), aspect="equal",
+               title=f"frame {f['index']:06d}", xlabel="-y (m, right)", ylabel="x (m, forward)")  # fmt: skip
+    fig.suptitle("Astyx HiRes2019 (CC BY-NC-SA 4.0): radar returns (grey), ground-truth cars (green), "
+                 "RCF-Free score >= 0.3 (red), camera FOV (dotted)")  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(folder / "detector_real_bev.png", dpi=80)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for protocol, style in (("extrinsic", "-"), ("mount", "--")):
+        for name in STUDIED:
+            if name not in results["methods"]:
+                continue
+            levels = [0.0, *ROTATION_DEG]
+            aps = [results["methods"][name]["map_bev50"]]
+            aps += [results["calibration"][protocol][f"{d} deg"][name]["map_bev50"] for d in ROTATION_DEG]
+            ax.plot(levels, aps, style, marker="o", label=f"{name.split(':')[-1].strip()}, {protocol}")
+    ax.set(xlabel="camera rotation error per axis (deg)", ylabel="car AP_BEV@0.5 (%)",
+           title="Astyx validation frames: AP against the camera's rotation error")  # fmt: skip
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(folder / "detector_real_calibration.png", dpi=90)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

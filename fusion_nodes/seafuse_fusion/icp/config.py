@@ -218,12 +218,18 @@ class IcpNodeConfig(IcpConfig):
     """Minimum interval between two /icp/local_map publications, seconds."""
     local_map_max_points: int = 50000
     """At most this many map points are published (seeded random subset)."""
-    odom_frame: str = "map"
-    """frame_id of /icp/odom (the map frame when aligned to the first prior, else the first scan)."""
+    map_frame: str = "map"
+    """frame_id of /icp/odom, the registered scans and the local map (REP-105 map: the first prior's frame)."""
+    odom_frame: str = "odom"
+    """REP-105 odom frame of /tf: map -> odom (the map alignment) -> base_link (the odometry)."""
     base_frame: str = "base_link"
-    """child_frame_id of /icp/odom."""
+    """child_frame_id of /icp/odom and of the odom -> base_link transform."""
+    publish_tf: bool = True
+    """Publish map -> odom and odom -> base_link on /tf with every scan."""
 
     def validate(self) -> None:
         require(len(self.base_to_lidar) == 16, "base_to_lidar must have 16 values (4x4 row-major)")
+        frames = (self.map_frame, self.odom_frame, self.base_frame)
+        require(all(frames) and len(set(frames)) == 3, "map_frame, odom_frame and base_frame must differ")
         require(self.local_map_period_s >= 0, "local_map_period_s must be >= 0")
         require(self.local_map_max_points >= 1, "local_map_max_points must be >= 1")

@@ -1,9 +1,10 @@
 """RCF-Free radar-camera BEV detector node (thin: messages -> seafuse_fusion.detector -> messages).
 
-Subscribes /camera/image_raw (rgb8/bgr8) and /radar/points (x, y, z, doppler and the checkpoint's
+Subscribes /camera/image_raw (rgb8/bgr8; /camera/image_raw/compressed with image_transport compressed) and /radar/points (x, y, z, doppler and the checkpoint's
 intensity field: rcs for the simulator's network, magnitude for the Astyx one); pairs them by
-stamp (|dt| <= pair_max_dt_s); publishes /detector/boxes (BevBoxArray), /detector/markers
-(MarkerArray: boxes + class/score labels) and, if publish_bev_image, /detector/bev_image.
+stamp (|dt| <= pair_max_dt_s); publishes /detector/boxes (BevBoxArray), /detector/detections
+(vision_msgs/Detection3DArray, the same boxes), /detector/markers (MarkerArray: boxes + class/score
+labels) and, if publish_bev_image, /detector/bev_image.
 An empty radar cloud, or no radar within radar_wait_s of an image, gives camera-only output
 (BevBoxArray.camera_only, diagnostics key camera_only_frames). Rejected (counted, acked): NaN/Inf
 radar points, clouds without the radar fields, zero-size or unsupported images, radar whose
@@ -15,21 +16,25 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
-from geometry_msgs.msg import Point, Vector3
 from rclpy.qos import qos_profile_sensor_data
-from sensor_msgs.msg import Image, PointCloud2
-from std_msgs.msg import ColorRGBA
-from visualization_msgs.msg import Marker, MarkerArray
+from sensor_msgs.msg import CompressedImage, Image, PointCloud2
+from visualization_msgs.msg import MarkerArray
 
 from seafuse_bags.config import require
-from seafuse_bags.ros.convert import ConversionError, image_to_array, make_header, pointcloud2_to_array, time_to_ns
+from seafuse_bags.ros.convert import (
+    ConversionError,
+    compressed_to_array,
+    image_to_array,
+    make_header,
+    pointcloud2_to_array,
+    time_to_ns,
+)
 from seafuse_bags.ros.node import SeaFuseNode, run_node
 from seafuse_fusion.detector.infer import Detector, resolve_checkpoint
-from seafuse_fusion.detector.types import Boxes
-
-CLASS_COLOURS = ((1.0, 0.3, 0.1), (1.0, 0.85, 0.0), (0.2, 0.9, 0.4), (0.6, 0.6, 1.0))
+from seafuse_fusion.nodes.box_msgs import boxes_to_detections, boxes_to_msg, markers_msg
 
 
 @dataclass
@@ -51,6 +56,8 @@ class DetectorNodeConfig:
     """Publish /detector/bev_image (BEV-Point raster with the boxes drawn)."""
     frame_id: str = "base_link"
     """Frame of the published boxes."""
+    image_transport: Literal["raw", "compressed"] = "raw"
+    """Camera input: raw = /camera/image_raw (sensor_msgs/Image), compressed = /camera/image_raw/compressed (JPEG/PNG)."""
     threads: int = 2
     """torch intra-op threads (the shipped detector.yaml sets 1: beside the matcher and ICP, 2 threads
     stall at OpenMP barriers; bench-suite p95 174 -> 76 ms)."""
@@ -60,64 +67,7 @@ class DetectorNodeConfig:
         require(self.pair_max_dt_s >= 0.0, "pair_max_dt_s must be >= 0")
         require(self.radar_wait_s > 0.0, "radar_wait_s must be > 0")
         require(self.threads >= 1, "threads must be >= 1")
-
-
-def boxes_to_msg(boxes: Boxes, labels: tuple[str, ...], *, stamp_ns: int, frame_id: str, camera_only: bool):
-    from seafuse_msgs.msg import BevBox, BevBoxArray
-
-    out = BevBoxArray(header=make_header(stamp_ns, frame_id), camera_only=bool(camera_only))
-    for i in range(len(boxes)):
-        c, s, v = boxes.centers[i], boxes.sizes[i], boxes.velocity[i]
-        cid = int(boxes.class_id[i])
-        out.boxes.append(
-            BevBox(
-                center=Point(x=float(c[0]), y=float(c[1]), z=float(c[2])),
-                size=Vector3(x=float(s[0]), y=float(s[1]), z=float(s[2])),
-                yaw=float(np.arctan2(np.sin(boxes.yaw[i]), np.cos(boxes.yaw[i]))),
-                velocity=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])),
-                class_id=cid,
-                label=labels[cid] if cid < len(labels) else str(cid),
-                score=float(boxes.score[i]),
-            )
-        )
-    return out
-
-
-def msg_to_boxes(msg) -> Boxes:
-    """BevBoxArray -> Boxes."""
-    b = msg.boxes
-    return Boxes(
-        centers=np.array([[x.center.x, x.center.y, x.center.z] for x in b], np.float32).reshape(-1, 3),
-        sizes=np.array([[x.size.x, x.size.y, x.size.z] for x in b], np.float32).reshape(-1, 3),
-        yaw=np.array([x.yaw for x in b], np.float32),
-        class_id=np.array([x.class_id for x in b], np.int64),
-        score=np.array([x.score for x in b], np.float32),
-        velocity=np.array([[x.velocity.x, x.velocity.y, x.velocity.z] for x in b], np.float32).reshape(-1, 3),
-    )
-
-
-def markers_msg(boxes_msg) -> MarkerArray:
-    """Line-strip box outlines and text labels ('boat 0.87') for RViz / Foxglove."""
-    out = MarkerArray(markers=[Marker(header=boxes_msg.header, action=Marker.DELETEALL)])
-    for i, b in enumerate(boxes_msg.boxes):
-        r, g, bl = CLASS_COLOURS[b.class_id % len(CLASS_COLOURS)]
-        colour = ColorRGBA(r=r, g=g, b=bl, a=1.0)
-        c, s = np.cos(b.yaw), np.sin(b.yaw)
-        hl, hw = b.size.x / 2, b.size.y / 2
-        pts = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw), (hl, hw)]
-        line = Marker(
-            header=boxes_msg.header, ns="boxes", id=i, type=Marker.LINE_STRIP, action=Marker.ADD, color=colour
-        )
-        line.scale.x = 0.15
-        line.pose.orientation.w = 1.0
-        line.points = [Point(x=b.center.x + c * u - s * v, y=b.center.y + s * u + c * v, z=b.center.z) for u, v in pts]
-        text = Marker(header=boxes_msg.header, ns="labels", id=i, type=Marker.TEXT_VIEW_FACING, action=Marker.ADD,
-                      color=colour, text=f"{b.label} {b.score:.2f}")  # fmt: skip
-        text.scale.z = 1.0
-        text.pose.position = Point(x=b.center.x, y=b.center.y, z=b.center.z + b.size.z / 2 + 1.0)
-        text.pose.orientation.w = 1.0
-        out.markers += [line, text]
-    return out
+        require(self.image_transport in ("raw", "compressed"), "image_transport must be raw or compressed")
 
 
 class DetectorNode(SeaFuseNode):
@@ -140,8 +90,14 @@ class DetectorNode(SeaFuseNode):
         self.camera_only_frames = 0
         self.pub_boxes = self.create_publisher(_box_array_type(), "/detector/boxes", 10)
         self.pub_markers = self.create_publisher(MarkerArray, "/detector/markers", 10)
+        self.pub_detections = self.create_publisher(_detection_array_type(), "/detector/detections", 10)
         self.pub_bev = self.create_publisher(Image, "/detector/bev_image", 2) if self.config.publish_bev_image else None
-        self.create_subscription(Image, "/camera/image_raw", self.on_image, qos_profile_sensor_data)
+        if self.config.image_transport == "compressed":
+            self.image_topic = "/camera/image_raw/compressed"
+            self.create_subscription(CompressedImage, self.image_topic, self.on_image, qos_profile_sensor_data)
+        else:
+            self.image_topic = "/camera/image_raw"
+            self.create_subscription(Image, self.image_topic, self.on_image, qos_profile_sensor_data)
         self.create_subscription(PointCloud2, "/radar/points", self.on_radar, qos_profile_sensor_data)
         self.create_timer(0.05, self.on_timer)
 
@@ -149,16 +105,18 @@ class DetectorNode(SeaFuseNode):
         self.pending_image, self.pending_radar = None, None
 
     # -- inputs ----------------------------------------------------------------------------------
-    def on_image(self, msg: Image) -> None:
-        topic, stamp = "/camera/image_raw", time_to_ns(msg.header.stamp)
+    def on_image(self, msg) -> None:
+        topic, stamp = self.image_topic, time_to_ns(msg.header.stamp)
         self.diag.received(topic)
+        t0 = time.perf_counter()
         try:
-            rgb = image_to_array(msg)
+            rgb, encoding = self._decode(msg)
         except ConversionError as exc:
             return self.reject(topic, "bad_image", str(exc), stamp_ns=stamp)
-        if msg.encoding not in ("rgb8", "bgr8") or rgb.ndim != 3:
-            return self.reject(topic, "bad_encoding", f"need rgb8/bgr8, got {msg.encoding}", stamp_ns=stamp)
-        rgb = rgb[:, :, ::-1] if msg.encoding == "bgr8" else rgb
+        if encoding not in ("rgb8", "bgr8") or rgb.ndim != 3:
+            return self.reject(topic, "bad_encoding", f"need rgb8/bgr8, got {encoding}", stamp_ns=stamp)
+        rgb = rgb[:, :, ::-1] if encoding == "bgr8" else rgb
+        self.diag.timing("decode", time.perf_counter() - t0)
         if self.pending_image is not None:  # its radar never came
             self.process(*self.pending_image[:2], None)
         self.pending_image = (stamp, np.ascontiguousarray(rgb), time.monotonic())
@@ -166,6 +124,14 @@ class DetectorNode(SeaFuseNode):
         if self.pending_radar is not None:
             self.try_pair()
         self.ack(topic, stamp)
+
+    @staticmethod
+    def _decode(msg) -> tuple[np.ndarray, str]:
+        """(pixels, encoding) of an Image, or of a CompressedImage (OpenCV decodes colour as bgr8)."""
+        if isinstance(msg, CompressedImage):
+            pixels = compressed_to_array(msg)
+            return pixels, "bgr8" if pixels.ndim == 3 and pixels.shape[2] == 3 else f"{pixels.ndim}-d {pixels.dtype}"
+        return image_to_array(msg), msg.encoding
 
     def on_radar(self, msg: PointCloud2) -> None:
         topic, stamp = "/radar/points", time_to_ns(msg.header.stamp)
@@ -222,6 +188,9 @@ class DetectorNode(SeaFuseNode):
                            camera_only=det.camera_only)  # fmt: skip
         self.publish_counted(self.pub_boxes, msg)
         self.publish_counted(self.pub_markers, markers_msg(msg))
+        detections = boxes_to_detections(det.boxes, self.detector.cfg.classes, stamp_ns=stamp_ns,
+                                         frame_id=self.config.frame_id)  # fmt: skip
+        self.publish_counted(self.pub_detections, detections)
         if self.pub_bev is not None:
             self.publish_counted(self.pub_bev, self.bev_image(det, stamp_ns))
 
@@ -231,6 +200,12 @@ class DetectorNode(SeaFuseNode):
 
         img = draw_bev(det.bev_raster, det.boxes, self.detector.cfg)
         return array_to_image(img, encoding="rgb8", header=make_header(stamp_ns, self.config.frame_id))
+
+
+def _detection_array_type():
+    from vision_msgs.msg import Detection3DArray
+
+    return Detection3DArray
 
 
 def _box_array_type():

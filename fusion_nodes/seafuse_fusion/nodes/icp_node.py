@@ -4,7 +4,8 @@ registration of an incoming cloud (the trainer's export) to the current map.
 Inputs: /lidar/points (PointCloud2 x, y, z [, t]), the pose prior (prior_topic: nav_msgs/Odometry
 or geometry_msgs/PoseStamped, map -> base_link), /icp/cloud_in (PointCloud2 in the map frame).
 Outputs: /icp/odom (Odometry map -> base_link), /icp/registered_scan (deskewed scan in the map
-frame), /icp/local_map (throttled), /icp/registration (one Registration per alignment).
+frame), /icp/local_map (throttled), /icp/registration (one Registration per alignment), /tf
+(REP-105: map -> odom -> base_link, with publish_tf).
 The odometry frame is aligned with the map at the first scan's prior (else it is the first
 scan's base_link). A looped replay (stamps jumping back) resets the map.
 """
@@ -16,7 +17,7 @@ import time
 from collections import deque
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from nav_msgs.msg import Odometry
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
@@ -26,6 +27,7 @@ from seafuse_bags.ros.convert import (
     array_to_pointcloud2,
     make_header,
     matrix_to_pose,
+    matrix_to_transform,
     pointcloud2_to_array,
     pose_to_matrix,
     time_to_ns,
@@ -75,6 +77,7 @@ class IcpNode(SeaFuseNode):
         self.pub_scan = self.create_publisher(PointCloud2, "/icp/registered_scan", 5)
         self.pub_map = self.create_publisher(PointCloud2, "/icp/local_map", 2)
         self.pub_reg = self.create_publisher(_registration_type(), "/icp/registration", 10)
+        self.pub_tf = self.create_publisher(_tf_type(), "/tf", 100) if cfg.publish_tf else None
 
     def _reset_state(self) -> None:
         self.odometry.reset()
@@ -202,13 +205,15 @@ class IcpNode(SeaFuseNode):
         map_lidar = self.map_from_odom @ result.pose
         map_base = map_lidar @ np.linalg.inv(self.base_to_lidar)
         odom = Odometry()
-        odom.header = make_header(stamp, cfg.odom_frame)
+        odom.header = make_header(stamp, cfg.map_frame)
         odom.child_frame_id = cfg.base_frame
         odom.pose.pose = matrix_to_pose(map_base)
         odom.pose.covariance = _pose_covariance(result).reshape(-1).tolist()
         self.publish_counted(self.pub_odom, odom)
+        if self.pub_tf is not None:
+            self.publish_counted(self.pub_tf, self._tf_msg(stamp, result))
         world = result.deskewed @ map_lidar[:3, :3].T + map_lidar[:3, 3]
-        header = make_header(stamp, cfg.odom_frame)
+        header = make_header(stamp, cfg.map_frame)
         self.publish_counted(self.pub_scan, array_to_pointcloud2(xyz_to_cloud_array(world), header=header))
         reg = self._odometry_registration(stamp, msg.header.frame_id, map_lidar, result)
         self.publish_counted(self.pub_reg, reg)
@@ -220,10 +225,23 @@ class IcpNode(SeaFuseNode):
             local = local @ self.map_from_odom[:3, :3].T + self.map_from_odom[:3, 3]
             self.publish_counted(self.pub_map, array_to_pointcloud2(xyz_to_cloud_array(local), header=header))
 
+    def _tf_msg(self, stamp: int, result: OdometryResult):
+        """REP-105 /tf: odom -> base_link = the odometry (identity at the first scan), map -> odom = the
+        alignment of the odometry frame to the map, so that their product is /icp/odom's pose."""
+        cfg: IcpNodeConfig = self.config
+        odom_base = self.base_to_lidar @ result.pose @ np.linalg.inv(self.base_to_lidar)
+        map_odom = self.map_from_odom @ np.linalg.inv(self.base_to_lidar)
+        return _tf_type()(transforms=[
+            TransformStamped(header=make_header(stamp, cfg.map_frame), child_frame_id=cfg.odom_frame,
+                             transform=matrix_to_transform(map_odom)),
+            TransformStamped(header=make_header(stamp, cfg.odom_frame), child_frame_id=cfg.base_frame,
+                             transform=matrix_to_transform(odom_base)),
+        ])  # fmt: skip
+
     def _odometry_registration(self, stamp: int, frame: str, map_lidar: np.ndarray, result: OdometryResult):
         msg = _registration_type()()
-        msg.header = make_header(stamp, self.config.odom_frame)
-        msg.source_frame, msg.target_frame = frame, self.config.odom_frame
+        msg.header = make_header(stamp, self.config.map_frame)
+        msg.source_frame, msg.target_frame = frame, self.config.map_frame
         msg.transform = map_lidar.reshape(-1).tolist()
         msg.covariance = _pose_covariance(result).reshape(-1).tolist()
         msg.fitness, msg.inlier_rmse = float("nan"), float("nan")  # KISS-ICP does not expose them
@@ -237,8 +255,8 @@ class IcpNode(SeaFuseNode):
 
     def _registration_msg(self, stamp: int, frame: str, result: RegistrationResult):
         msg = _registration_type()()
-        msg.header = make_header(stamp, self.config.odom_frame)
-        msg.source_frame, msg.target_frame = frame, self.config.odom_frame
+        msg.header = make_header(stamp, self.config.map_frame)
+        msg.source_frame, msg.target_frame = frame, self.config.map_frame
         msg.transform = result.transformation.reshape(-1).tolist()
         msg.covariance = result.covariance.reshape(-1).tolist()
         msg.fitness, msg.inlier_rmse = float(result.fitness), float(result.inlier_rmse)
@@ -262,6 +280,12 @@ def _pose_covariance(result: OdometryResult) -> np.ndarray:
     scale = np.r_[np.ones(3), np.full(3, 1.0 / rep.length_scale)]
     cov = cov * np.outer(scale, scale)
     return np.clip(cov, -1e6, 1e6)
+
+
+def _tf_type():
+    from tf2_msgs.msg import TFMessage
+
+    return TFMessage
 
 
 def _registration_type():

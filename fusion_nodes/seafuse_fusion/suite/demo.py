@@ -20,6 +20,7 @@ from seafuse_bags.rig import configure_for_rig
 
 ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
 NODE_NAMES = {
+    "tf": "/sensor_tf",
     "icp": "/icp_aligner",
     "matcher": "/cross_modal_matcher",
     "detector": "/bev_detector",
@@ -27,7 +28,7 @@ NODE_NAMES = {
 }
 # The trainer learns in a worker thread at its own pace: the player does not wait for its acks.
 LOCKSTEP_LABELS = ("icp", "matcher", "detector")
-OUTPUT_REGEX = r"^/(recon|matcher|detector|icp)/"
+OUTPUT_REGEX = r"^/(recon|matcher|detector|icp)/|^/tf(_static)?$"
 SUMMARY = [
     ("detector", "map_bev50", "mAP_BEV@0.5 %"),
     ("detector", "miou_bev", "mIoU_BEV %"),
@@ -100,8 +101,10 @@ def _replay_astyx(out_dir: Path, args):
             shutil.rmtree(bag)
     import_astyx(source, input_bag, frames=ASTYX_FRAMES, compression=True)
     print(f"demo: replaying {len(ASTYX_FRAMES)} real Astyx frames through the detector in lockstep ...", flush=True)
-    return replay_through_suite(input_bag, load_suite(ROOT / "ros_ws" / "config" / "suite_astyx.yaml"), output_bag,
-                                record_regex=r"^/detector/", lockstep=True, lockstep_nodes=(NODE_NAMES["detector"],),
+    suite = load_suite(ROOT / "ros_ws" / "config" / "suite_astyx.yaml")
+    configure_for_rig(suite, input_bag)  # the imported bag's sensors.yaml on /tf_static
+    return replay_through_suite(input_bag, suite, output_bag,
+                                record_regex=OUTPUT_REGEX, lockstep=True, lockstep_nodes=(NODE_NAMES["detector"],),
                                 log_dir=out_dir / "logs" / "astyx")  # fmt: skip
 
 

@@ -73,7 +73,7 @@ def test_a_turned_scene_keeps_image_and_boxes_together(folder):
                                np.linalg.norm(record["radar"][:, :2], axis=1), rtol=1e-5)  # fmt: skip
     np.testing.assert_allclose(turned["boxes"][:, 6] - record["boxes"][:, 6], np.radians(8.0), atol=1e-6)
     sample = DetectionDataset([record], CFG, flip=True, scene_rotation_deg=10.0)[0]
-    assert sample["raster"].shape == (3, 256, 256) and (sample["index"] >= 0).any()
+    assert sample["raster"].shape == (3, CFG.encoder.size, CFG.encoder.size) and (sample["index"] >= 0).any()
 
 
 def test_scores_ignore_trucks_and_harder_objects(folder):

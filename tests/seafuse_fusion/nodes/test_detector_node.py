@@ -9,7 +9,7 @@ import signal
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import CompressedImage, Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 from seafuse_bags.ros.convert import array_to_image, array_to_pointcloud2, make_header, time_to_ns, xyz_to_cloud_array
@@ -105,7 +105,7 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
     from seafuse_bags.bagio import BagReader
     from seafuse_bags.ros.messages import deserialize
     from seafuse_fusion.detector.metrics import BevEvaluator
-    from seafuse_fusion.nodes.detector_node import msg_to_boxes
+    from seafuse_fusion.nodes.box_msgs import msg_to_boxes
 
     node, executor = ros_node
     # Lockstep replay: a long radar wait, so a loaded machine cannot turn a frame camera-only.
@@ -141,9 +141,9 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
 
 
 # The Astyx network on frames 240-259 (validation frames) imported into a bag, node at score >= 0.05:
-# car AP_BEV@0.5 measured ASTYX_AP_MEASURED %; asserted with margin. The node's boxes equal the core's.
-ASTYX_AP_MEASURED = 50.0
-ASTYX_AP_MIN = 0.8 * ASTYX_AP_MEASURED
+# car AP_BEV@0.5 42.7 % (`seafuse detect eval ... --format astyx --frames 240-259`); asserted with margin.
+# The node's boxes equal the core's.
+ASTYX_AP_MIN = 36.0
 
 
 def test_replay_of_imported_astyx_frames_matches_the_core(ros_node, tmp_path):
@@ -151,7 +151,7 @@ def test_replay_of_imported_astyx_frames_matches_the_core(ros_node, tmp_path):
     from seafuse_fusion.detector.bagdata import read_bag_frames
     from seafuse_fusion.detector.evaluate import score
     from seafuse_fusion.detector.infer import ASTYX_CHECKPOINT, Detector
-    from seafuse_fusion.nodes.detector_node import msg_to_boxes
+    from seafuse_fusion.nodes.box_msgs import msg_to_boxes
     from tests.helpers import real_data
 
     root = real_data("astyx_hires2019")
@@ -165,11 +165,16 @@ def test_replay_of_imported_astyx_frames_matches_the_core(ros_node, tmp_path):
                           "--params-file", str(config / "detector_astyx.yaml"), "-p", "node.diagnostics_period_s:=0.2",
                           "-p", "score_threshold:=0.05", "-p", "radar_wait_s:=30.0"])  # fmt: skip
     try:
-        h = detector_harness(node, executor)
-        stats = play_lockstep(h, bag, topics=["/camera/image_raw", "/radar/points"])
+        # detector_astyx.yaml: the camera as the published JPEG (image_transport compressed)
+        h = NodeHarness(node, executor, node_name="bev_detector",
+                        inputs={"/camera/image_raw/compressed": CompressedImage, "/radar/points": PointCloud2},
+                        outputs={"/detector/boxes": BevBoxArray})  # fmt: skip
+        h.wait_ready(90.0)
+        stats = play_lockstep(h, bag, topics=["/camera/image_raw/compressed", "/radar/points"])
         assert stats.acks_missing == 0, stats
         assert spin_until(executor, lambda: len(h.received["/detector/boxes"]) >= 20, 20.0)
-        assert spin_until(executor, lambda: "time inference ms.p95" in h.diag, 10.0), h.diag
+        timed = ("time inference ms.p95", "time decode ms.p95")
+        assert spin_until(executor, lambda: all(k in h.diag for k in timed), 10.0), h.diag
     finally:
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)

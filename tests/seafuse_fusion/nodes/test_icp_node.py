@@ -12,8 +12,16 @@ import pytest
 import yaml
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import PointCloud2, PointField
+from tf2_msgs.msg import TFMessage
 
-from seafuse_bags.ros.convert import array_to_pointcloud2, make_header, pose_to_matrix, time_to_ns, xyz_to_cloud_array
+from seafuse_bags.ros.convert import (
+    array_to_pointcloud2,
+    make_header,
+    pose_to_matrix,
+    time_to_ns,
+    transform_to_matrix,
+    xyz_to_cloud_array,
+)
 from seafuse_msgs.msg import Registration
 from tests.helpers import ROOT, spin_until, start_process
 from tests.node_harness import NodeHarness, play_lockstep
@@ -47,7 +55,7 @@ def icp_harness(node, executor) -> NodeHarness:
     harness = NodeHarness(
         node, executor, node_name="icp_aligner",
         inputs={"/lidar/points": PointCloud2, "/icp/cloud_in": PointCloud2},
-        outputs={"/icp/odom": Odometry, "/icp/registration": Registration},
+        outputs={"/icp/odom": Odometry, "/icp/registration": Registration, "/tf": TFMessage},
     )  # fmt: skip
     harness.wait_ready(60.0)
     return harness
@@ -99,6 +107,17 @@ def test_bad_input_rejected_and_odometry_published(ros_node, icp_process):
         h.received["/icp/odom"][-1].header.frame_id == "map"
         and h.received["/icp/odom"][-1].child_frame_id == "base_link"
     )
+    # REP-105 on /tf: map -> odom -> base_link, whose product is the published odometry.
+    assert spin_until(executor, lambda: len(h.received["/tf"]) >= 6, 10.0)
+    tf = {(t.header.frame_id, t.child_frame_id): t for t in h.received["/tf"][-1].transforms}
+    assert set(tf) == {("map", "odom"), ("odom", "base_link")}
+    assert tf[("odom", "base_link")].header.stamp == h.received["/icp/odom"][-1].header.stamp
+    chained = transform_to_matrix(tf[("map", "odom")].transform) @ transform_to_matrix(
+        tf[("odom", "base_link")].transform
+    )
+    np.testing.assert_allclose(chained, pose_to_matrix(h.received["/icp/odom"][-1].pose.pose), atol=1e-6)
+    first = {(t.header.frame_id, t.child_frame_id): t for t in h.received["/tf"][0].transforms}
+    np.testing.assert_allclose(transform_to_matrix(first[("odom", "base_link")].transform), np.eye(4), atol=1e-9)
     reg = h.received["/icp/registration"][-1]
     transform = np.array(reg.transform).reshape(4, 4)
     # The cloud was offset by (+0.3, -0.2) in the map: the registration undoes it.

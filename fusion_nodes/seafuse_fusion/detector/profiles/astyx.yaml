@@ -3,7 +3,8 @@
 # `seafuse detect train --format astyx` starts from this file; the checkpoint then stores the whole config.
 classes: [car]
 encoder.range_m: 80.0               # m, half side of the radar raster
-encoder.size: 256                   # cells: 0.625 m
+encoder.size: 512                   # cells: 0.3125 m (the 4D radar resolves a car's outline)
+encoder.mean_values: true           # height and magnitude as weighted means per cell, not sums
 encoder.value_channel: rcs          # height, density, return magnitude (V_r is not ego-motion compensated)
 encoder.intensity_field: magnitude  # the Astyx "Mag" column
 grid.x_max: 80.0                    # m
