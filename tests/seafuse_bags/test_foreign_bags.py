@@ -97,3 +97,17 @@ def test_bad_remaps_and_bags_are_refused_before_anything_is_played(tmp_path):
     res = subprocess.run([PYTHON, "-m", "seafuse_bags.cli", "bag", "play", str(tmp_path / "bag"), "--remap",
                           "/ouster/points:=/lidar/points"], capture_output=True, text=True, timeout=60)  # fmt: skip
     assert res.returncode == 2 and "metadata.yaml" in res.stderr and "sent" not in res.stdout, res
+
+
+def test_a_type_this_installation_cannot_read_is_named(tmp_path):
+    from rosbags.typesys import get_types_from_msg
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg("float32 range\nuint8 quality\n", "acme_msgs/msg/Sonar"))
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        conn = writer.add_connection("/acme/sonar", "acme_msgs/msg/Sonar", typestore=store)
+        sonar = store.types["acme_msgs/msg/Sonar"](range=3.5, quality=7)
+        writer.write(conn, 1_000, store.serialize_cdr(sonar, "acme_msgs/msg/Sonar"))
+    assert bag_summary(tmp_path / "bag")["topics"]["/acme/sonar"]["type"] == "acme_msgs/msg/Sonar"
+    with pytest.raises(BagError, match=r"not installed here: acme_msgs/msg/Sonar \(topics /acme/sonar\)"):
+        BagPlayer(tmp_path / "bag")
