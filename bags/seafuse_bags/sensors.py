@@ -49,13 +49,16 @@ def sensors_extrinsic(path: str | Path, sensor: str = "lidar") -> np.ndarray:
     Raises:
         ConfigError: the file, the entry or a rigid 4 x 4 is missing.
     """
+    frames = _frames(path)
     try:
-        values = _frames(path)[sensor]["base_link_to_sensor"]
-        return rigid(np.asarray(values, dtype=np.float64).reshape(-1), what=f"{path}: frames.{sensor}")
-    except (ConfigError, KeyError, TypeError, ValueError) as exc:
-        if isinstance(exc, ConfigError) and "rigid" in str(exc):
-            raise
+        values = np.asarray(frames[sensor]["base_link_to_sensor"], dtype=np.float64).reshape(-1)
+    except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"sensors_file {path}: no frames.{sensor}.base_link_to_sensor 4x4 ({exc})") from exc
+    if values.size != 16:
+        raise ConfigError(
+            f"sensors_file {path}: frames.{sensor}.base_link_to_sensor has {values.size} values, not 4 x 4"
+        )
+    return rigid(values, what=f"{path}: frames.{sensor}")
 
 
 def sensor_frames(path: str | Path) -> dict[str, np.ndarray]:

@@ -109,14 +109,24 @@ def run_eval(args) -> int:
         t0 = time.perf_counter()  # end to end: image decoding, radar encoding, network, decoding and NMS
         preds.append(det.detect(decode_image(), None if args.empty_radar else radar).boxes)
         times.append(1000 * (time.perf_counter() - t0))
+    # The node publishes from its own score threshold, with far fewer boxes through NMS: timed apart.
+    node = Detector.from_checkpoint(checkpoint)
+    node_ms = []
+    for decode_image, radar in samples:
+        t0 = time.perf_counter()
+        node.detect(decode_image(), None if args.empty_radar else radar)
+        node_ms.append(1000 * (time.perf_counter() - t0))
     report = {**score(preds, frames, det.cfg, miou_score=0.3), "ms_per_frame": float(np.median(times)),
-              "source": str(args.source), "format": args.format, "checkpoint": str(checkpoint),
-              "empty_radar": bool(args.empty_radar)}  # fmt: skip
+              "ms_per_frame_node": float(np.median(node_ms)), "ms_per_frame_node_p95": float(np.percentile(node_ms, 95)),
+              "node_score_threshold": node.cfg.post.score_threshold, "source": str(args.source),
+              "format": args.format, "checkpoint": str(checkpoint), "empty_radar": bool(args.empty_radar)}  # fmt: skip
     if skipped:
         report["frames_skipped"] = skipped
     line = " ".join(f"{k}={v:.1f}" for k, v in report["ap_bev50"].items())
-    print(f"mAP_BEV@0.5 {report['map_bev50']:.1f} %  mIoU_BEV {report['miou_bev']:.1f} %  "
-          f"{report['ms_per_frame']:.1f} ms/frame  ({report['frames']} frames)  AP_BEV@0.5 {line}")  # fmt: skip
+    print(f"mAP_BEV@0.5 {report['map_bev50']:.1f} %  mIoU_BEV {report['miou_bev']:.1f} %  ({report['frames']} frames)  "
+          f"AP_BEV@0.5 {line}\n  end to end: {report['ms_per_frame']:.1f} ms/frame at score >= 0.05 (scoring), "
+          f"{report['ms_per_frame_node']:.1f} ms (p95 {report['ms_per_frame_node_p95']:.1f}) at the node's "
+          f"{report['node_score_threshold']}")  # fmt: skip
     for name, levels in report.get("ap_bev50_by_difficulty", {}).items():
         print(f"  {name}: AP_BEV@0.5 easy / moderate / hard " + " / ".join(f"{v:.1f}" for v in levels.values())
               + f", AP_3D@0.5 {report['ap3d50'][name]:.1f}")  # fmt: skip
