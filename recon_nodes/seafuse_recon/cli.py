@@ -38,7 +38,7 @@ def load_any(path: Path, *, downscale: int = 1, pose_topic: str | None = None, l
         from seafuse_recon.ros.bag_data import load_bag
 
         return load_bag(path, pose_topic=pose_topic, lidar=lidar)
-    return load_transforms(path, downscale=downscale)
+    return load_transforms(path, downscale=downscale, min_frames=3)
 
 
 def build_config(preset: str | None, sets: list[str]):

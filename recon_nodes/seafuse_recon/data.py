@@ -2,13 +2,15 @@
 
 `load_transforms` reads nerfstudio / instant-ngp dataset folders: `transforms.json` (every 8th frame
 held out) or `transforms_train.json` + `transforms_test.json`; intrinsics `fl_x fl_y cx cy w h` or
-`camera_angle_x`; OpenGL camera-to-world `transform_matrix`; optional `depth_file_path` (.npy
+`camera_angle_x`, OpenCV distortion `k1 k2 p1 p2 k3` (images undistorted at load);
+OpenGL camera-to-world `transform_matrix`; optional `depth_file_path` (.npy
 metres, or 16-bit PNG times `depth_unit_scale_factor`, default 1e-3).
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +20,8 @@ import numpy as np
 import torch
 
 from seafuse_recon.cameras import GL_TO_CV
+
+LOG = logging.getLogger(__name__)
 
 
 class DatasetError(ValueError):
@@ -159,8 +163,52 @@ def _intrinsics(meta: dict, frame: dict, width: int, height: int) -> np.ndarray:
     return np.array([fx, fy, cx, cy], dtype=np.float64)
 
 
-def load_transforms_file(path: Path, *, downscale: int = 1) -> list[Frame]:
-    """Frames of one transforms JSON file, images optionally downscaled by an integer factor."""
+def _undistort(image: np.ndarray, k: np.ndarray, meta: dict, frame: dict) -> np.ndarray:
+    """The image as a pinhole camera with the same K sees it, where OpenCV radial-tangential
+    coefficients k1 k2 p1 p2 (k3) are given; border pixels replicated (no black rim to learn)."""
+    get = lambda key: float(frame.get(key, meta.get(key, 0.0)))  # noqa: E731 - per-frame values override
+    coeffs = np.array([get("k1"), get("k2"), get("p1"), get("p2"), get("k3")])
+    if not coeffs.any():
+        return image
+    mat = np.array([[k[0], 0, k[2]], [0, k[1], k[3]], [0, 0, 1]])
+    h, w = image.shape[:2]
+    map_x, map_y = cv2.initUndistortRectifyMap(mat, coeffs, None, mat, (w, h), cv2.CV_32FC1)
+    return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def _load_frame(path: Path, meta: dict, fr: dict, i: int, *, downscale: int, depth_scale: float) -> Frame:
+    """One entry of a transforms file; DatasetError names what is wrong with it."""
+    if "file_path" not in fr or "transform_matrix" not in fr:
+        raise DatasetError(f"frame {i} lacks file_path or transform_matrix")
+    c2w = np.asarray(fr["transform_matrix"], dtype=np.float64)
+    if c2w.shape == (3, 4):
+        c2w = np.vstack([c2w, [0, 0, 0, 1]])
+    if c2w.shape != (4, 4) or not np.isfinite(c2w).all():
+        raise DatasetError(f"frame {i} has an invalid transform_matrix")
+    image = _read_image(path.parent / fr["file_path"])
+    h0, w0 = image.shape[:2]
+    w_meta, h_meta = fr.get("w", meta.get("w", w0)), fr.get("h", meta.get("h", h0))
+    k = _intrinsics(meta, fr, int(w_meta), int(h_meta)) * np.array([w0, h0, w0, h0]) / np.array([w_meta, h_meta] * 2)
+    image = _undistort(image, k, meta, fr)
+    depth = _read_depth(path.parent / fr["depth_file_path"], depth_scale) if fr.get("depth_file_path") else None
+    if downscale > 1:
+        size = (w0 // downscale, h0 // downscale)
+        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+        if depth is not None:
+            depth = cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST)
+        k = k / downscale
+    return Frame(image=image, intrinsics=k, c2w=c2w @ GL_TO_CV, depth=depth, gt_c2w=c2w @ GL_TO_CV)
+
+
+def load_transforms_file(path: Path, *, downscale: int = 1, min_frames: int = 1) -> list[Frame]:
+    """Frames of one transforms JSON file, images undistorted and optionally downscaled.
+
+    A frame whose image is missing or unreadable, or whose pose is missing or invalid, is skipped;
+    one warning counts the skipped frames and names the first.
+
+    Raises:
+        DatasetError: the file is unreadable, lists no frames, or fewer than `min_frames` are usable.
+    """
     try:
         meta = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
@@ -168,52 +216,48 @@ def load_transforms_file(path: Path, *, downscale: int = 1) -> list[Frame]:
     if not isinstance(meta.get("frames"), list) or not meta["frames"]:
         raise DatasetError(f"{path} has no frames")
     scale = float(meta.get("depth_unit_scale_factor", 1e-3))
-    frames = []
+    frames, problems = [], []
     for i, fr in enumerate(meta["frames"]):
-        if "file_path" not in fr or "transform_matrix" not in fr:
-            raise DatasetError(f"{path}: frame {i} lacks file_path or transform_matrix")
-        image = _read_image(path.parent / fr["file_path"])
-        h0, w0 = image.shape[:2]
-        k = _intrinsics(meta, fr, int(fr.get("w", meta.get("w", w0))), int(fr.get("h", meta.get("h", h0))))
-        k = (
-            k
-            * np.array([w0, h0, w0, h0])
-            / np.array([fr.get("w", meta.get("w", w0)), fr.get("h", meta.get("h", h0))] * 2)
-        )
-        depth = _read_depth(path.parent / fr["depth_file_path"], scale) if fr.get("depth_file_path") else None
-        if downscale > 1:
-            size = (w0 // downscale, h0 // downscale)
-            image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
-            if depth is not None:
-                depth = cv2.resize(depth, size, interpolation=cv2.INTER_NEAREST)
-            k = k / downscale
-        c2w = np.asarray(fr["transform_matrix"], dtype=np.float64)
-        if c2w.shape == (3, 4):
-            c2w = np.vstack([c2w, [0, 0, 0, 1]])
-        if c2w.shape != (4, 4) or not np.isfinite(c2w).all():
-            raise DatasetError(f"{path}: frame {i} has an invalid transform_matrix")
-        frames.append(Frame(image=image, intrinsics=k, c2w=c2w @ GL_TO_CV, depth=depth, gt_c2w=c2w @ GL_TO_CV))
+        try:
+            frames.append(_load_frame(path, meta, fr, i, downscale=downscale, depth_scale=scale))
+        except DatasetError as exc:
+            problems.append(str(exc))
+    if problems:
+        LOG.warning("%s: skipped %d of %d frames (first: %s); using %d", path, len(problems), len(meta["frames"]),
+                    problems[0], len(frames))  # fmt: skip
+    if len(frames) < min_frames:
+        first = f"; first problem: {problems[0]}" if problems else ""
+        raise DatasetError(f"{path}: {len(frames)} usable frames of {len(meta['frames'])}, need {min_frames}{first}")
     return frames
 
 
 def load_transforms(
-    folder: str | Path, *, downscale: int = 1, holdout_every: int = 8
+    folder: str | Path, *, downscale: int = 1, holdout_every: int = 8, min_frames: int = 1
 ) -> tuple[list[Frame], list[Frame]]:
-    """(train, test) frames of a nerfstudio / instant-ngp dataset folder."""
+    """(train, test) frames of a nerfstudio / instant-ngp dataset folder.
+
+    With a single transforms.json, every `holdout_every`-th usable frame (0, 8, 16, ...) is held out
+    (the LLFF / mip-NeRF 360 protocol); 0 holds out none.
+
+    Raises:
+        DatasetError: no transforms file, or fewer than `min_frames` usable training frames.
+    """
     folder = Path(folder)
     train_file, test_file = folder / "transforms_train.json", folder / "transforms_test.json"
     if train_file.is_file():
-        train = load_transforms_file(train_file, downscale=downscale)
-        test = load_transforms_file(test_file, downscale=downscale) if test_file.is_file() else []
+        train = load_transforms_file(train_file, downscale=downscale, min_frames=min_frames)
+        test = load_transforms_file(test_file, downscale=downscale, min_frames=0) if test_file.is_file() else []
         return train, test
     single = folder / "transforms.json"
     if not single.is_file():
         raise DatasetError(f"{folder} has neither transforms.json nor transforms_train.json")
-    frames = load_transforms_file(single, downscale=downscale)
+    frames = load_transforms_file(single, downscale=downscale, min_frames=min_frames)
     if holdout_every <= 0 or len(frames) < 2:
         return frames, []
-    test = [f for i, f in enumerate(frames) if i % holdout_every == holdout_every // 2]
-    train = [f for i, f in enumerate(frames) if i % holdout_every != holdout_every // 2]
+    test = [f for i, f in enumerate(frames) if i % holdout_every == 0]
+    train = [f for i, f in enumerate(frames) if i % holdout_every != 0]
+    if len(train) < min_frames:
+        raise DatasetError(f"{single}: {len(train)} training frames after the hold-out, need {min_frames}")
     return train, test
 
 

@@ -37,3 +37,15 @@ def test_bad_data_dir_is_exit_2(tmp_path):
     cmd = [PYTHON, "-m", "seafuse_bags.cli", "recon", "fit", str(tmp_path), "--max-steps", "1"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "transforms" in proc.stderr
+
+
+def test_under_three_usable_views_is_exit_2(tiny_dataset, tmp_path):
+    meta = json.loads((tiny_dataset / "transforms.json").read_text())
+    meta["frames"] = [{"file_path": str(tiny_dataset / fr["file_path"]), "transform_matrix": fr["transform_matrix"]}
+                      for fr in meta["frames"][:2]]  # fmt: skip
+    meta["frames"] += [{**meta["frames"][0], "file_path": "missing.png"}]
+    (tmp_path / "transforms.json").write_text(json.dumps(meta))
+    cmd = [PYTHON, "-m", "seafuse_bags.cli", "recon", "fit", str(tmp_path), "--max-steps", "1"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "2 usable frames of 3, need 3" in proc.stderr and "missing.png" in proc.stderr
+    assert "Traceback" not in proc.stderr
