@@ -16,21 +16,14 @@ cross_modal_matcher:
     matching.dense.components: 12   # principal axes of image 0's descriptors correlated (0 = all 64; 16 until 2026-12-21: the same PCK@5, docs/matcher.md "Twelve principal axes")
     matching.dense.hypotheses: 10   # best (rotation, scale, shift) peaks verified densely (6 -> 10: test sim PCK@5 87.4 -> 93.7, docs/matcher.md)
     matching.dense.min_overlap: 0.5  # least fraction of image 0's cells overlapping image 1 at a shift (0.25 until 2026-12-21: small-overlap shifts won wrong peaks; 0.7 loses real ones, docs/matcher.md "Half the cells must overlap")
-    matching.dense.rescale: image1  # image0: image 0's map takes the scales (half the FFT time; validation infrared PCK@5 90 vs 95)
-    matching.dense.steer: 1         # n > 1: one backbone pass per n rotations, its descriptor map turned to the others (lower PCK, docs/matcher.md)
-    matching.dense.quarter_turns: false  # true: 9 backbone passes (18 non-square) instead of 36, maps turned by quarter turns; needs a quarter-turn equivariant net (lower PCK, docs/matcher.md "Faster FFT search, quarter turns tried")
     matching.dense.network: search16.pt  # the search's distilled width-16 local head (distill.py; half the backbone time, docs/matcher.md); empty = the primary network's
     matching.dense.precision: auto  # local-head passes of a dense match: bfloat16 where the CPU has it in hardware (AVX512-BF16/AMX: ~0.75x the backbone time, same validation fits), else float32
-    matching.dense.turn_image0: none  # half / quarter: image 0 takes the 180 / 90 deg turns (14 / 10 backbone passes instead of 25; lower PCK, docs/matcher.md)
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [rotation, aligned]  # with refine_top > 0: image 1 turned by the fit's angle, and warped onto image 0 by the fit
     matching.polish.enabled: true   # pattern search of the chosen fit on the CFOG score, then guided matches (Correspondences)
     matching.polish.method: quadratic  # each round 8 +-step trials and the parabola vertex (coordinate: the 2026-12-21 search, ~31 scores a seed)
     matching.polish.first_round_repeats: 2  # the first round again while its best moved a full step
     matching.polish.seeds: 1        # best distinct fits polished (2: ~25 ms more; validation PCK@5 depth 87.8 -> 80.5, sim 93.3 -> 94.4)
-    matching.polish.prescreen: 12   # with prescreen_evals > 0: best distinct fits given a short polish first
-    matching.polish.prescreen_evals: 0  # off: 9 raised validation PCK@5 but lost on the test split (depth 55 vs 66)
-    matching.polish.coarse_ranking: false  # true: the pool ranked at polish.side (~50 ms less; test sim PCK@5 83 vs 94)
     matching.polish.side: 128       # px, longer side of image 0 for the search's score
     matching.polish.max_evals: 40   # score evaluations (~0.9 ms each at 128 px; the quadratic search takes ~27)
     matching.polish.rounds: 2       # step-halving rounds (the coordinate search: 4)

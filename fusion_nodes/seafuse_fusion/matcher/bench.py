@@ -22,88 +22,25 @@ import numpy as np
 
 from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
-from .dense_search import DenseSearchConfig
 from .evaluate import evaluate_samples
 from .matching_config import MatchingConfig
 from .pipeline import CrossModalPipeline
-from .polish import PolishConfig
 from .precision import precision_name, resolve_precision
-from .presets import FAST_ROTATIONS, GRID_15, budget_matching, fast_matching, zero_deg_matching
+from .presets import budget_matching, fast_matching
 from .sim_pairs import tidal_flat_pairs, tidal_flat_streams
 from .stages import add_stages, format_stages
 from .stream_eval import evaluate_streams
 from .tracking import TrackingConfig
 from .train import SRIF_ROOT
-from .verify import VerifyConfig
-from .weights import CHECKPOINT_DIR, ROTARY_CHECKPOINT, load_net
+from .weights import load_net
 
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 
 NODE_MATCHING = fast_matching()
-NODE_FLOAT32_MATCHING = fast_matching(dense=dataclasses.replace(NODE_MATCHING.dense, precision="float32"))
-"""The node default with its dense search's local heads in float32 (the node's `dense.precision: auto` runs them
-in bfloat16 where the CPU has it in hardware: precision.py)."""
-NINE_CHANNELS = VerifyConfig()
-"""The node's dense score until 2026-12-21 21:00: the 9 CFOG channels themselves (now 5 orientation harmonics)."""
-NODE_NINE_CHANNELS_MATCHING = fast_matching(verify=NINE_CHANNELS)
-"""The node default of 2026-12-21 19:40-21:00: the same search and polish on the 9-channel score."""
-COORDINATE_POLISH = PolishConfig(enabled=True)
-"""The node's polish until 2026-12-21 19:40: the coordinate search (4 rounds, 40 evaluations) of the best 2 fits."""
-NODE_COORDINATE_POLISH_MATCHING = fast_matching(polish=COORDINATE_POLISH, verify=NINE_CHANNELS)
-"""The node default of 2026-12-21 17:41-19:40: the same search, the coordinate polish of 2 seeds (now quadratic, 1)."""
-NODE_16_AXES_MATCHING = fast_matching(
-    dense=dataclasses.replace(NODE_MATCHING.dense, components=16), polish=COORDINATE_POLISH, verify=NINE_CHANNELS
-)
-"""The node default of 2026-12-21 16:32-17:41: `NODE_COORDINATE_POLISH_MATCHING` on 16 principal axes (now 12)."""
-NODE_OVERLAP_025_MATCHING = dataclasses.replace(
-    NODE_16_AXES_MATCHING, dense=dataclasses.replace(NODE_16_AXES_MATCHING.dense, min_overlap=0.25)
-)
-"""The node default of 2026-12-20 05:10 - 2026-12-21 16:32: `NODE_16_AXES_MATCHING` with `dense.min_overlap` 0.25."""
-PRIMARY_SEARCH_MATCHING = fast_matching(dense=DenseSearchConfig(), polish=COORDINATE_POLISH, verify=NINE_CHANNELS)
-"""The node default of 2026-12-19 22:50 - 2026-12-20 05:10: every 10 deg on the primary network's local head."""
-GRID_15_MATCHING = fast_matching(**GRID_15, polish=COORDINATE_POLISH, verify=NINE_CHANNELS)
-"""The node default of 2026-12-19 02:15-21:50: the same search on every 15 deg and 3 scales, 6 hypotheses."""
-GRID_10_H6_MATCHING = fast_matching(
-    dense=DenseSearchConfig(hypotheses=6), polish=COORDINATE_POLISH, verify=NINE_CHANNELS
-)
-"""The node default of 2026-12-19 21:50-22:50: every 10 deg and 5 scales, 6 hypotheses."""
-ZERO_DEG_MATCHING = zero_deg_matching()
-DENSE_REFINED_MATCHING = fast_matching(
-    **GRID_15, refine_top=1, refine_canvases=("aligned",), polish=PolishConfig(), verify=NINE_CHANNELS
-)
-"""The node default of 2026-12-19 00:30: the dense search, then one attention refinement, no polish."""
-ONE_SEED_MATCHING = fast_matching(**GRID_15, polish=PolishConfig(enabled=True, seeds=1), verify=NINE_CHANNELS)
-"""The node default of 2026-12-19 01:40: the polish of the best fit only."""
-PRESCREEN_MATCHING = fast_matching(
-    rotations=GRID_15["rotations"],
-    dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=12),
-    polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9),
-    verify=NINE_CHANNELS,
-)
-"""Tried 2026-12-19 19:40, not shipped: 12 dense peaks, each briefly polished, the best one polished fully."""
-HALF_TURN_MATCHING = fast_matching(
-    rotations=GRID_15["rotations"],
-    dense=DenseSearchConfig(scales=(0.8, 1.0, 1.25), hypotheses=6, turn_image0="half"),
-    polish=COORDINATE_POLISH,
-    verify=NINE_CHANNELS,
-)
-"""Tried 2026-12-19 21:45, not shipped: image 0 takes the half turns, 12 + 2 backbone passes instead of 24 + 1."""
-REDUCED_MATCHING = budget_matching()
-"""The node default with every cost knob turned down (`presets.budget_matching`, ros_ws/config/matcher_budget.yaml):
-192 px, 12 deg steps, 6 hypotheses, the verifier at 192 px, the polish at 96 px, 24 evaluations."""
-REDUCED_FLOAT32_MATCHING = dataclasses.replace(
-    REDUCED_MATCHING, dense=dataclasses.replace(REDUCED_MATCHING.dense, precision="float32")
-)
-"""The budget profile with float32 local heads."""
-REDUCED_OVERLAP_025_MATCHING = dataclasses.replace(
-    REDUCED_MATCHING,
-    dense=dataclasses.replace(REDUCED_MATCHING.dense, min_overlap=0.25),
-    verify=dataclasses.replace(REDUCED_MATCHING.verify, harmonics=0),
-)
-"""The budget profile until 2026-12-21, `dense.min_overlap` 0.25 (now 0.5), on the 9-channel score (now 5 harmonics)."""
-MOUNT_PRIOR_MATCHING = fast_matching(rotations=tuple(a for a in FAST_ROTATIONS if a <= 45.0 or a >= 315.0))
-"""The node default with the rotation grid narrowed to a rigid mount's roll range (+-45 deg)."""
+"""What the matcher node runs (ros_ws/config/matcher.yaml)."""
+BUDGET_MATCHING = budget_matching()
+"""The budget profile (ros_ws/config/matcher_budget.yaml)."""
 
 
 def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> MatchingConfig:
@@ -115,34 +52,12 @@ def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> Matchi
 
 
 def _methods(net, base: MatchingConfig) -> dict:
+    """The node default, the shipped profile, paper 000's attention matcher (verified over 24 rotations, and its
+    own unverified pipeline), its semantic-backbone ablations, and the classical baselines."""
     return {
-        "ours (2 nets, 24 rot., verified)": CrossModalPipeline(base, net=net),
-        "ours, no refinement (prev.)": CrossModalPipeline(dataclasses.replace(base, refine_top=0), net=net),
-        "ours, primary net only": CrossModalPipeline(dataclasses.replace(base, extra_checkpoints=()), net=net),
-        "ours, rotary net only": CrossModalPipeline(
-            dataclasses.replace(base, checkpoint=str(CHECKPOINT_DIR / ROTARY_CHECKPOINT), extra_checkpoints=())
-        ),
-        "ours, dense search (node)": CrossModalPipeline(NODE_MATCHING, net=net),
-        "ours, dense (node), float32 backbone": CrossModalPipeline(NODE_FLOAT32_MATCHING, net=net),
-        "ours, dense, 9 CFOG channels (prev. node)": CrossModalPipeline(NODE_NINE_CHANNELS_MATCHING, net=net),
-        "ours, dense, coordinate polish, 2 seeds (prev. node)": CrossModalPipeline(
-            NODE_COORDINATE_POLISH_MATCHING, net=net
-        ),
-        "ours, dense, 16 axes (prev. node)": CrossModalPipeline(NODE_16_AXES_MATCHING, net=net),
-        "ours, dense, min_overlap 0.25 (prev. node)": CrossModalPipeline(NODE_OVERLAP_025_MATCHING, net=net),
-        "ours, dense, primary net searches (prev. node)": CrossModalPipeline(PRIMARY_SEARCH_MATCHING, net=net),
-        "ours, dense 15 deg x 3 scales (prev. node)": CrossModalPipeline(GRID_15_MATCHING, net=net),
-        "ours, dense 10 deg x 5, 6 hyp. (prev. node)": CrossModalPipeline(GRID_10_H6_MATCHING, net=net),
-        "ours, dense + prescreen (not shipped)": CrossModalPipeline(PRESCREEN_MATCHING, net=net),
-        "ours, dense, image-0 half turns (not shipped)": CrossModalPipeline(HALF_TURN_MATCHING, net=net),
-        "ours, dense, +-45 deg mount prior": CrossModalPipeline(MOUNT_PRIOR_MATCHING, net=net),
-        "ours, dense, reduced (192 px, 12 deg)": CrossModalPipeline(REDUCED_MATCHING, net=net),
-        "ours, dense, reduced, float32 backbone": CrossModalPipeline(REDUCED_FLOAT32_MATCHING, net=net),
-        "ours, dense, reduced, min_overlap 0.25 (prev.)": CrossModalPipeline(REDUCED_OVERLAP_025_MATCHING, net=net),
-        "ours, dense + refinement (prev.)": CrossModalPipeline(DENSE_REFINED_MATCHING, net=net),
-        "ours, dense + polish, 1 seed": CrossModalPipeline(ONE_SEED_MATCHING, net=net),
-        "ours, 0 deg only (prev. node)": CrossModalPipeline(ZERO_DEG_MATCHING, net=net),
-        "ours, -15/0/15 deg": CrossModalPipeline(dataclasses.replace(base, rotations=(345.0, 0.0, 15.0)), net=net),
+        "node default (dense search)": CrossModalPipeline(NODE_MATCHING, net=net),
+        "budget profile": CrossModalPipeline(BUDGET_MATCHING, net=net),
+        "paper 000 matcher, 24 rot., verified": CrossModalPipeline(base, net=net),
         "unverified paper pipe, 4 rot": CrossModalPipeline(paper_pipeline(base, (0.0, 90.0, 180.0, 270.0)), net=net),
         "unverified paper pipe, 0 deg": CrossModalPipeline(paper_pipeline(base, (0.0,)), net=net),
         "ablation: no semantic": CrossModalPipeline(dataclasses.replace(base, semantic="none"), net=net),
@@ -162,37 +77,17 @@ def _timing(net, base: MatchingConfig, sample, repeats: int, wanted: list[str]) 
     empty; SIFT+MAGSAC always runs, the ratios are taken against it)."""
     rows = []
     variants = [
-        ("ours, 24 rotations, 1 thread", base),
-        ("ours, dense search (node), 2 thr", NODE_MATCHING),
-        ("ours, dense (node), float32 backbone, 2 thr", NODE_FLOAT32_MATCHING),
-        ("ours, dense, 9 CFOG channels (prev. node), 2 thr", NODE_NINE_CHANNELS_MATCHING),
-        ("ours, dense, coordinate polish, 2 seeds (prev. node), 2 thr", NODE_COORDINATE_POLISH_MATCHING),
-        ("ours, dense, 16 axes (prev. node), 2 thr", NODE_16_AXES_MATCHING),
-        ("ours, dense, min_overlap 0.25 (prev. node), 2 thr", NODE_OVERLAP_025_MATCHING),
-        ("ours, dense, primary net searches (prev. node), 2 thr", PRIMARY_SEARCH_MATCHING),
-        ("ours, dense 15 deg x 3 sc. (prev. node), 2 thr", GRID_15_MATCHING),
-        ("ours, dense 10 x 5, 6 hyp. (prev. node), 2 thr", GRID_10_H6_MATCHING),
-        ("ours, dense search, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
-        ("ours, dense + prescreen, 2 thr", PRESCREEN_MATCHING),
-        ("ours, dense, image-0 half turns, 2 thr", HALF_TURN_MATCHING),
-        ("ours, dense, +-45 deg, 2 threads", MOUNT_PRIOR_MATCHING),
-        ("ours, dense, reduced (192 px, 12 deg), 2 thr", REDUCED_MATCHING),
-        ("ours, dense, reduced, float32 backbone, 2 thr", REDUCED_FLOAT32_MATCHING),
-        ("ours, dense, reduced, min_overlap 0.25 (prev.), 2 thr", REDUCED_OVERLAP_025_MATCHING),
-        ("ours, dense + refinement (prev.), 2 thr", DENSE_REFINED_MATCHING),
-        ("ours, dense + polish 1 seed, 2 thr", ONE_SEED_MATCHING),
-        ("ours, 1 rotation, 2 threads", dataclasses.replace(ZERO_DEG_MATCHING, threads=2)),
-        ("ours, -15/0/15 deg, 1 thread", dataclasses.replace(base, rotations=(345.0, 0.0, 15.0))),
-        ("ours, 1 rotation (prev. node), 1 thr", ZERO_DEG_MATCHING),
+        ("node default, 2 threads", NODE_MATCHING),
+        ("node default, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
+        ("budget profile, 2 threads", BUDGET_MATCHING),
+        ("paper 000 matcher, 24 rot., 1 thread", base),
         ("unverified paper pipe, 0 deg", paper_pipeline(base, (0.0,))),
     ]
     variants = [(name, cfg) for name, cfg in variants if _is_wanted(name, wanted)]
     for side in (256, 512, 1024):
         im0 = cv2.resize(sample.image0, (side, side), interpolation=cv2.INTER_LINEAR)
         im1 = cv2.resize(sample.image1, (side, side), interpolation=cv2.INTER_LINEAR)
-        native = ("ours native res, 1 rot, 1 thr", dataclasses.replace(ZERO_DEG_MATCHING, max_side=min(side, 512)))
-        chosen = [*variants, native] if _is_wanted(native[0], wanted) else variants
-        matchers = {name: CrossModalPipeline(cfg, net=net) for name, cfg in chosen}
+        matchers = {name: CrossModalPipeline(cfg, net=net) for name, cfg in variants}
         matchers["SIFT+MAGSAC"] = ClassicalMatcher("sift")
         rows += _interleaved_medians(matchers, im0, im1, repeats, side=side)
     return rows

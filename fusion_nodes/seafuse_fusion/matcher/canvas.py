@@ -71,15 +71,6 @@ def same_canvas_back(shape: tuple[int, int], deg: float) -> np.ndarray:
     return np.linalg.inv(np.vstack([fwd, [0.0, 0.0, 1.0]]))
 
 
-def transposed_canvas(gray: np.ndarray, deg: float) -> tuple[np.ndarray, np.ndarray]:
-    """Rotate [h x w] counter-clockwise by deg about its centre onto a w x h canvas (the sides of
-    `rotate_canvas(keep_size=True)` swapped) -> (rotated image, [3 x 3] rotated px -> input px). Turned by an
-    odd number k of quarter turns (np.rot90), it is the same-size canvas of deg + 90 k: the pixel maps compose
-    exactly, so a non-square image gets every angle's own canvas from the canvases of the angles mod 90."""
-    h, w = gray.shape
-    return _rotated_onto(gray, deg, (h, w))
-
-
 def rotated_canvases(gray: np.ndarray, rotations, canvas: str) -> list[tuple[float, np.ndarray, np.ndarray]]:
     """(deg, rotated image, rotated px -> input px) per rotation and per canvas kind of `rotation_canvas`."""
     sizes = {"fit": (False,), "same": (True,), "both": (False, True)}[canvas]

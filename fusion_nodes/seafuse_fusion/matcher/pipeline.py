@@ -28,10 +28,10 @@ from threadpoolctl import ThreadpoolController
 
 from seafuse_bags.config import require
 
-from .canvas import aligned_canvas, pixel_scaling, rot90_matrix, rotated_canvases, rotation_deg
+from .canvas import aligned_canvas, pixel_scaling, rotated_canvases, rotation_deg
 from .canvas_maps import CanvasMaps
 from .data import normalize, resize_to_side, to_gray
-from .dense_search import correlation_peaks, peak_to_canvas, split_turns
+from .dense_search import correlation_peaks, peak_to_canvas
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity, warp_points
 from .matching_config import MatchingConfig
 from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
@@ -70,8 +70,7 @@ class CrossModalPipeline:
         self.search_local = (
             at_precision(for_inference(load_search_net(resolve(search))), dtype) if search else self.dense_local
         )
-        groups = 1 if search else self.net.cfg.turn_groups  # how a quarter turn acts on its descriptors
-        self._canvases = CanvasMaps(self.search_local, self.config.dense, turn_groups=groups)  # keeps cell masks
+        self._canvases = CanvasMaps(self.search_local, self.config.dense)  # keeps cell masks
         self._geometries = ShiftGeometries()  # keeps the FFT search's overlap counts, keyed by those masks
         self._clock = StageClock()  # the current call's stage times (`MatchResult.stage_ms`), new per call
         self._plain = None
@@ -198,9 +197,7 @@ class CrossModalPipeline:
             verifier = DenseVerifier(image0, image1, self.config.verify) if self.config.verify.enabled else None
             coarse = self._polish_verifier(image0, image1, polish) if polish.enabled and verifier is not None else None
         size0 = (int(image0.shape[1]), int(image0.shape[0]))
-        # With the prescreen the pool is ranked by the polish's own (coarse) score: the prescreen scores
-        # every candidate again from there, so the full-size score of each would be spent for nothing.
-        ranker = coarse if coarse is not None and (polish.prescreen_evals > 0 or polish.coarse_ranking) else verifier
+        ranker = verifier
         pool, local0 = [], None
         if self.config.search != "rotations":
             with clock("backbone"):
@@ -221,8 +218,7 @@ class CrossModalPipeline:
             if better(result, best):
                 best = result
         if coarse is not None and best.homography.status == FitStatus.OK:
-            count = polish.prescreen if polish.prescreen_evals > 0 else polish.seeds
-            starts = [r.homography.H for r in distinct_best(pool, count, size0)] or [best.homography.H]
+            starts = [r.homography.H for r in distinct_best(pool, polish.seeds, size0)] or [best.homography.H]
             starts += prior_fits
             starts = [starts[i] for i in distinct_indices(starts, len(starts), size0)]
             scales = (sx0, sy0), (sx1, sy1)
@@ -248,9 +244,7 @@ class CrossModalPipeline:
     def _polished(
         self, starts: list[np.ndarray], image0, image1, g0, g1, scale0, scale1, verifiers, *, polish, local0=None
     ) -> MatchResult:
-        """Fits [3 x 3] polished on the coarse dense score (polish.py): each briefly when
-        `polish.prescreen_evals`, then the best `polish.seeds` distinct ones fully; the best by the full
-        verifier, with guided matches: mutual nearest local descriptors of image 0 and of image 1 aligned
+        """Fits [3 x 3] polished on the coarse dense score (polish.py); the best by the full verifier, with guided matches: mutual nearest local descriptors of image 0 and of image 1 aligned
         onto it by the polished fit; inliers are those within `homography.similarity_threshold_px` of it.
         verifiers: (full-size, coarse) DenseVerifier; polish: its settings; local0: `_local_maps(g0)` when run."""
         with self._clock("polish"):
@@ -262,11 +256,6 @@ class CrossModalPipeline:
         """(polished fits, their full-size scores) of `_polished`."""
         verifier, coarse = verifiers
         size0, size1 = (image0.shape[1], image0.shape[0]), (image1.shape[1], image1.shape[0])
-        if cfg.prescreen_evals > 0:
-            short = replace(cfg, max_evals=cfg.prescreen_evals)
-            quick = self._map(lambda H: polish_fit(H, coarse.score, size0=size0, size1=size1, config=short), starts)
-            quick.sort(key=lambda q: -q.score)  # stable: ties keep the pool's order
-            starts = [quick[i].H for i in distinct_indices([q.H for q in quick], cfg.seeds, size0)]
         polished = [
             p.H for p in self._map(lambda H: polish_fit(H, coarse.score, size0=size0, size1=size1, config=cfg), starts)
         ]
@@ -311,13 +300,12 @@ class CrossModalPipeline:
     def _dense_scored(self, g0: np.ndarray, local0, g1: np.ndarray, scale0, scale1, verifier) -> list[MatchResult]:
         """The dense search's peaks (`dense_search.py`) as verified similarity fits without matches;
         local0: `_local_maps(g0)`, the resized image 0's."""
-        split = split_turns(self.config.rotations, self.config.dense.turn_image0)
-        angles = sorted({deg for degs in split.values() for deg in degs})
+        angles = sorted(set(self.config.rotations))
         with self._clock("backbone"):
             canvases, desc1, valid = self._canvases.maps(g1, angles)
-            maps0 = {turns: self._search_map0(g0, local0, -turns % 4) for turns in split}
+            map0 = self._search_map0(g0, local0)
         with self._clock("correlation"):
-            peaks = self._peaks(split, maps0, canvases, desc1, valid, g0.shape, scale0, scale1)
+            peaks = self._peaks(map0, canvases, desc1, valid, scale0, scale1)
         results, empty = [], np.zeros((0, 2), np.float32)
         chosen = peaks[: self.config.dense.hypotheses]
         with self._clock("ranking"):
@@ -329,30 +317,25 @@ class CrossModalPipeline:
             results.append(result)
         return results
 
-    def _search_map0(self, g0: np.ndarray, local0, k: int) -> torch.Tensor:
-        """Image 0 turned by k quarter turns, described by the search network: unit descriptors [D x h x w]."""
-        if k == 0 and self.search_local is self.dense_local:
+    def _search_map0(self, g0: np.ndarray, local0) -> torch.Tensor:
+        """Image 0 described by the search network: unit descriptors [D x h x w]."""
+        if self.search_local is self.dense_local:
             desc0 = local0[0]
         else:
-            desc0 = self.search_local.describe(torch.from_numpy(np.ascontiguousarray(np.rot90(g0, k)))[None, None])
+            desc0 = self.search_local.describe(torch.from_numpy(np.ascontiguousarray(g0))[None, None])
         return F.normalize(desc0, dim=1)[0]
 
-    def _peaks(self, split, maps0, canvases, desc1, valid, shape0, scale0, scale1) -> list[tuple]:
+    def _peaks(self, map0, canvases, desc1, valid, scale0, scale1) -> list[tuple]:
         """(score, rotation deg, H input px 0 -> input px 1) of the correlation peaks, best first."""
         column = {deg: index for index, (deg, _) in enumerate(canvases)}
+        columns = [column[float(deg)] for deg in self.config.rotations]  # the configured order breaks score ties
+        found = correlation_peaks(map0, desc1[columns], valid[columns], self.config.dense, geometries=self._geometries)
         peaks = []
-        for turns, degs in split.items():
-            k = -turns % 4  # image 1 turned by +turns quarters = image 0 turned by -turns
-            turned_to_0 = rot90_matrix(k, shape0[1], shape0[0])
-            columns = [column[deg] for deg in degs]
-            found = correlation_peaks(
-                maps0[turns], desc1[columns], valid[columns], self.config.dense, geometries=self._geometries
-            )
-            for peak in found:
-                deg, back = canvases[columns[peak.canvas]]
-                to_canvas = peak_to_canvas(peak, LocalFeatureNet.stride) @ np.linalg.inv(turned_to_0)
-                H = np.linalg.inv(pixel_scaling(*scale1)) @ back @ to_canvas @ pixel_scaling(*scale0)
-                peaks.append((peak.score, (deg + 90.0 * turns) % 360.0 if turns else deg, H / H[2, 2]))
+        for peak in found:
+            deg, back = canvases[columns[peak.canvas]]
+            to_canvas = peak_to_canvas(peak, LocalFeatureNet.stride)
+            H = np.linalg.inv(pixel_scaling(*scale1)) @ back @ to_canvas @ pixel_scaling(*scale0)
+            peaks.append((peak.score, deg, H / H[2, 2]))
         peaks.sort(key=lambda p: -p[0])  # stable: ties keep the search order
         return peaks
 

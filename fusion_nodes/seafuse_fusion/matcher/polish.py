@@ -7,9 +7,7 @@ derivative-free coordinate search over (rotation, log scale, shift) about the fi
 step sizes halved each round, climbs to its maximum in a few dozen evaluations at 128 px. Validation
 (SRIF 1-20, sim seeds 200), dense search + polish (the node default) against dense search + attention
 refinement: PCK@1 12.4 -> 60.2 (infrared), 41.0 -> 48.6 (depth), 9.4 -> 28.5 (sim); PCK@5 66.8 -> 77.4,
-73.0 -> 74.4, 50.2 -> 51.1. A wrong seed stays wrong: the search is local. The optional prescreen
-(`prescreen_evals`) gives a short polish to each of the best `prescreen` fits and polishes fully only the
-best of those, for right dense peaks off the grid that score below wrong ones until polished.
+73.0 -> 74.4, 50.2 -> 51.1. A wrong seed stays wrong: the search is local.
 The quadratic method (`method: quadratic`, the node default) sweeps all four +-steps about one point,
 then also tries the vertex of the parabola through each parameter's three values: the vertex gives the
 sub-step precision that more halving rounds otherwise buy (~27 scores a seed on validation, against ~31).
@@ -51,23 +49,10 @@ class PolishConfig:
     off the optimum, 2 within 0.03 px."""
     seeds: int = 2
     """This many distinct fits are polished fully and the full verifier picks among them: the best by
-    their raw score, or with the prescreen the best after it. Validation PCK@5 (SRIF infrared / depth
-    1-20, sim seeds 200), no prescreen, 1 -> 2: 77.4 -> 80.9, 74.4 -> 71.9, 51.1 -> 65.0 at ~60 ms more;
+    their raw score. Validation PCK@5 (SRIF infrared / depth
+    1-20, sim seeds 200), 1 -> 2: 77.4 -> 80.9, 74.4 -> 71.9, 51.1 -> 65.0 at ~60 ms more;
     3 gave the same as 2. With the quadratic search (the node default, 1): 2 gave 90.3 / 80.5 / 94.4 against
     90.0 / 87.8 / 93.3 on the 48-pair validation set at ~25 ms more."""
-    prescreen: int = 12
-    """With `prescreen_evals` > 0: the distinct fits of the pool (best raw scores first) that get a
-    short polish, whose score then picks the `seeds`."""
-    prescreen_evals: int = 0
-    """Score evaluations of the short polish (9 = the start and one +-step sweep of the 4 parameters);
-    0 = off (the node default). Off because it did not hold on the test split: with 12 dense hypotheses
-    and 1 seed it raised validation PCK@5 to 100.0 / 73.9 / 76.7 (from 80.9 / 71.9 / 65.0) but gave
-    100.0 / 55.1 / 74.5 on the test split against 100.0 / 66.5 / 78.9 (docs/matcher.md, "Prescreen")."""
-    coarse_ranking: bool = False
-    """Rank the verified pool (which picks the fits to polish) by the polish's own score at `side` instead
-    of the full verifier at `verify.side` (the full verifier still picks among the polished fits). Off: it
-    saves ~50 ms per 512 px pair but gave PCK@5 (SRIF infrared / depth / sim) 95.0 / 74.1 / 72.7 against
-    95.0 / 79.1 / 70.8 on validation and 100.0 / 73.9 / 82.8 against 100.0 / 73.9 / 93.7 on the test split."""
     side: int = 128
     """Longer side of image 0 at which the score is computed during the search, pixels (128: 40
     evaluations in ~45-60 ms; 256 with 80 gained 3.4 / 2.4 / 0.2 PCK@5 points at 6-8x the time)."""
@@ -87,8 +72,6 @@ class PolishConfig:
         require(self.method in POLISH_METHODS, f"polish.method must be one of {POLISH_METHODS}, got {self.method!r}")
         require(self.first_round_repeats >= 0, "polish.first_round_repeats must be >= 0")
         require(self.seeds >= 1, "polish.seeds must be >= 1")
-        require(self.prescreen >= 1, "polish.prescreen must be >= 1")
-        require(self.prescreen_evals >= 0, "polish.prescreen_evals must be >= 0")
         require(self.side >= 32, "polish.side must be >= 32")
         require(self.max_evals >= 1, "polish.max_evals must be >= 1")
         require(self.rounds >= 1, "polish.rounds must be >= 1")

@@ -25,8 +25,7 @@ class MatchResult:
     ms: float = 0.0
     """Wall time of `match`, milliseconds."""
     verify_score: float = float("nan")
-    """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off; for a fit that was
-    not polished while `polish.prescreen_evals` > 0, the polish's coarse score that ranked the pool)."""
+    """Dense CFOG score of the chosen fit in [-1, 1] (nan when verification is off)."""
     source: str = ""
     """Match source of the chosen fit: one of SOURCES, "dense" for a dense-search peak (no matches), or
     "polish" for a polished fit (its matches: mutual nearest neighbours on the canvas it aligns), "tracked" for

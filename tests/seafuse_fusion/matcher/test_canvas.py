@@ -42,19 +42,3 @@ def test_aligned_canvas_undoes_the_hypothesis(scale0, scale1):
     x0, y0 = 50.0, 30.0
     expected = pixel_scaling(*scale1) @ H @ np.linalg.inv(pixel_scaling(*scale0)) @ [x0, y0, 1.0]
     np.testing.assert_allclose(back @ [x0, y0, 1.0], expected)
-
-
-@pytest.mark.parametrize("deg", [0.0, 10.0, 37.0, 80.0])
-@pytest.mark.parametrize("k", [1, 3])
-def test_transposed_canvas_turned_by_odd_quarter_turns_is_the_same_size_canvas(deg, k):
-    """A non-square image on the w x h canvas of deg, turned by k quarter turns, is its h x w canvas of
-    deg + 90 k: the same pixels (to float rounding of the two warps) and the same pixel map."""
-    from seafuse_fusion.matcher.canvas import rot90_matrix, rotate_canvas, transposed_canvas
-
-    image = cv2.resize(np.random.default_rng(1).random((6, 10)).astype(np.float32), (160, 96))
-    transposed, back = transposed_canvas(image, deg)
-    assert transposed.shape == (160, 96)
-    turned = np.rot90(transposed, k)
-    expected, expected_back = rotate_canvas(image, deg + 90 * k, keep_size=True)
-    np.testing.assert_allclose(back @ rot90_matrix(k, 96, 160), expected_back, atol=1e-9)
-    np.testing.assert_allclose(turned, expected, atol=1e-4)

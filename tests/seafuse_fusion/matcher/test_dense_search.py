@@ -10,14 +10,13 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 
 from seafuse_bags.config import ConfigError
-from seafuse_fusion.matcher.canvas import rot90_matrix, rotated_canvases, rotation_deg
+from seafuse_fusion.matcher.canvas import rotated_canvases
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.dense_search import (
     DenseSearchConfig,
     ShiftPeak,
     correlation_peaks,
     peak_to_canvas,
-    split_turns,
     valid_cells,
 )
 from seafuse_fusion.matcher.geometry import FitStatus, pck
@@ -25,9 +24,7 @@ from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.shift_geometry import ShiftGeometries, fft_length, fft_size, resize_matrix
-from seafuse_fusion.matcher.verify import DenseVerifier
 from tests.helpers import data_path, requires_data
-from tests.seafuse_fusion.matcher.equivariant import cell_statistics, smooth_image
 
 INFRARED = data_path("srif/Optical-Infrared")
 PAIR = 46  # development split; GT rotation -69 deg
@@ -194,76 +191,13 @@ def test_valid_cells_mask_the_corners_a_turn_leaves_empty():
     assert 0.4 < float(valid[1].mean()) < 0.75
 
 
-def test_split_turns_gives_each_rotation_a_turn_of_image_0_and_a_remainder():
-    rotations = tuple(float(a) for a in range(0, 360, 15))
-    assert split_turns((-15.0, 0.0, 15.0), "none") == {0: [-15.0, 0.0, 15.0]}  # as given
-    for turn, period in (("half", 180.0), ("quarter", 90.0)):
-        split = split_turns(rotations, turn)
-        assert sorted((90.0 * q + r) % 360.0 for q, rs in split.items() for r in rs) == sorted(rotations)
-        assert all(0.0 <= r < period for rs in split.values() for r in rs)
-        assert set(split) == ({0, 2} if turn == "half" else {0, 1, 2, 3})
-    assert split_turns((-15.0,), "half") == {2: [165.0]}
-
-
 class _ConstantScore:
     def score(self, H: np.ndarray) -> float:
         return 0.0
 
 
-@pytest.mark.parametrize("shape", [(128, 128), (96, 160)])
-def test_quarter_turned_maps_give_the_peaks_of_turned_canvases_for_equivariant_descriptors(shape):
-    """With descriptors that are exactly equivariant to quarter turns, `dense.quarter_turns` (9 described
-    canvases on the 10 deg grid, 18 for a non-square image) finds image 1 = image 0 turned by k quarters
-    exactly, and returns the very peaks of describing all 36 canvases (each angle keeps its own canvas)."""
-    peaks = {}
-    for quarter in (False, True):
-        pipe = CrossModalPipeline(fast_matching(max_side=max(shape), dense=DenseSearchConfig(quarter_turns=quarter)))
-        pipe.search_local.describe = cell_statistics  # the exact turn-equivariant stand-in, at any precision
-        image0 = smooth_image(*shape, seed=7)
-        for k in (1, 2, 3):
-            image1 = np.ascontiguousarray(np.rot90(image0, k))
-            g0, g1 = pipe._prepare(image0)[0], pipe._prepare(image1)[0]
-            local0 = (cell_statistics(torch.from_numpy(g0)[None, None]), None)
-            found = pipe._dense_scored(g0, local0, g1, (1.0, 1.0), (1.0, 1.0), _ConstantScore())
-            truth = np.linalg.inv(rot90_matrix(k, shape[1], shape[0]))  # image-0 px -> image-1 px
-            assert pck(found[0].homography.H, truth, size0=shape[::-1], size1=image1.shape[1::-1])["pck1"] == 100.0
-            peaks[quarter, k] = [(r.rotation_deg, r.homography.H) for r in found]
-    for k in (1, 2, 3):
-        for (deg, H), (deg_q, H_q) in zip(peaks[False, k], peaks[True, k], strict=True):
-            assert deg == deg_q and np.allclose(H, H_q, atol=1e-6)
-
-
-def test_quarter_turns_config_is_validated():
-    with pytest.raises(ConfigError, match="quarter_turns"):
-        DenseSearchConfig(quarter_turns=True, steer=3).validate()
-    with pytest.raises(ConfigError, match="quarter_turns"):
-        DenseSearchConfig(quarter_turns=True, turn_image0="half").validate()
-
-
-@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
-@pytest.mark.parametrize("turn", ["none", "half", "quarter"])
-@pytest.mark.parametrize("size", [(160, 160), (128, 224)])
-def test_turned_image_0_peaks_map_back_onto_a_quarter_turned_pair(turn, size):
-    """Image 1 = image 0 turned by k quarters (same modality, square and non-square): the best dense peak
-    is the exact turn whichever image takes the quarter turns (the mapping back through the turned image 0
-    is right), and its rotation is reported as the canvas angle that undoes it."""
-    sample = load_pair(INFRARED, PAIR)
-    image0 = cv2.resize(sample.image0, size[::-1], interpolation=cv2.INTER_AREA)
-    pipe = CrossModalPipeline(fast_matching(dense=DenseSearchConfig(turn_image0=turn)))
-    g0, sx0, sy0 = pipe._prepare(image0)
-    for k in (1, 2, 3):
-        image1 = np.ascontiguousarray(np.rot90(image0, k))
-        truth = np.linalg.inv(rot90_matrix(k, image0.shape[1], image0.shape[0]))  # image-0 px -> image-1 px
-        g1, sx1, sy1 = pipe._prepare(image1)
-        verifier = DenseVerifier(image0, image1)
-        best = pipe._dense_scored(g0, pipe._local_maps(g0, pipe.dense_local), g1, (sx0, sy0), (sx1, sy1), verifier)[0]
-        score = pck(best.homography.H, truth, size0=image0.shape[1::-1], size1=image1.shape[1::-1])
-        assert score["pck1"] == 100.0, (k, score)
-        assert best.rotation_deg == pytest.approx(rotation_deg(truth))
-
-
 def test_dense_search_config_is_validated():
-    for bad in (dict(scales=()), dict(scales=(8.0,)), dict(hypotheses=0), dict(min_overlap=0.0), dict(turn_image0="x")):
+    for bad in (dict(scales=()), dict(scales=(8.0,)), dict(hypotheses=0), dict(min_overlap=0.0)):
         with pytest.raises(ConfigError):
             DenseSearchConfig(**bad).validate()
     with pytest.raises(ConfigError, match="search"):
@@ -287,36 +221,6 @@ def test_fast_dense_search_finds_a_turned_real_pair():
     )  # measured 100 (71.25 with the attention refinement instead of the polish); a wrong rotation or scale scores about 0
 
 
-def test_rescaling_image_0_instead_finds_the_same_scale_and_shift():
-    """rescale=image0 resamples image 0's map by 1 / scale: a canvas at 0.8x is image 0 at 1.25x again, and
-    the peak's canvas map is the same pixel map as with image 1's map rescaled."""
-    base = _smooth_random_map(16, 40, 40, seed=2)
-    desc0 = base[:, 8:32, 8:32]
-    small = F.interpolate(base[None], size=(32, 32), mode="bilinear", align_corners=False)  # canvas at 0.8x
-    cfg = DenseSearchConfig(scales=(0.8, 1.0, 1.25), components=0, hypotheses=3, rescale="image0")
-    peak = correlation_peaks(desc0, small, torch.ones(1, 32, 32), cfg)[0]
-    assert peak.scale == 1.25 and peak.rescaled == "image0"
-    # image-0 cell (0, 0) is base cell 8, canvas cell (8 + 0.5) * 0.8 - 0.5 = 6.3 (the smooth field's peak
-    # may fall on either neighbour)
-    assert all(abs(d - 6.3) < 1 for d in peak.shift_cells)
-    centre = np.array([3.5, 3.5, 1.0])  # its centre px, canvas px 8 * 6.3 + 3.5 = 53.9
-    np.testing.assert_allclose((peak_to_canvas(peak, 8) @ centre)[:2], [53.9, 53.9], atol=8.0)
-
-
-@pytest.mark.parametrize("scale", [0.8, 1.0, 1.25])
-def test_peak_to_canvas_with_image_0_rescaled_maps_cell_centres(scale):
-    stride = 8
-    peak = ShiftPeak(score=1.0, canvas=0, scale=scale, shift_cells=(3, -2), rescaled="image0")
-    H = peak_to_canvas(peak, stride)
-    for i, j in [(0, 0), (5, 7), (11, 2)]:
-        centre0 = np.array([stride * j + (stride - 1) / 2, stride * i + (stride - 1) / 2, 1.0])
-        # image-0 cell (i, j) is cell (c + 0.5) / scale - 0.5 of its rescaled map, which lies dx, dy cells
-        # further on the canvas map
-        u, v = (j + 0.5) / scale - 0.5 + 3, (i + 0.5) / scale - 0.5 - 2
-        canvas_px = np.array([stride * u + (stride - 1) / 2, stride * v + (stride - 1) / 2])
-        np.testing.assert_allclose((H @ centre0)[:2], canvas_px, atol=1e-9)
-
-
 @requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_cell_masks_kept_between_calls_follow_the_image_size():
     """The dense search keeps the last image size's cell masks: after a pair of another size the result
@@ -327,10 +231,10 @@ def test_cell_masks_kept_between_calls_follow_the_image_size():
     pipe = CrossModalPipeline(fast_matching(**config))
     wide = cv2.resize(sample.image1, (sample.image1.shape[1], sample.image1.shape[0] // 2))
     pipe.match(sample.image0, wide)
-    ((shape, angles, transposed),) = pipe._canvases._valid_cells
-    assert angles == (0.0, 45.0, 300.0) and shape[0] < shape[1] and not transposed
+    ((shape, angles),) = pipe._canvases._valid_cells
+    assert angles == (0.0, 45.0, 300.0) and shape[0] < shape[1]
     again = pipe.match(sample.image0, sample.image1)
-    ((shape, _, _),) = pipe._canvases._valid_cells
+    ((shape, _),) = pipe._canvases._valid_cells
     assert shape[0] == shape[1]  # the square pair's masks replaced the wide ones
     np.testing.assert_array_equal(again.homography.H, fresh.homography.H)
 
@@ -343,20 +247,3 @@ def test_same_canvas_back_is_the_map_rotate_canvas_returns(shape, deg):
     image = np.zeros(shape, np.float32)
     _, back = rotate_canvas(image, deg, keep_size=True)
     np.testing.assert_array_equal(same_canvas_back(shape, deg), back)
-
-
-def test_turned_maps_follow_the_pixel_map_and_lose_the_cells_it_leaves():
-    """A quarter turn of a square map through its pixel map is torch.rot90 of the map (cell centres land on
-    cell centres); a 45 deg turn leaves its corners without source cells, so they are no longer valid."""
-    from seafuse_fusion.matcher.canvas import same_canvas_back
-    from seafuse_fusion.matcher.dense_search import turned_maps
-
-    desc = _smooth_random_map(8, 16, 16, seed=5)[None]
-    valid = torch.ones(1, 16, 16)
-    quarter = np.linalg.inv(same_canvas_back((128, 128), 0.0)) @ same_canvas_back((128, 128), 90.0)
-    turned, kept = turned_maps(desc, valid, [quarter], 8)
-    torch.testing.assert_close(turned, torch.rot90(desc, 1, dims=(-2, -1)), atol=1e-5, rtol=0)
-    assert bool(kept.all())
-    diagonal = np.linalg.inv(same_canvas_back((128, 128), 0.0)) @ same_canvas_back((128, 128), 45.0)
-    _, kept = turned_maps(desc, valid, [diagonal], 8)
-    assert kept[0, 0, 0] == 0 and kept[0, 8, 8] == 1 and 0.5 < float(kept.mean()) < 0.8

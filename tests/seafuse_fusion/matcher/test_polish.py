@@ -1,7 +1,6 @@
 """Polish of the chosen fit: the pattern search climbs a known optimum, the similarity is about the
-given point, a real coarse seed is pulled onto the ground truth by the CFOG score, the prescreen finds
-a right peak that scores low before it is polished, and the node's fast configuration publishes the
-polished fit with guided matches."""
+given point, a real coarse seed is pulled onto the ground truth by the CFOG score, and the node's fast
+configuration publishes the polished fit with guided matches."""
 
 import math
 
@@ -11,12 +10,11 @@ import pytest
 from seafuse_bags.config import ConfigError
 from seafuse_fusion.matcher import polish
 from seafuse_fusion.matcher.data import load_pair
-from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.geometry import FitStatus, pck, warp_points
 from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.polish import PolishConfig, polish_fit, similarity_about
-from seafuse_fusion.matcher.presets import GRID_15, fast_matching
+from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.verify import DenseVerifier, VerifyConfig
 from tests.helpers import data_path, requires_data
 
@@ -125,8 +123,6 @@ def test_polish_config_is_validated():
         dict(method="newton"),
         dict(first_round_repeats=-1),
         dict(seeds=0),
-        dict(prescreen=0),
-        dict(prescreen_evals=-1),
         dict(side=16),
         dict(max_evals=0),
         dict(rounds=0),
@@ -139,7 +135,7 @@ def test_polish_config_is_validated():
     with pytest.raises(ConfigError, match="polish"):
         MatchingConfig(polish=PolishConfig(enabled=True), verify=VerifyConfig(enabled=False)).validate()
     assert cfg.polish.enabled and cfg.polish.seeds == 1 and cfg.polish.method == "quadratic" and cfg.refine_top == 0
-    assert cfg.polish.prescreen_evals == 0 and cfg.dense.hypotheses == 10  # prescreen not shipped
+    assert cfg.dense.hypotheses == 10
 
 
 INFRARED = data_path("srif/Optical-Infrared")
@@ -183,24 +179,3 @@ def test_fast_configuration_publishes_the_polished_fit_with_guided_matches():
     err = np.linalg.norm(warp_points(fit.H, result.kpts0[fit.inliers]) - result.kpts1[fit.inliers], axis=1)
     assert math.isclose(fit.reprojection_rmse_px, float(np.sqrt(np.mean(err**2))), rel_tol=1e-4)
     assert -1.0 <= result.verify_score <= 1.0
-
-
-@needs_srif
-def test_prescreen_finds_the_right_peak_the_raw_score_ranks_low():
-    """SRIF infrared pair 9 (training split), on the 15 deg x 3 grid of 02:15-21:50: ranked by their raw
-    scores, the two best of 6 dense peaks are wrong (measured PCK@5 0.5); a short polish of each of the 12
-    best peaks puts the right one first (measured 100). The finer grid of 2026-12-19 22:50 with 10 verified
-    peaks finds it without the prescreen (measured 100), on the primary network's descriptors; the distilled
-    search network of the node default loses this pair (measured 0, the one validation pair it loses)."""
-    sample = load_pair(INFRARED, 9)
-    grid15 = DenseSearchConfig(scales=GRID_15["dense"].scales, hypotheses=12)
-    prescreen = fast_matching(
-        rotations=GRID_15["rotations"], dense=grid15, polish=PolishConfig(enabled=True, seeds=1, prescreen_evals=9)
-    )
-    before = CrossModalPipeline(fast_matching(**GRID_15)).match(sample.image0, sample.image1)
-    after = CrossModalPipeline(prescreen).match(sample.image0, sample.image1)
-    node = CrossModalPipeline(fast_matching(dense=DenseSearchConfig())).match(sample.image0, sample.image1)
-    assert _pck5(before.homography.H, sample) < 10.0
-    assert after.source == "polish" and _pck5(after.homography.H, sample) > 90.0
-    assert -1.0 <= after.verify_score <= 1.0
-    assert _pck5(node.homography.H, sample) > 90.0
