@@ -17,6 +17,7 @@ encoding, network, NMS) of the shipped network, median and p95.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -33,6 +34,7 @@ from seafuse_fusion.detector.augment import rotate_camera
 from seafuse_fusion.detector.baselines import CarClusterBaseline
 from seafuse_fusion.detector.evaluate import predict, score
 from seafuse_fusion.detector.infer import ASTYX_CHECKPOINT, Detector, load_checkpoint
+from seafuse_fusion.detector.model import RCFFree
 
 FOLDER = ASTYX_CHECKPOINT.parent
 NETWORKS = {
@@ -45,6 +47,7 @@ NETWORKS = {
 }
 ROTATION_DEG = (0.5, 1.0, 2.0, 5.0)
 SHIFT_M = (0.1, 0.2)
+INPUT_SIZES = ((384, 112), (512, 152), (768, 232))
 STUDIED = ("RCF-Free (shipped)", "calibration-dependent: calibrated lift")
 DEFAULT_OUT = Path(__file__).resolve().parents[3] / "out" / "bench_detector_real.json"
 
@@ -84,6 +87,18 @@ def end_to_end_ms(detector: Detector, root: Path, frames: list[dict]) -> tuple[f
         detector.detect(cv2.imdecode(jpeg, cv2.IMREAD_COLOR)[:, :, ::-1], f["radar"])
         times.append(1000 * (time.perf_counter() - t0))
     return float(np.median(times)), float(np.percentile(times, 95))
+
+
+def input_size_latency(cfg, root: Path, frames: list[dict]) -> dict[str, float]:
+    """Median end-to-end ms of the shipped architecture at each network input size (same aspect as 2048 x 618),
+    untrained and thresholded above any score so that every size does the same (no) NMS work."""
+    out = {}
+    for width, height in INPUT_SIZES:
+        sized = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, image_width=width, image_height=height),
+                                    post=dataclasses.replace(cfg.post, score_threshold=1.0))  # fmt: skip
+        torch.manual_seed(0)
+        out[f"{width}x{height}"] = end_to_end_ms(Detector(RCFFree(sized), sized), root, frames)[0]
+    return out
 
 
 def row(name: str, res: dict, clean: dict | None = None) -> str:
@@ -131,6 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     results["ms_per_frame"], results["ms_per_frame_p95"] = median, p95
     lines += ["", f"RCF-Free end to end (JPEG decode, radar encoding, network, NMS): {median:.1f} ms median, "
               f"{p95:.1f} ms p95 per frame, batch 1, {args.threads} threads; {len(frames)} frames {args.frames}"]  # fmt: skip
+    results["ms_by_input_size"] = input_size_latency(cfg, root, frames[:20])
+    lines += ["network input size (the 2048 x 618 image resized), end to end without boxes (untrained weights, so "
+              "no NMS work): " + ", ".join(f"{k} {v:.1f} ms" for k, v in results["ms_by_input_size"].items())]  # fmt: skip
     print("\n".join(lines))
     if args.figures:
         draw_figures(Path(args.figures), models["RCF-Free (shipped)"], frames, results)

@@ -255,7 +255,7 @@ class TrainConfig:
     """Largest fraction of a training sample's radar points dropped at random (uniform per sample; 0 = off)."""
     radar_dropout: float = 0.0
     """Probability that a training sample's radar is emptied, so the image branch also learns to detect
-    alone (paper 003 Table 8: empty point clouds); 0 = never (the recipes before 2026-12-15)."""
+    alone (paper 003 Table 8: empty point clouds); 0 = never."""
     init: str = ""
     """Checkpoint to start from (fine-tuning); empty = random initialisation."""
 

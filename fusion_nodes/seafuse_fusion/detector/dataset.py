@@ -111,10 +111,8 @@ def render_key(recipe: dict, frames_per_scene: int, rate_hz: float, cfg: Detecto
     """Digest of everything a cached scene depends on: the simulator's source, the scene recipe,
     the sampling and the cached image size.
 
-    A cache written by an older simulator must not be reused silently: the checkpoint shipped on
-    2026-12-14 08:52 was trained and benchmarked on scenes rendered by the simulator of 12-13 20:29
-    (commit 0590ffc; the cache skipped existing files), and the same test seeds rendered by the
-    simulator of 12-13 21:04 score 17.2 instead of 21.7 mAP_BEV@0.5 with that network.
+    A cache written by an older simulator must not be reused silently: the same seeds rendered by two
+    simulator versions differ, and a network scored on stale renders reports the wrong figure.
     """
     digest = hashlib.sha256(_simulator_source_digest().encode())
     digest.update(repr((recipe, frames_per_scene, rate_hz, cfg.model.image_width, cfg.model.image_height)).encode())

@@ -2,7 +2,7 @@
 
 The network sees the radar only through the BEV-Point raster: 1 m cells blurred by the 5 x 5
 Gaussian diffusion (sigma 1.5 cells), so its box centres of a 1 m buoy keep about half a metre of
-error (val split, the network shipped before 2026-12-14 20:35: median 0.54 m) while IoU >= 0.5 on a
+error (val split: median 0.54 m) while IoU >= 0.5 on a
 1 x 1 m footprint needs less than 0.33 m. The radar points themselves are better than that: every point within
 `radar_refine_radius_m` of a box of a refined class moves the box centre to their centroid, pushed
 `radar_refine_offset_m` away from the radar along the line of sight, because the returns come from

@@ -54,21 +54,8 @@ class MatcherNodeConfig:
     saturated_fraction: float = 0.5
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
     matching: MatchingConfig = field(default_factory=fast_matching)
-    """The fast search (docs/matcher.md, "Dense search", "Finer grid", "Ten hypotheses", "A distilled search
-    network"): dense descriptor correlation over every 10 deg and 5 scales on the distilled width-16 search network
-    (12 principal axes, "Twelve principal axes"; shifts overlapping at least half of image 0, "Half the cells must
-    overlap"), its best 10 peaks verified, then the quadratic polish of the best one on the CFOG score ("A quadratic
-    polish, one seed"; the score on 5 orientation harmonics, "Five orientation harmonics, bfloat16 copies") with
-    guided matches of the primary network, 2 threads (78.2-92.0 ms per 512 px pair on the 2-core box of 2026-12-21
-    night, 162.6 ms in a phase where SIFT+MAGSAC took 157.1; 1.03-1.24x SIFT+MAGSAC; test split PCK@5 SRIF depth /
-    infrared 83.1 / 100.0, sim 93.4). A known mount may narrow `rotations` to its roll range (+-45 deg: 0.64-0.71x
-    the time, sim PCK@5 99.9); ros_ws/config/matcher_budget.yaml (`presets.budget_matching`: 192 px with the other
-    cost knobs down; 57.4-63.1 ms in the same fast-phase runs, SRIF PCK@5 70.5 / 96.3, sim 90.8, PCK@1 a third to
-    half lower) is the cheapest measured setting that keeps the PCK@5 targets on the test split (its sim PCK@5 is
-    87.5 on 48 validation pairs). A rigid mount with a good extrinsic guess may instead try 0 deg only (search:
-    rotations, rotations: [0.0], refine_top: 0, polish.enabled: false: the default before the dense search, SRIF
-    PCK@5 25 / 8). search: rotations with the 24 rotations and matching.extra_checkpoints: [matcher_rotary.pt] is
-    the CLI's accurate mode (20 s a pair)."""
+    """Matching pipeline (`presets.fast_matching`: dense search, polish, guided matches); a known mount may narrow
+    `rotations` to its roll range; ros_ws/config/matcher_budget.yaml is the cheaper profile."""
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     """Each pair starts from the previous pair's fits (docs/matcher.md, "Tracking along a stream")."""
     pairing: PairingConfig = field(default_factory=PairingConfig)
