@@ -12,11 +12,11 @@ cross_modal_matcher:
     matching.max_keypoints: 768
     matching.search: dense          # dense descriptor correlation over rotations x dense.scales x shifts (then matching.polish); rotations = the networks on every rotation (CLI default, 20 s)
     matching.rotations: [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 110.0, 120.0, 130.0, 140.0, 150.0, 160.0, 170.0, 180.0, 190.0, 200.0, 210.0, 220.0, 230.0, 240.0, 250.0, 260.0, 270.0, 280.0, 290.0, 300.0, 310.0, 320.0, 330.0, 340.0, 350.0]  # every 10 deg (any mount roll); a rigid mount with search: rotations may use [0.0] (prev. default)
-    matching.dense.scales: [0.8, 0.9, 1.0, 1.12, 1.25]  # scale factors of image 1's descriptor map searched (10 deg x 5 scales: docs/matcher.md "Finer grid")
-    matching.dense.components: 12   # principal axes of image 0's descriptors correlated (0 = all 64; 16 until 2026-12-21: the same PCK@5, docs/matcher.md "Twelve principal axes")
-    matching.dense.hypotheses: 10   # best (rotation, scale, shift) peaks verified densely (6 -> 10: test sim PCK@5 87.4 -> 93.7, docs/matcher.md)
-    matching.dense.min_overlap: 0.5  # least fraction of image 0's cells overlapping image 1 at a shift (0.25 until 2026-12-21: small-overlap shifts won wrong peaks; 0.7 loses real ones, docs/matcher.md "Half the cells must overlap")
-    matching.dense.network: search16.pt  # the search's distilled width-16 local head (distill.py; half the backbone time, docs/matcher.md); empty = the primary network's
+    matching.dense.scales: [0.8, 0.9, 1.0, 1.12, 1.25]  # scale factors of image 1's descriptor map searched (10 deg x 5 scales: docs/history/matcher.md "Finer grid")
+    matching.dense.components: 12   # principal axes of image 0's descriptors correlated (0 = all 64; 16 until 2026-12-21: the same PCK@5, docs/history/matcher.md "Twelve principal axes")
+    matching.dense.hypotheses: 10   # best (rotation, scale, shift) peaks verified densely (6 -> 10: test sim PCK@5 87.4 -> 93.7, docs/history/matcher.md)
+    matching.dense.min_overlap: 0.5  # least fraction of image 0's cells overlapping image 1 at a shift (0.25 until 2026-12-21: small-overlap shifts won wrong peaks; 0.7 loses real ones, docs/history/matcher.md "Half the cells must overlap")
+    matching.dense.network: search16.pt  # the search's distilled width-16 local head (distill.py; half the backbone time, docs/history/matcher.md); empty = the primary network's
     matching.dense.precision: auto  # local-head passes of a dense match: bfloat16 where the CPU has it in hardware (AVX512-BF16/AMX: ~0.75x the backbone time, same validation fits), else float32
     matching.refine_top: 0          # best distinct fits matched again by the attention matcher on refine_canvases (1 with [aligned]: the 12-19 00:30 default)
     matching.refine_canvases: [rotation, aligned]  # with refine_top > 0: image 1 turned by the fit's angle, and warped onto image 0 by the fit

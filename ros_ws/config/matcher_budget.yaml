@@ -3,7 +3,7 @@
 #   params_files: [matcher.yaml, matcher_budget.yaml]
 # Test split PCK@5 (SRIF depth / infrared / sim): 70.5 / 96.3 / 90.8 against the default's 83.1 / 100.0 / 93.4,
 # PCK@1 a third to a half lower, sim PCK@5 87.5 on 48 validation pairs; 0.65-0.73x the default's time (57.4-63.1
-# against 78.2-92.0 ms per 512 px pair, 2 cores, 2026-12-21 night; docs/matcher.md, "A distilled search network",
+# against 78.2-92.0 ms per 512 px pair, 2 cores, 2026-12-21 night; docs/history/matcher.md, "A distilled search network",
 # "Half the cells must overlap", "Twelve principal axes", "A quadratic polish, one seed", "Five orientation
 # harmonics, bfloat16 copies").
 cross_modal_matcher:

@@ -42,7 +42,7 @@ class DenseSearchConfig:
     """Scale factors applied to image 1's descriptor map (bilinear resampling; the descriptors are trained
     for 0.6-1.6x scale changes, so the map of a rescaled image is close to the rescaled map). Validation
     sim pairs (processed content scale 1.21): PCK@5 13.2 with (1.0,), 49.6 with (0.8, 1.0, 1.25). A finer
-    grid ranks right peaks higher (docs/matcher.md, "Finer grid"): with 10 deg rotations and 6 hypotheses, 3 -> 5
+    grid ranks right peaks higher (docs/history/matcher.md, "Finer grid"): with 10 deg rotations and 6 hypotheses, 3 -> 5
     scales took PCK@5 (SRIF infrared / depth / sim) from 85.3 / 78.2 / 63.9 to 85.3 / 78.2 / 67.0 on
     validation and from 100.0 / 74.3 / 73.8 to 100.0 / 68.9 / 87.4 on the test split; 7 scales gave
     85.3 / 78.6 / 68.8 and 95.0 / 71.3 / 87.3."""
@@ -51,7 +51,7 @@ class DenseSearchConfig:
     gave the same validation PCK as 64 at a third of the FFT time; 8 lost 5 points on SRIF infrared."""
     hypotheses: int = 10
     """Best (rotation, scale, shift) peaks, one per turned canvas and scale, that are verified densely
-    (docs/matcher.md, "Finer grid"). On the 10 deg x 5 grid, PCK@5 (SRIF infrared / depth / sim) for 6 ->
+    (docs/history/matcher.md, "Finer grid"). On the 10 deg x 5 grid, PCK@5 (SRIF infrared / depth / sim) for 6 ->
     8 -> 10 -> 16: validation 85.3 / 78.2 / 67.0 -> 85.2 / 78.9 / 68.4 -> 95.0 / 79.1 / 70.8 -> 100.0 /
     74.2 / 68.4, test split 100.0 / 68.9 / 87.4 -> 100.0 / 73.9 / 87.4 -> 100.0 / 73.9 / 93.7 -> 100.0 /
     69.2 / 93.7 (a right peak 10th by correlation has the best raw CFOG score of the 16 on sim pair 1)."""

@@ -2,7 +2,7 @@
 
 Why: the dense search (dense_search.py) lands on a grid of 10 deg, 5 scales and 8 px cells, and the
 attention refinement of such a seed often returns a worse fit on the simulated pairs (its matches pull
-the scale to 0.7-0.8, docs/matcher.md). The dense score itself is smooth near a right fit, so a
+the scale to 0.7-0.8, docs/history/matcher.md). The dense score itself is smooth near a right fit, so a
 derivative-free coordinate search over (rotation, log scale, shift) about the fit's image-0 centre,
 step sizes halved each round, climbs to its maximum in a few dozen evaluations at 128 px. Validation
 (SRIF 1-20, sim seeds 200), dense search + polish (the node default) against dense search + attention
@@ -41,7 +41,7 @@ class PolishConfig:
     round repeated up to `first_round_repeats` times while its best moved a full step. Validation (SRIF infrared
     / depth 1-20, 48 sim pairs), node default with 1 seed, PCK@1 / PCK@5: coordinate (4 rounds) 60.9 / 86.5,
     56.7 / 84.1, 46.0 / 91.9 in ~31 evaluations; quadratic (2 rounds) 82.5 / 90.0, 58.6 / 87.8, 57.6 / 93.3
-    in ~27 (docs/matcher.md, "A quadratic polish, one seed")."""
+    in ~27 (docs/history/matcher.md, "A quadratic polish, one seed")."""
     first_round_repeats: int = 2
     """`quadratic` only: the first round runs again at the same steps, at most this many times, while its best
     point moved a full step in some parameter (the seed is more than one step off). Validation as above: 1

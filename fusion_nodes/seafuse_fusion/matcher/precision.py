@@ -6,7 +6,7 @@ about half the time: `search16.pt` over 36 x 256 px canvases in batches of 6, 46
 network over 30 x 192 px canvases 50 -> 27 ms (AMD EPYC Zen 4, 2 threads), descriptors within cosine
 0.99998 of float32. Without native support oneDNN emulates bfloat16 and is slower, so `auto` keeps float32
 there. The descriptors feed an arg-max over discrete (rotation, scale, shift) cells, so such small changes
-rarely move a peak: the H of all 56 validation pairs were identical (docs/matcher.md, "Backbone in bfloat16").
+rarely move a peak: the H of all 56 validation pairs were identical (docs/history/matcher.md, "Backbone in bfloat16").
 """
 
 from __future__ import annotations

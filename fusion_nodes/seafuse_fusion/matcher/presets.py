@@ -23,7 +23,7 @@ VERIFY_HARMONICS = 2
 
 
 def fast_matching(**overrides) -> MatchingConfig:
-    """The node default (docs/matcher.md): dense descriptor correlation over every 10 deg and 5 scales with the
+    """The node default (docs/history/matcher.md): dense descriptor correlation over every 10 deg and 5 scales with the
     distilled width-16 search network (12 principal axes, its best 10 peaks verified), then the quadratic polish
     of the best one on the CFOG score (5 orientation harmonics) with guided matches of the primary network,
     2 torch threads; no attention refinement."""

@@ -33,13 +33,13 @@ class TrackingConfig:
     """Track the fit from pair to pair (false: every pair is searched in full, as an independent pair)."""
     min_score_ratio: float = 0.7
     """A tracked fit is published when its dense score is at least this fraction of the score of the last
-    full search's fit (right fits score 0.15-0.45, wrong ones about 0-0.05: docs/matcher.md)."""
+    full search's fit (right fits score 0.15-0.45, wrong ones about 0-0.05: docs/history/matcher.md)."""
     min_score: float = 0.05
     """...and at least this dense score, in [-1, 1]."""
     full_every: int = 5
     """A full search at least every this many pairs, the tracks polished beside its own seeds so that they
     compete (0 = only when the tracked fit fails the score tests). Those pairs take the full search's time.
-    `make bench-matcher`, 16 simulated streams of 10 pairs at 512 px (docs/matcher.md, "Tracking along a
+    `make bench-matcher`, 16 simulated streams of 10 pairs at 512 px (docs/history/matcher.md, "Tracking along a
     stream"), PCK@1 / 3 / 5 and mean time against searching every pair (53.1 / 86.4 / 90.5): 3 gave 62.4 /
     91.8 / 93.1 at 0.63x, 5 gave 57.6 / 88.7 / 91.0 at 0.47x, 0 gave 56.3 / 89.3 / 91.0 at 0.39x (a wrong
     first fit is kept until a tracked fit fails)."""

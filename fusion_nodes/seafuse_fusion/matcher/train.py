@@ -50,7 +50,7 @@ class TrainConfig:
     """Max relative in-plane rotation of a crop pair (larger ones are handled by test-time rotations)."""
     max_shift: float = 0.15
     """Max relative shift of a crop pair per axis, fraction of the crop side: larger shifts leave the
-    matcher's positional embeddings less of a "same place" prior to learn (docs/matcher.md)."""
+    matcher's positional embeddings less of a "same place" prior to learn (docs/history/matcher.md)."""
     threads: int = 2
     """torch threads."""
     pairs: tuple[int, ...] = tuple(range(1, 41))

@@ -8,7 +8,7 @@ the matches ranks the hypotheses instead: image 1 is warped into image 0 by each
 compared on oriented-gradient channels (Ye et al., CFOG, 2019). Orientation is taken modulo
 180 deg and the magnitude is per-pixel normalised, so the score survives contrast inversion and
 the intensity remapping between modalities that defeats raw-intensity correlation (ECC on gradient
-magnitude halved PCK on the real pairs, docs/matcher.md).
+magnitude halved PCK on the real pairs, docs/history/matcher.md).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ class VerifyConfig:
     The score only takes sums and dot products over channels, so it does not change with the basis; the dropped
     components hold almost nothing after |cos| and the [1 2 1] mix (harmonic 3 has 1.4 % of the constant's amplitude,
     4 has 0.1 %). So fewer planes are blurred: with 2 (5 planes of 9, the node default), a 256 px score took 0.63-0.71x
-    the time and moved the score by at most 2e-5 on 60 fits of two SRIF pairs (docs/matcher.md, "Five orientation
+    the time and moved the score by at most 2e-5 on 60 fits of two SRIF pairs (docs/history/matcher.md, "Five orientation
     harmonics, bfloat16 copies")."""
 
     def validate(self) -> None:
@@ -84,7 +84,7 @@ def cfog(gray: np.ndarray, *, sigma_px: float, bins: int, harmonics: int = 0) ->
         block = slice(start, start + CFOG_BLOCK)
         np.matmul(to_channels, np.abs(_directions(bins) @ grad[:, block]), out=flat[:, block])
     channels = flat.reshape(len(to_channels), h, w)
-    for plane in channels:  # one call per plane: faster than one multi-channel blur here (docs/matcher.md)
+    for plane in channels:  # one call per plane: faster than one multi-channel blur here (docs/history/matcher.md)
         cv2.GaussianBlur(plane, (0, 0), sigma_px, dst=plane)
     flat /= np.sqrt(np.einsum("kp,kp->p", flat, flat)) + 1e-3
     return channels

@@ -57,7 +57,7 @@ class MatcherNodeConfig:
     """Matching pipeline (`presets.fast_matching`: dense search, polish, guided matches); a known mount may narrow
     `rotations` to its roll range; ros_ws/config/matcher_budget.yaml is the cheaper profile."""
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
-    """Each pair starts from the previous pair's fits (docs/matcher.md, "Tracking along a stream")."""
+    """Each pair starts from the previous pair's fits (docs/history/matcher.md, "Tracking along a stream")."""
     pairing: PairingConfig = field(default_factory=PairingConfig)
     panorama: PanoramaConfig = field(default_factory=PanoramaConfig)
 

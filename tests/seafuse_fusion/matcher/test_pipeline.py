@@ -1,5 +1,5 @@
 """The verified pipeline on a real cross-modal pair: the dense score picks the right rotation where
-counting inliers picks the attention matcher's position prior (docs/matcher.md)."""
+counting inliers picks the attention matcher's position prior (docs/history/matcher.md)."""
 
 import contextlib
 

@@ -44,7 +44,7 @@ def test_training_pairs_have_consistent_ground_truth():
 
 
 def test_quarter_turn_loss_is_zero_only_for_equivariant_descriptors():
-    """The shipped network is far from equivariant to quarter turns (0.28 on real images, docs/matcher.md
+    """The shipped network is far from equivariant to quarter turns (0.28 on real images, docs/history/matcher.md
     "Faster FFT search, quarter turns tried"); a network whose every cell gets the same descriptor is."""
     import torch.nn.functional as F  # noqa: N812
 
