@@ -39,37 +39,18 @@ class DenseSearchConfig:
     """Dense correlation search (`matching.search: dense` or `both`)."""
 
     scales: tuple[float, ...] = (0.8, 0.9, 1.0, 1.12, 1.25)
-    """Scale factors applied to image 1's descriptor map (bilinear resampling; the descriptors are trained
-    for 0.6-1.6x scale changes, so the map of a rescaled image is close to the rescaled map). Validation
-    sim pairs (processed content scale 1.21): PCK@5 13.2 with (1.0,), 49.6 with (0.8, 1.0, 1.25). A finer
-    grid ranks right peaks higher (docs/history/matcher.md, "Finer grid"): with 10 deg rotations and 6 hypotheses, 3 -> 5
-    scales took PCK@5 (SRIF infrared / depth / sim) from 85.3 / 78.2 / 63.9 to 85.3 / 78.2 / 67.0 on
-    validation and from 100.0 / 74.3 / 73.8 to 100.0 / 68.9 / 87.4 on the test split; 7 scales gave
-    85.3 / 78.6 / 68.8 and 95.0 / 71.3 / 87.3."""
+    """Scale factors of image 1's descriptor map searched, each in [0.25, 4]."""
     components: int = 16
-    """Principal axes of image 0's descriptors the correlation runs on (0 = all channels). 16 of 64
-    gave the same validation PCK as 64 at a third of the FFT time; 8 lost 5 points on SRIF infrared."""
+    """Principal axes of image 0's descriptors correlated, 0 = all channels."""
     hypotheses: int = 10
-    """Best (rotation, scale, shift) peaks, one per turned canvas and scale, that are verified densely
-    (docs/history/matcher.md, "Finer grid"). On the 10 deg x 5 grid, PCK@5 (SRIF infrared / depth / sim) for 6 ->
-    8 -> 10 -> 16: validation 85.3 / 78.2 / 67.0 -> 85.2 / 78.9 / 68.4 -> 95.0 / 79.1 / 70.8 -> 100.0 /
-    74.2 / 68.4, test split 100.0 / 68.9 / 87.4 -> 100.0 / 73.9 / 87.4 -> 100.0 / 73.9 / 93.7 -> 100.0 /
-    69.2 / 93.7 (a right peak 10th by correlation has the best raw CFOG score of the 16 on sim pair 1)."""
+    """Best (rotation, scale, shift) peaks scored by the verifier, >= 1."""
     min_overlap: float = 0.25
-    """Shifts where less than this fraction of image 0's cells overlaps image 1 are not considered (the node
-    default and the budget profile: 0.5, `presets.DENSE_MIN_OVERLAP`; small-overlap shifts won wrong peaks)."""
+    """Least fraction of image 0's cells overlapping image 1 at a searched shift, (0, 1]."""
     network: str = ""
-    """Checkpoint of the local-descriptor network that describes both images for the search (`distill.py`:
-    a narrower copy of the primary network's local head; a bare file name is looked up in the shipped
-    checkpoints folder); empty = the primary network's own local head. The verifier, the polish and the
-    guided matches keep the primary network either way."""
+    """Local head that describes both images for the search (a file in the checkpoints folder); empty = the primary network's."""
 
     precision: Literal["auto", "float32", "bfloat16"] = "auto"
-    """Arithmetic of the local-head passes of a dense match (the turned canvases, image 0's maps, the guided
-    matches' maps; precision.py): bfloat16 (a converted copy of the network), or float32. auto = bfloat16
-    where the CPU has hardware bfloat16 (AVX512-BF16 / AMX), else float32. The backbone then takes ~0.75x its
-    float32 time (AMD EPYC Zen 4, 2 threads) and the H of all 56 validation pairs were identical to float32; results
-    differ between machines with and without it, never between two runs on one machine."""
+    """Arithmetic of the dense match's local-head passes: auto (bfloat16 where the CPU has it in hardware), float32, bfloat16."""
 
     def validate(self) -> None:
         require(len(self.scales) >= 1 and all(0.25 <= s <= 4 for s in self.scales), "dense.scales in [0.25, 4]")

@@ -32,41 +32,25 @@ class PolishConfig:
     """Pattern search of the chosen fit on the dense score (`matching.polish`)."""
 
     enabled: bool = False
-    """Polish the chosen fit (on in the node default `presets.fast_matching`; off for the CLI search,
-    whose refinement was validated without it)."""
+    """Polish the chosen fit on the dense score, then publish guided matches (needs verify.enabled)."""
     method: str = "coordinate"
-    """`coordinate`: each +-step trial kept at once when it improves, sweeps repeated until none does, then the
-    steps halved (the budget profile, the tracks). `quadratic` (the node default): each round one sweep of the
-    8 trials about the same point plus the parabola vertex of each parameter, the best of them kept; the first
-    round repeated up to `first_round_repeats` times while its best moved a full step. Validation (SRIF infrared
-    / depth 1-20, 48 sim pairs), node default with 1 seed, PCK@1 / PCK@5: coordinate (4 rounds) 60.9 / 86.5,
-    56.7 / 84.1, 46.0 / 91.9 in ~31 evaluations; quadratic (2 rounds) 82.5 / 90.0, 58.6 / 87.8, 57.6 / 93.3
-    in ~27 (docs/history/matcher.md, "A quadratic polish, one seed")."""
+    """Pattern search: coordinate (trials kept as they improve) or quadratic (one sweep plus parabola vertices per round)."""
     first_round_repeats: int = 2
-    """`quadratic` only: the first round runs again at the same steps, at most this many times, while its best
-    point moved a full step in some parameter (the seed is more than one step off). Validation as above: 1
-    gave PCK@1 82.5 / 57.9 / 56.8 in ~25 evaluations; on the smooth test score of test_polish.py 1 stopped 4.7 px
-    off the optimum, 2 within 0.03 px."""
+    """quadratic only: repeats of the first round while its best moved a full step, >= 0."""
     seeds: int = 2
-    """This many distinct fits are polished fully and the full verifier picks among them: the best by
-    their raw score. Validation PCK@5 (SRIF infrared / depth
-    1-20, sim seeds 200), 1 -> 2: 77.4 -> 80.9, 74.4 -> 71.9, 51.1 -> 65.0 at ~60 ms more;
-    3 gave the same as 2. With the quadratic search (the node default, 1): 2 gave 90.3 / 80.5 / 94.4 against
-    90.0 / 87.8 / 93.3 on the 48-pair validation set at ~25 ms more."""
+    """Distinct fits polished; the full verifier picks among them, >= 1."""
     side: int = 128
-    """Longer side of image 0 at which the score is computed during the search, pixels (128: 40
-    evaluations in ~45-60 ms; 256 with 80 gained 3.4 / 2.4 / 0.2 PCK@5 points at 6-8x the time)."""
+    """Longer side of image 0 for the polish's score, px, >= 32."""
     max_evals: int = 40
-    """Score evaluations per polish (the search stops earlier when no step improves)."""
+    """Score evaluations per polish, >= 1."""
     rounds: int = 4
-    """Step-halving rounds."""
+    """Step-halving rounds, >= 1."""
     rotation_step_deg: float = 4.0
-    """First rotation step, degrees (the dense search's worst-case angle error is 5 deg on the node's 10 deg
-    grid, 7.5 deg on the 15 deg grid it was set for)."""
+    """First rotation step, deg, > 0."""
     scale_step: float = 0.04
-    """First step of the log scale."""
+    """First step of the log scale, > 0."""
     shift_step: float = 0.02
-    """First shift step, fraction of image 1's longer side (5 px of a 256 px image: under one 8 px cell)."""
+    """First shift step, fraction of image 1's longer side, > 0."""
 
     def validate(self) -> None:
         require(self.method in POLISH_METHODS, f"polish.method must be one of {POLISH_METHODS}, got {self.method!r}")

@@ -32,26 +32,17 @@ class TrackingConfig:
     enabled: bool = True
     """Track the fit from pair to pair (false: every pair is searched in full, as an independent pair)."""
     min_score_ratio: float = 0.7
-    """A tracked fit is published when its dense score is at least this fraction of the score of the last
-    full search's fit (right fits score 0.15-0.45, wrong ones about 0-0.05: docs/history/matcher.md)."""
+    """A tracked fit is kept while its dense score is >= this x the last full search's, (0, 1]."""
     min_score: float = 0.05
-    """...and at least this dense score, in [-1, 1]."""
+    """...and >= this dense score, [-1, 1)."""
     full_every: int = 5
-    """A full search at least every this many pairs, the tracks polished beside its own seeds so that they
-    compete (0 = only when the tracked fit fails the score tests). Those pairs take the full search's time.
-    `make bench-matcher`, 16 simulated streams of 10 pairs at 512 px (docs/history/matcher.md, "Tracking along a
-    stream"), PCK@1 / 3 / 5 and mean time against searching every pair (53.1 / 86.4 / 90.5): 3 gave 62.4 /
-    91.8 / 93.1 at 0.63x, 5 gave 57.6 / 88.7 / 91.0 at 0.47x, 0 gave 56.3 / 89.3 / 91.0 at 0.39x (a wrong
-    first fit is kept until a tracked fit fails)."""
+    """A full search at least every this many pairs, the tracks competing; 0 = only when tracking fails."""
     polish_rounds: int = 2
-    """Step-halving rounds of the tracks' polish (the previous pair's fits; `matching.polish` otherwise: its
-    side and the score): a track moves little from pair to pair, so its polish runs the last two rounds of the
-    search's (whose first steps of 4 deg, 0.04 and 2 % are halved 4 times) and ends at the same step sizes."""
+    """Step-halving rounds of the tracks' polish, >= 1."""
     polish_max_evals: int = 20
-    """Score evaluations per track (the search's polish: 40)."""
+    """Score evaluations per track, >= 1."""
     polish_method: str = "coordinate"
-    """Search of the tracks' polish (`matching.polish.method` values): the coordinate search these steps,
-    rounds and budget were chosen with (the search's own polish is quadratic in the node default)."""
+    """Pattern search of the tracks' polish (polish.method values)."""
     rotation_step_deg: float = 1.0
     """First rotation step of the tracks' polish, degrees."""
     scale_step: float = 0.01

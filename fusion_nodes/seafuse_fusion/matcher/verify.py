@@ -32,10 +32,9 @@ class VerifyConfig:
     """Dense verification of the fits (one per rotation, match source and motion model)."""
 
     enabled: bool = True
-    """Rank the hypotheses by the dense CFOG score; false = most inliers wins (paper 000 pipeline)."""
+    """Rank the fits by the dense CFOG score; false = most inliers wins (paper 000's pipeline)."""
     side: int = 256
-    """Longer side of image 0 at which the score is computed, pixels (256 beat 128 on the validation
-    pairs: SRIF infrared 1-20 PCK@5 25.1 -> 29.0, depth 1-20 42.3 -> 42.6, sim seeds 200/300 +2.3/+1.0)."""
+    """Longer side of image 0 for the score, px, >= 32."""
     sigma_px: float = 3.0
     """Gaussian smoothing of the oriented-gradient channels, pixels at `side`."""
     bins: int = 9
@@ -43,13 +42,7 @@ class VerifyConfig:
     min_overlap: float = 0.25
     """A hypothesis that maps less than this fraction of image 0 into image 1 scores -1."""
     harmonics: int = 0
-    """0: the score compares the `bins` orientation channels themselves. h >= 1: it compares their first 2 h + 1
-    Fourier components over orientation instead (`cfog`), an orthonormal change of the channel basis, truncated.
-    The score only takes sums and dot products over channels, so it does not change with the basis; the dropped
-    components hold almost nothing after |cos| and the [1 2 1] mix (harmonic 3 has 1.4 % of the constant's amplitude,
-    4 has 0.1 %). So fewer planes are blurred: with 2 (5 planes of 9, the node default), a 256 px score took 0.63-0.71x
-    the time and moved the score by at most 2e-5 on 60 fits of two SRIF pairs (docs/history/matcher.md, "Five orientation
-    harmonics, bfloat16 copies")."""
+    """0 = score on the orientation channels; h >= 1 = on their first 2 h + 1 Fourier components, <= (bins - 1) / 2."""
 
     def validate(self) -> None:
         require(self.side >= 32, "verify.side must be >= 32")
