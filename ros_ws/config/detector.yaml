@@ -2,6 +2,9 @@
 bev_detector:
   ros__parameters:
     node.diagnostics_period_s: 1.0
+    image_topic: /camera/image_raw   # CompressedImage on <image_topic>/compressed with image_transport compressed
+    radar_topic: /radar/points
+    image_transport: raw
     checkpoint: ""            # empty = shipped seafuse_fusion/detector/checkpoints/rcf_free.pt
     score_threshold: 0.3
     radar_refine: true        # buoy centres onto their radar returns (detector/refine.py)

@@ -4,6 +4,8 @@ icp_aligner:
   ros__parameters:
     node.diagnostics_period_s: 1.0
     prior_type: odometry          # odometry (nav_msgs/Odometry) | pose (PoseStamped) | none
+    scan_topic: /lidar/points
+    cloud_in_topic: /icp/cloud_in   # clouds registered onto the LiDAR map (the trainer's /recon/cloud)
     prior_topic: /nav/odom
     # base_link -> lidar 4x4 row-major (sensors.yaml beside a simulated bag); identity here.
     base_to_lidar: [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]

@@ -204,6 +204,10 @@ class IcpConfig:
 class IcpNodeConfig(IcpConfig):
     """ICP node: the algorithm config plus topic wiring and output rates."""
 
+    scan_topic: str = "/lidar/points"
+    """LiDAR scans (sensor_msgs/PointCloud2, frame lidar) the odometry registers."""
+    cloud_in_topic: str = "/icp/cloud_in"
+    """Clouds (PointCloud2, map frame) registered onto the LiDAR map, e.g. the trainer's /recon/cloud."""
     prior_type: Literal["odometry", "pose", "none"] = "odometry"
     """Pose prior message type on prior_topic: nav_msgs/Odometry, geometry_msgs/PoseStamped, or none."""
     prior_topic: str = "/nav/odom"
@@ -229,6 +233,7 @@ class IcpNodeConfig(IcpConfig):
 
     def validate(self) -> None:
         require(len(self.base_to_lidar) == 16, "base_to_lidar must have 16 values (4x4 row-major)")
+        require(self.scan_topic.startswith("/") and self.cloud_in_topic.startswith("/"), "topics must be absolute")
         frames = (self.map_frame, self.odom_frame, self.base_frame)
         require(all(frames) and len(set(frames)) == 3, "map_frame, odom_frame and base_frame must differ")
         require(self.local_map_period_s >= 0, "local_map_period_s must be >= 0")

@@ -1,7 +1,8 @@
 """RCF-Free radar-camera BEV detector node (thin: messages -> seafuse_fusion.detector -> messages).
 
-Subscribes /camera/image_raw (rgb8/bgr8; /camera/image_raw/compressed with image_transport compressed) and /radar/points (x, y, z, doppler and the checkpoint's
-intensity field: rcs for the simulator's network, magnitude for the Astyx one); pairs them by
+Subscribes image_topic (/camera/image_raw: rgb8/bgr8; <image_topic>/compressed with image_transport
+compressed) and radar_topic (/radar/points: x, y, z, doppler and the checkpoint's intensity field: rcs
+for the simulator's network, magnitude for the Astyx one); pairs them by
 stamp (|dt| <= pair_max_dt_s); publishes /detector/boxes (BevBoxArray), /detector/detections
 (vision_msgs/Detection3DArray, the same boxes), /detector/markers (MarkerArray: boxes + class/score
 labels) and, if publish_bev_image, /detector/bev_image.
@@ -56,8 +57,12 @@ class DetectorNodeConfig:
     """Publish /detector/bev_image (BEV-Point raster with the boxes drawn)."""
     frame_id: str = "base_link"
     """Frame of the published boxes."""
+    image_topic: str = "/camera/image_raw"
+    """Camera images (sensor_msgs/Image; with image_transport compressed, CompressedImage on <image_topic>/compressed)."""
+    radar_topic: str = "/radar/points"
+    """Radar clouds (sensor_msgs/PointCloud2, frame radar)."""
     image_transport: Literal["raw", "compressed"] = "raw"
-    """Camera input: raw = /camera/image_raw (sensor_msgs/Image), compressed = /camera/image_raw/compressed (JPEG/PNG)."""
+    """Camera input: raw (sensor_msgs/Image) or compressed (JPEG/PNG, the image_transport convention)."""
     threads: int = 2
     """torch intra-op threads (the shipped detector.yaml sets 1: beside the matcher and ICP, 2 threads
     stall at OpenMP barriers; bench-suite p95 174 -> 76 ms)."""
@@ -68,6 +73,7 @@ class DetectorNodeConfig:
         require(self.radar_wait_s > 0.0, "radar_wait_s must be > 0")
         require(self.threads >= 1, "threads must be >= 1")
         require(self.image_transport in ("raw", "compressed"), "image_transport must be raw or compressed")
+        require(self.image_topic.startswith("/") and self.radar_topic.startswith("/"), "topics must be absolute")
 
 
 class DetectorNode(SeaFuseNode):
@@ -92,13 +98,11 @@ class DetectorNode(SeaFuseNode):
         self.pub_markers = self.create_publisher(MarkerArray, "/detector/markers", 10)
         self.pub_detections = self.create_publisher(_detection_array_type(), "/detector/detections", 10)
         self.pub_bev = self.create_publisher(Image, "/detector/bev_image", 2) if self.config.publish_bev_image else None
-        if self.config.image_transport == "compressed":
-            self.image_topic = "/camera/image_raw/compressed"
-            self.create_subscription(CompressedImage, self.image_topic, self.on_image, qos_profile_sensor_data)
-        else:
-            self.image_topic = "/camera/image_raw"
-            self.create_subscription(Image, self.image_topic, self.on_image, qos_profile_sensor_data)
-        self.create_subscription(PointCloud2, "/radar/points", self.on_radar, qos_profile_sensor_data)
+        compressed = self.config.image_transport == "compressed"
+        self.image_topic = self.config.image_topic + ("/compressed" if compressed else "")
+        image_type = CompressedImage if compressed else Image
+        self.create_subscription(image_type, self.image_topic, self.on_image, qos_profile_sensor_data)
+        self.create_subscription(PointCloud2, self.config.radar_topic, self.on_radar, qos_profile_sensor_data)
         self.create_timer(0.05, self.on_timer)
 
     def on_time_jump(self, topic: str, stamp_ns: int) -> None:
@@ -134,7 +138,7 @@ class DetectorNode(SeaFuseNode):
         return image_to_array(msg), msg.encoding
 
     def on_radar(self, msg: PointCloud2) -> None:
-        topic, stamp = "/radar/points", time_to_ns(msg.header.stamp)
+        topic, stamp = self.config.radar_topic, time_to_ns(msg.header.stamp)
         self.diag.received(topic)
         try:
             cloud = pointcloud2_to_array(msg)

@@ -41,8 +41,6 @@ from seafuse_fusion.icp.odometry import LidarOdometry, OdometryResult
 from seafuse_fusion.icp.preprocess import CloudError
 from seafuse_fusion.icp.registration import CloudRegistrar, RegistrationResult
 
-SCAN_TOPIC = "/lidar/points"
-CLOUD_IN_TOPIC = "/icp/cloud_in"
 # Median over the last scans of the prior's disagreement with ICP on the directions the scans
 # constrain: GNSS noise gives ~0.2-0.5 m on the shipped bags, a wrong extrinsic tens of metres.
 DISAGREEMENT_WINDOW = 10
@@ -67,8 +65,8 @@ class IcpNode(SeaFuseNode):
         self.degenerate_scans = 0
         self._reset_state()
         qos = qos_profile_sensor_data
-        self.create_subscription(PointCloud2, SCAN_TOPIC, self.on_scan, qos)
-        self.create_subscription(PointCloud2, CLOUD_IN_TOPIC, self.on_cloud_in, qos)
+        self.create_subscription(PointCloud2, cfg.scan_topic, self.on_scan, qos)
+        self.create_subscription(PointCloud2, cfg.cloud_in_topic, self.on_cloud_in, qos)
         if cfg.prior_type == "odometry":
             self.create_subscription(Odometry, cfg.prior_topic, self.on_prior, qos)
         elif cfg.prior_type == "pose":
@@ -130,9 +128,9 @@ class IcpNode(SeaFuseNode):
 
     def on_scan(self, msg: PointCloud2) -> None:
         stamp = time_to_ns(msg.header.stamp)
-        self.diag.received(SCAN_TOPIC)
+        self.diag.received(self.config.scan_topic)
         start = time.perf_counter()
-        got = self._cloud_xyz(SCAN_TOPIC, msg)
+        got = self._cloud_xyz(self.config.scan_topic, msg)
         if got is None:
             return
         xyz, times = got
@@ -146,24 +144,24 @@ class IcpNode(SeaFuseNode):
         try:
             result = self.odometry.register_frame(xyz, times, prior=prior)
         except CloudError as exc:
-            return self.reject(SCAN_TOPIC, "too_few_points", str(exc), stamp_ns=stamp)
+            return self.reject(self.config.scan_topic, "too_few_points", str(exc), stamp_ns=stamp)
         if prior is not None:
             self._check_prior(prior, result)
         self._publish_odometry(msg, stamp, result)
-        self.diag.accepted(SCAN_TOPIC, time.perf_counter() - start)
+        self.diag.accepted(self.config.scan_topic, time.perf_counter() - start)
         self.diag.set_value("last_scan_ms", f"{1000 * result.runtime_s:.1f}")
         self.degenerate_scans += int(result.degeneracy.degenerate)
         self.diag.set_value("degenerate_scans", self.degenerate_scans)
-        self.ack(SCAN_TOPIC, stamp)
+        self.ack(self.config.scan_topic, stamp)
 
     def on_cloud_in(self, msg: PointCloud2) -> None:
         stamp = time_to_ns(msg.header.stamp)
-        self.diag.received(CLOUD_IN_TOPIC)
-        got = self._cloud_xyz(CLOUD_IN_TOPIC, msg)
+        self.diag.received(self.config.cloud_in_topic)
+        got = self._cloud_xyz(self.config.cloud_in_topic, msg)
         if got is None:
             return
         if self.map_from_odom is None or self.odometry.frames == 0:
-            return self.reject(CLOUD_IN_TOPIC, "no_map", "no LiDAR map yet", stamp_ns=stamp)
+            return self.reject(self.config.cloud_in_topic, "no_map", "no LiDAR map yet", stamp_ns=stamp)
         local = self.odometry.local_map()
         target = local @ self.map_from_odom[:3, :3].T + self.map_from_odom[:3, 3]
         try:
@@ -171,10 +169,10 @@ class IcpNode(SeaFuseNode):
             # registrar falls back to global initialisation when that result is poor.
             result = self.registrar.register(got[0], target, init=np.eye(4))
         except CloudError as exc:
-            return self.reject(CLOUD_IN_TOPIC, "too_few_points", str(exc), stamp_ns=stamp)
+            return self.reject(self.config.cloud_in_topic, "too_few_points", str(exc), stamp_ns=stamp)
         self.publish_counted(self.pub_reg, self._registration_msg(stamp, msg.header.frame_id, result))
-        self.diag.accepted(CLOUD_IN_TOPIC, result.runtime_s)
-        self.ack(CLOUD_IN_TOPIC, stamp)
+        self.diag.accepted(self.config.cloud_in_topic, result.runtime_s)
+        self.ack(self.config.cloud_in_topic, stamp)
 
     # -- helpers -----------------------------------------------------------------------------
     def _check_prior(self, prior: np.ndarray, result: OdometryResult) -> None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import signal
 
+import cv2
 import numpy as np
 import pytest
 from sensor_msgs.msg import CompressedImage, Image, PointCloud2
@@ -94,6 +95,36 @@ def test_pairs_degrades_and_rejects(detector):
     assert not h.send("/camera/image_raw", empty).accepted
     assert h.counter("in /camera/image_raw rejected.bad_image", "1")
     assert h.counter("camera_only_frames", "3")
+
+
+def test_topic_parameters_move_the_inputs(tmp_path, ros_node):
+    """Another robot's topic names through image_topic / radar_topic (compressed transport): the node listens
+    there and nowhere else."""
+    ckpt = tmp_path / "untrained.pt"
+    save_checkpoint(ckpt, RCFFree(DetectorConfig()), DetectorConfig())
+    proc = start_process(["detector_node", "--ros-args", "-p", f"checkpoint:={ckpt}", "-p", "score_threshold:=0.0",
+                          "-p", "threads:=1", "-p", "image_topic:=/zed/left/image_raw", "-p", "image_transport:=compressed",
+                          "-p", "radar_topic:=/ars548/points", "-p", "node.diagnostics_period_s:=0.2"])  # fmt: skip
+    try:
+        h = NodeHarness(*ros_node, node_name="bev_detector",
+                        inputs={"/zed/left/image_raw/compressed": CompressedImage, "/ars548/points": PointCloud2},
+                        outputs={"/detector/boxes": BevBoxArray})  # fmt: skip
+        h.wait_ready(90.0)
+        rgb = np.random.default_rng(0).integers(0, 255, (240, 320, 3), dtype=np.uint8)
+        jpeg = CompressedImage(header=make_header(S, "camera_optical"), format="jpeg",
+                               data=cv2.imencode(".jpg", rgb)[1].tobytes())  # fmt: skip
+        assert h.send("/zed/left/image_raw/compressed", jpeg).accepted
+        assert h.send("/ars548/points", radar_msg([[20.0, 1.0, 0.5, 1.0, 5.0]], S)).accepted
+        assert not h.output_at("/detector/boxes", S).camera_only
+        node = ros_node[0]
+        assert not node.get_subscriptions_info_by_topic("/radar/points") and spin_until(
+            h.executor, lambda: bool(node.get_subscriptions_info_by_topic("/ars548/points")), 10.0
+        )
+        assert not node.get_subscriptions_info_by_topic("/camera/image_raw")
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+        assert proc.returncode == 0, out
 
 
 HARBOR = ROOT / "bags" / "data" / "harbor"
