@@ -2,6 +2,7 @@
 
 seafuse recon fit DATA_DIR --seconds 120 --report out.json [--export DIR] [--preset full]
 seafuse recon fit BAG_DIR --seconds 60 --report out.json
+seafuse recon fit IMAGES_DIR --downscale 8 --seconds 120   # poses by structure from motion (pycolmap) first
 seafuse recon render CHECKPOINT --pose-json pose.json --out image.png
 """
 
@@ -30,14 +31,24 @@ def _overrides(pairs: list[str]) -> dict[str, object]:
     return out
 
 
-def load_any(path: Path, *, downscale: int = 1, pose_topic: str | None = None, lidar: bool = True):
-    """(train, test) frames of a transforms.json folder or a rosbag2 directory."""
+def load_any(path: Path, *, downscale: int = 1, pose_topic: str | None = None, lidar: bool = True, sfm_dir=None):
+    """(train, test) frames of a transforms.json folder, a rosbag2 directory, or a folder of images alone
+    (poses recovered by structure from motion into `sfm_dir`, default out/sfm/<folder name>)."""
     from seafuse_recon.data import load_transforms
+    from seafuse_recon.sfm import image_files, recover_poses
 
     if (path / "metadata.yaml").is_file():
         from seafuse_recon.ros.bag_data import load_bag
 
         return load_bag(path, pose_topic=pose_topic, lidar=lidar)
+    has_transforms = any((path / name).is_file() for name in ("transforms.json", "transforms_train.json"))
+    if not has_transforms and path.is_dir() and image_files(path):
+        out = Path(sfm_dir) if sfm_dir else cli_output_path(f"out/sfm/{path.resolve().name}")
+        print(f"seafuse recon fit: {path} has images and no transforms.json: structure from motion", file=sys.stderr)
+        result = recover_poses(path, out)
+        print(f"seafuse recon fit: {len(result.registered)} of {len(result.registered) + len(result.unregistered)} "
+              f"images posed in {result.seconds:.0f} s, wrote {result.transforms_path}", file=sys.stderr)  # fmt: skip
+        path = out
     return load_transforms(path, downscale=downscale, min_frames=3)
 
 
@@ -57,7 +68,8 @@ def fit(args) -> int:
 
     try:
         config = build_config(args.preset, args.set)
-        train, test = load_any(Path(args.data), downscale=args.downscale, pose_topic=args.pose_topic)
+        train, test = load_any(Path(args.data), downscale=args.downscale, pose_topic=args.pose_topic,
+                               sfm_dir=args.sfm_dir)  # fmt: skip
     except (ConfigError, DatasetError, OSError) as exc:
         print(f"seafuse recon fit: {exc}", file=sys.stderr)
         return 2
@@ -120,7 +132,9 @@ def render(args) -> int:
 def add_parser(parser) -> None:
     sub = parser.add_subparsers(dest="recon_command", metavar="ACTION")
     p = sub.add_parser("fit", help="train on a transforms.json folder or a bag directory, report held-out metrics")
-    p.add_argument("data", help="dataset folder (transforms.json / transforms_train.json) or rosbag2 directory")
+    p.add_argument("data", help="dataset folder (transforms.json / transforms_train.json), rosbag2 directory, "
+                   "or a folder of images (posed by structure from motion first)")  # fmt: skip
+    p.add_argument("--sfm-dir", help="where structure from motion writes transforms.json (default out/sfm/<name>)")
     p.add_argument("--seconds", type=float, default=60.0, help="training time budget (optimisation only)")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
     p.add_argument("--report", type=cli_output_path, help="write the JSON report here")
