@@ -17,7 +17,7 @@ from seafuse_fusion.detector.geometry import corners as box_corners
 
 def _save(fig, path: Path) -> str:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")  # legends placed outside the axes stay in
     plt.close(fig)
     return path.name
 
@@ -97,7 +97,8 @@ def bev_boxes(pred, gt, path: Path, title: str, min_score: float = 0.3, *, exten
     ax.set_xlabel("-y (m, right)")
     ax.set_ylabel("x (m, forward)")
     ax.set_aspect("equal")
-    ax.legend(loc="upper right")
+    # Below the axes: inside, it hid the farthest boxes.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize="small", markerscale=4, frameon=False)
     ax.set_title(title)
     ax.grid(alpha=0.3)
     return _save(fig, path)
