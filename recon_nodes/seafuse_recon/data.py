@@ -148,8 +148,13 @@ def _read_depth(path: Path, scale: float) -> np.ndarray:
     return raw.astype(np.float32) * scale
 
 
+def _value(meta: dict, frame: dict, key: str, default=None):
+    """A transforms field: the frame's own value overrides the file's."""
+    return frame.get(key, meta.get(key, default))
+
+
 def _intrinsics(meta: dict, frame: dict, width: int, height: int) -> np.ndarray:
-    get = lambda key: frame.get(key, meta.get(key))  # noqa: E731 - per-frame values override
+    get = lambda key: _value(meta, frame, key)  # noqa: E731
     if get("fl_x") is not None:
         fx = float(get("fl_x"))
         fy = float(get("fl_y") if get("fl_y") is not None else fx)
@@ -166,8 +171,7 @@ def _intrinsics(meta: dict, frame: dict, width: int, height: int) -> np.ndarray:
 def _undistort(image: np.ndarray, k: np.ndarray, meta: dict, frame: dict) -> np.ndarray:
     """The image as a pinhole camera with the same K sees it, where OpenCV radial-tangential
     coefficients k1 k2 p1 p2 (k3) are given; border pixels replicated (no black rim to learn)."""
-    get = lambda key: float(frame.get(key, meta.get(key, 0.0)))  # noqa: E731 - per-frame values override
-    coeffs = np.array([get("k1"), get("k2"), get("p1"), get("p2"), get("k3")])
+    coeffs = np.array([float(_value(meta, frame, key, 0.0)) for key in ("k1", "k2", "p1", "p2", "k3")])
     if not coeffs.any():
         return image
     mat = np.array([[k[0], 0, k[2]], [0, k[1], k[3]], [0, 0, 1]])
@@ -187,7 +191,7 @@ def _load_frame(path: Path, meta: dict, fr: dict, i: int, *, downscale: int, dep
         raise DatasetError(f"frame {i} has an invalid transform_matrix")
     image = _read_image(path.parent / fr["file_path"])
     h0, w0 = image.shape[:2]
-    w_meta, h_meta = fr.get("w", meta.get("w", w0)), fr.get("h", meta.get("h", h0))
+    w_meta, h_meta = _value(meta, fr, "w", w0), _value(meta, fr, "h", h0)
     k = _intrinsics(meta, fr, int(w_meta), int(h_meta)) * np.array([w0, h0, w0, h0]) / np.array([w_meta, h_meta] * 2)
     image = _undistort(image, k, meta, fr)
     depth = _read_depth(path.parent / fr["depth_file_path"], depth_scale) if fr.get("depth_file_path") else None

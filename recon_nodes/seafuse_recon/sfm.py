@@ -21,6 +21,7 @@ import numpy as np
 
 from seafuse_recon.cameras import GL_TO_CV
 from seafuse_recon.data import DatasetError
+from seafuse_recon.frames import pose_distance
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 
@@ -165,9 +166,10 @@ def pose_errors(recovered: dict, reference: dict) -> dict[str, float]:
     names = sorted(set(poses[0]) & set(poses[1]))
     if len(names) < 3:
         raise ValueError(f"{len(names)} images in common, need 3 to align")
-    _, rot, _ = similarity_align(*(np.stack([p[n][:3, 3] for n in names]) for p in poses))
+    scale, rot, shift = similarity_align(*(np.stack([p[n][:3, 3] for n in names]) for p in poses))
     errors = {}
     for n in names:
-        cos = (np.trace(poses[1][n][:3, :3].T @ rot @ poses[0][n][:3, :3]) - 1) / 2
-        errors[n] = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+        aligned = np.eye(4)
+        aligned[:3, :3], aligned[:3, 3] = rot @ poses[0][n][:3, :3], scale * rot @ poses[0][n][:3, 3] + shift
+        errors[n] = pose_distance(poses[1][n], aligned)[1]
     return errors

@@ -127,10 +127,10 @@ class IcpNode(SeaFuseNode):
         return xyz, times
 
     def on_scan(self, msg: PointCloud2) -> None:
-        stamp = time_to_ns(msg.header.stamp)
-        self.diag.received(self.config.scan_topic)
+        topic, stamp = self.config.scan_topic, time_to_ns(msg.header.stamp)
+        self.diag.received(topic)
         start = time.perf_counter()
-        got = self._cloud_xyz(self.config.scan_topic, msg)
+        got = self._cloud_xyz(topic, msg)
         if got is None:
             return
         xyz, times = got
@@ -144,24 +144,24 @@ class IcpNode(SeaFuseNode):
         try:
             result = self.odometry.register_frame(xyz, times, prior=prior)
         except CloudError as exc:
-            return self.reject(self.config.scan_topic, "too_few_points", str(exc), stamp_ns=stamp)
+            return self.reject(topic, "too_few_points", str(exc), stamp_ns=stamp)
         if prior is not None:
             self._check_prior(prior, result)
         self._publish_odometry(msg, stamp, result)
-        self.diag.accepted(self.config.scan_topic, time.perf_counter() - start)
+        self.diag.accepted(topic, time.perf_counter() - start)
         self.diag.set_value("last_scan_ms", f"{1000 * result.runtime_s:.1f}")
         self.degenerate_scans += int(result.degeneracy.degenerate)
         self.diag.set_value("degenerate_scans", self.degenerate_scans)
-        self.ack(self.config.scan_topic, stamp)
+        self.ack(topic, stamp)
 
     def on_cloud_in(self, msg: PointCloud2) -> None:
-        stamp = time_to_ns(msg.header.stamp)
-        self.diag.received(self.config.cloud_in_topic)
-        got = self._cloud_xyz(self.config.cloud_in_topic, msg)
+        topic, stamp = self.config.cloud_in_topic, time_to_ns(msg.header.stamp)
+        self.diag.received(topic)
+        got = self._cloud_xyz(topic, msg)
         if got is None:
             return
         if self.map_from_odom is None or self.odometry.frames == 0:
-            return self.reject(self.config.cloud_in_topic, "no_map", "no LiDAR map yet", stamp_ns=stamp)
+            return self.reject(topic, "no_map", "no LiDAR map yet", stamp_ns=stamp)
         local = self.odometry.local_map()
         target = local @ self.map_from_odom[:3, :3].T + self.map_from_odom[:3, 3]
         try:
@@ -169,10 +169,10 @@ class IcpNode(SeaFuseNode):
             # registrar falls back to global initialisation when that result is poor.
             result = self.registrar.register(got[0], target, init=np.eye(4))
         except CloudError as exc:
-            return self.reject(self.config.cloud_in_topic, "too_few_points", str(exc), stamp_ns=stamp)
+            return self.reject(topic, "too_few_points", str(exc), stamp_ns=stamp)
         self.publish_counted(self.pub_reg, self._registration_msg(stamp, msg.header.frame_id, result))
-        self.diag.accepted(self.config.cloud_in_topic, result.runtime_s)
-        self.ack(self.config.cloud_in_topic, stamp)
+        self.diag.accepted(topic, result.runtime_s)
+        self.ack(topic, stamp)
 
     # -- helpers -----------------------------------------------------------------------------
     def _check_prior(self, prior: np.ndarray, result: OdometryResult) -> None:
