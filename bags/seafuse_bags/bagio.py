@@ -13,6 +13,8 @@ API (stable; other packages use it):
   (`<name>_0.mcap`, `<name>_1.mcap`...) listed in one metadata.yaml; the part being written lives
   in its own sub-folder until it is complete, so a killed writer leaves whole earlier parts.
   `compression=True` is MCAP chunk (storage) zstd compression, readable by any MCAP reader.
+  On a full disk `.write` raises `BagDiskFullError` (the message is not written) and so does every later
+  write; `.close()` then still closes the bag with every message written before (`bag_space`).
 - `BagReader(path, *, recover=False)`: `.topics {topic: type}`, `.topic_info {topic: TopicInfo}`,
   `.start_ns .end_ns .duration_ns .message_count .compression .files`, `.messages(topics=None)`
   yielding `BagMessage(topic, msgtype, log_time_ns, data)` in log-time order. A truncated or
@@ -43,10 +45,20 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Nodetype
 
 from seafuse_bags.bag_recover import ScanReport, find_mcap_files, scan_mcap
+from seafuse_bags.bag_space import RecordFile, SpaceReserve, is_disk_full
 
 
 class BagError(RuntimeError):
     """A bag cannot be read or written; the message names the file and the reason."""
+
+
+class BagDiskFullError(BagError):
+    """The disk holding the bag is full; close() keeps every message written."""
+
+    def __init__(self, message: str, *, written: bool = False) -> None:
+        super().__init__(message)
+        self.written = written
+        """Whether the message whose write raised this is in the bag (its chunk is kept for close)."""
 
 
 REGISTERED_PACKAGES = {"seafuse_msgs": "msgs/msg", "vision_msgs": "ros_ws/vendor/vision_msgs/msg"}
@@ -147,6 +159,9 @@ class BagWriter:
         self._part_bytes = 0
         self._part_start_ns: int | None = None
         self._opened = False
+        self._reserve: SpaceReserve | None = None
+        self.disk_full: BagDiskFullError | None = None
+        """The first disk-full error; every write after it is refused."""
 
     def __enter__(self) -> BagWriter:
         self.open()
@@ -169,13 +184,23 @@ class BagWriter:
             # understands (rosbag2 per-message compression is not part of the MCAP format).
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.open()
+        storage = self._writer.storage
+        storage.bio.close()  # holds only the MCAP header so far
+        storage.bio = RecordFile(storage.path, storage.path.stat().st_size)
+        self._reserve = SpaceReserve(self.path)
         self._connections = {}
         self._part_bytes, self._part_start_ns = 0, None
         for topic, (msgtype, qos) in self._topics.items():
             self._connect(topic, msgtype, qos)
 
     def _finish_part(self) -> None:
-        self._writer.close()
+        self._reserve.release()  # its space is what the close below writes into
+        try:
+            self._writer.close()
+        except OSError as exc:
+            raise BagError(
+                f"cannot close {self._writer.path}: {exc}; open it with recover=True for the readable part"
+            ) from exc
         if not self.split:
             return
         part_dir = self._writer.path
@@ -197,9 +222,28 @@ class BagWriter:
     def flush(self) -> None:
         """Push completed chunks to the OS so that a killed process leaves them readable."""
         storage = getattr(self._writer, "storage", None)
-        bio = getattr(storage, "bio", None)
-        if bio is not None:
-            bio.flush()
+        if storage is None or self.disk_full is not None:
+            return
+        try:
+            storage.bio.flush()
+        except OSError as exc:
+            self._raise_disk_full(exc, "writing a chunk", written=True)
+
+    def _raise_disk_full(self, exc: OSError, doing: str, *, written: bool = False) -> None:
+        if not is_disk_full(exc):
+            raise BagError(f"{self._writer.path}: {doing}: {exc}") from exc
+        text = f"disk full at {self.path} ({doing}): {exc.strerror}"
+        self.disk_full = BagDiskFullError(text)
+        raise BagDiskFullError(text, written=written) from exc
+
+    def _reserve_for(self, size: int) -> None:
+        """Grow the reserve to cover closing the bag with a `size`-byte message more."""
+        storage = self._writer.storage
+        summary = 64 * 1024 + 128 * len(storage.chunks) + 8 * 1024 * len(self._topics)
+        try:
+            self._reserve.ensure(storage.bio.pending + storage.chunk.bio.tell() + size + summary)
+        except OSError as exc:
+            self._raise_disk_full(exc, "reserving space to close the bag")
 
     def _connect(self, topic: str, msgtype: str, qos: list) -> None:
         self._connections[topic] = self._writer.add_connection(
@@ -216,13 +260,18 @@ class BagWriter:
         self._connect(topic, msgtype, list(qos))
 
     def write(self, topic: str, msgtype: str, log_time_ns: int, data: bytes) -> None:
-        """Append one CDR-serialised message received at log_time_ns."""
+        """Append one CDR-serialised message received at log_time_ns (BagDiskFullError: not written)."""
+        if self.disk_full is not None:
+            raise self.disk_full
         log_time_ns = int(log_time_ns)
         if self.split and self._part_start_ns is not None and self._part_full(log_time_ns, len(data)):
             self._finish_part()
             self._start_part()
         self.add_topic(topic, msgtype)
+        self._reserve_for(len(data))
         self._writer.write(self._connections[topic], log_time_ns, data)
+        if self._writer.storage.bio.pending:  # a chunk was completed: write it out now
+            self.flush()
         self._part_bytes += len(data)
         if self._part_start_ns is None:
             self._part_start_ns = log_time_ns

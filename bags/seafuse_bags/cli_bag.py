@@ -9,7 +9,8 @@
     seafuse bag import ../shared/data/real/ouster_os1_128/OS-1-128_v2.3.0_1024x10_lb_n3.osf -o out/ouster
     seafuse bag import astyx ../shared/data/real/astyx_hires2019 -o out/astyx_val --frames 240-299
 
-Exit codes: 0 ok, 1 playback finished with missing acks, 2 bad arguments or unreadable bag.
+Exit codes: 0 ok, 1 playback finished with missing acks, 2 bad arguments or unreadable bag,
+3 (`EXIT_DISK_FULL`) the recording stopped on a full disk (the bag is closed and readable).
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ import time
 
 from seafuse_bags.launcher.dds import apply_to_this_process
 from seafuse_bags.paths import cli_output_path
+
+EXIT_DISK_FULL = 3
+"""`seafuse bag record`'s exit code when the disk filled up (the bag is closed and readable)."""
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
@@ -91,6 +95,13 @@ def _record(args) -> int:
         print(f"  {topic}: {count}")
     for topic, reason in sorted(stats.skipped_topics.items()):
         print(f"  skipped {topic}: {reason}")
+    if stats.disk_full:
+        print(
+            f"seafuse bag record: {stats.disk_full}; the bag is closed and holds the {stats.messages} messages "
+            f"written before; {stats.dropped} later message(s) dropped",
+            file=sys.stderr,
+        )
+        return EXIT_DISK_FULL
     return 0
 
 

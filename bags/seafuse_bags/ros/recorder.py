@@ -15,6 +15,11 @@ player republishes best-effort topics best-effort. Messages are written with the
 Crash safety: rosbags' MCAP writer emits a chunk every ~1 MiB; the recorder flushes each one to
 the OS, so a recorder killed with SIGKILL leaves an MCAP file (without summary/metadata.yaml)
 whose completed chunks `BagReader(path, recover=True)` reads back.
+
+Full disk: the first message the disk cannot take ends the recording. The recorder logs the cause
+once, stops, closes the bag with every message written before (space for the close is reserved as
+the bag grows, `seafuse_bags.bag_space`) and `run()` returns stats whose `disk_full` says why; the
+messages that arrived after it are counted in `dropped`. The CLI then exits with `EXIT_DISK_FULL`.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from seafuse_bags.bagio import BagError, BagWriter
+from seafuse_bags.bagio import BagDiskFullError, BagError, BagWriter
 from seafuse_bags.ros.bag_qos import subscription_qos, to_bag_qos
 from seafuse_bags.ros.messages import UnknownMessageTypeError, message_class
 
@@ -46,6 +51,10 @@ class RecordStats:
     per_topic: dict[str, int] = field(default_factory=dict)
     skipped_topics: dict[str, str] = field(default_factory=dict)
     """Matching topics that could not be recorded, with the reason (e.g. type not installed)."""
+    disk_full: str = ""
+    """Why the recording ended early on a full disk (empty when it did not)."""
+    dropped: int = 0
+    """Messages received but not written because the disk was full."""
 
 
 class BagRecorder:
@@ -126,15 +135,35 @@ class BagRecorder:
             return
 
         def on_message(data: bytes, topic=topic, msgtype=msgtype) -> None:
-            self._writer.write(topic, msgtype, time.time_ns(), data)
-            self._writer.flush()
-            self.stats.messages += 1
-            self.stats.bytes += len(data)
-            self.stats.per_topic[topic] = self.stats.per_topic.get(topic, 0) + 1
+            if self.stats.disk_full:
+                self.stats.dropped += 1
+                return
+            try:
+                self._writer.write(topic, msgtype, time.time_ns(), data)
+                self._writer.flush()
+            except BagDiskFullError as exc:
+                if exc.written:
+                    self._count(topic, data)
+                self._on_disk_full(topic, exc)
+                return
+            self._count(topic, data)
 
         qos = subscription_qos(offered)
         self._subs[topic] = self._node.create_subscription(cls, topic, on_message, qos, raw=True)
         self._node.get_logger().info(f"recording {topic} ({msgtype}, {qos.reliability.name.lower()})")
+
+    def _count(self, topic: str, data: bytes) -> None:
+        self.stats.messages += 1
+        self.stats.bytes += len(data)
+        self.stats.per_topic[topic] = self.stats.per_topic.get(topic, 0) + 1
+
+    def _on_disk_full(self, topic: str, exc: BagDiskFullError) -> None:
+        self.stats.disk_full = f"{exc} (on a message on {topic})"
+        self.stats.dropped += 0 if exc.written else 1
+        self._node.get_logger().error(
+            f"{self.stats.disk_full}: stopping; closing the bag with the {self.stats.messages} messages written"
+        )
+        self._stop.set()
 
     def run(self, duration_s: float | None = None) -> RecordStats:
         """Record until stop(), Ctrl-C or `duration_s` seconds have passed; closes the bag."""
