@@ -6,6 +6,7 @@ cross_modal_matcher:
     ambient_topic: /lidar/ambient
     publish_overlay: false          # /matcher/overlay: side-by-side matches, inliers green
     saturated_fraction: 0.5         # reject images with more pixels than this at the dtype maximum
+    profile: ""                     # matching profile over these values: budget, paper000 or a YAML path (matcher/profiles)
     matching.checkpoint: ""         # empty = shipped seafuse_fusion/matcher/checkpoints/matcher.pt
     matching.extra_checkpoints: []  # further networks whose fits join the pool, e.g. [matcher_rotary.pt]
     matching.max_side: 256          # images resized so the longer side is this (px, multiple of 16)

@@ -23,10 +23,9 @@ import numpy as np
 from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
 from .evaluate import evaluate_samples
-from .matching_config import MatchingConfig
+from .matching_config import MatchingConfig, load_profile
 from .pipeline import CrossModalPipeline
 from .precision import precision_name, resolve_precision
-from .presets import budget_matching, fast_matching
 from .sim_pairs import tidal_flat_pairs, tidal_flat_streams
 from .stages import add_stages, format_stages
 from .stream_eval import evaluate_streams
@@ -37,10 +36,12 @@ from .weights import load_net
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
 
 
-NODE_MATCHING = fast_matching()
-"""What the matcher node runs (ros_ws/config/matcher.yaml)."""
-BUDGET_MATCHING = budget_matching()
-"""The budget profile (ros_ws/config/matcher_budget.yaml)."""
+NODE_MATCHING = MatchingConfig()
+"""What the matcher node runs: the MatchingConfig defaults."""
+BUDGET_MATCHING = load_profile("budget")
+"""The budget profile (matcher/profiles/budget.yaml)."""
+PAPER_PROFILE = "paper000"
+"""Paper 000's verified attention matcher (matcher/profiles/paper000.yaml), the base of the paper rows."""
 
 
 def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> MatchingConfig:
@@ -118,7 +119,7 @@ def _interleaved_medians(matchers: dict, im0: np.ndarray, im1: np.ndarray, repea
 
 def run(args) -> dict:
     net = load_net(args.checkpoint) if args.checkpoint else load_net()
-    base = MatchingConfig(checkpoint=args.checkpoint or "")
+    base = load_profile(PAPER_PROFILE, checkpoint=args.checkpoint or "")
     methods = _methods(net, base)
     wanted = [w.strip() for w in args.methods.split(",")] if args.methods else []
     if wanted:  # a subset (by name substring); SIFT stays: the ratios are taken against it
@@ -145,7 +146,8 @@ def run(args) -> dict:
         r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
     timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 7, wanted) if "timing" in parts else []
     streams = _streams(net, quick=args.quick) if "stream" in parts else []
-    return {"config": dataclasses.asdict(base), "checkpoint": args.checkpoint or "shipped", "torch_threads": base.threads, "load_average": os.getloadavg(),
+    return {"config": dataclasses.asdict(NODE_MATCHING), "paper_config": dataclasses.asdict(base),
+            "checkpoint": args.checkpoint or "shipped", "torch_threads": NODE_MATCHING.threads, "load_average": os.getloadavg(),
             "dense_precision_auto": precision_name(resolve_precision("auto")),
             "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
             "streams": streams, "unix_time": time.time()}  # fmt: skip

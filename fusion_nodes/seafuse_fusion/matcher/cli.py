@@ -1,7 +1,8 @@
-"""`seafuse match ...`: evaluate on a pairs folder, match one pair, train.
+"""`seafuse match ...`: evaluate on a pairs folder, match one pair, train. Every command runs what the matcher
+node runs (the MatchingConfig defaults) unless `--profile` names another (matcher/profiles/*.yaml or a file).
 
-seafuse match eval PAIRS_DIR [--pairs 41-60] [--report out.json]
-seafuse match pair A.jpg B.jpg
+seafuse match eval PAIRS_DIR [--pairs 41-60] [--report out.json] [--profile budget]
+seafuse match pair A.jpg B.jpg [--profile paper000]
 seafuse match train --steps 1000 --out model.pt      (= python -m seafuse_fusion.matcher.train)
 """
 
@@ -17,29 +18,34 @@ import numpy as np
 from seafuse_bags.paths import cli_output_path
 
 
+def matching_config(args: argparse.Namespace):
+    """The MatchingConfig of the command line: `--profile` (default: the node's), then the given options."""
+    from .matching_config import load_profile
+
+    overrides = {"checkpoint": args.checkpoint, "max_side": args.max_side}
+    if args.rotations:
+        overrides["rotations"] = tuple(float(r) for r in args.rotations.split(","))
+    return load_profile(args.profile, {k: v for k, v in overrides.items() if v is not None})
+
+
 def _pipeline(args):
-    from .matching_config import MatchingConfig
+    """The pipeline of `matching_config(args)`, or None (the error printed) for a bad profile or option."""
+    from seafuse_bags.config import ConfigError
+
     from .pipeline import CrossModalPipeline
 
-    rotations = tuple(float(r) for r in args.rotations.split(",")) if args.rotations else MatchingConfig.rotations
-    cfg = MatchingConfig(
-        checkpoint=args.checkpoint or "", max_side=args.max_side, rotations=rotations, semantic=args.semantic,
-        refine_top=args.refine_top,
-    )  # fmt: skip
-    cfg.verify.enabled = not args.no_verify
-    return CrossModalPipeline(cfg)
+    try:
+        return CrossModalPipeline(matching_config(args))
+    except ConfigError as exc:
+        print(f"seafuse match: {exc}", file=sys.stderr)
+        return None
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    from .matching_config import MatchingConfig
-
-    p.add_argument("--checkpoint", default="", help="checkpoint (default: the shipped one)")
-    p.add_argument("--max-side", type=int, default=MatchingConfig.max_side, help="resize longer side to this")
-    p.add_argument("--rotations", default="", help="rotations of image 2 to try, deg (default: every 15 deg)")
-    p.add_argument("--no-verify", action="store_true", help="most inliers wins instead of the dense score")
-    p.add_argument("--refine-top", type=int, default=MatchingConfig.refine_top,
-                   help="refine the best N distinct fits on aligned canvases (0 = off)")  # fmt: skip
-    p.add_argument("--semantic", default="trained", choices=["trained", "none", "plain_cnn"], help="ablation")
+    p.add_argument("--profile", default="", help="budget, paper000 or a YAML file (default: the node's)")
+    p.add_argument("--checkpoint", default=None, help="checkpoint (default: the profile's, else the shipped one)")
+    p.add_argument("--max-side", type=int, default=None, help="resize the longer side to this (default: the profile's)")
+    p.add_argument("--rotations", default="", help="rotations of image 2 to try, deg (default: the profile's)")
 
 
 def run_eval(args) -> int:
@@ -49,7 +55,10 @@ def run_eval(args) -> int:
     if not folder.is_dir():
         print(f"seafuse match eval: {folder} is not a directory", file=sys.stderr)
         return 2
-    report = evaluate_folder(_pipeline(args), folder, parse_indices(args.pairs))
+    pipeline = _pipeline(args)
+    if pipeline is None:
+        return 2
+    report = evaluate_folder(pipeline, folder, parse_indices(args.pairs))
     if report.num_pairs == 0:
         print(
             f"seafuse match eval: no complete pairs (pair{{i}}_1.*, pair{{i}}_2.*, gt_{{i}}.txt) in {folder}",
@@ -67,6 +76,9 @@ def run_eval(args) -> int:
 def run_pair(args) -> int:
     import cv2
 
+    pipeline = _pipeline(args)
+    if pipeline is None:
+        return 2
     images = []
     for path in (args.image0, args.image1):
         img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
@@ -74,7 +86,7 @@ def run_pair(args) -> int:
             print(f"seafuse match pair: cannot read {path}", file=sys.stderr)
             return 2
         images.append(img[..., ::-1].copy() if img.ndim == 3 else img)
-    res = _pipeline(args).match(*images)
+    res = pipeline.match(*images)
     fit = res.homography
     print(f"status: {fit.status.name.lower()}  matches: {fit.num_matches}  inliers: {fit.num_inliers}  "
           f"rmse: {fit.reprojection_rmse_px:.2f} px  rotation: {res.rotation_deg} deg  {res.ms:.0f} ms")  # fmt: skip

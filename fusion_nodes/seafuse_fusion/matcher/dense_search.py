@@ -1,7 +1,7 @@
 """Dense descriptor correlation search: rotation x scale x shift hypotheses without keypoint matching.
 
 Why: the rotation search of the attention matcher (pipeline.py) costs one matcher call per rotation,
-canvas and network (20 s per 512 px pair for the CLI default); descriptor mutual nearest neighbours
+canvas and network (20 s per 512 px pair for the paper000 profile); descriptor mutual nearest neighbours
 per rotation are cheap but find a right fit on only about half of the real validation pairs. Here the
 dense local-descriptor map of image 0 is cross-correlated with the map of every turned and rescaled
 image 1 over all shifts at once (FFT): the score of a shift is the mean descriptor similarity of all
@@ -32,6 +32,7 @@ from .shift_geometry import (
     ShiftGeometries,
     resampled,
 )
+from .weights import SEARCH_CHECKPOINT
 
 
 @dataclass
@@ -40,15 +41,14 @@ class DenseSearchConfig:
 
     scales: tuple[float, ...] = (0.8, 0.9, 1.0, 1.12, 1.25)
     """Scale factors of image 1's descriptor map searched, each in [0.25, 4]."""
-    components: int = 16
-    """Principal axes of image 0's descriptors correlated, 0 = all channels."""
+    components: int = 12
+    """Principal axes of image 0's descriptors correlated, 0 = all channels, >= 0."""
     hypotheses: int = 10
     """Best (rotation, scale, shift) peaks scored by the verifier, >= 1."""
-    min_overlap: float = 0.25
+    min_overlap: float = 0.5
     """Least fraction of image 0's cells overlapping image 1 at a searched shift, (0, 1]."""
-    network: str = ""
+    network: str = SEARCH_CHECKPOINT
     """Local head that describes both images for the search (a file in the checkpoints folder); empty = the primary network's."""
-
     precision: Literal["auto", "float32", "bfloat16"] = "auto"
     """Arithmetic of the dense match's local-head passes: auto (bfloat16 where the CPU has it in hardware), float32, bfloat16."""
 

@@ -1,17 +1,20 @@
 """Configuration of the cross-modal matching pipeline (`CrossModalPipeline`): one dataclass per section,
-a docstring per field; the matcher node's ROS parameters use the same dotted names."""
+a docstring per field, the defaults are what the matcher node runs; the node's ROS parameters use the same
+dotted names. Other profiles are YAML files of dotted names over these defaults (`profiles/`, `load_profile`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
 
-from seafuse_bags.config import require
+import yaml
+
+from seafuse_bags.config import ConfigError, flatten, from_flat, require
 
 from .dense_search import DenseSearchConfig
 from .polish import PolishConfig
 from .verify import VerifyConfig
-from .weights import ROTARY_CHECKPOINT
 
 REFINE_CANVASES = ("rotation", "aligned")
 SOURCES = ("attention", "attention_local", "descriptor")
@@ -51,41 +54,46 @@ class MatchingConfig:
 
     checkpoint: str = ""
     """Path of the trained checkpoint; empty = the shipped matcher/checkpoints/matcher.pt."""
-    extra_checkpoints: tuple[str, ...] = (ROTARY_CHECKPOINT,)
+    extra_checkpoints: tuple[str, ...] = ()
     """Further networks whose fits join the verified pool (files in the checkpoints folder); empty = the primary only."""
     max_side: int = 256
-    """Images are resized so that their longer side is this many pixels (multiple of 16)."""
+    """Longer side of the processed images, px, >= 64 and a multiple of 16."""
     max_keypoints: int = 768
-    """Keypoints kept per image (highest reliability scores)."""
-    rotations: tuple[float, ...] = tuple(float(a) for a in range(0, 360, 15))
-    """In-plane rotations of image 1 tried, degrees (any angle; multiples of 90 are exact pixel
-    rotations, others are interpolated; canvas: `rotation_canvas`); the best verified fit wins."""
+    """Keypoints kept per image (highest reliability scores), >= 8."""
+    rotations: tuple[float, ...] = tuple(float(a) for a in range(0, 360, 10))
+    """In-plane rotations of image 1 tried, deg, each in (-360, 360); the best verified fit wins."""
     rotation_canvas: Literal["fit", "same", "both"] = "both"
     """Canvas of a turned image 1: fit (holds all of it), same (its own size, corners cut) or both."""
-    refine_top: int = 2
+    refine_top: int = 0
     """Best distinct verified fits matched again on `refine_canvases` (needs verify.enabled), 0 = off."""
     refine_canvases: tuple[str, ...] = ("rotation", "aligned")
     """Canvases of a refinement, any of: rotation (turned by the fit's angle), aligned (warped onto image 0)."""
-    search: Literal["rotations", "dense", "both"] = "rotations"
+    search: Literal["rotations", "dense", "both"] = "dense"
     """Hypotheses: rotations (the networks on every rotation), dense (descriptor correlation search) or both."""
     dense: DenseSearchConfig = field(default_factory=DenseSearchConfig)
     rotation_candidates: int = 0
     """Rotations the attention matcher runs on (most raw-descriptor mutual neighbours first), 0 = all."""
     match_threshold: float = 0.0
-    """Minimum dual-softmax probability of a mutual-nearest match."""
+    """Minimum dual-softmax probability of a mutual-nearest match, [0, 1)."""
     semantic: Literal["trained", "none", "plain_cnn"] = "trained"
     """Candidate source: trained semantic net, none (local descriptors), or an untrained plain CNN."""
-    threads: int = 1
+    threads: int = 2
     """torch threads and worker threads of the dense scores and polishes, >= 1."""
     seed: int = 0
     """Seed of the robust estimator (and of the plain-CNN ablation weights)."""
-    sources: tuple[str, ...] = SOURCES
+    sources: tuple[str, ...] = ("attention", "descriptor")
     """Match sources fitted per rotation, any of: attention, attention_local, descriptor."""
     models: tuple[str, ...] = ("similarity",)
     """Motion models fitted per source, any of: homography (MAGSAC), similarity (RANSAC)."""
     homography: HomographyConfig = field(default_factory=HomographyConfig)
     verify: VerifyConfig = field(default_factory=VerifyConfig)
     polish: PolishConfig = field(default_factory=PolishConfig)
+
+    @property
+    def runs_attention(self) -> bool:
+        """Whether a match runs the full networks (semantic net, attention matcher): a rotation search or a
+        refinement; the dense search and the polish's guided matches run the local head only."""
+        return self.search != "dense" or self.refine_top > 0
 
     def validate(self) -> None:
         require(self.max_side >= 64 and self.max_side % 16 == 0, "max_side must be >= 64 and a multiple of 16")
@@ -110,3 +118,47 @@ class MatchingConfig:
         self.dense.validate()
         self.polish.validate()
         require(not self.polish.enabled or self.verify.enabled, "polish.enabled needs verify.enabled")
+
+
+PROFILES = Path(__file__).resolve().parent / "profiles"
+"""Matching profiles besides the node default: YAML files of flat dotted MatchingConfig names over the defaults."""
+
+
+def profile_values(name: str) -> dict[str, Any]:
+    """{dotted name: value} of a profile: a name in PROFILES ('budget'), a YAML file path, or '' (the defaults: {}).
+
+    Raises:
+        ConfigError: unknown profile, unreadable file, or not a mapping.
+    """
+    if not name:
+        return {}
+    path = Path(name) if name.endswith((".yaml", ".yml")) else PROFILES / f"{name}.yaml"
+    try:
+        values = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        known = ", ".join(sorted(p.stem for p in PROFILES.glob("*.yaml")))
+        raise ConfigError(f"matching profile {name!r} ({path}): {exc} (shipped: {known})") from None
+    if not isinstance(values, dict):
+        raise ConfigError(f"matching profile {path}: expected a mapping of dotted names")
+    return values
+
+
+def load_profile(name: str, overrides: dict[str, Any] | None = None, **fields: Any) -> MatchingConfig:
+    """The MatchingConfig of a profile (`profile_values`; '' = the node default), then `overrides`
+    ({dotted name: value}) and `fields` (dataclasses.replace of top-level fields); validated.
+
+    Raises:
+        ConfigError: unknown profile, or a bad or unknown field.
+    """
+    values = {**profile_values(name), **(overrides or {})}
+    config = from_flat(MatchingConfig, {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+    if fields:
+        config = replace(config, **fields)
+        config.validate()
+    return config
+
+
+def changed_fields(config: MatchingConfig) -> dict[str, Any]:
+    """{dotted name: value} of the fields where `config` differs from the node default."""
+    default = flatten(MatchingConfig())
+    return {name: value for name, value in flatten(config).items() if value != default[name]}

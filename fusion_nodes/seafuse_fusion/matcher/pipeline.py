@@ -42,23 +42,21 @@ from .result import MatchResult
 from .shift_geometry import ShiftGeometries
 from .stages import StageClock
 from .verify import DenseVerifier
-from .weights import DEFAULT_CHECKPOINT, for_inference, load_net, load_search_net, resolve
+from .weights import DEFAULT_CHECKPOINT, for_inference, load_local_net, load_net, load_search_net, resolve
 
 T, R = TypeVar("T"), TypeVar("R")
 
 
 class CrossModalPipeline:
-    """Holds the networks; `match(image0, image1)` -> MatchResult. Its only state between calls is derived
+    """Holds the networks the config runs (the local head alone without `runs_attention`); `match(image0, image1)`
+    -> MatchResult. Its only state between calls is derived
     from the image size (the dense search's cell masks and overlap counts) and the last call's stage clock
     (timing only), so a call's result never depends on earlier ones."""
 
     def __init__(self, config: MatchingConfig | None = None, *, net: MatcherNet | None = None) -> None:
         self.config = config or MatchingConfig()
         self.config.validate()
-        net = net or load_net(self.config.checkpoint or DEFAULT_CHECKPOINT)
-        self.net = for_inference(copy.deepcopy(net))
-        extras = [load_net(resolve(path)) for path in self.config.extra_checkpoints]
-        self.nets = [self.net, *(for_inference(extra) for extra in extras)]
+        self.net, self.nets, local = self._load_nets(net)
         self._blas = ThreadpoolController()  # the BLAS libraries loaded by now (NumPy's, OpenCV's)
         # Dense scores and polishes are independent NumPy/OpenCV work that releases the GIL: one worker per
         # thread runs them side by side (10 scores at 256 px: 62 -> 42 ms, two polishes 69 -> 54 ms, 2 cores).
@@ -66,7 +64,7 @@ class CrossModalPipeline:
         # The dense search's local head: the primary network's, or a distilled narrower one (distill.py)
         search, dtype = self.config.dense.network, resolve_precision(self.config.dense.precision)
         self.dense_dtype = dtype  # `dense.precision` resolved on this machine
-        self.dense_local = at_precision(self.net.local, dtype)  # the primary local head in a dense match
+        self.dense_local = at_precision(local, dtype)  # the primary local head in a dense match
         self.search_local = (
             at_precision(for_inference(load_search_net(resolve(search))), dtype) if search else self.dense_local
         )
@@ -74,9 +72,19 @@ class CrossModalPipeline:
         self._geometries = ShiftGeometries()  # keeps the FFT search's overlap counts, keyed by those masks
         self._clock = StageClock()  # the current call's stage times (`MatchResult.stage_ms`), new per call
         self._plain = None
-        if self.config.semantic == "plain_cnn":
+        if self.config.semantic == "plain_cnn" and self.net is not None:
             torch.manual_seed(self.config.seed)
             self._plain = SemanticNet(self.net.cfg.semantic_dim, self.net.cfg.width).eval()
+
+    def _load_nets(self, net: MatcherNet | None) -> tuple[MatcherNet | None, list[MatcherNet], torch.nn.Module]:
+        """(primary network, every network of the rotation search, primary local head), prepared for inference;
+        without `runs_attention` only the primary local head (None, [], local head)."""
+        path = self.config.checkpoint or DEFAULT_CHECKPOINT
+        if not self.config.runs_attention:
+            return None, [], for_inference(copy.deepcopy(net.local) if net is not None else load_local_net(path))
+        primary = for_inference(copy.deepcopy(net or load_net(path)))
+        extras = [for_inference(load_net(resolve(name))) for name in self.config.extra_checkpoints]
+        return primary, [primary, *extras], primary.local
 
     def _prepare(self, image: np.ndarray) -> tuple[np.ndarray, float, float]:
         """Image -> standardised grey [h x w] (multiples of 16, longer side <= max_side), x/y scales."""

@@ -31,19 +31,19 @@ POLISH_METHODS = ("coordinate", "quadratic")
 class PolishConfig:
     """Pattern search of the chosen fit on the dense score (`matching.polish`)."""
 
-    enabled: bool = False
+    enabled: bool = True
     """Polish the chosen fit on the dense score, then publish guided matches (needs verify.enabled)."""
-    method: str = "coordinate"
+    method: str = "quadratic"
     """Pattern search: coordinate (trials kept as they improve) or quadratic (one sweep plus parabola vertices per round)."""
     first_round_repeats: int = 2
     """quadratic only: repeats of the first round while its best moved a full step, >= 0."""
-    seeds: int = 2
+    seeds: int = 1
     """Distinct fits polished; the full verifier picks among them, >= 1."""
     side: int = 128
     """Longer side of image 0 for the polish's score, px, >= 32."""
     max_evals: int = 40
     """Score evaluations per polish, >= 1."""
-    rounds: int = 4
+    rounds: int = 2
     """Step-halving rounds, >= 1."""
     rotation_step_deg: float = 4.0
     """First rotation step, deg, > 0."""

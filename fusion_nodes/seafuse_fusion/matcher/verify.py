@@ -41,7 +41,7 @@ class VerifyConfig:
     """Orientation channels over [0, 180) deg."""
     min_overlap: float = 0.25
     """A hypothesis that maps less than this fraction of image 0 into image 1 scores -1."""
-    harmonics: int = 0
+    harmonics: int = 2
     """0 = score on the orientation channels; h >= 1 = on their first 2 h + 1 Fourier components, <= (bins - 1) / 2."""
 
     def validate(self) -> None:

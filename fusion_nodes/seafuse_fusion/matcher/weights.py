@@ -11,7 +11,6 @@ from .model import LocalFeatureNet, MatcherNet, ModelConfig, fuse_batchnorm
 
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "matcher.pt"
-ROTARY_CHECKPOINT = "matcher_rotary.pt"
 SEARCH_CHECKPOINT = "search16.pt"
 """The dense search's distilled width-16 local head (`distill.py`, the node default's `dense.network`)."""
 
@@ -21,6 +20,16 @@ def load_net(path: str | Path = DEFAULT_CHECKPOINT) -> MatcherNet:
     ckpt = torch.load(path, map_location="cpu", weights_only=True)
     net = MatcherNet(ModelConfig(**ckpt["config"]))
     net.load_state_dict(ckpt["model"])
+    return net.eval()
+
+
+def load_local_net(path: str | Path = DEFAULT_CHECKPOINT) -> LocalFeatureNet:
+    """The local head of a checkpoint {model, config, train} alone (weights_only load), eval mode: a match
+    without rotation search or refinement runs nothing else (`MatchingConfig.runs_attention`)."""
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    cfg = ModelConfig(**ckpt["config"])
+    net = LocalFeatureNet(cfg.dim, cfg.width)
+    net.load_state_dict({k.removeprefix("local."): v for k, v in ckpt["model"].items() if k.startswith("local.")})
     return net.eval()
 
 

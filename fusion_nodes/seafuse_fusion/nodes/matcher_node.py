@@ -9,15 +9,17 @@ inliers in green.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
-from seafuse_bags.config import require
+from seafuse_bags.config import flatten, require
 from seafuse_bags.ros.convert import ConversionError, array_to_image, image_to_array, make_header, ns_to_time, to_rgb
 from seafuse_bags.ros.node import SeaFuseNode, run_node
 from seafuse_fusion.matcher.frontend import (
@@ -30,10 +32,9 @@ from seafuse_fusion.matcher.frontend import (
     draw_overlay,
 )
 from seafuse_fusion.matcher.geometry import FitStatus
-from seafuse_fusion.matcher.matching_config import MatchingConfig
+from seafuse_fusion.matcher.matching_config import MatchingConfig, changed_fields, load_profile
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.precision import precision_name
-from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.stages import format_stages
 from seafuse_fusion.matcher.tracking import FitTracker, TrackingConfig
 
@@ -53,11 +54,10 @@ class MatcherNodeConfig:
     """Publish /matcher/overlay (side-by-side matches, inliers green)."""
     saturated_fraction: float = 0.5
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
-    matching: MatchingConfig = field(default_factory=fast_matching)
-    """Matching pipeline (`presets.fast_matching`: dense search, polish, guided matches); a known mount may narrow
-    `rotations` to its roll range; ros_ws/config/matcher_budget.yaml is the cheaper profile."""
+    profile: str = ""
+    """Matching profile over the defaults: budget, paper000 (matcher/profiles) or a YAML path; empty = none."""
+    matching: MatchingConfig = field(default_factory=MatchingConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
-    """Each pair starts from the previous pair's fits (docs/history/matcher.md, "Tracking along a stream")."""
     pairing: PairingConfig = field(default_factory=PairingConfig)
     panorama: PanoramaConfig = field(default_factory=PanoramaConfig)
 
@@ -68,12 +68,26 @@ class MatcherNodeConfig:
         )
 
 
+def with_profile(config: MatcherNodeConfig) -> MatcherNodeConfig:
+    """`config` with its profile's matching values where the parameters kept the defaults: a `matching.*`
+    parameter set to a value other than its default wins over the profile.
+
+    Raises:
+        ConfigError: unknown profile, or a bad or unknown field in it.
+    """
+    if not config.profile:
+        return config
+    profiled = dataclasses.replace(config, matching=load_profile(config.profile, changed_fields(config.matching)))
+    profiled.validate()
+    return profiled
+
+
 class MatcherNode(SeaFuseNode):
     NODE_NAME = "cross_modal_matcher"
 
     def __init__(self) -> None:
         super().__init__(self.NODE_NAME, config_cls=MatcherNodeConfig)
-        cfg: MatcherNodeConfig = self.config
+        cfg: MatcherNodeConfig = self._apply_profile()
         self.pipeline = CrossModalPipeline(cfg.matching)
         precision = precision_name(self.pipeline.dense_dtype)
         self.get_logger().info(
@@ -91,6 +105,18 @@ class MatcherNode(SeaFuseNode):
         self.overlay_pub = self.create_publisher(Image, "/matcher/overlay", 2) if cfg.publish_overlay else None
         self.create_subscription(Image, cfg.camera_topic, lambda m: self._on_image(0, m), qos_profile_sensor_data)
         self.create_subscription(Image, cfg.ambient_topic, lambda m: self._on_image(1, m), qos_profile_sensor_data)
+
+    def _apply_profile(self) -> MatcherNodeConfig:
+        """`with_profile` of the declared config; the `matching.*` parameters it changed are set to their values."""
+        declared = flatten(self.config.matching)
+        self.config = with_profile(self.config)
+        changed = {k: v for k, v in flatten(self.config.matching).items() if v != declared[k]}
+        params = [Parameter(f"matching.{k}", self.get_parameter(f"matching.{k}").type_, v) for k, v in changed.items()]
+        self.set_parameters(params)
+        if changed:
+            lines = "".join(f"\n  matching.{k}: {v!r}" for k, v in changed.items())
+            self.get_logger().info(f"profile {self.config.profile!r} sets:{lines}")
+        return self.config
 
     def on_time_jump(self, topic: str, stamp_ns: int) -> None:
         self.pairs.reset()
