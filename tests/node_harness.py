@@ -26,6 +26,8 @@ class NodeHarness:
         self.node, self.executor, self.node_name = node, executor, node_name
         self.acks: list = []
         self.diag: dict[str, str] = {}
+        self.levels: list[tuple[int, str]] = []
+        """(level, message) of every /diagnostics status the node published, in arrival order."""
         self.received: dict[str, list] = {topic: [] for topic in outputs or {}}
         qos = QoSProfile(depth=depth, reliability=QoSReliabilityPolicy.RELIABLE)
         self.pubs = {topic: node.create_publisher(cls, topic, qos) for topic, cls in inputs.items()}
@@ -39,6 +41,7 @@ class NodeHarness:
         for status in msg.status:
             if status.name.endswith("/" + self.node_name):
                 self.diag = {kv.key: kv.value for kv in status.values}
+                self.levels.append((int.from_bytes(status.level, "little"), status.message))
 
     # -- readiness -------------------------------------------------------------------------------
     def matched(self) -> bool:
@@ -87,6 +90,12 @@ class NodeHarness:
         hits = lambda: [m for m in self.received[topic] if time_to_ns(m.header.stamp) == stamp_ns]  # noqa: E731
         assert spin_until(self.executor, lambda: bool(hits()), timeout_s), f"no {topic} for stamp {stamp_ns}"
         return hits()[0]
+
+    def next_level(self, timeout_s: float = 10.0) -> tuple[int, str]:
+        """(level, message) of the node's next /diagnostics publication after this call."""
+        before = len(self.levels)
+        assert spin_until(self.executor, lambda: len(self.levels) > before, timeout_s), "no /diagnostics"
+        return self.levels[-1]
 
     def counter(self, key: str, value: str, timeout_s: float = 10.0) -> bool:
         """True once the node's /diagnostics report `key` == `value`."""

@@ -1,7 +1,9 @@
 """Counters and rates for node diagnostics, kept free of ROS so they are unit-testable.
 
 `NodeDiagnostics` tracks, per input topic, messages received / accepted / rejected (by reason),
-the arrival rate and the processing latency; per output topic, the publish count and rate.
+the arrival rate and the processing latency; per output topic, the publish count and rate; and
+named faults (e.g. a checkpoint the disk could not take) that raise the level until cleared.
+`InputAges` tracks how old each input topic's newest message is and grades it OK/WARN/ERROR.
 The ROS node base turns a snapshot into diagnostic_msgs/DiagnosticStatus.
 """
 
@@ -15,6 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 _WINDOW = 200
+OK, WARN, ERROR = 0, 1, 2
+"""diagnostic_msgs/DiagnosticStatus levels."""
 
 
 def _rate(stamps: collections.deque) -> float:
@@ -73,6 +77,25 @@ class NodeDiagnostics:
         self.values: dict[str, str] = {}
         self.timings: dict[str, collections.deque] = collections.defaultdict(lambda: collections.deque(maxlen=_WINDOW))
         self.level_override: tuple[int, str] | None = None
+        self.faults: dict[str, tuple[int, str]] = {}
+        """Named conditions that raise the level: key -> (level, message)."""
+
+    def set_fault(self, key: str, level: int, message: str) -> None:
+        """Raise the node's level to `level` with `message` until `clear_fault(key)`."""
+        with self._lock:
+            self.faults[key] = (int(level), message)
+
+    def clear_fault(self, key: str) -> None:
+        with self._lock:
+            self.faults.pop(key, None)
+
+    def worst_fault(self) -> tuple[int, str] | None:
+        """(highest level, its messages joined) of the current faults, None without any."""
+        with self._lock:
+            if not self.faults:
+                return None
+            level = max(lv for lv, _ in self.faults.values())
+            return level, "; ".join(m for lv, m in self.faults.values() if lv == level)
 
     def received(self, topic: str) -> None:
         """Count an arriving message on an input topic."""
@@ -139,3 +162,76 @@ class NodeDiagnostics:
                 out[f"out {topic} rate_hz"] = f"{_rate(o.times):.2f}"
             out.update(self.values)
             return out
+
+
+class InputAges:
+    """How old each input topic's newest message is, and the level that age gives (no ROS).
+
+    Two clocks, the larger age wins: the node clock (time since the message arrived; sim time in
+    a replay with /clock) and header stamps (how far the newest stamp on any input is ahead of this
+    topic's newest), so a lockstep replay, which runs faster than its bag, still shows a gap in bag
+    time. A topic is graded only once it has delivered a message: an input that never came is
+    reported as "never" but does not raise the level (optional inputs, start-up).
+    """
+
+    def __init__(self, warn_s: float, error_s: float) -> None:
+        self.warn_s = warn_s
+        self.error_s = error_s
+        self._last: dict[str, tuple[int, int | None]] = {}  # topic -> (clock ns, stamp ns or None)
+        self._topics: dict[str, bool] = {}  # topic -> graded
+        self._newest_stamp: int | None = None
+        self._lock = threading.Lock()
+
+    def watch(self, topic: str, *, graded: bool = True) -> None:
+        """Report `topic`'s age; `graded=False`: report it but never raise the level (event topics)."""
+        with self._lock:
+            self._topics[topic] = graded
+
+    def arrived(self, topic: str, clock_ns: int, stamp_ns: int | None) -> None:
+        """A message on `topic` arrived at node time `clock_ns`, stamped `stamp_ns` (None: no header)."""
+        with self._lock:
+            self._topics.setdefault(topic, True)
+            self._last[topic] = (int(clock_ns), stamp_ns)
+            if stamp_ns is not None and (self._newest_stamp is None or stamp_ns > self._newest_stamp):
+                self._newest_stamp = stamp_ns
+
+    def reset(self) -> None:
+        """Forget every arrival (a replay loop restarts the stamps)."""
+        with self._lock:
+            self._last.clear()
+            self._newest_stamp = None
+
+    def age_s(self, topic: str, clock_ns: int) -> float | None:
+        """Seconds since `topic`'s newest message (None before the first one)."""
+        with self._lock:
+            return self._age(topic, clock_ns)
+
+    def _age(self, topic: str, clock_ns: int) -> float | None:
+        last = self._last.get(topic)
+        if last is None:
+            return None
+        age = max(clock_ns - last[0], 0)
+        if last[1] is not None and self._newest_stamp is not None:
+            age = max(age, self._newest_stamp - last[1])
+        return age / 1e9
+
+    def stale(self, topic: str, clock_ns: int) -> bool:
+        """True when `topic` delivered before and its age is past the WARN threshold."""
+        age = self.age_s(topic, clock_ns)
+        return age is not None and age > self.warn_s
+
+    def grade(self, clock_ns: int) -> tuple[int, str, dict[str, str]]:
+        """(level, message, {diagnostics key: age}) over every watched topic."""
+        with self._lock:
+            ages = {topic: self._age(topic, clock_ns) for topic in sorted(self._topics)}
+            graded = {t: a for t, a in ages.items() if a is not None and self._topics[t]}
+        values = {f"in {t} age_s": "never" if a is None else f"{a:.1f}" for t, a in ages.items()}
+        level, parts = OK, []
+        for topic, age in graded.items():
+            if age > self.error_s:
+                level = ERROR
+                parts.append(f"{topic} silent {age:.0f} s")
+            elif age > self.warn_s:
+                level = max(level, WARN)
+                parts.append(f"{topic} stale {age:.1f} s")
+        return level, ", ".join(parts), values

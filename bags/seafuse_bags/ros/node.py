@@ -16,6 +16,12 @@ input hygiene without repeating it in its callbacks:
   "internal_error" instead of killing the node.
 Set `node.stamp_guard:=false` to disable the stamp checks (e.g. for a source that legitimately
 re-sends a stamp).
+
+Silent inputs: /diagnostics reports every subscribed topic's age ("in TOPIC age_s", by the node
+clock and by header stamps, `seafuse_bags.diagnostics.InputAges`) and the level rises to WARN past
+`node.stale_warn_s` and to ERROR past `node.stale_error_s` for a topic that delivered before;
+`input_stale(topic)` lets a node fall back meanwhile. Subscribe with `graded_age=False` for event
+topics that are quiet by design. Named faults (`diag.set_fault`) raise the level too.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
 from seafuse_bags.config import ConfigError, format_config, require
-from seafuse_bags.diagnostics import NodeDiagnostics, WarnThrottle
+from seafuse_bags.diagnostics import InputAges, NodeDiagnostics, WarnThrottle
 from seafuse_bags.ros.convert import make_header
 from seafuse_bags.ros.params import declare_config
 from seafuse_bags.ros.teardown import TeardownDeadline
@@ -69,9 +75,15 @@ class NodeCommonConfig:
     expected_frames: list[str] = field(default_factory=list)
     """'topic=frame_id' pairs; a message on such a topic with another frame_id is rejected. A topic
     not listed locks onto the first non-empty frame_id it receives."""
+    stale_warn_s: float = 2.0
+    """An input silent this long (s, node clock or header stamps) raises /diagnostics to WARN; > 0."""
+    stale_error_s: float = 10.0
+    """An input silent this long (s) raises /diagnostics to ERROR; > stale_warn_s."""
 
     def validate(self) -> None:
         require(self.diagnostics_period_s > 0, "node.diagnostics_period_s must be > 0")
+        require(self.stale_warn_s > 0, "node.stale_warn_s must be > 0")
+        require(self.stale_error_s > self.stale_warn_s, "node.stale_error_s must be > node.stale_warn_s")
         require(self.warn_throttle_s >= 0, "node.warn_throttle_s must be >= 0")
         require(self.time_jump_reset_s > 0, "node.time_jump_reset_s must be > 0")
         require(self.max_future_s > 0, "node.max_future_s must be > 0")
@@ -92,6 +104,7 @@ class SeaFuseNode(Node):
         if self.config is not None:
             self.get_logger().info(f"effective config ({config_cls.__name__}):\n{format_config(self.config)}")
         self.diag = NodeDiagnostics()
+        self.input_ages = InputAges(self.common.stale_warn_s, self.common.stale_error_s)
         self._throttle = WarnThrottle(self.common.warn_throttle_s)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._ack_pub = self.create_publisher(_ack_type(), ACK_TOPIC, ACK_QOS)
@@ -102,14 +115,17 @@ class SeaFuseNode(Node):
 
     # -- guarded subscriptions ----------------------------------------------------------------
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
-        """rclpy's create_subscription with the stamp guard and exception guard (module doc)."""
+        """rclpy's create_subscription with the stamp guard, exception guard and input age (module doc)."""
+        graded_age = kwargs.pop("graded_age", True)
         if kwargs.get("raw"):
             return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+        self.input_ages.watch(topic, graded=graded_age)
 
         def guarded(msg):
             stamp_ns = _header_stamp_ns(msg)
             if stamp_ns is not None and self.common.stamp_guard and not self._header_ok(topic, msg.header, stamp_ns):
                 return
+            self.input_ages.arrived(topic, self.get_clock().now().nanoseconds, stamp_ns)
             try:
                 callback(msg)
             except Exception as exc:  # the node must survive any single bad message
@@ -136,6 +152,7 @@ class SeaFuseNode(Node):
         verdict = guard.check(stamp_ns, self.get_clock().now().nanoseconds)
         if verdict is StampVerdict.RESET:
             self.get_logger().info(f"{topic}: stamp jumped back {(last_ns - stamp_ns) / 1e9:.3f} s: resetting state")
+            self.input_ages.reset()
             self.on_time_jump(topic, stamp_ns)
             return True
         if verdict is not StampVerdict.OK:
@@ -147,6 +164,10 @@ class SeaFuseNode(Node):
 
     def on_time_jump(self, topic: str, stamp_ns: int) -> None:
         """Called when `topic`'s stamps jump backwards (looped replay): override to reset state."""
+
+    def input_stale(self, topic: str) -> bool:
+        """True when `topic` delivered before and has now been silent past node.stale_warn_s."""
+        return self.input_ages.stale(topic, self.get_clock().now().nanoseconds)
 
     # -- input bookkeeping --------------------------------------------------------------------
     def reject(self, topic: str, reason: str, detail: str = "", *, stamp_ns: int = 0) -> None:
@@ -171,18 +192,22 @@ class SeaFuseNode(Node):
         self.diag.published(publisher.topic_name)
 
     # -- diagnostics ---------------------------------------------------------------------------
-    def diagnostic_level(self) -> tuple[int, str]:
-        """Override to report WARN/ERROR states; default OK unless inputs were rejected."""
+    def diagnostic_level(self, stale: tuple[int, str] = (0, "")) -> tuple[int, str]:
+        """The worst of the faults, the `stale` inputs' (level, message) and rejected inputs (WARN)."""
         if self.diag.level_override is not None:
             return self.diag.level_override
         rejected = self.diag.total_rejected()
-        if rejected:
-            return int.from_bytes(DiagnosticStatus.WARN, "little"), f"{rejected} input(s) rejected"
-        return int.from_bytes(DiagnosticStatus.OK, "little"), "ok"
+        found = [self.diag.worst_fault() or (0, ""), stale, (1 if rejected else 0, f"{rejected} input(s) rejected")]
+        level = max(lv for lv, _ in found)
+        if level == 0:
+            return 0, "ok"
+        return level, "; ".join(m for lv, m in found if lv == level and m)
 
     def publish_diagnostics(self) -> None:
-        level, message = self.diagnostic_level()
+        stale_level, stale_message, ages = self.input_ages.grade(self.get_clock().now().nanoseconds)
+        level, message = self.diagnostic_level((stale_level, stale_message))
         values = self.diag.snapshot()
+        values.update(ages)
         values["uptime_s"] = f"{time.monotonic() - self._started:.1f}"
         status = DiagnosticStatus(
             level=bytes([level]),

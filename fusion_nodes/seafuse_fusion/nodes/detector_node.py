@@ -125,15 +125,19 @@ class DetectorNode(SeaFuseNode):
             self.process(*self.pending_image[:2], None)
         self.pending_image = (stamp, np.ascontiguousarray(rgb), time.monotonic())
         self.diag.accepted(topic, 0.0)
+        if self.input_stale(self.config.radar_topic):  # silent radar: camera-only now, no radar_wait_s
+            self.process(*self.pending_image[:2], None)
+            self.pending_image = None
         if self.pending_radar is not None:
             self.try_pair()
         self.ack(topic, stamp)
 
-    @staticmethod
-    def _decode(msg) -> tuple[np.ndarray, str]:
-        """(pixels, encoding) of an Image, or of a CompressedImage (OpenCV decodes colour as bgr8)."""
+    def _decode(self, msg) -> tuple[np.ndarray, str]:
+        """(pixels, encoding) of an Image, or of a CompressedImage (OpenCV decodes colour as bgr8, a JPEG
+        at the smallest scale that covers the network input)."""
         if isinstance(msg, CompressedImage):
-            pixels = compressed_to_array(msg)
+            model = self.detector.cfg.model
+            pixels = compressed_to_array(msg, min_size=(model.image_width, model.image_height))
             return pixels, "bgr8" if pixels.ndim == 3 and pixels.shape[2] == 3 else f"{pixels.ndim}-d {pixels.dtype}"
         return image_to_array(msg), msg.encoding
 

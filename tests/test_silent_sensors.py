@@ -1,0 +1,67 @@
+"""Silent sensors (issue 39): a lockstep replay (each input acked before the next) in which one
+input topic goes silent for 30 s of stamp time and comes back. The node's /diagnostics report the
+topic's age, the level goes OK -> WARN (past node.stale_warn_s = 2 s) -> ERROR (past
+node.stale_error_s = 10 s) and back to OK within 2 inputs of the return; meanwhile the detector
+runs camera-only without waiting for the silent radar, and is back on radar + camera after it.
+"""
+
+from __future__ import annotations
+
+import signal
+
+import pytest
+
+from seafuse_fusion.detector.config import DetectorConfig
+from seafuse_fusion.detector.infer import save_checkpoint
+from seafuse_fusion.detector.model import RCFFree
+from tests.helpers import start_process
+from tests.seafuse_fusion.nodes.test_detector_node import detector_harness, image_msg, radar_msg
+
+S = 1_000_000_000
+OK, WARN, ERROR = 0, 1, 2
+GAP = range(4, 34)
+"""Seconds (stamps, one input pair per second) at which the silent topic sends nothing."""
+RADAR = [[20.0, 1.0, 0.5, 1.0, 5.0], [21.0, 1.5, 0.6, 1.0, 6.0]]
+
+
+@pytest.fixture
+def detector(tmp_path, ros_node):
+    ckpt = tmp_path / "untrained.pt"
+    save_checkpoint(ckpt, RCFFree(DetectorConfig()), DetectorConfig())
+    params = [f"checkpoint:={ckpt}", "score_threshold:=0.0", "node.diagnostics_period_s:=0.2", "threads:=1",
+              "radar_wait_s:=5.0"]  # fmt: skip
+    proc = start_process(["detector_node", "--ros-args", *(a for p in params for a in ("-p", p))])
+    try:
+        yield detector_harness(*ros_node)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+        assert proc.returncode == 0, out
+
+
+def _level(h) -> tuple[int, str]:
+    h.next_level()  # one may have been on its way before the last input was handled
+    return h.next_level()
+
+
+@pytest.mark.parametrize("silent", ["/radar/points", "/camera/image_raw"])
+def test_detector_grades_a_silent_input_and_recovers(detector, silent):
+    h = detector
+    seen: dict[int, tuple[int, str, str]] = {}
+    for second in range(1, 36):
+        stamp = second * S
+        if not (silent == "/camera/image_raw" and second in GAP):
+            h.send("/camera/image_raw", image_msg(stamp))
+        if not (silent == "/radar/points" and second in GAP):
+            h.send("/radar/points", radar_msg(RADAR, stamp))
+        if second in (3, 8, 20, 33, 34):
+            level, message = _level(h)
+            seen[second] = (level, message, h.diag.get(f"in {silent} age_s"))
+        if silent == "/radar/points" and second in (3, 20, 35):
+            boxes = h.output_at("/detector/boxes", stamp, timeout_s=2.0)  # radar_wait_s is 5 s
+            assert boxes.camera_only == (second == 20), (second, boxes.camera_only)
+    assert seen[3][0] == OK, seen  # both inputs flowing
+    assert seen[8][0] == WARN and f"{silent} stale" in seen[8][1] and float(seen[8][2]) >= 5.0, seen
+    assert seen[20][0] == ERROR and f"{silent} silent" in seen[20][1] and float(seen[20][2]) >= 17.0, seen
+    assert seen[33][0] == ERROR and float(seen[33][2]) >= 30.0, seen
+    assert seen[34][0] == OK and float(seen[34][2]) < 2.0, seen  # the first input after the gap
