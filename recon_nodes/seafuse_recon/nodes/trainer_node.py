@@ -12,6 +12,7 @@ loses at most one checkpoint period of training.
 
 from __future__ import annotations
 
+import os
 import resource
 import sys
 import threading
@@ -27,6 +28,7 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker
 
+from seafuse_bags.diagnostics import WARN
 from seafuse_bags.paths import confined_path
 from seafuse_bags.ros.convert import (
     ConversionError,
@@ -257,10 +259,12 @@ class ReconTrainerNode(SeaFuseNode):
             if warn:
                 self.get_logger().warning(f"checkpoint not written: {exc}")
             self.diag.set_value("checkpoint_error", str(exc))
+            self.diag.set_fault("checkpoint", WARN, f"checkpoint not written (the previous one is kept): {exc}")
             if force:
                 raise
             return None
         if saved is not None:
+            self.diag.clear_fault("checkpoint")
             self.diag.timing("checkpoint_write", saved.seconds)
             self.diag.set_value("checkpoint_step", saved.step)
             self.diag.set_value("checkpoint_bytes", saved.bytes)
@@ -406,13 +410,28 @@ class ReconTrainerNode(SeaFuseNode):
                 raise RuntimeError("no model yet (waiting for keyframes)")
             pts, cols, verts, faces = geo
             mesh_path.parent.mkdir(parents=True, exist_ok=True)
-            write_cloud_ply(cloud_path, pts, cols)
-            write_mesh_ply(mesh_path, verts, faces)
+            _replace_with(cloud_path, lambda tmp: write_cloud_ply(tmp, pts, cols))
+            _replace_with(mesh_path, lambda tmp: write_mesh_ply(tmp, verts, faces))
             response.success = True
             response.message = f"{cloud_path} ({len(pts)} points), {mesh_path} ({len(faces)} triangles)"
+            self.diag.clear_fault("export")
         except (OSError, RuntimeError, ValueError) as exc:
             response.success, response.message = False, str(exc)
+            if isinstance(exc, OSError):  # disk full, folder gone: the previous files are kept
+                self.diag.set_fault("export", WARN, f"export not written (the previous one is kept): {exc}")
         return response
+
+
+def _replace_with(path: Path, write) -> None:
+    """Call write(tmp) on a temporary file beside `path`, then rename it over `path`; on failure the
+    temporary file is removed and `path` is left as it was."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def main(args=None) -> int:
