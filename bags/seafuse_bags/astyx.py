@@ -19,9 +19,10 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
+
+from seafuse_bags.images import decode_image, jpeg_size, reduction_for
 
 RADAR_FIELDS = ("x", "y", "z", "doppler", "magnitude")
 """Columns of `AstyxFrame.radar`: X, Y, Z (m), V_r (m/s, as published: not ego-motion compensated),
@@ -150,20 +151,27 @@ def read_labels(path: Path, index: int) -> tuple[np.ndarray, list[str], np.ndarr
     return np.asarray(rows, np.float32).reshape(-1, 7), names, np.asarray(occlusion, np.int64)
 
 
-def read_image(path: Path, index: int) -> np.ndarray:
-    """[618 x 2048 x 3] uint8 RGB.
+def read_image(path: Path, index: int, *, min_size: tuple[int, int] | None = None) -> tuple[np.ndarray, int]:
+    """([618 x 2048 x 3] uint8 RGB, 1), or with min_size (w, h) the image decoded at the smallest 1/f scale
+    covering it and that factor f (1, 2, 4 or 8).
 
     Raises:
         AstyxError: missing or undecodable file.
     """
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    data = np.fromfile(path, np.uint8) if path.is_file() else np.zeros(0, np.uint8)
+    size = jpeg_size(data)
+    factor = 1 if min_size is None or size is None else reduction_for(size, min_size)
+    full_colour = (1 << 30, 1 << 30)  # more than any image: factor 1, 3-channel BGR
+    bgr = decode_image(data, min_size=min_size or full_colour) if data.size else None
     if bgr is None:
         raise AstyxError(f"frame {index:06d}: image file {path}: missing or not a decodable image")
-    return bgr[:, :, ::-1]
+    return bgr[:, :, 2::-1], factor
 
 
-def read_frame(root: str | Path, index: int, *, labels: bool = True) -> AstyxFrame:
-    """One frame: image, radar, calibration and (given labels) its boxes.
+def read_frame(root: str | Path, index: int, *, labels: bool = True,
+               image_min_size: tuple[int, int] | None = None) -> AstyxFrame:  # fmt: skip
+    """One frame: image, radar, calibration and (given labels) its boxes; image_min_size (w, h) decodes
+    the image at the smallest 1/2^k scale covering it, `camera_k` scaled to match.
 
     Raises:
         AstyxError: any of its files is missing or unreadable (the message names the file).
@@ -171,7 +179,8 @@ def read_frame(root: str | Path, index: int, *, labels: bool = True) -> AstyxFra
     root = Path(root)
     radar = read_radar(_path(root, index, "radar_6455", ".txt"), index)
     k, ext = read_calibration(_path(root, index, "calibration", ".json"), index)
-    rgb = read_image(_path(root, index, "camera_front", ".jpg"), index)
+    rgb, factor = read_image(_path(root, index, "camera_front", ".jpg"), index, min_size=image_min_size)
+    k = np.diag([1.0 / factor, 1.0 / factor, 1.0]) @ k
     frame = AstyxFrame(index=index, rgb=rgb, radar=radar, camera_k=k, ext_camera=ext)
     if labels:
         frame.boxes, frame.classnames, frame.occlusion = read_labels(label_path(root, index), index)

@@ -44,6 +44,17 @@ def test_read_frame_gives_the_published_quantities(folder):
     assert frame.camera_k[0, 0] == pytest.approx(1817.98) and frame.ext_camera[0, 2] == pytest.approx(0.9991)
 
 
+def test_read_frame_at_the_network_scale_scales_the_intrinsics(folder):
+    full = read_frame(folder, 1)
+    small = read_frame(folder, 1, image_min_size=(512, 152))
+    assert small.rgb.shape == (155, 512, 3)  # 1/4 scale: ceil(618 / 4) rows still cover 152
+    np.testing.assert_allclose(small.camera_k[:2], full.camera_k[:2] / 4)
+    np.testing.assert_array_equal(small.camera_k[2], full.camera_k[2])
+    # The scaled decode is the full image averaged over 4 x 4 blocks, to JPEG precision.
+    blocks = full.rgb[:616].reshape(154, 4, 512, 4, 3).astype(float).mean(axis=(1, 3))
+    assert np.abs(blocks - small.rgb[:154]).mean() < 4.0
+
+
 @pytest.mark.parametrize(
     ("damage", "named"),
     [

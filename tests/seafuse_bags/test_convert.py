@@ -180,3 +180,11 @@ def test_zero_quaternion_is_rejected():
     pose.orientation.w = 0.0
     with pytest.raises(ConversionError, match="quaternion"):
         cv.pose_to_matrix(pose)
+
+
+def test_compressed_jpeg_decodes_at_the_scale_a_consumer_needs():
+    arr = np.random.default_rng(3).integers(0, 255, size=(240, 320, 3), dtype=np.uint8)
+    msg = cv.array_to_compressed(arr, header=HEADER, fmt="jpeg")
+    assert cv.compressed_to_array(msg).shape == (240, 320, 3)
+    assert cv.compressed_to_array(msg, min_size=(80, 60)).shape == (60, 80, 3)
+    assert cv.compressed_to_array(msg, min_size=(100, 70)).shape == (120, 160, 3)

@@ -252,14 +252,18 @@ def to_rgb(array: np.ndarray, encoding: str) -> np.ndarray:
     raise ConversionError(f"encoding {encoding!r} is not an 8-bit colour or mono image")
 
 
-def compressed_to_array(msg) -> np.ndarray:
-    """CompressedImage (jpeg/png) -> ndarray as decoded by OpenCV (BGR order for colour)."""
-    import cv2
+def compressed_to_array(msg, *, min_size: tuple[int, int] | None = None) -> np.ndarray:
+    """CompressedImage (jpeg/png) -> ndarray as decoded by OpenCV (BGR order for colour).
+
+    min_size: (width, height) the consumer needs: a JPEG is decoded at the smallest 1/2^k scale that
+    still covers it, as 3-channel BGR (`seafuse_bags.images.decode_image`); None: full size.
+    """
+    from seafuse_bags.images import decode_image
 
     buf = np.frombuffer(msg.data if isinstance(msg.data, bytes) else memoryview(msg.data).cast("B"), dtype=np.uint8)
     if buf.size == 0:
         raise ConversionError("CompressedImage has no data")
-    image = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    image = decode_image(buf, min_size=min_size)
     if image is None:
         raise ConversionError(f"CompressedImage ({msg.format!r}) could not be decoded")
     return image

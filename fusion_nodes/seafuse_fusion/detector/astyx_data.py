@@ -80,11 +80,11 @@ def frame_record(frame: AstyxFrame, cfg: DetectorConfig) -> dict:
 
 
 def _record_key(root: Path, index: int, cfg: DetectorConfig) -> str:
-    """Digest of what a cached record depends on: its four files (size, mtime), the reader and this
-    module, and the network input size and classes."""
-    from seafuse_bags import astyx
+    """Digest of what a cached record depends on: its four files (size, mtime), the reader, the image
+    decoder and this module, and the network input size and classes."""
+    from seafuse_bags import astyx, images
 
-    digest = hashlib.sha256(Path(__file__).read_bytes() + Path(astyx.__file__).read_bytes())
+    digest = hashlib.sha256(b"".join(Path(f).read_bytes() for f in (__file__, astyx.__file__, images.__file__)))
     for path in frame_files(root, index):
         stat = path.stat() if path.exists() else None
         digest.update(repr((path.name, stat and (stat.st_size, stat.st_mtime_ns))).encode())
@@ -108,7 +108,9 @@ def load_records(root: str | Path, indices: list[int], cfg: DetectorConfig, *, c
         record = _read_cached(path, key)
         if record is None:
             try:
-                record = frame_record(read_frame(root, index), cfg)
+                # Decoded as the node decodes its compressed input: at the scale that covers the network.
+                size = (cfg.model.image_width, cfg.model.image_height)
+                record = frame_record(read_frame(root, index, image_min_size=size), cfg)
             except AstyxError as exc:
                 skipped.append(str(exc))
                 log(f"skipped: {exc}")

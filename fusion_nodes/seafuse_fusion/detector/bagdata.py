@@ -15,6 +15,7 @@ import numpy as np
 
 from seafuse_bags.bagio import BagReader, typestore
 from seafuse_bags.decoded import cloud_fields, image_array, stamp_ns
+from seafuse_bags.images import decode_image
 from seafuse_fusion.detector.config import CLASSES
 from seafuse_fusion.detector.types import Boxes
 
@@ -47,15 +48,20 @@ def box_rows(msg, classes: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def read_bag_frames(path: str | Path, *, classes: tuple[str, ...] = CLASSES, intensity_field: str = "rcs",
-                    max_dt_s: float = 0.05) -> list[dict]:  # fmt: skip
+                    max_dt_s: float = 0.05, compressed_min_size: tuple[int, int] | None = None) -> list[dict]:  # fmt: skip
     """[{'stamp_ns', 'rgb', 'radar' [N x 5] or None, 'boxes' [M x 8], 'ignore' [K x 8]
-    (+ 'occlusion' [M] with gt_occlusion.json)}] for every image with ground truth."""
+    (+ 'occlusion' [M] with gt_occlusion.json)}] for every image with ground truth.
+
+    compressed_min_size: (w, h) to read the images from /camera/image_raw/compressed instead, decoded
+    as the node with image_transport compressed decodes them (the smallest JPEG scale covering w x h).
+    """
     store = typestore()
+    image_topic = "/camera/image_raw" + ("/compressed" if compressed_min_size else "")
     images, radars, gts = {}, {}, {}
     with BagReader(path) as reader:
-        for m in reader.messages(TOPICS):
+        for m in reader.messages((image_topic, *TOPICS[1:])):
             msg = store.deserialize_cdr(m.data, m.msgtype)
-            target = {"/camera/image_raw": images, "/radar/points": radars, "/gt/boxes": gts}[m.topic]
+            target = {image_topic: images, "/radar/points": radars, "/gt/boxes": gts}[m.topic]
             target[stamp_ns(msg)] = msg
     occlusion_file = Path(path) / OCCLUSION_FILE
     occlusion = json.loads(occlusion_file.read_text()) if occlusion_file.is_file() else None
@@ -69,7 +75,11 @@ def read_bag_frames(path: str | Path, *, classes: tuple[str, ...] = CLASSES, int
             continue
         rs = _nearest(r_stamps, stamp, max_dt_s)
         boxes, ignore = box_rows(gts[gt], classes)
-        frame = {"stamp_ns": stamp, "rgb": image_array(images[stamp]), "boxes": boxes, "ignore": ignore,
+        if compressed_min_size:
+            rgb = decode_image(np.asarray(images[stamp].data, np.uint8), min_size=compressed_min_size)[:, :, ::-1]
+        else:
+            rgb = image_array(images[stamp])
+        frame = {"stamp_ns": stamp, "rgb": rgb, "boxes": boxes, "ignore": ignore,
                  "radar": None if rs is None else cloud_fields(radars[rs], fields)}  # fmt: skip
         if occlusion is not None:
             levels = np.asarray(occlusion.get(str(gt), []), np.int64)

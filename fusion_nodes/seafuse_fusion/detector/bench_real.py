@@ -22,12 +22,12 @@ import json
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
 from seafuse_bags.astyx import parse_frames
+from seafuse_bags.images import decode_image
 from seafuse_bags.paths import real_data_dir
 from seafuse_fusion.detector.astyx_data import load_records
 from seafuse_fusion.detector.augment import rotate_camera
@@ -79,12 +79,13 @@ def mount_error(frames: list[dict], *, rot_deg: float, seed: int = 0) -> list[di
 
 
 def end_to_end_ms(detector: Detector, root: Path, frames: list[dict]) -> tuple[float, float]:
-    """(median, p95) ms per frame from the JPEG bytes and the radar array to the boxes, batch 1."""
-    times = []
+    """(median, p95) ms per frame from the JPEG bytes and the radar array to the boxes, batch 1 (the JPEG
+    decoded as the node decodes compressed input: at the scale that covers the network input)."""
+    times, size = [], (detector.cfg.model.image_width, detector.cfg.model.image_height)
     for f in frames:
         jpeg = np.fromfile(root / "camera_front" / f"{f['index']:06d}.jpg", np.uint8)
         t0 = time.perf_counter()
-        detector.detect(cv2.imdecode(jpeg, cv2.IMREAD_COLOR)[:, :, ::-1], f["radar"])
+        detector.detect(decode_image(jpeg, min_size=size)[:, :, ::-1], f["radar"])
         times.append(1000 * (time.perf_counter() - t0))
     return float(np.median(times)), float(np.percentile(times, 95))
 

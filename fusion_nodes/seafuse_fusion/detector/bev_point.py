@@ -42,12 +42,12 @@ def value_columns(points: np.ndarray, cfg: BevPointConfig) -> list[np.ndarray]:
 
 
 def rasterize(points: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
-    """Diffused, unnormalised grids G = [height, density, value(s)] of shape [C x S x S] (float64),
+    """Diffused, unnormalised grids G = [height, density, value(s)] of shape [C x S x S] (float32),
     C = cfg.channels (3, or 4 for value_channel 'both').
 
     points: [N x >=4] (x, y, z, doppler[, rcs]); non-finite rows are ignored.
     """
-    grids = np.zeros((cfg.channels, cfg.size, cfg.size), np.float64)
+    grids = np.zeros((cfg.channels, cfg.size, cfg.size), np.float32)
     if points.size == 0:
         return grids
     used = 4 if cfg.value_channel == "doppler" else 5  # the rcs column counts only when it is diffused
@@ -56,11 +56,11 @@ def rasterize(points: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
     rows, cols = rows[inside], cols[inside]
     alphas = (pts[inside, 2], np.ones(len(rows)), *(v[inside] for v in value_columns(pts, cfg)))
     cells = rows * cfg.size + cols
-    kernel = gaussian_kernel(cfg.kernel, cfg.sigma)
+    kernel = gaussian_kernel(cfg.kernel, cfg.sigma)[cfg.kernel // 2]  # its centre row: the 1-D factor
     for ch, alpha in enumerate(alphas):
-        grids[ch] = np.bincount(cells, weights=alpha, minlength=cfg.size**2).reshape(cfg.size, cfg.size)
-        # Symmetric kernel: correlation == convolution; cells outside the grid contribute nothing.
-        grids[ch] = cv2.filter2D(grids[ch], -1, kernel, borderType=cv2.BORDER_CONSTANT)
+        counts = np.bincount(cells, weights=alpha, minlength=cfg.size**2).reshape(cfg.size, cfg.size)
+        # Separable symmetric kernel: correlation == convolution; cells outside the grid contribute nothing.
+        grids[ch] = cv2.sepFilter2D(counts.astype(np.float32), -1, kernel, kernel, borderType=cv2.BORDER_CONSTANT)
     if cfg.mean_values:
         weight = np.where(grids[1] > 0, grids[1], 1.0)
         for ch in (0, *range(2, len(grids))):
@@ -82,12 +82,8 @@ def normalize(grids: np.ndarray, cfg: BevPointConfig) -> np.ndarray:
         vals = grids[ch][occupied]
         lo, hi = np.percentile(vals, [cfg.clip_low_pct, cfg.clip_high_pct])
         span = hi - lo
-        if span <= 1e-9:
-            # Degenerate range (e.g. one point, constant value): occupied cells get 1.
-            norm = np.where(occupied, 1.0, 0.0)
-        else:
-            norm = np.clip((grids[ch] - lo) / span, 0.0, 1.0)
-        out[ch] = np.where(occupied, norm, 0.0)
+        # Degenerate range (e.g. one point, constant value): occupied cells get 1.
+        out[ch][occupied] = 1.0 if span <= 1e-9 else np.clip((vals - lo) / span, 0.0, 1.0)
     return out
 
 

@@ -145,19 +145,18 @@ def _bag_samples(args, cfg) -> tuple[list, list[dict], list[str]]:
 
 
 def _astyx_samples(args, cfg) -> tuple[list, list[dict], list[str]]:
-    """(decode, radar) per Astyx frame, where decode turns the JPEG bytes into RGB; the frames to score;
-    one message per frame skipped for a missing or unreadable file."""
-    import cv2
-
+    """(decode, radar) per Astyx frame, where decode turns the JPEG bytes into RGB as the node decodes
+    compressed input; the frames to score; one message per frame skipped for a missing or unreadable file."""
     from seafuse_bags.astyx import frame_numbers, parse_frames
+    from seafuse_bags.images import decode_image
     from seafuse_fusion.detector.astyx_data import load_records
 
     indices = parse_frames(args.frames) if args.frames else frame_numbers(args.source)
     frames, skipped = load_records(args.source, indices, cfg)
-    samples = []
+    samples, size = [], (cfg.model.image_width, cfg.model.image_height)
     for f in frames:
         jpeg = np.fromfile(Path(args.source) / "camera_front" / f"{f['index']:06d}.jpg", np.uint8)
-        samples.append((lambda data=jpeg: cv2.imdecode(data, cv2.IMREAD_COLOR)[:, :, ::-1], f["radar"]))
+        samples.append((lambda data=jpeg: decode_image(data, min_size=size)[:, :, ::-1], f["radar"]))
     return samples, frames, skipped
 
 

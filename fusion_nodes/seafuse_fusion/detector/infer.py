@@ -14,7 +14,7 @@ from seafuse_bags.config import from_flat
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.geometry import fuse_boxes, rotated_nms
-from seafuse_fusion.detector.model import RCFFree, decode
+from seafuse_fusion.detector.model import RCFFree, decode, fold_batchnorm
 from seafuse_fusion.detector.refine import refine_centers_with_radar
 from seafuse_fusion.detector.types import Boxes, Detections
 
@@ -123,7 +123,7 @@ class Detector:
     """numpy in, Detections out: `Detector.from_checkpoint(path).detect(rgb, radar_points)`."""
 
     def __init__(self, model: RCFFree, cfg: DetectorConfig) -> None:
-        self.model = model.eval()
+        self.model = fold_batchnorm(model)  # inference only: the caller's model is left as it is
         self.cfg = cfg
 
     @classmethod

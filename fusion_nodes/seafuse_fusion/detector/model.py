@@ -9,11 +9,13 @@ is `model.lift = 'calibrated'` (`CalibratedLift`), the calibration-dependent bas
 
 from __future__ import annotations
 
+import copy
 import math
 
 import torch
 import torch.nn.functional as F  # noqa: N812 (PyTorch convention)
 from torch import nn
+from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from seafuse_fusion.detector.config import DetectorConfig
 
@@ -25,6 +27,17 @@ def conv_bn(cin: int, cout: int, stride: int = 1, k: int = 3) -> nn.Sequential:
     return nn.Sequential(
         nn.Conv2d(cin, cout, k, stride, k // 2, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)
     )
+
+
+def fold_batchnorm(module: nn.Module) -> nn.Module:
+    """An eval-mode copy of module with the BatchNorm of every conv_bn folded into its convolution:
+    the same outputs (to float rounding) with one pass over each feature map less."""
+    folded = copy.deepcopy(module).eval()
+    for block in folded.modules():
+        if isinstance(block, nn.Sequential) and len(block) == 3 and isinstance(block[1], nn.BatchNorm2d):
+            block[0] = fuse_conv_bn_eval(block[0], block[1])
+            block[1] = nn.Identity()
+    return folded
 
 
 class ImageBackbone(nn.Module):

@@ -132,11 +132,12 @@ class DetectorNode(SeaFuseNode):
             self.try_pair()
         self.ack(topic, stamp)
 
-    @staticmethod
-    def _decode(msg) -> tuple[np.ndarray, str]:
-        """(pixels, encoding) of an Image, or of a CompressedImage (OpenCV decodes colour as bgr8)."""
+    def _decode(self, msg) -> tuple[np.ndarray, str]:
+        """(pixels, encoding) of an Image, or of a CompressedImage (OpenCV decodes colour as bgr8, a JPEG
+        at the smallest scale that covers the network input)."""
         if isinstance(msg, CompressedImage):
-            pixels = compressed_to_array(msg)
+            model = self.detector.cfg.model
+            pixels = compressed_to_array(msg, min_size=(model.image_width, model.image_height))
             return pixels, "bgr8" if pixels.ndim == 3 and pixels.shape[2] == 3 else f"{pixels.ndim}-d {pixels.dtype}"
         return image_to_array(msg), msg.encoding
 

@@ -172,9 +172,9 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
 
 
 # The Astyx network on frames 240-259 (validation frames) imported into a bag, node at score >= 0.05:
-# car AP_BEV@0.5 42.7 % (`seafuse detect eval ... --format astyx --frames 240-259`); asserted with margin.
+# car AP_BEV@0.5 44.1 % (`seafuse detect eval ... --format astyx --frames 240-259`); asserted with margin.
 # The node's boxes equal the core's.
-ASTYX_AP_MIN = 36.0
+ASTYX_AP_MIN = 38.0
 
 
 def test_replay_of_imported_astyx_frames_matches_the_core(ros_node, tmp_path):
@@ -212,7 +212,9 @@ def test_replay_of_imported_astyx_frames_matches_the_core(ros_node, tmp_path):
     assert proc.returncode == 0, out
     published = {time_to_ns(m.header.stamp): m for m in h.received["/detector/boxes"]}
     core = Detector.from_checkpoint(ASTYX_CHECKPOINT, post={"score_threshold": 0.05})
-    frames = read_bag_frames(bag, classes=core.cfg.classes, intensity_field=core.cfg.encoder.intensity_field)
+    size = (core.cfg.model.image_width, core.cfg.model.image_height)  # the node's JPEG decode scale
+    frames = read_bag_frames(bag, classes=core.cfg.classes, intensity_field=core.cfg.encoder.intensity_field,
+                             compressed_min_size=size)  # fmt: skip
     preds = []
     for f in frames:
         mine, theirs = core.detect(f["rgb"], f["radar"]).boxes, msg_to_boxes(published[f["stamp_ns"]])
