@@ -44,6 +44,11 @@ PAPER_PROFILE = "paper000"
 """Paper 000's verified attention matcher (matcher/profiles/paper000.yaml), the base of the paper rows."""
 
 
+def base_config(args: argparse.Namespace) -> MatchingConfig:
+    """The paper rows' base: `PAPER_PROFILE` with the bench's `--checkpoint`."""
+    return load_profile(PAPER_PROFILE, checkpoint=args.checkpoint or "")
+
+
 def paper_pipeline(base: MatchingConfig, rotations: tuple[float, ...]) -> MatchingConfig:
     """The unverified paper-000 pipeline: attention matches, MAGSAC homography, most inliers wins."""
     homography = dataclasses.replace(base.homography, min_matches=12, min_inliers=10)
@@ -119,7 +124,7 @@ def _interleaved_medians(matchers: dict, im0: np.ndarray, im1: np.ndarray, repea
 
 def run(args) -> dict:
     net = load_net(args.checkpoint) if args.checkpoint else load_net()
-    base = load_profile(PAPER_PROFILE, checkpoint=args.checkpoint or "")
+    base = base_config(args)
     methods = _methods(net, base)
     wanted = [w.strip() for w in args.methods.split(",")] if args.methods else []
     if wanted:  # a subset (by name substring); SIFT stays: the ratios are taken against it

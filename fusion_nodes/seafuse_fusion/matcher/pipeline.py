@@ -1,13 +1,9 @@
-"""Inference: two images in, matches + robust homography out (`CrossModalPipeline.match`).
+"""Inference: two images in, matches + robust fit out (`CrossModalPipeline.match`).
 
-Handles any image sizes (resized so the longer side is `max_side`, coordinates mapped back to the
-input pixels), in-plane rotations up to 180 deg by testing image 1 under a list of rotations (the
-network itself is trained for +-45 deg and is accurate within about +-10 deg), and the semantic
-backbone ablation of paper 000 Table 4. Every network (`checkpoint` + `extra_checkpoints`) and
-rotation gives hypotheses from up to three match sources (`SOURCES`: the attention matcher with
-semantic or with local-descriptor candidate sets, mutual nearest neighbours of the raw local
-descriptors), each fitted by the configured motion models (similarity by RANSAC by default,
-homography by MAGSAC optional); the dense verifier (verify.py) picks one.
+Images of any size are resized so that the longer side is `max_side` (coordinates mapped back to input pixels).
+Hypotheses come from the dense correlation search (`search: dense`, dense_search.py) and/or the attention matcher
+on every rotation of image 1 (`search: rotations`: each network, match source of `SOURCES` and motion model);
+the dense verifier (verify.py) picks one, and the polish (polish.py) refines it and adds guided matches.
 """
 
 from __future__ import annotations
@@ -58,8 +54,7 @@ class CrossModalPipeline:
         self.config.validate()
         self.net, self.nets, local = self._load_nets(net)
         self._blas = ThreadpoolController()  # the BLAS libraries loaded by now (NumPy's, OpenCV's)
-        # Dense scores and polishes are independent NumPy/OpenCV work that releases the GIL: one worker per
-        # thread runs them side by side (10 scores at 256 px: 62 -> 42 ms, two polishes 69 -> 54 ms, 2 cores).
+        # Dense scores and polishes are independent NumPy/OpenCV work that releases the GIL: one worker per thread.
         self._workers = ThreadPoolExecutor(self.config.threads) if self.config.threads > 1 else None
         # The dense search's local head: the primary network's, or a distilled narrower one (distill.py)
         search, dtype = self.config.dense.network, resolve_precision(self.config.dense.precision)
@@ -175,9 +170,8 @@ class CrossModalPipeline:
         start = time.perf_counter()
         self._clock = StageClock()
         torch.set_num_threads(self.config.threads)
-        # NumPy's BLAS calls here are small products (CFOG channels, masked sums) that gain nothing from
-        # threads, but its idle threads spin after each call and take the cores from torch's threads: a
-        # backbone batch right after a verifier score took 17 instead of 8 ms (2 cores, AMD EPYC).
+        # NumPy's BLAS calls here are small products that gain nothing from threads, and its idle threads spin
+        # after each call, taking the cores from torch's threads.
         with self._blas.limit(limits=1, user_api="blas"), _opencv_threads(1):
             best = function(*args)
         best.ms = (time.perf_counter() - start) * 1e3
@@ -398,10 +392,8 @@ def _mutual_nn(d0: torch.Tensor, d1: torch.Tensor) -> tuple[np.ndarray, np.ndarr
 
 @contextlib.contextmanager
 def _opencv_threads(count: int) -> Iterator[None]:
-    """OpenCV's own thread pool set to `count` inside the block, restored after. Why: the dense scores and
-    polishes already run on one worker per core, and each blur or warp that also split its rows over OpenCV's
-    pool took the other worker's core (10 scores at 256 px: 29 -> 22 ms, two polishes 43 -> 38 ms, 2 cores;
-    the same values, OpenCV's row split does not change them)."""
+    """OpenCV's own thread pool set to `count` inside the block, restored after: the dense scores and polishes
+    already run on one worker per core (OpenCV's row split does not change the values)."""
     previous = cv2.getNumThreads()
     cv2.setNumThreads(count)
     try:

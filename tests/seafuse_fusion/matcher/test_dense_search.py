@@ -22,7 +22,6 @@ from seafuse_fusion.matcher.dense_search import (
 from seafuse_fusion.matcher.geometry import FitStatus, pck
 from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
-from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.shift_geometry import ShiftGeometries, fft_length, fft_size, resize_matrix
 from tests.helpers import data_path, requires_data
 
@@ -43,11 +42,15 @@ def test_correlation_peak_recovers_the_shift_of_a_cropped_map():
     decoy = _smooth_random_map(32, 48, 64, seed=1)
     desc1 = torch.stack([decoy, full])
     valid = torch.ones(2, 48, 64)
-    peaks = correlation_peaks(desc0, desc1, valid, DenseSearchConfig(scales=(1.0,), components=0, hypotheses=2))
+    peaks = correlation_peaks(
+        desc0, desc1, valid, DenseSearchConfig(scales=(1.0,), components=0, hypotheses=2, min_overlap=0.25)
+    )
     assert peaks[0].canvas == 1 and peaks[0].shift_cells == (7, 10)
     assert peaks[0].score > 0.9 > peaks[1].score  # the true shift: every overlapping cell agrees
     # PCA onto 16 of 32 axes keeps the peak
-    (projected,) = correlation_peaks(desc0, desc1, valid, DenseSearchConfig(scales=(1.0,), components=16, hypotheses=1))
+    (projected,) = correlation_peaks(
+        desc0, desc1, valid, DenseSearchConfig(scales=(1.0,), components=16, hypotheses=1, min_overlap=0.25)
+    )
     assert projected.canvas == 1 and projected.shift_cells == (7, 10)
 
 
@@ -55,7 +58,7 @@ def test_correlation_peak_picks_the_scale_of_a_rescaled_map():
     base = _smooth_random_map(16, 40, 40, seed=2)
     desc0 = base[:, 8:32, 8:32]
     small = F.interpolate(base[None], size=(32, 32), mode="bilinear", align_corners=False)  # canvas at 0.8x
-    cfg = DenseSearchConfig(scales=(0.8, 1.0, 1.25), components=0, hypotheses=3)
+    cfg = DenseSearchConfig(scales=(0.8, 1.0, 1.25), components=0, hypotheses=3, min_overlap=0.25)
     peaks = correlation_peaks(desc0, small, torch.ones(1, 32, 32), cfg)
     assert peaks[0].scale == 1.25  # resampling the 0.8x map by 1.25 restores image 0's scale
     assert peaks[0].shift_cells == (8, 8)
@@ -83,7 +86,7 @@ def test_kept_shift_geometries_give_the_peaks_of_a_fresh_search_bit_for_bit():
     desc0 = F.normalize(torch.randn(16, 12, 12, generator=g), dim=0)
     desc1 = F.normalize(torch.randn(4, 16, 14, 14, generator=g), dim=1)
     valid = (torch.rand(4, 14, 14, generator=g) > 0.3).float()
-    cfg = DenseSearchConfig(scales=(0.8, 1.0, 1.25), components=8, hypotheses=12)
+    cfg = DenseSearchConfig(scales=(0.8, 1.0, 1.25), components=8, hypotheses=12, min_overlap=0.25)
     geometries = ShiftGeometries(keep=4)
     fresh = _peak_keys(correlation_peaks(desc0, desc1, valid, cfg))
     assert _peak_keys(correlation_peaks(desc0, desc1, valid, cfg, geometries=geometries)) == fresh
@@ -209,10 +212,10 @@ def test_dense_search_config_is_validated():
 
 @requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_fast_dense_search_finds_a_turned_real_pair():
-    """The node's fast configuration (dense search over 24 rotations, then the polish) on a real
+    """The node default (dense search over every 10 deg, then the polish) on a real
     optical/infrared pair turned by -69 deg: without a right rotation hypothesis no fit lands."""
     sample = load_pair(INFRARED, PAIR)
-    result = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
+    result = CrossModalPipeline(MatchingConfig()).match(sample.image0, sample.image1)
     assert result.homography.status == FitStatus.OK
     assert abs(((result.rotation_deg + 69.0 + 180.0) % 360.0) - 180.0) <= 15.0
     score = pck(result.homography.H, sample.H, size0=sample.image0.shape[1::-1], size1=sample.image1.shape[1::-1])
@@ -226,9 +229,9 @@ def test_cell_masks_kept_between_calls_follow_the_image_size():
     """The dense search keeps the last image size's cell masks: after a pair of another size the result
     is that of a fresh pipeline, and the masks held are those of the new size."""
     sample = load_pair(INFRARED, PAIR)
-    config = {"rotations": (0.0, 45.0, 300.0), "polish": dataclasses.replace(fast_matching().polish, max_evals=8)}
-    fresh = CrossModalPipeline(fast_matching(**config)).match(sample.image0, sample.image1)
-    pipe = CrossModalPipeline(fast_matching(**config))
+    config = {"rotations": (0.0, 45.0, 300.0), "polish": dataclasses.replace(MatchingConfig().polish, max_evals=8)}
+    fresh = CrossModalPipeline(MatchingConfig(**config)).match(sample.image0, sample.image1)
+    pipe = CrossModalPipeline(MatchingConfig(**config))
     wide = cv2.resize(sample.image1, (sample.image1.shape[1], sample.image1.shape[0] // 2))
     pipe.match(sample.image0, wide)
     ((shape, angles),) = pipe._canvases._valid_cells

@@ -14,9 +14,9 @@ from seafuse_fusion.matcher.distill import (
     random_canvas,
     save_search_net,
 )
+from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.model import LocalFeatureNet
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
-from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.weights import DEFAULT_CHECKPOINT, load_net, load_search_net
 from tests.seafuse_fusion.matcher.equivariant import smooth_image
 
@@ -74,11 +74,11 @@ def test_a_search_network_with_the_teachers_weights_gives_the_teachers_fits(tmp_
     image1 = np.rot90(1.0 - image0).copy() + rng.normal(0, 0.01, image0.shape).astype(np.float32)
     small = {"max_side": 128, "rotations": (0.0, 90.0, 180.0, 270.0)}
     results = [
-        CrossModalPipeline(fast_matching(**small, dense=DenseSearchConfig(network=network))).match(image0, image1)
+        CrossModalPipeline(MatchingConfig(**small, dense=DenseSearchConfig(network=network))).match(image0, image1)
         for network in ("", str(tmp_path / "same.pt"))
     ]
     assert np.allclose(results[0].homography.H, results[1].homography.H, atol=1e-6)
     assert results[0].verify_score == pytest.approx(results[1].verify_score, abs=1e-6)
     narrow = DenseSearchConfig(network=str(tmp_path / "random.pt"), precision="float32")
-    pipe = CrossModalPipeline(fast_matching(**small, dense=narrow))
-    assert pipe.search_local is not pipe.net.local and pipe.search_local.encoder[0][0].out_channels == 8
+    pipe = CrossModalPipeline(MatchingConfig(**small, dense=narrow))
+    assert pipe.search_local is not pipe.dense_local and pipe.search_local.encoder[0][0].out_channels == 8

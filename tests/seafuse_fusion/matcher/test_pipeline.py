@@ -1,5 +1,6 @@
 """The verified pipeline on a real cross-modal pair: the dense score picks the right rotation where
-counting inliers picks the attention matcher's position prior (docs/history/matcher.md)."""
+counting inliers picks the attention matcher's position prior (docs/history/matcher.md). The rotation-search
+tests run paper 000's profile (`paper`), the rest the node default."""
 
 import contextlib
 
@@ -9,13 +10,21 @@ import pytest
 from seafuse_bags.config import ConfigError
 from seafuse_fusion.matcher.canvas import rotated_canvases
 from seafuse_fusion.matcher.data import load_pair, to_gray
+from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.geometry import FitStatus, pck
-from seafuse_fusion.matcher.matching_config import MatchingConfig
+from seafuse_fusion.matcher.matching_config import MatchingConfig, load_profile
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.verify import VerifyConfig
 from tests.helpers import data_path, requires_data
 
 INFRARED = data_path("srif/Optical-Infrared")
+
+
+def paper(**fields) -> MatchingConfig:
+    """Paper 000's verified rotation search (profiles/paper000.yaml) with `fields` replaced."""
+    return load_profile("paper000", **fields)
+
+
 PAIR = 46  # development split; GT rotation -69 deg, within 10 deg of the 300 deg candidate
 
 
@@ -26,8 +35,8 @@ def test_dense_verification_picks_the_rotation_inlier_counting_misses():
     results = {}
     for verify in (True, False):
         # On the fitted canvas (on the image's own canvas the right fit also has the most inliers).
-        cfg = MatchingConfig(rotations=(0.0, 300.0), verify=VerifyConfig(enabled=verify), extra_checkpoints=(),
-                             rotation_canvas="fit")  # fmt: skip
+        verify_cfg = VerifyConfig(enabled=verify, harmonics=0)
+        cfg = paper(rotations=(0.0, 300.0), verify=verify_cfg, extra_checkpoints=(), rotation_canvas="fit")
         results[verify] = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
     verified, counted = results[True], results[False]
     assert verified.homography.status == FitStatus.OK and verified.rotation_deg == 300.0
@@ -40,7 +49,7 @@ def test_dense_verification_picks_the_rotation_inlier_counting_misses():
 
 @requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_two_shipped_networks_share_one_verified_pool():
-    pipe = CrossModalPipeline(MatchingConfig(rotations=(0.0, 300.0)))
+    pipe = CrossModalPipeline(paper(rotations=(0.0, 300.0)))
     assert len(pipe.nets) == 2
     assert [net.cfg.positions for net in pipe.nets] == ["absolute", "rotary"]
     sample = load_pair(INFRARED, PAIR)
@@ -60,7 +69,7 @@ def test_local_descriptor_candidates_find_the_fit_semantic_candidates_miss():
     scores, chosen = {}, {}
     for sources in (("attention", "descriptor"), ("attention", "attention_local", "descriptor")):
         # Without the refinement, which would lift the 2-source fit too (to 31 %): this is about the sources.
-        cfg = MatchingConfig(rotations=(0.0,), extra_checkpoints=(), sources=sources, refine_top=0)
+        cfg = paper(rotations=(0.0,), extra_checkpoints=(), sources=sources, refine_top=0)
         result = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
         assert result.homography.status == FitStatus.OK
         scores[len(sources)] = pck(result.homography.H, sample.H, size0=size0, size1=size1)["pck5"]
@@ -87,8 +96,8 @@ def test_same_size_canvas_finds_the_fit_the_fitted_canvas_misses():
     scores = {}
     for canvas in ("fit", "same", "both"):
         # The canvases alone: no refinement.
-        cfg = MatchingConfig(rotations=(315.0,), extra_checkpoints=(), sources=("attention_local",),
-                             rotation_canvas=canvas, refine_top=0)  # fmt: skip
+        cfg = paper(rotations=(315.0,), extra_checkpoints=(), sources=("attention_local",),
+                    rotation_canvas=canvas, refine_top=0)  # fmt: skip
         result = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
         ok = result.homography.status == FitStatus.OK
         scores[canvas] = pck(result.homography.H, sample.H, size0=size0, size1=size1)["pck5"] if ok else 0.0
@@ -121,7 +130,7 @@ def test_refinement_on_the_aligned_canvases_recovers_the_fit_the_grid_leaves_coa
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
     results = {}
     for refine_top in (0, 1):
-        cfg = MatchingConfig(rotations=(0.0,), extra_checkpoints=(), refine_top=refine_top)
+        cfg = paper(rotations=(0.0,), extra_checkpoints=(), refine_top=refine_top)
         results[refine_top] = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
     coarse, refined = results[0], results[1]
     assert coarse.rotation_deg == 0.0
@@ -152,7 +161,7 @@ def test_match_starts_from_grey_images_it_would_make_itself():
 def test_local_keypoints_are_the_full_keypoints_without_the_semantic_map():
     """The polish's guided matches use the local head only: the same cells, positions and descriptors as
     the full keypoint set (which also samples the semantic map)."""
-    pipe = CrossModalPipeline(MatchingConfig(extra_checkpoints=(), max_keypoints=300))
+    pipe = CrossModalPipeline(paper(extra_checkpoints=(), max_keypoints=300))
     gray, *_ = pipe._prepare(load_pair(INFRARED, PAIR).image0)
     full = pipe._keypoints(gray, pipe.net)
     xy, desc = pipe._local_keypoints(pipe._local_maps(gray, pipe.net.local))
@@ -168,26 +177,42 @@ def test_inference_copy_has_channels_last_weights_and_the_same_outputs():
 
     from seafuse_fusion.matcher.weights import load_net
 
-    pipe = CrossModalPipeline(MatchingConfig(extra_checkpoints=()))
+    pipe = CrossModalPipeline(MatchingConfig(dense=DenseSearchConfig(precision="float32")))
     trained = load_net()
-    conv = next(m for m in pipe.net.local.modules() if isinstance(m, torch.nn.Conv2d) and m.in_channels > 1)
+    conv = next(m for m in pipe.dense_local.modules() if isinstance(m, torch.nn.Conv2d) and m.in_channels > 1)
     assert conv.weight.is_contiguous(memory_format=torch.channels_last) and not conv.weight.is_contiguous()
     images = torch.rand(3, 1, 64, 96, generator=torch.Generator().manual_seed(0))
     with torch.inference_mode():
-        fast, reference = pipe.net.local.describe(images), trained.local.describe(images)
+        fast, reference = pipe.dense_local.describe(images), trained.local.describe(images)
     assert fast.shape == reference.shape == (3, trained.cfg.dim, 8, 12)
     torch.testing.assert_close(fast, reference, atol=1e-4, rtol=1e-4)
+
+
+def test_the_node_default_loads_the_local_head_only():
+    """Without a rotation search or refinement nothing runs the semantic net or the attention matcher: the
+    node default's pipeline holds neither, and its local head has the weights the full network's copy has."""
+    import torch
+
+    from seafuse_fusion.matcher.model import CrossModalMatcher, MatcherNet, SemanticNet
+    from seafuse_fusion.matcher.weights import for_inference, load_net
+
+    node = CrossModalPipeline(MatchingConfig())
+    held = [m for v in vars(node).values() if isinstance(v, torch.nn.Module) for m in v.modules()]
+    assert node.net is None and node.nets == [] and not MatchingConfig().runs_attention
+    assert not any(isinstance(m, (MatcherNet, SemanticNet, CrossModalMatcher)) for m in held)
+    full = for_inference(load_net()).local.state_dict()
+    local = CrossModalPipeline(MatchingConfig(dense=DenseSearchConfig(precision="float32"))).dense_local.state_dict()
+    assert list(local) == list(full) and all(torch.equal(local[k], full[k]) for k in full)
+    assert paper().runs_attention and MatchingConfig(refine_top=1).runs_attention
 
 
 @requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
 def test_worker_threads_give_the_fit_of_the_sequential_run():
     """With `threads` > 1 the dense scores and the polishes run on worker threads: the same fit, score and
     matches as one after the other."""
-    from seafuse_fusion.matcher.presets import fast_matching
-
     sample = load_pair(INFRARED, PAIR)
-    parallel = CrossModalPipeline(fast_matching(threads=2))
-    sequential = CrossModalPipeline(fast_matching(threads=2))
+    parallel = CrossModalPipeline(MatchingConfig(threads=2))
+    sequential = CrossModalPipeline(MatchingConfig(threads=2))
     sequential._workers = None  # the same torch threads, scores in the calling thread
     assert parallel._workers is not None
     a, b = parallel.match(sample.image0, sample.image1), sequential.match(sample.image0, sample.image1)
@@ -205,10 +230,9 @@ def test_a_match_runs_opencv_on_one_thread_and_gives_its_pool_back():
     import cv2
 
     from seafuse_fusion.matcher import pipeline
-    from seafuse_fusion.matcher.presets import fast_matching
 
     sample = load_pair(INFRARED, PAIR)
-    pipe = CrossModalPipeline(fast_matching(threads=2))
+    pipe = CrossModalPipeline(MatchingConfig(threads=2))
     seen = []
     make_verifier = pipe._polish_verifier  # called once per match, inside the thread settings
 
@@ -226,7 +250,7 @@ def test_a_match_runs_opencv_on_one_thread_and_gives_its_pool_back():
             assert cv2.getNumThreads() == 1
             raise RuntimeError
         assert cv2.getNumThreads() == 2
-        with_pool = CrossModalPipeline(fast_matching(threads=2))
+        with_pool = CrossModalPipeline(MatchingConfig(threads=2))
         pipeline_threads, pipeline._opencv_threads = pipeline._opencv_threads, lambda count: contextlib.nullcontext()
         try:
             full = with_pool.match(sample.image0, sample.image1)

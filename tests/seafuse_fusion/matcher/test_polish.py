@@ -14,7 +14,6 @@ from seafuse_fusion.matcher.geometry import FitStatus, pck, warp_points
 from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.polish import PolishConfig, polish_fit, similarity_about
-from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.verify import DenseVerifier, VerifyConfig
 from tests.helpers import data_path, requires_data
 
@@ -47,14 +46,14 @@ def test_polish_climbs_to_the_optimum_of_a_smooth_score():
     def score(H):
         return -_corner_error(H, truth)
 
-    config = PolishConfig(enabled=True, max_evals=200, rounds=8)
+    config = PolishConfig(method="coordinate", max_evals=200, rounds=8)
     result = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=config)
     assert _corner_error(seed, truth) > 20.0
     assert _corner_error(result.H, truth) < 1.5
     assert result.evaluations <= config.max_evals + 8  # the budget is checked between sweeps of 8 trials
     assert result.H[2, 2] == 1.0 and math.isclose(result.score, score(result.H))
     # with too few evaluations it stops early but never ends worse than the seed
-    short = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=PolishConfig(max_evals=5))
+    short = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=PolishConfig(method="coordinate", max_evals=5))
     assert _corner_error(short.H, truth) <= _corner_error(seed, truth)
 
 
@@ -71,7 +70,7 @@ def test_polish_scores_each_trial_point_once(monkeypatch):
         scores.append(-_corner_error(H, truth))
         return scores[-1]
 
-    config = PolishConfig(enabled=True, max_evals=200, rounds=8)
+    config = PolishConfig(method="coordinate", max_evals=200, rounds=8)
     result = polish_fit(_similarity(-26.0, 0.95, 36.0, 8.0), score, size0=SIZE, size1=SIZE, config=config)
     trials = built[:-1]  # the seed (the zero similarity), then one per scored trial
     assert len(scores) == len(trials) and trials[0] == (0.0, 0.0, 0.0, 0.0)
@@ -90,12 +89,11 @@ def test_quadratic_search_reaches_a_smooth_optimum_in_fewer_evaluations():
     def score(H):
         return -float(np.sum((warp_points(H, CORNERS) - warp_points(truth, CORNERS)) ** 2))
 
-    quadratic = PolishConfig(enabled=True, method="quadratic", rounds=2)
+    quadratic = PolishConfig(method="quadratic", rounds=2)
     result = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=quadratic)
     assert result.evaluations <= 1 + 9 * (quadratic.rounds + quadratic.first_round_repeats)  # rounds of 9 trials
-    coordinate = polish_fit(
-        seed, score, size0=SIZE, size1=SIZE, config=PolishConfig(max_evals=result.evaluations, rounds=4)
-    )
+    coordinate_config = PolishConfig(method="coordinate", max_evals=result.evaluations, rounds=4)
+    coordinate = polish_fit(seed, score, size0=SIZE, size1=SIZE, config=coordinate_config)
     assert coordinate.evaluations >= result.evaluations - 1
     assert _corner_error(seed, truth) > 20.0
     assert _corner_error(result.H, truth) < 0.25 * _corner_error(coordinate.H, truth)
@@ -131,11 +129,10 @@ def test_polish_config_is_validated():
     ):
         with pytest.raises(ConfigError):
             PolishConfig(**bad).validate()
-    cfg = fast_matching()
     with pytest.raises(ConfigError, match="polish"):
-        MatchingConfig(polish=PolishConfig(enabled=True), verify=VerifyConfig(enabled=False)).validate()
-    assert cfg.polish.enabled and cfg.polish.seeds == 1 and cfg.polish.method == "quadratic" and cfg.refine_top == 0
-    assert cfg.dense.hypotheses == 10
+        MatchingConfig(
+            search="rotations", polish=PolishConfig(enabled=True), verify=VerifyConfig(enabled=False)
+        ).validate()
 
 
 INFRARED = data_path("srif/Optical-Infrared")
@@ -160,7 +157,7 @@ def test_polish_pulls_a_coarse_real_seed_onto_the_ground_truth(method):
     shift = 0.025 * max(size1)
     seed = similarity_about(centre, np.array([math.radians(7.0), math.log(1.06), shift, -shift])) @ gt
     config = PolishConfig(enabled=True, method=method, rounds=4 if method == "coordinate" else 2)
-    verifier = DenseVerifier(sample.image0, sample.image1, VerifyConfig(side=config.side, sigma_px=1.5))
+    verifier = DenseVerifier(sample.image0, sample.image1, VerifyConfig(side=config.side, sigma_px=1.5, harmonics=0))
     result = polish_fit(seed, verifier.score, size0=size0, size1=size1, config=config)
     assert _pck5(seed, sample) < 45.0
     assert _pck5(result.H, sample) > 85.0
@@ -170,7 +167,7 @@ def test_polish_pulls_a_coarse_real_seed_onto_the_ground_truth(method):
 @needs_srif
 def test_fast_configuration_publishes_the_polished_fit_with_guided_matches():
     sample = load_pair(INFRARED, 19)
-    result = CrossModalPipeline(fast_matching()).match(sample.image0, sample.image1)
+    result = CrossModalPipeline(MatchingConfig()).match(sample.image0, sample.image1)
     fit = result.homography
     assert result.source == "polish" and fit.status == FitStatus.OK
     assert _pck5(fit.H, sample) > 90.0

@@ -14,6 +14,7 @@ from seafuse_fusion.matcher.canvas_maps import DENSE_BATCH_BYTES, dense_batch
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.dense_search import DenseSearchConfig
 from seafuse_fusion.matcher.geometry import pck
+from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.precision import (
     LowPrecisionLocal,
@@ -22,7 +23,6 @@ from seafuse_fusion.matcher.precision import (
     native_bf16,
     resolve_precision,
 )
-from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.weights import SEARCH_CHECKPOINT, for_inference, load_search_net, resolve
 from tests.helpers import data_path, requires_data
 
@@ -101,7 +101,7 @@ def test_a_bfloat16_dense_match_gives_the_float32_fit():
     """The node's search on a real 512 px pair: the same discrete peak and polished fit at both precisions."""
     sample = load_pair(DEPTH, 41)
     image0, image1 = (cv2.resize(image, (512, 512)) for image in (sample.image0, sample.image1))
-    node = fast_matching()
+    node = MatchingConfig()
     fits = {}
     for precision in ("float32", "bfloat16"):
         pipe = CrossModalPipeline(dataclasses.replace(node, dense=dataclasses.replace(node.dense, precision=precision)))

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
-from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.sim_pairs import tidal_flat_streams
 from seafuse_fusion.matcher.stream_eval import evaluate_streams, resized
 from seafuse_fusion.matcher.tracking import TrackingConfig
@@ -27,7 +27,7 @@ def test_resized_pairs_keep_their_ground_truth(stream):
 
 def test_every_pair_searched_against_tracking(stream):
     methods = {"searched": None, "tracked": TrackingConfig()}
-    searched, tracked = evaluate_streams(CrossModalPipeline(fast_matching()), stream, methods, side=320)
+    searched, tracked = evaluate_streams(CrossModalPipeline(MatchingConfig()), stream, methods, side=320)
     assert (searched.method, tracked.method) == ("searched", "tracked")
     assert searched.pairs == tracked.pairs == 2 and searched.streams == 1
     assert searched.searched == 1.0 and tracked.searched == 0.5  # the first pair, then the track holds

@@ -2,23 +2,21 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from seafuse_bags.config import ConfigError
 from seafuse_fusion.matcher.geometry import pck
+from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.polish import PolishConfig
-from seafuse_fusion.matcher.presets import fast_matching
 from seafuse_fusion.matcher.sim_pairs import tidal_flat_pairs, tidal_flat_streams
 from seafuse_fusion.matcher.tracking import FitTracker, TrackingConfig
 
 
 @pytest.fixture(scope="module")
 def pipeline() -> CrossModalPipeline:
-    return CrossModalPipeline(fast_matching())
+    return CrossModalPipeline(MatchingConfig())
 
 
 @pytest.fixture(scope="module")
@@ -141,8 +139,8 @@ def test_config_is_validated(pipeline):
     with pytest.raises(ConfigError, match="tracking.polish_method"):
         TrackingConfig(polish_method="newton").validate()
     assert TrackingConfig().track_polish(PolishConfig(side=96, method="quadratic")) == PolishConfig(
-        enabled=True, side=96, rounds=2, max_evals=20, rotation_step_deg=1.0, scale_step=0.01, shift_step=0.005
+        method="coordinate", side=96, rounds=2, max_evals=20, rotation_step_deg=1.0, scale_step=0.01, shift_step=0.005
     )  # the tracks keep the coordinate search their steps were chosen with
-    unpolished = CrossModalPipeline(dataclasses.replace(fast_matching(), polish=PolishConfig(enabled=False)))
+    unpolished = CrossModalPipeline(MatchingConfig(polish=PolishConfig(enabled=False)))
     with pytest.raises(ConfigError, match="polish.enabled"):
         FitTracker(unpolished, TrackingConfig())

@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from seafuse_fusion.matcher.data import PairSample, make_training_pair
-from seafuse_fusion.matcher.matching_config import MatchingConfig
+from seafuse_fusion.matcher.matching_config import load_profile
 from seafuse_fusion.matcher.model import ModelConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.train import TrainConfig, batch_tensors, gt_matches, train
@@ -23,7 +23,9 @@ def test_two_iteration_training_smoke(tmp_path):
     assert len(rows) == 2 and all(np.isfinite(r["total"]) for r in rows)
     ckpt = torch.load(tmp_path / "m.pt", weights_only=True)
     assert set(ckpt) == {"model", "config", "train"} and ckpt["train"]["steps"] == 2
-    pipe = CrossModalPipeline(MatchingConfig(checkpoint=str(tmp_path / "m.pt"), max_side=64, rotations=(0,)))
+    pipe = CrossModalPipeline(
+        load_profile("paper000", checkpoint=str(tmp_path / "m.pt"), max_side=64, rotations=(0.0,))
+    )
     res = pipe.match(_samples()[0].image0, _samples()[0].image1)  # runs; an untrained net may fail the fit
     assert res.kpts0.shape == res.kpts1.shape and res.kpts0.shape[1] == 2
 

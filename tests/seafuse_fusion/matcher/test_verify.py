@@ -56,7 +56,7 @@ def test_true_hypothesis_outscores_wrong_ones_across_modalities():
     A = cv2.getRotationMatrix2D((96, 96), -35.0, 1.0)
     A[:, 2] += [6.0, -4.0]
     image1 = _other_modality(image0, A)
-    verifier = DenseVerifier(image0, image1, VerifyConfig(side=96))
+    verifier = DenseVerifier(image0, image1, VerifyConfig(side=96, harmonics=0))
     true = verifier.score(to_homography(A))
     assert true > 0.5
     wrong = [to_homography(cv2.getRotationMatrix2D((96, 96), -35.0 + d, 1.0)) for d in (-30, -15, 15, 30, 180)]
@@ -82,7 +82,7 @@ def test_score_equals_the_explicit_masked_zncc():
     image0 = _scene(2)
     A = cv2.getRotationMatrix2D((96, 96), 20.0, 1.1)
     image1 = _other_modality(image0, A)
-    config = VerifyConfig(side=96, sigma_px=1.5)
+    config = VerifyConfig(side=96, sigma_px=1.5, harmonics=0)
     verifier = DenseVerifier(image0, image1, config)
     small0 = cv2.resize(image0.astype(np.float32) / 255, (96, 96), interpolation=cv2.INTER_AREA)
     np.testing.assert_allclose(cfog(small0, sigma_px=1.5, bins=9), _reference_cfog(small0, 1.5, 9), atol=1e-5)
@@ -123,7 +123,7 @@ def test_score_on_fewer_harmonics_stays_the_channel_score(harmonics, tolerance):
     image0 = _scene(6)
     A = cv2.getRotationMatrix2D((96, 96), 25.0, 0.95)
     image1 = _other_modality(image0, A)
-    full = DenseVerifier(image0, image1, VerifyConfig(side=96, sigma_px=1.5))
+    full = DenseVerifier(image0, image1, VerifyConfig(side=96, sigma_px=1.5, harmonics=0))
     fewer = DenseVerifier(image0, image1, VerifyConfig(side=96, sigma_px=1.5, harmonics=harmonics))
     one = DenseVerifier(image0, image1, VerifyConfig(side=96, sigma_px=1.5, harmonics=1))
     fits = [to_homography(A) @ np.array([[1, 0, dx], [0, 1, dy], [0, 0, 1.0]]) for dx, dy in ((0, 0), (2, -1), (7, 4))]

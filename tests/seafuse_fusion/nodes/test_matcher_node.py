@@ -132,20 +132,14 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
     assert h.diag["dense_precision"] == precision_name(resolve_precision("auto")), h.diag
 
 
-def test_bench_measures_the_node_default():
-    from seafuse_fusion.matcher.bench import NODE_MATCHING
-    from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig
-
-    assert MatcherNodeConfig().matching == NODE_MATCHING
-
-
 def test_shipped_parameter_files_give_the_default_and_the_budget_profile():
-    """matcher.yaml holds the node default; matcher_budget.yaml layered over it gives `budget_matching`."""
+    """matcher.yaml holds the node default; matcher_budget.yaml layered over it selects the budget profile,
+    and a matching parameter set off its default still wins over the profile."""
     import yaml
 
     from seafuse_bags.config import from_flat
-    from seafuse_fusion.matcher.presets import budget_matching
-    from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig
+    from seafuse_fusion.matcher.matching_config import load_profile
+    from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig, with_profile
 
     config_dir = ROOT / "ros_ws" / "config"
 
@@ -154,7 +148,9 @@ def test_shipped_parameter_files_give_the_default_and_the_budget_profile():
         return {k: v for k, v in values.items() if not k.startswith("node.")}  # the base node's own section
 
     default = params("matcher.yaml")
-    assert from_flat(MatcherNodeConfig, default).matching == MatcherNodeConfig().matching
-    assert from_flat(MatcherNodeConfig, default).tracking == MatcherNodeConfig().tracking
-    budget = from_flat(MatcherNodeConfig, {**default, **params("matcher_budget.yaml")}).matching
-    assert budget == budget_matching() and budget != MatcherNodeConfig().matching
+    assert with_profile(from_flat(MatcherNodeConfig, default)) == MatcherNodeConfig()
+    budget = with_profile(from_flat(MatcherNodeConfig, {**default, **params("matcher_budget.yaml")}))
+    assert budget.matching == load_profile("budget") != MatcherNodeConfig().matching
+    assert budget.tracking == MatcherNodeConfig().tracking
+    mine = with_profile(from_flat(MatcherNodeConfig, {**default, "profile": "budget", "matching.threads": 1}))
+    assert mine.matching == load_profile("budget", threads=1)
