@@ -85,8 +85,8 @@ def with_profile(config: MatcherNodeConfig) -> MatcherNodeConfig:
 class MatcherNode(SeaFuseNode):
     NODE_NAME = "cross_modal_matcher"
 
-    def __init__(self) -> None:
-        super().__init__(self.NODE_NAME, config_cls=MatcherNodeConfig)
+    def __init__(self, **kwargs) -> None:
+        super().__init__(self.NODE_NAME, config_cls=MatcherNodeConfig, **kwargs)
         cfg: MatcherNodeConfig = self._apply_profile()
         self.pipeline = CrossModalPipeline(cfg.matching)
         precision = precision_name(self.pipeline.dense_dtype)

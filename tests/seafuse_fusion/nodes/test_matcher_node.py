@@ -154,3 +154,27 @@ def test_shipped_parameter_files_give_the_default_and_the_budget_profile():
     assert budget.tracking == MatcherNodeConfig().tracking
     mine = with_profile(from_flat(MatcherNodeConfig, {**default, "profile": "budget", "matching.threads": 1}))
     assert mine.matching == load_profile("budget", threads=1)
+
+
+def test_node_profile_parameter_sets_the_profile_and_a_set_parameter_wins():
+    """`-p profile:=budget`: the node runs the budget profile, its matching parameters read the profile's values,
+    a matching parameter given off its default stays; the pipeline holds the local head only."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from seafuse_fusion.matcher.matching_config import load_profile
+    from seafuse_fusion.nodes.matcher_node import MatcherNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    overrides = [Parameter("profile", value="budget"), Parameter("matching.threads", value=1)]
+    node = MatcherNode(context=context, parameter_overrides=overrides)
+    try:
+        assert node.config.matching == load_profile("budget", threads=1)
+        assert node.get_parameter("matching.max_side").value == 192
+        assert node.get_parameter("matching.polish.method").value == "coordinate"
+        assert node.get_parameter("matching.threads").value == 1
+        assert node.pipeline.net is None and node.pipeline.nets == []
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
