@@ -1,0 +1,201 @@
+"""Map-anchored LiDAR odometry (no rclpy): the pose priors by stamp, the map <- odometry anchor,
+the pose covariance from the degeneracy analysis and the prior-disagreement check around
+`LidarOdometry`. The ICP node converts messages, calls `AnchoredOdometry` and publishes what it
+returns.
+
+Frames: KISS-ICP estimates lidar poses in the odometry frame (the first scan's lidar frame); the
+prior is a map -> base_link pose; `base_to_lidar` (p_base = T p_lidar) relates the two. The
+odometry frame is anchored in the map at the first scan's prior (else at the first scan).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from seafuse_fusion.icp import degeneracy
+from seafuse_fusion.icp.config import DegeneracyConfig, OdometryConfig
+from seafuse_fusion.icp.odometry import LidarOdometry, OdometryResult
+
+PRIOR_CAPACITY = 400
+"""Pose priors kept for the lookup by stamp (about 40 s of a 10 Hz navigation solution)."""
+DISAGREEMENT_WINDOW = 10
+"""Scans over which the median prior-vs-ICP disagreement is taken."""
+DISAGREEMENT_WARN_M = 5.0
+"""Median disagreement (m) past which the prior is reported as contradicting the scans (GNSS noise
+gives well under 1 m, a wrong extrinsic tens of metres)."""
+
+
+def pose_covariance(result: OdometryResult) -> np.ndarray:
+    """6x6 covariance (x y z, roll pitch yaw) of a scan's pose: sigma^2 / (N lambda)
+    per eigen-direction of the degeneracy Hessian, mapped back to metres / radians; unconstrained
+    directions get a large variance (clipped at 1e6) so that a downstream filter trusts the prior."""
+    rep = result.degeneracy
+    n = max(len(result.source), 1)
+    sigma2 = max(result.threshold, 1e-3) ** 2
+    inv = 1.0 / np.clip(rep.eigenvalues * n, 1e-9, None)
+    cov = (rep.eigenvectors * inv) @ rep.eigenvectors.T * sigma2
+    scale = np.r_[np.ones(3), np.full(3, 1.0 / rep.length_scale)]
+    cov = cov * np.outer(scale, scale)
+    return np.clip(cov, -1e6, 1e6)
+
+
+class PriorBuffer:
+    """The newest `capacity` (stamp ns, 4x4 pose) priors; lookup of the one nearest a stamp."""
+
+    def __init__(self, capacity: int = PRIOR_CAPACITY) -> None:
+        self._priors: deque[tuple[int, np.ndarray]] = deque(maxlen=capacity)
+
+    def __len__(self) -> int:
+        return len(self._priors)
+
+    def add(self, stamp_ns: int, pose: np.ndarray) -> None:
+        self._priors.append((int(stamp_ns), pose))
+
+    def clear(self) -> None:
+        self._priors.clear()
+
+    def nearest(self, stamp_ns: int, max_age_s: float) -> np.ndarray | None:
+        """The prior nearest `stamp_ns` (the earlier one on a tie), None when none is within max_age_s."""
+        if not self._priors:
+            return None
+        best_stamp, best = min(self._priors, key=lambda p: abs(p[0] - stamp_ns))
+        if abs(best_stamp - stamp_ns) > max_age_s * 1e9:
+            return None
+        return best
+
+
+class MapAnchor:
+    """The odometry frame's pose in the map and the frame changes that follow from it."""
+
+    def __init__(self, base_to_lidar: np.ndarray) -> None:
+        self.base_to_lidar = base_to_lidar
+        self.map_from_odom: np.ndarray | None = None
+        """4x4 map <- odometry frame (the first scan's lidar pose in the map), None before it."""
+
+    def anchor(self, prior_map: np.ndarray | None) -> None:
+        """Fix the anchor at the first scan: its prior (map <- base_link), else identity."""
+        if self.map_from_odom is None:
+            base = prior_map if prior_map is not None else np.eye(4)
+            self.map_from_odom = base @ self.base_to_lidar
+
+    def prior_in_odom(self, prior_map: np.ndarray) -> np.ndarray:
+        """A map <- base_link prior as the lidar pose in the odometry frame."""
+        return np.linalg.inv(self.map_from_odom) @ prior_map @ self.base_to_lidar
+
+    def map_lidar(self, pose: np.ndarray) -> np.ndarray:
+        """Lidar pose in the odometry frame -> lidar pose in the map."""
+        return self.map_from_odom @ pose
+
+    def map_base(self, map_lidar: np.ndarray) -> np.ndarray:
+        """Lidar pose in the map -> base_link pose in the map."""
+        return map_lidar @ np.linalg.inv(self.base_to_lidar)
+
+    def odom_base(self, pose: np.ndarray) -> np.ndarray:
+        """REP-105 odom <- base_link (identity at the first scan) for a lidar pose in the odometry frame."""
+        return self.base_to_lidar @ pose @ np.linalg.inv(self.base_to_lidar)
+
+    def map_odom(self) -> np.ndarray:
+        """REP-105 map <- odom, so that map_odom @ odom_base is the base_link pose in the map."""
+        return self.map_from_odom @ np.linalg.inv(self.base_to_lidar)
+
+    def to_map(self, points: np.ndarray) -> np.ndarray:
+        """Points [N x 3] in the odometry frame -> map frame."""
+        return points @ self.map_from_odom[:3, :3].T + self.map_from_odom[:3, 3]
+
+
+@dataclass
+class PriorCheck:
+    """Median disagreement of the prior with ICP on the directions the scans constrain."""
+
+    median_m: float
+    """Median over the last DISAGREEMENT_WINDOW scans, metres."""
+    contradicts: bool
+    """True once a full window's median exceeds DISAGREEMENT_WARN_M (check the extrinsic / prior frame)."""
+
+
+@dataclass
+class TrackedPose:
+    """The pose of one scan in every frame the node publishes."""
+
+    stamp_ns: int
+    map_base: np.ndarray
+    """4x4 base_link pose in the map (/icp/odom)."""
+    map_lidar: np.ndarray
+    """4x4 lidar pose in the map (the scan's registration)."""
+    odom_base: np.ndarray
+    """4x4 REP-105 odom <- base_link."""
+    map_odom: np.ndarray
+    """4x4 REP-105 map <- odom."""
+    covariance: np.ndarray
+    """6x6 pose covariance (m^2, rad^2)."""
+    scan: OdometryResult
+    """The odometry result the pose comes from."""
+    world_points: np.ndarray
+    """[N x 3] deskewed scan in the map frame."""
+    prior_check: PriorCheck | None
+    """The disagreement check, None when the scan had no prior."""
+
+
+class AnchoredOdometry:
+    """LidarOdometry expressed in the map frame, with the pose priors it is given."""
+
+    def __init__(self, config: OdometryConfig, degeneracy_config: DegeneracyConfig, base_to_lidar: np.ndarray) -> None:
+        self.config = config
+        self.odometry = LidarOdometry(config, degeneracy_config)
+        self.anchor = MapAnchor(base_to_lidar)
+        self.priors = PriorBuffer()
+        self._disagreement: deque[float] = deque(maxlen=DISAGREEMENT_WINDOW)
+        self._rng = np.random.default_rng(0)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the map, the anchor and the priors (a looped replay)."""
+        self.odometry.reset()
+        self.anchor.map_from_odom = None
+        self.priors.clear()
+        self._disagreement.clear()
+
+    @property
+    def has_map(self) -> bool:
+        return self.anchor.map_from_odom is not None and self.odometry.frames > 0
+
+    def add_prior(self, stamp_ns: int, map_base: np.ndarray) -> None:
+        """A map <- base_link pose prior (finite 4x4)."""
+        self.priors.add(stamp_ns, map_base)
+
+    def register(self, stamp_ns: int, points: np.ndarray, times: np.ndarray | None) -> TrackedPose:
+        """Register a scan (lidar frame, per-point times or None); raises CloudError for too few points."""
+        prior_map = self.priors.nearest(stamp_ns, self.config.prior_max_age_s)
+        self.anchor.anchor(prior_map)
+        prior = self.anchor.prior_in_odom(prior_map) if prior_map is not None else None
+        result = self.odometry.register_frame(points, times, prior=prior)
+        check = self._check_prior(prior, result) if prior is not None else None
+        map_lidar = self.anchor.map_lidar(result.pose)
+        return TrackedPose(
+            stamp_ns=stamp_ns,
+            map_base=self.anchor.map_base(map_lidar),
+            map_lidar=map_lidar,
+            odom_base=self.anchor.odom_base(result.pose),
+            map_odom=self.anchor.map_odom(),
+            covariance=pose_covariance(result),
+            scan=result,
+            world_points=result.deskewed @ map_lidar[:3, :3].T + map_lidar[:3, 3],
+            prior_check=check,
+        )
+
+    def _check_prior(self, prior: np.ndarray, result: OdometryResult) -> PriorCheck:
+        metres, _ = degeneracy.prior_disagreement(result.icp_pose, prior, result.degeneracy)
+        self._disagreement.append(metres)
+        median = float(np.median(self._disagreement))
+        full = len(self._disagreement) == DISAGREEMENT_WINDOW
+        return PriorCheck(median_m=median, contradicts=full and median > DISAGREEMENT_WARN_M)
+
+    def map_cloud(self, max_points: int | None = None) -> np.ndarray:
+        """[N x 3] local map in the map frame; a seeded random subset of at most max_points."""
+        local = self.odometry.local_map()
+        if max_points is not None and len(local) > max_points:
+            local = local[self._rng.choice(len(local), max_points, replace=False)]
+        return self.anchor.to_map(local)
