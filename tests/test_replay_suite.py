@@ -1,4 +1,4 @@
-"""Replay regression (issue 8): the shipped bags through the whole suite in lockstep.
+"""Replay regression: the shipped bags through the whole suite in lockstep.
 
 Thresholds on every node's end-to-end output metric (recorded outputs vs the bag's ground truth,
 the same evaluation as `seafuse demo`), and two replays of the same bag must produce identical
@@ -6,8 +6,6 @@ output messages (content hashes of the decoded messages).
 """
 
 from __future__ import annotations
-
-import math
 
 import pytest
 
@@ -148,12 +146,11 @@ def test_harbor_outputs_meet_thresholds(harbor_runs):
     results = evaluate_scene("harbor", BAGS / "harbor", first.output_bag, tmp / "figs")
     det, icp = results["detector"]["metrics"], results["icp"]["metrics"]
     assert det["frames"] >= 30
-    # `seafuse detect eval` gives the shipped detector 34.4 % mAP_BEV@0.5 on this bag (score threshold 0.05;
-    # the node publishes from 0.3, issue 6); guard against regressions.
-    assert det["map_bev50"] >= 3.0, det
+    # Measured on this replay (lockstep: the same every run): detector mAP_BEV@0.5 32.6 % from the node's
+    # published boxes, ICP ATE 1.14 m and drift 4.1 % of the 19.6 m path; asserted ~20 % off.
+    assert det["map_bev50"] >= 27.0, det
     assert icp["frames"] >= 30
-    assert icp["ate_rmse_m"] < 3.0, icp
-    assert math.isfinite(icp["drift_pct"])
+    assert icp["ate_rmse_m"] < 1.4 and icp["drift_pct"] < 5.0, icp
 
 
 def test_tidal_flat_replay_all_nodes(tmp_path):
@@ -162,8 +159,11 @@ def test_tidal_flat_replay_all_nodes(tmp_path):
         assert_view_names_exist(suite, BAGS / "tidal_flat", result.output_bag, nodes_not_run=("detector",))
     results = evaluate_scene("tidal_flat", BAGS / "tidal_flat", result.output_bag, tmp_path / "figs")
     match, recon, icp = (results[k]["metrics"] for k in ("matcher", "recon", "icp"))
+    # Measured on this replay: matcher PCK@1 / @5 83.6 / 100 % on 30 pairs; ICP ATE 0.93 m (45 m without the
+    # rig extrinsic), drift 0.94 %; the trainer, timed by the wall clock, 34 reports and 15.3 dB held out
+    # on a loaded machine (an untrained field renders about 12 dB).
     assert match["pairs"] >= 20
-    assert match["pck5"] >= 15.0, match  # ~25 % today (issue 5)
-    assert recon["reports"] >= 1 and math.isfinite(recon["heldout_psnr"]), recon
+    assert match["pck1"] >= 70.0 and match["pck5"] >= 95.0, match
+    assert recon["reports"] >= 20 and recon["heldout_psnr"] >= 13.0, recon
     assert icp["frames"] >= 20
-    assert icp["ate_rmse_m"] < 2.0, icp  # 0.93 m with the rig extrinsic, 45 m without (issue 7)
+    assert icp["ate_rmse_m"] < 1.15 and icp["drift_pct"] < 1.2, icp

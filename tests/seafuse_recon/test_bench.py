@@ -51,3 +51,21 @@ def test_summary_prints_every_pose_and_mesh_checkpoint(capsys):
     assert "pose RPE (default, 120 s, 275 steps) 1.38 -> 0.173 deg, 1.23 -> 0.200 m" in out
     assert "mesh Chamfer-L1 (120 s, 300 steps) 1.50 m = 1.15 % of 130 m" in out
     assert "mesh Chamfer-L1 (300 s, 750 steps) 0.91 m = 0.70 % of 130 m (without visibility culling 1.50 %)" in out
+
+
+def test_quick_run_reports_what_it_measured(tmp_path, capsys):
+    """The harness end to end on the synthetic scene (5 s budget, 1 thread): the JSON holds the measured
+    checkpoint and the table prints those numbers, not others."""
+    import json
+
+    from seafuse_recon.bench import main
+
+    out = tmp_path / "bench.json"
+    assert main(["--quick", "--scenes", "synthetic", "--threads", "1", "--out", str(out)]) == 0
+    report = json.loads(out.read_text())
+    (row,) = report["scenes"]["synthetic"]["hash"]
+    # 9 steps in 5 s on a loaded machine reach 13.6 dB (the budget is wall-clock time: asserted loosely).
+    assert row["steps"] >= 1 and row["psnr"] >= 12.0 and row["rays_per_second"] > 0, row
+    assert report["scenes"]["synthetic"]["test_views"] == 4 and report["peak_rss_bytes"] > 0
+    table = capsys.readouterr().out
+    assert f"{row['psnr']:6.2f}" in table and f"{row['rays_per_second']:8.0f}" in table, table

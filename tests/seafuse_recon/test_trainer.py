@@ -1,6 +1,7 @@
 """Two-iteration CPU smoke test of every trainer configuration, checkpoints, rendering, export."""
 
 import numpy as np
+import open3d as o3d
 import pytest
 import torch
 
@@ -36,6 +37,7 @@ def frames(tiny_dataset):
 def test_two_iterations(frames, name):
     train, test = frames
     trainer = Trainer.from_frames(small_config(**CONFIGS[name]), train)
+    untrained = trainer.evaluate(test[:1]).psnr
     before = [p.detach().clone() for p in trainer.model.parameters()]
     for _ in range(2):
         result = trainer.step()
@@ -45,7 +47,10 @@ def test_two_iterations(frames, name):
     if CONFIGS[name].get("field.mode") == "sdf":
         assert "eikonal" in result.losses
     ev = trainer.evaluate(test[:1])
-    assert 0 < ev.psnr < 60 and -1 <= ev.ssim <= 1 and np.isfinite(ev.depth_error_m)
+    # Two steps move the held-out PSNR by +0.04 to +0.09 dB from the untrained 11.9 to 12.1 (every
+    # configuration): a step that diverges or a broken renderer drops it.
+    assert ev.psnr >= untrained - 0.05 and ev.psnr >= 11.5, (untrained, ev.psnr)
+    assert 0 <= ev.ssim <= 0.2 and 0 < ev.depth_error_m < 1.0, ev
 
 
 def test_vanilla_baseline_two_iterations(frames):
@@ -92,10 +97,13 @@ def test_training_improves_and_checkpoint_round_trip(frames, tmp_path):
 def test_export_writes_cloud_and_mesh(frames, tmp_path):
     train, _ = frames
     trainer = Trainer.from_frames(small_config(**{"field.mode": "sdf", "batch_rays": 128}), train)
-    trainer.fit(seconds=1e9, max_steps=5)
+    trainer.fit(seconds=1e9, max_steps=30)
     info = export_all(trainer, tmp_path)
-    assert (tmp_path / "cloud.ply").is_file() and (tmp_path / "mesh.ply").is_file()
-    assert info["mesh_faces"] >= 0 and info["cloud_points"] >= 0
+    # 30 steps: 1240 faces and 41 surface points (after 5 steps the SDF has no zero crossing yet).
+    assert info["mesh_faces"] >= 1000 and info["cloud_points"] >= 33, info
+    mesh = o3d.io.read_triangle_mesh(str(tmp_path / "mesh.ply"))
+    assert len(mesh.triangles) == info["mesh_faces"] and len(mesh.vertices) == info["mesh_vertices"]
+    assert len(o3d.io.read_point_cloud(str(tmp_path / "cloud.ply")).points) == info["cloud_points"]
 
 
 def test_export_stops_at_its_next_step_when_asked(frames):
@@ -123,13 +131,21 @@ def test_export_stops_at_its_next_step_when_asked(frames):
     assert len(polls) == 2
 
 
-def test_pose_refinement_changes_poses(frames):
-    train, _ = frames
-    trainer = Trainer.from_frames(small_config(**{"pose.refine": True, "pose.lr": 1e-2}), train)
-    for _ in range(3):
-        trainer.step()
-    assert trainer.pose_xi.abs().sum() > 0
-    assert not np.allclose(trainer.frame_pose(0), train[0].c2w)
+def test_pose_refinement_reduces_the_pose_error(tmp_path):
+    from seafuse_recon.bench import perturb, relative_pose_error
+    from seafuse_recon.synthetic import write_dataset
+
+    train, _ = load_transforms(write_dataset(tmp_path / "scene", num_frames=12, width=48, height=36), holdout_every=6)
+    noisy = perturb(train, rot_deg=2.0, trans_frac=0.02, seed=0)
+    truth = np.stack([f.gt_c2w for f in noisy])
+    rot0, trans0 = relative_pose_error(np.stack([f.c2w for f in noisy]), truth)
+    values = {"batch_rays": 256, "sampler.num_samples": 24, "field.num_levels": 8, "field.log2_hashmap_size": 14,
+              "sampler.occupancy_resolution": 16, "threads": 1, "pose.refine": True}  # fmt: skip
+    trainer = Trainer.from_frames(from_flat(ReconConfig, values), noisy)
+    trainer.fit(seconds=1e9, max_steps=100)
+    rot, trans = relative_pose_error(np.stack([trainer.frame_pose(s) for s in sorted(trainer.frames)]), truth)
+    # 100 steps: relative rotation error 2.53 -> 1.20 deg (x 0.47), translation 0.087 -> 0.057 (x 0.65).
+    assert rot <= 0.57 * rot0 and trans <= 0.78 * trans0, (rot0, rot, trans0, trans)
 
 
 def test_pose_learning_rate_warms_up_then_decays(frames):
