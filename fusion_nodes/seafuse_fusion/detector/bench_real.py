@@ -78,16 +78,24 @@ def mount_error(frames: list[dict], *, rot_deg: float, seed: int = 0) -> list[di
             for f, r in zip(frames, rots)]  # fmt: skip
 
 
-def end_to_end_ms(detector: Detector, root: Path, frames: list[dict]) -> tuple[float, float]:
-    """(median, p95) ms per frame from the JPEG bytes and the radar array to the boxes, batch 1 (the JPEG
-    decoded as the node decodes compressed input: at the scale that covers the network input)."""
-    times, size = [], (detector.cfg.model.image_width, detector.cfg.model.image_height)
+def end_to_end_ms(detector: Detector, root: Path, frames: list[dict]) -> dict[str, float]:
+    """ms per frame from the JPEG bytes and the radar array to the boxes, batch 1 (the JPEG decoded as the
+    node decodes compressed input: at the scale that covers the network input): 'median', 'p95' and the
+    median of each stage ('decode', 'inputs', 'network', 'boxes'; `Detector.detect` timings), after one
+    untimed call."""
+    times, stages, size = [], [], (detector.cfg.model.image_width, detector.cfg.model.image_height)
+    detector.detect(frames[0]["image"], frames[0]["radar"])  # untimed warm-up: a running node is warm
     for f in frames:
         jpeg = np.fromfile(root / "camera_front" / f"{f['index']:06d}.jpg", np.uint8)
+        stage: dict[str, float] = {}
         t0 = time.perf_counter()
-        detector.detect(decode_image(jpeg, min_size=size)[:, :, ::-1], f["radar"])
+        rgb = decode_image(jpeg, min_size=size)[:, :, ::-1]
+        stage["decode"] = time.perf_counter() - t0
+        detector.detect(rgb, f["radar"], timings=stage)
         times.append(1000 * (time.perf_counter() - t0))
-    return float(np.median(times)), float(np.percentile(times, 95))
+        stages.append(stage)
+    out = {"median": float(np.median(times)), "p95": float(np.percentile(times, 95))}
+    return out | {k: 1000 * float(np.median([s[k] for s in stages])) for k in ("decode", "inputs", "network", "boxes")}
 
 
 def input_size_latency(cfg, root: Path, frames: list[dict]) -> dict[str, float]:
@@ -98,7 +106,7 @@ def input_size_latency(cfg, root: Path, frames: list[dict]) -> dict[str, float]:
         sized = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, image_width=width, image_height=height),
                                     post=dataclasses.replace(cfg.post, score_threshold=1.0))  # fmt: skip
         torch.manual_seed(0)
-        out[f"{width}x{height}"] = end_to_end_ms(Detector(RCFFree(sized), sized), root, frames)[0]
+        out[f"{width}x{height}"] = end_to_end_ms(Detector(RCFFree(sized), sized), root, frames)["median"]
     return out
 
 
@@ -143,10 +151,12 @@ def main(argv: list[str] | None = None) -> int:
     lines += ["", "calibration study: loss against each method's own clean AP_BEV@0.5"]
     results["calibration"] = calibration_study({k: models[k] for k in STUDIED if k in models}, frames, results, lines)
     detector = Detector(*models["RCF-Free (shipped)"])
-    median, p95 = end_to_end_ms(detector, root, frames)
-    results["ms_per_frame"], results["ms_per_frame_p95"] = median, p95
-    lines += ["", f"RCF-Free end to end (JPEG decode, radar encoding, network, NMS): {median:.1f} ms median, "
-              f"{p95:.1f} ms p95 per frame, batch 1, {args.threads} threads; {len(frames)} frames {args.frames}"]  # fmt: skip
+    ms = end_to_end_ms(detector, root, frames)
+    results["ms_per_frame"], results["ms_per_frame_p95"], results["ms_by_stage"] = ms["median"], ms["p95"], ms
+    lines += ["", f"RCF-Free end to end (JPEG decode, radar encoding, network, NMS): {ms['median']:.1f} ms median, "
+              f"{ms['p95']:.1f} ms p95 per frame, batch 1, {args.threads} threads; {len(frames)} frames {args.frames}",
+              "  stage medians: " + ", ".join(f"{k} {ms[k]:.1f}" for k in ("decode", "inputs", "network", "boxes"))
+              + " ms (decode: the JPEG at the network's scale; inputs: resize and radar encoding; boxes: decoding, NMS)"]  # fmt: skip
     results["ms_by_input_size"] = input_size_latency(cfg, root, frames[:20])
     lines += ["network input size (the 2048 x 618 image resized), end to end without boxes (untrained weights, so "
               "no NMS work): " + ", ".join(f"{k} {v:.1f} ms" for k, v in results["ms_by_input_size"].items())]  # fmt: skip

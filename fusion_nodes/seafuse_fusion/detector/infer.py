@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import time
 from pathlib import Path
 
 import cv2
@@ -135,16 +136,23 @@ class Detector:
 
     @torch.no_grad()
     def detect(self, rgb: np.ndarray, radar_points: np.ndarray | None, *, keep_raster: bool = False,
-               projection: np.ndarray | None = None) -> Detections:  # fmt: skip
+               projection: np.ndarray | None = None, timings: dict[str, float] | None = None) -> Detections:  # fmt: skip
         """rgb [H x W x 3] uint8; radar_points [N x 5] (x, y, z, doppler, rcs) in the radar frame or None;
-        projection [3 x 4] base_link -> network-input pixels, needed only by a calibrated-lift baseline."""
+        projection [3 x 4] base_link -> network-input pixels, needed only by a calibrated-lift baseline;
+        timings, given, receives the seconds of 'inputs' (resize, radar encoding), 'network' and 'boxes'
+        (decoding, NMS)."""
+        t0 = time.perf_counter()
         camera_only = radar_points is None or len(radar_points) == 0
         pts = np.zeros((0, 5)) if camera_only else radar_points
         raster = encode(pts, self.cfg.encoder)
         img, ras = to_tensors(prepare_image(rgb, self.cfg)[None], raster[None])
         proj = None if projection is None else torch.from_numpy(np.asarray(projection, np.float32))[None]
+        t1 = time.perf_counter()
         head = self.model(img, ras if self.model.radar is not None else None, proj)["head"]
+        t2 = time.perf_counter()
         boxes = postprocess(head, self.cfg, radar_points=None if camera_only or self.model.radar is None else [pts])[0]
+        if timings is not None:
+            timings.update(inputs=t1 - t0, network=t2 - t1, boxes=time.perf_counter() - t2)
         return Detections(
             boxes=boxes, camera_only=camera_only, bev_raster=raster.transpose(1, 2, 0) if keep_raster else None
         )
