@@ -35,6 +35,8 @@ icp_aligner:
     odometry.normal_max_nn: 30
     odometry.crop_below_z: -1000.0  # e.g. 0.5 - mount height on a USV: drops water-surface returns
     odometry.prior_max_age_s: 0.2
+    odometry.coast_position_rate: 0.05    # m^2/s added to the covariance while coasting on the prior (no scans)
+    odometry.coast_rotation_rate: 0.0001  # rad^2/s
     # Cloud-to-map registration (/icp/cloud_in) and the degeneracy test (both)
     registration.preprocess.voxel_size: 0.25
     registration.preprocess.remove_outliers: true

@@ -177,6 +177,10 @@ class OdometryConfig:
     """Maximum neighbours of that normal estimation."""
     prior_max_age_s: float = 0.2
     """A pose prior older than this relative to the scan is not used, seconds."""
+    coast_position_rate: float = 0.05
+    """Position variance added per second of coasting on the prior (no scans), m^2/s; >= 0."""
+    coast_rotation_rate: float = 1e-4
+    """Rotation variance added per second of coasting on the prior, rad^2/s; >= 0."""
 
     def validate(self) -> None:
         require(self.max_range > self.min_range >= 0, "odometry.max_range must be > odometry.min_range >= 0")
@@ -190,6 +194,8 @@ class OdometryConfig:
         require(self.normal_radius_voxels > 0, "odometry.normal_radius_voxels must be > 0")
         require(self.normal_max_nn >= 3, "odometry.normal_max_nn must be >= 3")
         require(self.prior_max_age_s > 0, "odometry.prior_max_age_s must be > 0")
+        require(self.coast_position_rate >= 0, "odometry.coast_position_rate must be >= 0")
+        require(self.coast_rotation_rate >= 0, "odometry.coast_rotation_rate must be >= 0")
 
 
 @dataclass

@@ -137,6 +137,12 @@ class LidarOdometry:
         )
         self.frames = 0
 
+    def seed(self, pose: np.ndarray) -> None:
+        """Restart the motion model at `pose` (4x4 sensor pose, odometry frame) with zero velocity:
+        the next scan's ICP starts there (after a gap in the scans, from the coasted pose)."""
+        self._kiss.last_pose = np.array(pose, dtype=np.float64)
+        self._kiss.last_delta = np.eye(4)
+
     @property
     def pose(self) -> np.ndarray:
         return self._kiss.last_pose.copy()

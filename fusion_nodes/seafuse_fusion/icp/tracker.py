@@ -117,20 +117,26 @@ class PriorCheck:
 
 
 @dataclass
-class TrackedPose:
-    """The pose of one scan in every frame the node publishes."""
+class AnchoredPose:
+    """A base_link pose in every frame the node publishes."""
 
     stamp_ns: int
     map_base: np.ndarray
     """4x4 base_link pose in the map (/icp/odom)."""
     map_lidar: np.ndarray
-    """4x4 lidar pose in the map (the scan's registration)."""
+    """4x4 lidar pose in the map."""
     odom_base: np.ndarray
     """4x4 REP-105 odom <- base_link."""
     map_odom: np.ndarray
     """4x4 REP-105 map <- odom."""
     covariance: np.ndarray
-    """6x6 pose covariance (m^2, rad^2)."""
+    """6x6 pose covariance (x y z m^2, roll pitch yaw rad^2)."""
+
+
+@dataclass
+class TrackedPose(AnchoredPose):
+    """The pose of a registered scan."""
+
     scan: OdometryResult
     """The odometry result the pose comes from."""
     world_points: np.ndarray
@@ -139,8 +145,21 @@ class TrackedPose:
     """The disagreement check, None when the scan had no prior."""
 
 
+@dataclass
+class CoastedPose(AnchoredPose):
+    """A pose carried forward on the prior's motion while no scan arrives."""
+
+    since_scan_s: float
+    """Time from the last registered scan to this pose, seconds (>= 0)."""
+
+
 class AnchoredOdometry:
-    """LidarOdometry expressed in the map frame, with the pose priors it is given."""
+    """LidarOdometry expressed in the map frame, with the pose priors it is given.
+
+    While scans are missing, `coast(stamp)` carries the last scan's pose forward on the prior's
+    motion since that scan (pose = C * prior, C = pose * prior^-1 at the last scan with a prior),
+    with a covariance growing linearly in time; the next scan starts its ICP from that pose.
+    """
 
     def __init__(self, config: OdometryConfig, degeneracy_config: DegeneracyConfig, base_to_lidar: np.ndarray) -> None:
         self.config = config
@@ -152,15 +171,23 @@ class AnchoredOdometry:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the map, the anchor and the priors (a looped replay)."""
+        """Forget the map, the anchor, the priors and the coasting state (a looped replay)."""
         self.odometry.reset()
         self.anchor.map_from_odom = None
         self.priors.clear()
         self._disagreement.clear()
+        self._correction = np.eye(4)  # lidar pose * prior^-1 (odometry frame) at the last scan with a prior
+        self._last_scan: tuple[int, np.ndarray] | None = None  # (stamp ns, covariance) of the last scan
+        self._coasted: np.ndarray | None = None  # the last coasted lidar pose (odometry frame)
 
     @property
     def has_map(self) -> bool:
         return self.anchor.map_from_odom is not None and self.odometry.frames > 0
+
+    @property
+    def coasting(self) -> bool:
+        """True from a coasted pose until the next registered scan."""
+        return self._coasted is not None
 
     def add_prior(self, stamp_ns: int, map_base: np.ndarray) -> None:
         """A map <- base_link pose prior (finite 4x4)."""
@@ -171,20 +198,45 @@ class AnchoredOdometry:
         prior_map = self.priors.nearest(stamp_ns, self.config.prior_max_age_s)
         self.anchor.anchor(prior_map)
         prior = self.anchor.prior_in_odom(prior_map) if prior_map is not None else None
+        if self._coasted is not None:
+            self.odometry.seed(self._correction @ prior if prior is not None else self._coasted)
         result = self.odometry.register_frame(points, times, prior=prior)
         check = self._check_prior(prior, result) if prior is not None else None
+        if prior is not None:
+            self._correction = result.pose @ np.linalg.inv(prior)
+        covariance = pose_covariance(result)
+        self._last_scan, self._coasted = (stamp_ns, covariance), None
         map_lidar = self.anchor.map_lidar(result.pose)
         return TrackedPose(
-            stamp_ns=stamp_ns,
-            map_base=self.anchor.map_base(map_lidar),
-            map_lidar=map_lidar,
-            odom_base=self.anchor.odom_base(result.pose),
-            map_odom=self.anchor.map_odom(),
-            covariance=pose_covariance(result),
+            **self._frames(stamp_ns, result.pose, map_lidar, covariance),
             scan=result,
             world_points=result.deskewed @ map_lidar[:3, :3].T + map_lidar[:3, 3],
             prior_check=check,
         )
+
+    def coast(self, stamp_ns: int) -> CoastedPose | None:
+        """The pose at `stamp_ns` from the prior's motion since the last scan, None without a map or
+        without a prior within prior_max_age_s of the stamp."""
+        prior_map = self.priors.nearest(stamp_ns, self.config.prior_max_age_s)
+        if not self.has_map or prior_map is None or self._last_scan is None:
+            return None
+        pose = self._correction @ self.anchor.prior_in_odom(prior_map)
+        self._coasted = pose
+        since_s = max(stamp_ns - self._last_scan[0], 0) / 1e9
+        rates = np.r_[np.full(3, self.config.coast_position_rate), np.full(3, self.config.coast_rotation_rate)]
+        covariance = np.clip(self._last_scan[1] + np.diag(rates * since_s), -1e6, 1e6)
+        map_lidar = self.anchor.map_lidar(pose)
+        return CoastedPose(**self._frames(stamp_ns, pose, map_lidar, covariance), since_scan_s=since_s)
+
+    def _frames(self, stamp_ns: int, pose: np.ndarray, map_lidar: np.ndarray, covariance: np.ndarray) -> dict:
+        return {
+            "stamp_ns": stamp_ns,
+            "map_base": self.anchor.map_base(map_lidar),
+            "map_lidar": map_lidar,
+            "odom_base": self.anchor.odom_base(pose),
+            "map_odom": self.anchor.map_odom(),
+            "covariance": covariance,
+        }
 
     def _check_prior(self, prior: np.ndarray, result: OdometryResult) -> PriorCheck:
         metres, _ = degeneracy.prior_disagreement(result.icp_pose, prior, result.degeneracy)

@@ -7,7 +7,8 @@ Outputs: /icp/odom (Odometry map -> base_link), /icp/registered_scan (deskewed s
 frame), /icp/local_map (throttled), /icp/registration (one Registration per alignment), /tf
 (REP-105: map -> odom -> base_link, with publish_tf).
 The odometry frame is aligned with the map at the first scan's prior (else it is the first
-scan's base_link). A looped replay (stamps jumping back) resets the map.
+scan's base_link). A looped replay (stamps jumping back) resets the map. While the scans are stale
+(node.stale_warn_s) each prior gives a coasted /icp/odom and /tf, flagged as the `coasting` fault.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
 
+from seafuse_bags.diagnostics import WARN
 from seafuse_bags.ros.convert import (
     ConversionError,
     array_to_pointcloud2,
@@ -38,7 +40,10 @@ from seafuse_fusion.icp import extrinsics
 from seafuse_fusion.icp.config import IcpNodeConfig
 from seafuse_fusion.icp.preprocess import CloudError
 from seafuse_fusion.icp.registration import CloudRegistrar, RegistrationResult
-from seafuse_fusion.icp.tracker import DISAGREEMENT_WINDOW, AnchoredOdometry, PriorCheck, TrackedPose
+from seafuse_fusion.icp.tracker import DISAGREEMENT_WINDOW, AnchoredOdometry, AnchoredPose, PriorCheck, TrackedPose
+
+COASTING_FAULT = "coasting"
+"""/diagnostics fault key while odometry is carried on the prior because scans are stale."""
 
 
 class IcpNode(SeaFuseNode):
@@ -54,10 +59,12 @@ class IcpNode(SeaFuseNode):
         self.get_logger().info(f"base_link -> lidar from {source}:\n{np.array2string(base_to_lidar, precision=4)}")
         self.resets = 0
         self.degenerate_scans = 0
+        self.coasted_poses = 0
         self._last_map_stamp: int | None = None
         qos = qos_profile_sensor_data
         self.create_subscription(PointCloud2, cfg.scan_topic, self.on_scan, qos)
-        self.create_subscription(PointCloud2, cfg.cloud_in_topic, self.on_cloud_in, qos)
+        # The trainer's exports come minutes apart: report the cloud's age, never grade it.
+        self.create_subscription(PointCloud2, cfg.cloud_in_topic, self.on_cloud_in, qos, graded_age=False)
         if cfg.prior_type == "odometry":
             self.create_subscription(Odometry, cfg.prior_topic, self.on_prior, qos)
         elif cfg.prior_type == "pose":
@@ -71,6 +78,7 @@ class IcpNode(SeaFuseNode):
     def on_time_jump(self, topic: str, stamp_ns: int) -> None:
         self.get_logger().info(f"{topic}: time jumped back, resetting the odometry map")
         self.tracker.reset()
+        self.diag.clear_fault(COASTING_FAULT)
         self._last_map_stamp = None
         self.resets += 1
         self.diag.set_value("resets", self.resets)
@@ -88,6 +96,8 @@ class IcpNode(SeaFuseNode):
         if not np.isfinite(mat).all():
             return self.reject(topic, "nan_pose", "non-finite pose", stamp_ns=stamp)
         self.tracker.add_prior(stamp, mat)
+        if self.input_stale(self.config.scan_topic):
+            self._coast(stamp)
         self.diag.accepted(topic, 0.0)
         self.ack(topic, stamp)
 
@@ -118,12 +128,17 @@ class IcpNode(SeaFuseNode):
         got = self._cloud_xyz(topic, msg)
         if got is None:
             return
+        was_coasting = self.tracker.coasting
         try:
             tracked = self.tracker.register(stamp, *got)
         except CloudError as exc:
             return self.reject(topic, "too_few_points", str(exc), stamp_ns=stamp)
         if tracked.prior_check is not None:
             self._report_prior(tracked.prior_check)
+        if was_coasting:
+            self.diag.clear_fault(COASTING_FAULT)
+            self.get_logger().info(f"{topic} is back: scan matching again")
+        self.diag.set_value("mode", "lidar")
         self._publish_odometry(msg.header.frame_id, tracked)
         self.diag.accepted(topic, time.perf_counter() - start)
         self.diag.set_value("last_scan_ms", f"{1000 * tracked.scan.runtime_s:.1f}")
@@ -160,17 +175,37 @@ class IcpNode(SeaFuseNode):
                 throttle_duration_sec=10.0,
             )
 
+    def _coast(self, stamp: int) -> None:
+        """Scans are stale: publish the pose carried on the prior's motion and flag it in /diagnostics."""
+        first = not self.tracker.coasting
+        coasted = self.tracker.coast(stamp)
+        if coasted is None:
+            return
+        if first:
+            self.get_logger().warning(f"no scan on {self.config.scan_topic}: coasting on the pose prior")
+        message = f"coasting on the pose prior, {coasted.since_scan_s:.1f} s since the last scan"
+        self.diag.set_fault(COASTING_FAULT, WARN, message)
+        self.diag.set_value("mode", "coasting")
+        self.coasted_poses += 1
+        self.diag.set_value("coasted_poses", self.coasted_poses)
+        self._publish_pose(coasted)
+
+    def _publish_pose(self, pose: AnchoredPose) -> None:
+        """/icp/odom and /tf of one pose (a scan's or a coasted one)."""
+        cfg: IcpNodeConfig = self.config
+        odom = Odometry()
+        odom.header = make_header(pose.stamp_ns, cfg.map_frame)
+        odom.child_frame_id = cfg.base_frame
+        odom.pose.pose = matrix_to_pose(pose.map_base)
+        odom.pose.covariance = pose.covariance.reshape(-1).tolist()
+        self.publish_counted(self.pub_odom, odom)
+        if self.pub_tf is not None:
+            self.publish_counted(self.pub_tf, self._tf_msg(pose))
+
     def _publish_odometry(self, frame: str, tracked: TrackedPose) -> None:
         cfg: IcpNodeConfig = self.config
         stamp = tracked.stamp_ns
-        odom = Odometry()
-        odom.header = make_header(stamp, cfg.map_frame)
-        odom.child_frame_id = cfg.base_frame
-        odom.pose.pose = matrix_to_pose(tracked.map_base)
-        odom.pose.covariance = tracked.covariance.reshape(-1).tolist()
-        self.publish_counted(self.pub_odom, odom)
-        if self.pub_tf is not None:
-            self.publish_counted(self.pub_tf, self._tf_msg(tracked))
+        self._publish_pose(tracked)
         header = make_header(stamp, cfg.map_frame)
         cloud = xyz_to_cloud_array(tracked.world_points)
         self.publish_counted(self.pub_scan, array_to_pointcloud2(cloud, header=header))
@@ -180,7 +215,7 @@ class IcpNode(SeaFuseNode):
             local = self.tracker.map_cloud(cfg.local_map_max_points)
             self.publish_counted(self.pub_map, array_to_pointcloud2(xyz_to_cloud_array(local), header=header))
 
-    def _tf_msg(self, tracked: TrackedPose):
+    def _tf_msg(self, tracked: AnchoredPose):
         """REP-105 /tf: map -> odom -> base_link, whose product is /icp/odom's pose."""
         cfg: IcpNodeConfig = self.config
         return _tf_type()(transforms=[

@@ -135,3 +135,38 @@ def test_a_contradicting_prior_is_flagged_after_a_window():
         checks.append(tracker.register(k * S, _room(rng, 0.3 * k), None).prior_check)
     assert not any(c.contradicts for c in checks[:-1])  # the window is not full yet
     assert checks[-1].contradicts and checks[-1].median_m == pytest.approx(8.0, abs=0.5)
+
+
+def test_coasting_on_the_prior_through_a_gap_in_the_scans():
+    rng = np.random.default_rng(4)
+    tracker = _tracker()
+    assert tracker.coast(0) is None  # no map yet
+
+    def truth(k: int) -> np.ndarray:
+        return se3.translation([0.4 * k, 0.0, 0.0])
+
+    for k in range(4):
+        tracker.add_prior(k * S, truth(k))
+        last = tracker.register(k * S, _room(rng, 0.4 * k), None)
+    assert not tracker.coasting
+    assert tracker.coast(10 * S) is None  # no prior near that stamp
+    coasted = {}
+    for k in range(4, 20):  # 16 s without scans; the platform moves 6.4 m meanwhile
+        tracker.add_prior(k * S, truth(k))
+        coasted[k] = tracker.coast(k * S)
+    assert tracker.coasting
+    for k, pose in coasted.items():
+        # The prior's motion since the last scan, on the last scan's pose.
+        expected = last.map_base @ np.linalg.inv(truth(3)) @ truth(k)
+        np.testing.assert_allclose(pose.map_base, expected, atol=1e-9)
+        np.testing.assert_allclose(pose.map_odom @ pose.odom_base, pose.map_base, atol=1e-9)
+        assert pose.since_scan_s == pytest.approx(k - 3)
+    cfg = tracker.config
+    growth = np.diag(coasted[19].covariance - last.covariance)
+    np.testing.assert_allclose(growth, 16 * np.r_[[cfg.coast_position_rate] * 3, [cfg.coast_rotation_rate] * 3])
+    # The first scan back starts from the coasted pose (8 m from the last one) and is on track.
+    tracker.add_prior(20 * S, truth(20))
+    back = tracker.register(20 * S, _room(rng, 8.0), None)
+    assert not tracker.coasting
+    assert np.linalg.norm(back.map_base[:3, 3] - truth(20)[:3, 3]) < 0.1
+    assert back.covariance[0, 0] < 0.1 * coasted[19].covariance[0, 0]
