@@ -1,8 +1,8 @@
 """Counters and rates for node diagnostics, kept free of ROS so they are unit-testable.
 
 `NodeDiagnostics` tracks, per input topic, messages received / accepted / rejected (by reason),
-the arrival rate and the processing latency; per output topic, the publish count and rate; and
-named faults (e.g. a checkpoint the disk could not take) that raise the level until cleared.
+the arrival rate and the processing latency; per output topic, the publish count, rate and output
+age (how old the input behind a published message is, `InputAges.output_age_s`); and named faults (e.g. a checkpoint the disk could not take) that raise the level until cleared.
 `InputAges` tracks how old each input topic's newest message is and grades it OK/WARN/ERROR.
 The ROS node base turns a snapshot into diagnostic_msgs/DiagnosticStatus.
 """
@@ -45,6 +45,7 @@ class OutputStats:
 
     published: int = 0
     times: collections.deque = field(default_factory=lambda: collections.deque(maxlen=_WINDOW))
+    ages_s: collections.deque = field(default_factory=lambda: collections.deque(maxlen=_WINDOW))
 
 
 class WarnThrottle:
@@ -121,12 +122,14 @@ class NodeDiagnostics:
         with self._lock:
             self.timings[name].append(float(seconds))
 
-    def published(self, topic: str) -> None:
-        """Count a published message on an output topic."""
+    def published(self, topic: str, age_s: float | None = None) -> None:
+        """Count a published message on an output topic, with its output age in seconds when known."""
         with self._lock:
             stats = self.outputs[topic]
             stats.published += 1
             stats.times.append(self._clock())
+            if age_s is not None:
+                stats.ages_s.append(float(age_s))
 
     def set_value(self, key: str, value) -> None:
         """Set a free-form key shown in diagnostics (e.g. 'mode': 'camera_only')."""
@@ -160,6 +163,11 @@ class NodeDiagnostics:
             for topic, o in sorted(self.outputs.items()):
                 out[f"out {topic} published"] = str(o.published)
                 out[f"out {topic} rate_hz"] = f"{_rate(o.times):.2f}"
+                if o.ages_s:
+                    age = np.asarray(o.ages_s) * 1000.0
+                    out[f"out {topic} age_ms.p50"] = f"{np.percentile(age, 50):.2f}"
+                    out[f"out {topic} age_ms.p95"] = f"{np.percentile(age, 95):.2f}"
+                    out[f"out {topic} age_ms.max"] = f"{age.max():.2f}"
             out.update(self.values)
             return out
 
@@ -172,6 +180,14 @@ class InputAges:
     topic's newest), so a lockstep replay, which runs faster than its bag, still shows a gap in bag
     time. A topic is graded only once it has delivered a message: an input that never came is
     reported as "never" but does not raise the level (optional inputs, start-up).
+
+    Output age (`output_age_s`): how old the input behind an output is when the output is published,
+    i.e. publish time minus the output's header stamp (the input's stamp), less the clock offset
+    between stamps and the node clock. The offset is the smallest arrival-minus-stamp seen on any
+    input since the last reset: a replayed bag's stamps are decades old, and on a robot with synced
+    clocks it is the fastest transport delay. So the age counts time spent waiting in the
+    middleware's queue, in the node's own pending buffers and in processing; a queue that grows
+    without bound shows as an age that grows with the run.
     """
 
     def __init__(self, warn_s: float, error_s: float) -> None:
@@ -180,6 +196,7 @@ class InputAges:
         self._last: dict[str, tuple[int, int | None]] = {}  # topic -> (clock ns, stamp ns or None)
         self._topics: dict[str, bool] = {}  # topic -> graded
         self._newest_stamp: int | None = None
+        self._offset_ns: int | None = None  # smallest (clock - stamp) of any arrival
         self._lock = threading.Lock()
 
     def watch(self, topic: str, *, graded: bool = True) -> None:
@@ -194,12 +211,22 @@ class InputAges:
             self._last[topic] = (int(clock_ns), stamp_ns)
             if stamp_ns is not None and (self._newest_stamp is None or stamp_ns > self._newest_stamp):
                 self._newest_stamp = stamp_ns
+            if stamp_ns is not None and (self._offset_ns is None or clock_ns - stamp_ns < self._offset_ns):
+                self._offset_ns = int(clock_ns) - stamp_ns
 
     def reset(self) -> None:
         """Forget every arrival (a replay loop restarts the stamps)."""
         with self._lock:
             self._last.clear()
             self._newest_stamp = None
+            self._offset_ns = None
+
+    def output_age_s(self, stamp_ns: int, clock_ns: int) -> float | None:
+        """Age (s) at node time `clock_ns` of an output stamped `stamp_ns` (class doc); None before any input."""
+        with self._lock:
+            if self._offset_ns is None:
+                return None
+            return max(clock_ns - stamp_ns - self._offset_ns, 0) / 1e9
 
     def age_s(self, topic: str, clock_ns: int) -> float | None:
         """Seconds since `topic`'s newest message (None before the first one)."""

@@ -1,6 +1,6 @@
-"""NodeDiagnostics counters and the per-reason warning throttle."""
+"""NodeDiagnostics counters, output ages and the per-reason warning throttle."""
 
-from seafuse_bags.diagnostics import NodeDiagnostics, WarnThrottle
+from seafuse_bags.diagnostics import InputAges, NodeDiagnostics, WarnThrottle
 
 
 def test_counters_rates_and_latency():
@@ -30,3 +30,32 @@ def test_warn_throttle_per_reason():
     assert throttle.allow("empty", now=1.0) == (True, 0)
     assert throttle.allow("nan", now=2.0) == (False, 0)
     assert throttle.allow("nan", now=6.0) == (True, 2)
+
+
+def test_output_age_reported_per_output_topic():
+    diag = NodeDiagnostics(clock=lambda: 0.0)
+    for age_s in (0.010, 0.020, 0.030, 0.040):
+        diag.published("/odom", age_s)
+    diag.published("/markers")  # no header stamp: counted, no age
+    snap = diag.snapshot()
+    assert snap["out /odom published"] == "4"
+    assert float(snap["out /odom age_ms.p50"]) == 25.0
+    assert float(snap["out /odom age_ms.max"]) == 40.0
+    assert 35.0 < float(snap["out /odom age_ms.p95"]) < 40.0
+    assert snap["out /markers published"] == "1" and "out /markers age_ms.p50" not in snap
+
+
+def test_output_age_removes_the_stamp_clock_offset():
+    ages = InputAges(2.0, 10.0)
+    assert ages.output_age_s(0, 5_000_000_000) is None  # no input yet: offset unknown
+    # Bag stamps near 0 played on a node clock near 1000 s: the first scan sets the offset to 1000 s.
+    ages.arrived("/scan", 1000_005_000_000, 5_000_000)
+    ages.arrived("/image", 1000_102_000_000, 100_000_000)
+    ages.arrived("/scan", 1000_300_000_000, 200_000_000)  # waited 100 ms in a queue
+    assert abs(ages.output_age_s(100_000_000, 1000_150_000_000) - 0.050) < 1e-9
+    assert abs(ages.output_age_s(200_000_000, 1000_350_000_000) - 0.150) < 1e-9
+    assert ages.output_age_s(200_000_000, 0) == 0.0  # never negative
+    ages.reset()  # a replay loop restarts the stamps: the offset is measured again
+    assert ages.output_age_s(0, 2000_000_000_000) is None
+    ages.arrived("/scan", 2000_000_000_000, 0)
+    assert ages.output_age_s(0, 2000_010_000_000) == 0.010

@@ -22,6 +22,11 @@ clock and by header stamps, `seafuse_bags.diagnostics.InputAges`) and the level 
 `node.stale_warn_s` and to ERROR past `node.stale_error_s` for a topic that delivered before;
 `input_stale(topic)` lets a node fall back meanwhile. Subscribe with `graded_age=False` for event
 topics that are quiet by design. Named faults (`diag.set_fault`) raise the level too.
+
+Output age: `publish_counted` reports per output topic how old the input behind each published
+message is ("out TOPIC age_ms.p50/p95/max": publish time by the node clock minus the message's
+header stamp, clock offset removed, `InputAges.output_age_s`), so a starved node that queues stale
+inputs instead of dropping them shows it.
 """
 
 from __future__ import annotations
@@ -187,9 +192,12 @@ class SeaFuseNode(Node):
         self._ack_pub.publish(msg)
 
     def publish_counted(self, publisher, msg) -> None:
-        """Publish and count the message under the publisher's topic."""
+        """Publish and count the message under the publisher's topic, with its output age (module doc)."""
+        stamp_ns = _header_stamp_ns(msg)
+        now_ns = self.get_clock().now().nanoseconds
+        age_s = None if stamp_ns is None else self.input_ages.output_age_s(stamp_ns, now_ns)
         publisher.publish(msg)
-        self.diag.published(publisher.topic_name)
+        self.diag.published(publisher.topic_name, age_s)
 
     # -- diagnostics ---------------------------------------------------------------------------
     def diagnostic_level(self, stale: tuple[int, str] = (0, "")) -> tuple[int, str]:
