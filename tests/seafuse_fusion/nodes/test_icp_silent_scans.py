@@ -76,12 +76,13 @@ def test_icp_coasts_on_the_prior_while_the_lidar_is_silent(icp):
     seen: dict[int, tuple[int, str, dict]] = {}
     for second in range(1, 36):
         assert h.send("/nav/odom", _prior_msg(second)).accepted
+        if second == 2:  # one NeRF-cloud export, quiet by design afterwards (before a scan: its
+            # registration time must not age the scans by the node clock)
+            cloud = _room_scan(rng, 0.0, n=3000) @ ORIGIN[:3, :3].T + ORIGIN[:3, 3]
+            assert h.send("/icp/cloud_in", _scan_msg(cloud, 2 * S - 1, with_t=False), timeout_s=60.0).accepted
         if second not in GAP:
             scan = _scan_msg(_room_scan(rng, SPEED * second), second * S, with_t=False)
             assert h.send("/lidar/points", scan).accepted
-        if second == 2:  # one NeRF-cloud export: quiet by design afterwards
-            cloud = _room_scan(rng, 0.0, n=3000) @ ORIGIN[:3, :3].T + ORIGIN[:3, 3]
-            assert h.send("/icp/cloud_in", _scan_msg(cloud, 2 * S + 1, with_t=False), timeout_s=60.0).accepted
         if second in (3, 8, 20, 33, 34, 35):
             level, message = _level(h)
             seen[second] = (level, message, dict(h.diag))
