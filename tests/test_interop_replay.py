@@ -22,7 +22,7 @@ CAMERA = ["/camera/image_raw", "/camera/camera_info"]
 # The trainer in worker-thread mode (as onboard) with short output periods: it trains on while the
 # subscriber waits, and its preview, cloud and mesh carry content after some 10-60 s of training.
 RECON = {
-    "steps_per_keyframe": 0, "preview_period_s": 2.0, "export_period_s": 5.0, "recon.batch_rays": 256,
+    "steps_per_keyframe": 0, "preview_period_s": 2.0, "export_period_s": 5.0, "profile": "budget",
     "resume": False, "checkpoint_period_s": 0.0,
 }  # fmt: skip
 

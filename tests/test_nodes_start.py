@@ -60,6 +60,27 @@ def test_invalid_parameter_is_a_clear_error(package, exe, node_name):
     assert "Traceback" not in out
 
 
+@pytest.mark.parametrize(
+    "exe, args, message",
+    [
+        # a params file from before the profile: the algorithm field is refused, not silently ignored
+        ("matcher_node", ["-p", "matching.max_side:=192"], "matching.max_side (a profile field)"),
+        ("recon_trainer", ["-p", "profile:=PROFILE"], "profile 'PROFILE': unknown key(s) batch_ray"),
+    ],
+    ids=["undeclared_parameter", "unknown_profile_key"],
+)
+def test_a_profile_field_as_parameter_or_an_unknown_profile_key_is_a_clear_error(tmp_path, exe, args, message):
+    profile = tmp_path / "typo.yaml"
+    profile.write_text("batch_ray: 256\n")
+    args = [a.replace("PROFILE", str(profile)) for a in args]
+    package = "seafuse_recon" if exe == "recon_trainer" else "seafuse_fusion"
+    proc = start_process([executable(package, exe), "--ros-args", *args])
+    out, _ = proc.communicate(timeout=90)
+    assert proc.returncode == 2, out
+    assert message.replace("PROFILE", str(profile)) in out, out
+    assert "Traceback" not in out
+
+
 def test_wrong_parameter_type_is_a_clear_error():
     proc = start_process([executable("seafuse_fusion", "icp_node"), "--ros-args", "-p", "node.warn_throttle_s:=fast"])
     out, _ = proc.communicate(timeout=90)

@@ -49,6 +49,18 @@ def _resolved_types(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
+def leaf_types(config_cls: type, prefix: str = "") -> dict[str, Any]:
+    """Return {dotted name: annotated type} for every leaf field of a config dataclass."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(config_cls):
+        ftype = _resolved_types(config_cls)[f.name]
+        if dataclasses.is_dataclass(ftype):
+            out.update(leaf_types(ftype, prefix + f.name + "."))
+        else:
+            out[prefix + f.name] = ftype
+    return out
+
+
 def flatten(config: Any, prefix: str = "") -> dict[str, Any]:
     """Flatten a (nested) dataclass instance into {dotted name: value}; tuples become lists."""
     out: dict[str, Any] = {}
@@ -109,6 +121,22 @@ def _coerce(name: str, value: Any, ftype: Any) -> Any:
             raise ConfigError(f"{name}: expected one of {typing.get_args(ftype)}, got {value!r}")
         return value
     return value
+
+
+def coerce_flat(config_cls: type, values: dict[str, Any]) -> dict[str, Any]:
+    """{dotted name: value} type-checked against the leaf fields of config_cls (tuples as lists), not validated.
+
+    Raises ConfigError for an unknown name or a value of the wrong type.
+    """
+    types = leaf_types(config_cls)
+    unknown = sorted(k for k in values if k not in types)
+    if unknown:
+        raise ConfigError(f"unknown parameter(s) for {config_cls.__name__}: {', '.join(unknown)}")
+    out = {}
+    for name, value in values.items():
+        value = _coerce(name, value, types[name])
+        out[name] = list(value) if isinstance(value, tuple) else value
+    return out
 
 
 def from_flat(config_cls: type, values: dict[str, Any], prefix: str = "") -> Any:

@@ -1,16 +1,18 @@
 """Typed configuration of the reconstruction trainer (one dataclass per component).
 
-Nested dataclasses give dotted parameter names (``field.mode``, ``loss.depth_weight``) used alike by
-the ROS node, `ros_ws/config/recon.yaml` and the offline CLI.
+Nested dataclasses give dotted names (``field.mode``, ``loss.depth_weight``) used alike by the profile
+YAMLs (`profiles/`, the node's `profile` parameter) and the offline CLI.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from dataclasses import field as dc_field
-from typing import Literal
+from pathlib import Path
+from typing import Any, Literal
 
 from seafuse_bags.config import require
+from seafuse_bags.profiles import read_profile
 
 
 @dataclass
@@ -218,10 +220,18 @@ class ReconConfig:
         require(self.export_voxel_m > 0, "export_voxel_m must be > 0")
 
 
-PRESETS: dict[str, dict[str, object]] = {
-    "density": {"field.mode": "density", "loss.depth_weight": 0.0, "field.ambient_head": False},
-    "sdf": {"field.mode": "sdf", "loss.depth_weight": 0.0, "loss.sdf_depth_weight": 0.0, "field.ambient_head": False},
-    "sdf_lidar": {"field.mode": "sdf", "field.ambient_head": False},
-    "full": {"field.mode": "sdf", "pose.refine": True},
-}
-"""Ablation configurations (paper 000 Table 3): density / +SDF / +LiDAR / full."""
+PROFILES = Path(__file__).resolve().parent / "profiles"
+"""Trainer profiles besides the defaults: YAML files of flat dotted ReconConfig names over the defaults."""
+
+
+def profile_values(name: str) -> dict[str, Any]:
+    """{dotted name: value} of a profile: a name in PROFILES ('full'), a YAML file path, or '' (the defaults: {}).
+
+    Raises:
+        ConfigError: unknown profile, unreadable file, or not a flat mapping.
+    """
+    return read_profile(name, PROFILES, "recon profile")
+
+
+PRESETS: dict[str, dict[str, Any]] = {name: profile_values(name) for name in ("density", "sdf", "sdf_lidar", "full")}
+"""Ablation profiles (paper 000 Table 3): density / +SDF / +LiDAR / full."""

@@ -45,7 +45,7 @@ nodes:
     # per keyframe costs seconds of CPU here); the demo gives it a settle period after the bag.
     parameters:
       steps_per_keyframe: 0
-      recon.batch_rays: 256         # smaller batches, more steps: better PSNR per CPU second here
+      profile: budget               # 256 rays a step: smaller batches, more steps, better PSNR per CPU second here
       preview_period_s: 4.0
       export_period_s: 15.0
       resume: false                 # replays start from scratch (reproducible); onboard suites resume

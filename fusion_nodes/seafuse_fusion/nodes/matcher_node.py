@@ -9,17 +9,17 @@ inliers in green.
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import time
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
-from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
-from seafuse_bags.config import flatten, require
+from seafuse_bags.config import require
+from seafuse_bags.profiles import UserParameters
 from seafuse_bags.ros.convert import ConversionError, array_to_image, image_to_array, make_header, ns_to_time, to_rgb
 from seafuse_bags.ros.node import SeaFuseNode, run_node
 from seafuse_fusion.matcher.frontend import (
@@ -32,7 +32,7 @@ from seafuse_fusion.matcher.frontend import (
     draw_overlay,
 )
 from seafuse_fusion.matcher.geometry import FitStatus
-from seafuse_fusion.matcher.matching_config import MatchingConfig, changed_fields, load_profile
+from seafuse_fusion.matcher.matching_config import MatchingConfig, profile_values
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.precision import precision_name
 from seafuse_fusion.matcher.stages import format_stages
@@ -44,7 +44,17 @@ AMBIENT_ENCODINGS = ("mono16", "mono8", "16UC1")
 
 @dataclass
 class MatcherNodeConfig:
-    """Parameters of the cross-modal matcher node."""
+    """Configuration of the cross-modal matcher node: USER_PARAMETERS are its ROS parameters, a profile sets the rest."""
+
+    USER_PARAMETERS: ClassVar[UserParameters] = UserParameters(
+        names=(
+            "camera_topic", "ambient_topic", "publish_overlay", "matching.checkpoint", "matching.threads",
+            "tracking.enabled", "pairing.tolerance_s", "panorama.enabled", "panorama.camera_azimuth_deg",
+            "panorama.camera_hfov_deg",
+        ),
+        load=profile_values,
+        section="matching",
+    )  # fmt: skip
 
     camera_topic: str = "/camera/image_raw"
     """Camera image input (image 0)."""
@@ -55,7 +65,7 @@ class MatcherNodeConfig:
     saturated_fraction: float = 0.5
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
     profile: str = ""
-    """Matching profile over the defaults: budget, paper000 (matcher/profiles) or a YAML path; empty = none."""
+    """Profile of the other fields over the defaults: budget, paper000 (matcher/profiles) or a YAML path; empty = none."""
     matching: MatchingConfig = field(default_factory=MatchingConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     pairing: PairingConfig = field(default_factory=PairingConfig)
@@ -68,26 +78,12 @@ class MatcherNodeConfig:
         )
 
 
-def with_profile(config: MatcherNodeConfig) -> MatcherNodeConfig:
-    """`config` with its profile's matching values where the parameters kept the defaults: a `matching.*`
-    parameter set to a value other than its default wins over the profile.
-
-    Raises:
-        ConfigError: unknown profile, or a bad or unknown field in it.
-    """
-    if not config.profile:
-        return config
-    profiled = dataclasses.replace(config, matching=load_profile(config.profile, changed_fields(config.matching)))
-    profiled.validate()
-    return profiled
-
-
 class MatcherNode(SeaFuseNode):
     NODE_NAME = "cross_modal_matcher"
 
     def __init__(self, **kwargs) -> None:
         super().__init__(self.NODE_NAME, config_cls=MatcherNodeConfig, **kwargs)
-        cfg: MatcherNodeConfig = self._apply_profile()
+        cfg: MatcherNodeConfig = self.config
         self.pipeline = CrossModalPipeline(cfg.matching)
         precision = precision_name(self.pipeline.dense_dtype)
         self.get_logger().info(
@@ -105,18 +101,6 @@ class MatcherNode(SeaFuseNode):
         self.overlay_pub = self.create_publisher(Image, "/matcher/overlay", 2) if cfg.publish_overlay else None
         self.create_subscription(Image, cfg.camera_topic, lambda m: self._on_image(0, m), qos_profile_sensor_data)
         self.create_subscription(Image, cfg.ambient_topic, lambda m: self._on_image(1, m), qos_profile_sensor_data)
-
-    def _apply_profile(self) -> MatcherNodeConfig:
-        """`with_profile` of the declared config; the `matching.*` parameters it changed are set to their values."""
-        declared = flatten(self.config.matching)
-        self.config = with_profile(self.config)
-        changed = {k: v for k, v in flatten(self.config.matching).items() if v != declared[k]}
-        params = [Parameter(f"matching.{k}", self.get_parameter(f"matching.{k}").type_, v) for k, v in changed.items()]
-        self.set_parameters(params)
-        if changed:
-            lines = "".join(f"\n  matching.{k}: {v!r}" for k, v in changed.items())
-            self.get_logger().info(f"profile {self.config.profile!r} sets:{lines}")
-        return self.config
 
     def on_time_jump(self, topic: str, stamp_ns: int) -> None:
         self.pairs.reset()

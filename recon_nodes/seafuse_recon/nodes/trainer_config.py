@@ -1,19 +1,34 @@
-"""Configuration of the reconstruction trainer node (ROS parameters with the same dotted names)."""
+"""Configuration of the reconstruction trainer node: its ROS parameters (USER_PARAMETERS) and its profile."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from dataclasses import field as dc_field
+from typing import ClassVar
 
 from seafuse_bags.config import require
-from seafuse_recon.config import ReconConfig
+from seafuse_bags.profiles import UserParameters
+from seafuse_recon.config import ReconConfig, profile_values
 
 
 @dataclass
 class TrainerNodeConfig:
-    """Topics, timing and outputs of the trainer node (the algorithm is under `recon.`)."""
+    """Topics, timing and outputs of the trainer node (the algorithm is under `recon.`); USER_PARAMETERS are its
+    ROS parameters, a profile sets the rest."""
+
+    USER_PARAMETERS: ClassVar[UserParameters] = UserParameters(
+        names=(
+            "image_topic", "camera_info_topic", "pose_topic", "pose_is_odometry", "lidar_topic", "camera_t_lidar",
+            "stamp_tolerance_s", "steps_per_keyframe", "aabb", "status_period_s", "preview_period_s",
+            "export_period_s", "output_dir", "checkpoint_period_s", "resume", "frame_id", "recon.threads",
+        ),
+        load=profile_values,
+        section="recon",
+    )  # fmt: skip
 
     recon: ReconConfig = dc_field(default_factory=ReconConfig)
+    profile: str = ""
+    """Profile of the other fields: budget, density, sdf, sdf_lidar, full (seafuse_recon/profiles) or a YAML path."""
     image_topic: str = "/camera/image_raw"
     """Camera image (rgb8 / bgr8 / mono8)."""
     camera_info_topic: str = "/camera/camera_info"

@@ -9,10 +9,10 @@ import pytest
 import yaml
 
 from seafuse_bags.config import ConfigError, flatten
+from seafuse_bags.profiles import node_config
 from seafuse_fusion.matcher import bench, cli
 from seafuse_fusion.matcher.matching_config import PROFILES, MatchingConfig, changed_fields, load_profile
-from seafuse_fusion.matcher.tracking import TrackingConfig
-from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig, with_profile
+from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig
 
 SHIPPED = sorted(path.stem for path in PROFILES.glob("*.yaml"))
 
@@ -24,7 +24,7 @@ def _cli_config(argv: list[str]) -> MatchingConfig:
 
 
 def test_cli_node_and_bench_run_the_same_default():
-    node = with_profile(MatcherNodeConfig()).matching
+    node = node_config(MatcherNodeConfig).matching
     for config in (
         MatchingConfig(),
         bench.NODE_MATCHING,
@@ -37,8 +37,8 @@ def test_cli_node_and_bench_run_the_same_default():
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_cli_node_and_bench_run_the_same_profile(name):
-    tracking = TrackingConfig(enabled=load_profile(name).polish.enabled)  # tracking polishes the previous fits
-    node = with_profile(MatcherNodeConfig(profile=name, tracking=tracking)).matching
+    tracking = load_profile(name).polish.enabled  # tracking polishes the previous fits
+    node = node_config(MatcherNodeConfig, {"profile": name, "tracking.enabled": tracking}).matching
     assert flatten(_cli_config(["eval", "pairs", "--profile", name])) == flatten(node)
     assert flatten(load_profile(str(PROFILES / f"{name}.yaml"))) == flatten(node)
     if name == "budget":
@@ -72,8 +72,8 @@ def test_unknown_profiles_and_fields_are_refused(tmp_path):
     bad.write_text("dense.radius: 3\n")
     with pytest.raises(ConfigError, match="dense.radius"):
         load_profile(str(bad))
-    with pytest.raises(ConfigError):
-        with_profile(MatcherNodeConfig(profile="accurate"))
+    with pytest.raises(ConfigError, match="accurate"):
+        node_config(MatcherNodeConfig, {"profile": "accurate"})
 
 
 def test_cli_reports_a_bad_profile(tmp_path, capsys):

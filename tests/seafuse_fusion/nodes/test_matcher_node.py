@@ -134,12 +134,12 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
 
 def test_shipped_parameter_files_give_the_default_and_the_budget_profile():
     """matcher.yaml holds the node default; matcher_budget.yaml layered over it selects the budget profile,
-    and a matching parameter set off its default still wins over the profile."""
+    and a ROS parameter the user sets wins over the profile's value."""
     import yaml
 
-    from seafuse_bags.config import from_flat
+    from seafuse_bags.profiles import node_config
     from seafuse_fusion.matcher.matching_config import load_profile
-    from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig, with_profile
+    from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig
 
     config_dir = ROOT / "ros_ws" / "config"
 
@@ -148,22 +148,24 @@ def test_shipped_parameter_files_give_the_default_and_the_budget_profile():
         return {k: v for k, v in values.items() if not k.startswith("node.")}  # the base node's own section
 
     default = params("matcher.yaml")
-    assert with_profile(from_flat(MatcherNodeConfig, default)) == MatcherNodeConfig()
-    budget = with_profile(from_flat(MatcherNodeConfig, {**default, **params("matcher_budget.yaml")}))
+    assert set(default) == set(MatcherNodeConfig.USER_PARAMETERS.declared())  # every ROS parameter, nothing else
+    assert node_config(MatcherNodeConfig, default) == MatcherNodeConfig()
+    budget = node_config(MatcherNodeConfig, {**default, **params("matcher_budget.yaml")})
     assert budget.matching == load_profile("budget") != MatcherNodeConfig().matching
     assert budget.tracking == MatcherNodeConfig().tracking
-    mine = with_profile(from_flat(MatcherNodeConfig, {**default, "profile": "budget", "matching.threads": 1}))
+    mine = node_config(MatcherNodeConfig, {**default, "profile": "budget", "matching.threads": 1})
     assert mine.matching == load_profile("budget", threads=1)
 
 
 def test_node_profile_parameter_sets_the_profile_and_a_set_parameter_wins():
-    """`-p profile:=budget`: the node runs the budget profile, its matching parameters read the profile's values,
-    a matching parameter given off its default stays; the pipeline holds the local head only."""
+    """`-p profile:=budget`: the node runs the budget profile and declares no algorithm parameter, a ROS parameter
+    the user sets wins over the profile; the pipeline holds the local head only."""
     import rclpy
     from rclpy.parameter import Parameter
 
+    from seafuse_bags.ros.node import NodeCommonConfig
     from seafuse_fusion.matcher.matching_config import load_profile
-    from seafuse_fusion.nodes.matcher_node import MatcherNode
+    from seafuse_fusion.nodes.matcher_node import MatcherNode, MatcherNodeConfig
 
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -171,9 +173,13 @@ def test_node_profile_parameter_sets_the_profile_and_a_set_parameter_wins():
     node = MatcherNode(context=context, parameter_overrides=overrides)
     try:
         assert node.config.matching == load_profile("budget", threads=1)
-        assert node.get_parameter("matching.max_side").value == 192
-        assert node.get_parameter("matching.polish.method").value == "coordinate"
+        assert node.config.matching.max_side == 192 and not node.has_parameter("matching.max_side")
         assert node.get_parameter("matching.threads").value == 1
+        assert node.get_parameter("profile").value == "budget"
+        rclpy_own = {"use_sim_time", "start_type_description_service"}
+        own = {n for n in node._parameters if not n.startswith("node.")} - rclpy_own
+        assert own == set(MatcherNodeConfig.USER_PARAMETERS.declared()) and len(own) == 11
+        assert len([n for n in node._parameters if n.startswith("node.")]) == len(vars(NodeCommonConfig()))
         assert node.pipeline.net is None and node.pipeline.nets == []
     finally:
         node.destroy_node()

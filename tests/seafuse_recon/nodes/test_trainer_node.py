@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import signal
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,14 +19,8 @@ from seafuse_recon.ros.bag_data import extrinsic, read_sensors
 from tests.helpers import ROOT, spin_until, start_process
 
 BAG = ROOT / "bags" / "data" / "tidal_flat"
-SMALL = {
-    "recon.batch_rays": 256,
-    "recon.sampler.num_samples": 32,
-    "recon.field.num_levels": 6,
-    "recon.mesh_resolution": 32,
-    "recon.threads": 1,
-    "recon.seed": 0,
-}
+SMALL_PROFILE = Path(__file__).with_name("small_profile.yaml")
+SMALL = {"profile": str(SMALL_PROFILE), "recon.threads": 1}
 
 
 def node_args(params: dict) -> list[str]:
@@ -111,9 +106,11 @@ def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node, tmp_path):
     node.create_subscription(PointCloud2, "/recon/cloud", clouds.append, 5)
     node.create_subscription(Marker, "/recon/mesh", meshes.append, 5)
     t_cl = "[" + ",".join(repr(float(v)) for v in camera_t_lidar()) + "]"
-    params = {**SMALL, "steps_per_keyframe": 5, "pose_topic": "/gt/camera/pose", "camera_t_lidar": t_cl,
-              "recon.frames.holdout_every": 6, "status_period_s": 0.5, "preview_period_s": 4.0,
-              "export_period_s": 10.0, "aabb": scene_aabb(), "output_dir": str(tmp_path)}  # fmt: skip
+    profile = tmp_path / "profile.yaml"
+    profile.write_text(SMALL_PROFILE.read_text() + "frames.holdout_every: 6\n")
+    params = {**SMALL, "profile": str(profile), "steps_per_keyframe": 5, "pose_topic": "/gt/camera/pose",
+              "camera_t_lidar": t_cl, "status_period_s": 0.5, "preview_period_s": 4.0, "export_period_s": 10.0,
+              "aabb": scene_aabb(), "output_dir": str(tmp_path)}  # fmt: skip
     proc = start_process(node_args(params))
     topics = ["/camera/image_raw", "/camera/camera_info", "/gt/camera/pose", "/lidar/points"]
     player = BagPlayer(BAG, lockstep=True, lockstep_nodes=("/recon_trainer",), topics=topics,
