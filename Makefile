@@ -54,8 +54,10 @@ bench-detector-ceiling: setup
 bench-icp: setup
 	@$(ENV) $(BENCH_ENV) python -m seafuse_fusion.icp.bench
 
+# BENCH_SUITE_ARGS: e.g. "--hog 2" (baseline and starved-CPU runs, pass/fail per node).
+BENCH_SUITE_ARGS ?=
 bench-suite: setup
-	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.ros.bench_suite
+	@$(ENV) $(BENCH_ENV) python -m seafuse_bags.ros.bench_suite $(BENCH_SUITE_ARGS)
 
 # The trainer alone on tidal_flat's camera played at 2 Hz (3 Hz bag at rate 2/3), one pass: images
 # taken / sent. (A looped bag resets the session at every loop, which costs ~6 images each.)
