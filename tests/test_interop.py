@@ -55,6 +55,9 @@ parser = argparse.ArgumentParser()
 parser.add_argument("--topic", nargs=2, action="append", metavar=("NAME", "TYPE"), required=True)
 parser.add_argument("--diag-names", default="")
 parser.add_argument("--timeout", type=float, default=30.0)
+# A lossy-link measurement: keep counting this long (s) after start, and keep these topics best effort.
+parser.add_argument("--min-time", type=float, default=0.0)
+parser.add_argument("--best-effort", action="append", default=[], metavar="NAME")
 args = parser.parse_args()
 try:
     import seafuse_msgs  # noqa: F401
@@ -63,7 +66,7 @@ except ModuleNotFoundError:
     pass
 rclpy.init()
 node = rclpy.create_node("third_party_subscriber")
-got, subscribed = {}, {}
+got, subscribed, stamps = {}, {}, {}
 
 # Best effort + volatile matches both reliable and sensor-data publishers, so every topic starts
 # with it (with a Fast DDS discovery server a client learns a topic's publishers only once it has
@@ -82,13 +85,18 @@ def subscribe(name, type_name, reliable):
         info = summary(msg)
         entry["names"] = sorted(set(entry["names"]) | set(info.pop("names", [])))
         entry.update(info)
+        markers = getattr(msg, "markers", None)
+        header = getattr(msg, "header", None) or (markers[0].header if markers else None)
+        if header is not None:  # distinct stamps: a re-made subscription may repeat one
+            stamps.setdefault(name, set()).add((header.stamp.sec, header.stamp.nanosec))
+            entry["stamps"] = len(stamps[name])
     if name in subscribed:
         node.destroy_subscription(subscribed[name][0])
     subscribed[name] = (node.create_subscription(msg_type, name, callback, qos), reliable)
 
 def adapt(name, type_name):
     publishers = node.get_publishers_info_by_topic(name)
-    reliable = bool(publishers) and all(
+    reliable = name not in args.best_effort and bool(publishers) and all(
         p.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE for p in publishers)
     if name not in subscribed or (reliable and not subscribed[name][1]):
         subscribe(name, type_name, reliable)
@@ -98,8 +106,9 @@ def done():
     if len(got) < len(args.topic):
         return False
     return not wanted_names or wanted_names <= set(got.get("/diagnostics", {}).get("names", []))
-deadline = time.monotonic() + args.timeout
-while time.monotonic() < deadline and not done():
+start = time.monotonic()
+deadline = start + max(args.timeout, args.min_time)
+while time.monotonic() < deadline and (not done() or time.monotonic() < start + args.min_time):
     for name, type_name in args.topic:
         adapt(name, type_name)
     rclpy.spin_once(node, timeout_sec=0.1)
