@@ -20,6 +20,8 @@ def test_timed_replay_measures_a_ready_node(tmp_path):
     # The replay starts only once the node is up, so its first scans are not lost to start-up.
     assert row["accepted"] >= 30, row
     assert math.isfinite(row["p50_ms"]) and row["p95_ms"] >= row["p50_ms"] > 0, row
+    # The node reports how old the input behind each /icp/odom was when published (output age).
+    assert math.isfinite(row["age_p50_ms"]) and 0 <= row["age_p50_ms"] <= row["age_max_ms"], row
     assert row["rss_mb_peak"] > 50, row
     # Real-time factor of the playing alone (start-up and discovery are outside play_s).
     assert 0 < run["play_s"] < run["wall_s"]
