@@ -1,6 +1,6 @@
 """`make bench-matcher`: PCK@1/3/5 % on SRIF Optical-Depth / Optical-Infrared pairs 41-60 and on
-simulated tidal_flat pairs (viewpoint gaps 0-30 deg, illumination changes), SIFT+MAGSAC and
-ORB+MAGSAC measured in the same run, ms per pair at 256/512/1024 px, the semantic-backbone
+simulated tidal_flat pairs (viewpoint gaps 0-30 deg, illumination changes; and with the camera tilted
+10-25 deg off nadir), SIFT+MAGSAC and ORB+MAGSAC measured in the same run, ms per pair at 256/512/1024 px, the semantic-backbone
 ablation (paper 000 Table 4), and simulated streams of pairs searched pair by pair against tracking
 (tracking.py, the node default). Ratios are against SIFT+MAGSAC of the same run (the stream rows: against
 searching every pair).
@@ -40,6 +40,12 @@ NODE_MATCHING = MatchingConfig()
 """What the matcher node runs: the MatchingConfig defaults."""
 BUDGET_MATCHING = load_profile("budget")
 """The budget profile (matcher/profiles/budget.yaml)."""
+FULL_HOMOGRAPHY_MATCHING = dataclasses.replace(
+    NODE_MATCHING, full_homography=dataclasses.replace(NODE_MATCHING.full_homography, enabled=True)
+)
+"""The node default with the 8-DOF stage after the polish (homography.py) on."""
+TILTED = "sim tidal_flat, camera 10-25 deg off nadir"
+"""The tilted-camera sim set: a true projective camera -> ambient homography."""
 PAPER_PROFILE = "paper000"
 """Paper 000's verified attention matcher (matcher/profiles/paper000.yaml), the base of the paper rows."""
 
@@ -63,6 +69,7 @@ def _methods(net, base: MatchingConfig) -> dict:
     return {
         "node default (dense search)": CrossModalPipeline(NODE_MATCHING, net=net),
         "budget profile": CrossModalPipeline(BUDGET_MATCHING, net=net),
+        "node + 8-DOF stage": CrossModalPipeline(FULL_HOMOGRAPHY_MATCHING, net=net),
         "paper 000 matcher, 24 rot., verified": CrossModalPipeline(base, net=net),
         "unverified paper pipe, 4 rot": CrossModalPipeline(paper_pipeline(base, (0.0, 90.0, 180.0, 270.0)), net=net),
         "unverified paper pipe, 0 deg": CrossModalPipeline(paper_pipeline(base, (0.0,)), net=net),
@@ -85,6 +92,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int, wanted: list[str]) 
     variants = [
         ("node default, 2 threads", NODE_MATCHING),
         ("node default, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
+        ("node + 8-DOF stage, 2 threads", FULL_HOMOGRAPHY_MATCHING),
         ("budget profile, 2 threads", BUDGET_MATCHING),
         ("paper 000 matcher, 24 rot., 1 thread", base),
         ("unverified paper pipe, 0 deg", paper_pipeline(base, (0.0,))),
@@ -138,6 +146,8 @@ def run(args) -> dict:
             datasets[f"SRIF {folder} 41-60"] = [load_pair(SRIF_ROOT / folder, i) for i in idx]
     if "sim" in parts:
         datasets["sim tidal_flat (gaps 0-30 deg)"] = tidal_flat_pairs(16 if not args.quick else 4, seed=100)
+    if "tilt" in parts:  # seeds 400+: neither trained on (1000+) nor used to choose a setting (200, 300)
+        datasets[TILTED] = tidal_flat_pairs(16 if not args.quick else 4, seed=400, camera_tilt_deg=(10.0, 25.0))
     results = []
     for dname, samples in datasets.items():
         for mname, matcher in methods.items():
@@ -208,7 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", default="")
     p.add_argument("--quick", action="store_true", help="5 SRIF pairs per folder, 4 sim pairs")
     p.add_argument(
-        "--parts", default="depth,infrared,sim,timing,stream", help="comma list of depth,infrared,sim,timing,stream"
+        "--parts",
+        default="depth,infrared,sim,tilt,timing,stream",
+        help="comma list of depth,infrared,sim,tilt,timing,stream",
     )
     p.add_argument(
         "--methods", default="", help="comma list of method-name substrings to run, timing too (default: all)"

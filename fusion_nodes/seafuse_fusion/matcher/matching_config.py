@@ -13,6 +13,7 @@ import yaml
 from seafuse_bags.config import ConfigError, flatten, from_flat, require
 
 from .dense_search import DenseSearchConfig
+from .homography import FullHomographyConfig
 from .polish import PolishConfig
 from .verify import VerifyConfig
 
@@ -88,6 +89,7 @@ class MatchingConfig:
     homography: HomographyConfig = field(default_factory=HomographyConfig)
     verify: VerifyConfig = field(default_factory=VerifyConfig)
     polish: PolishConfig = field(default_factory=PolishConfig)
+    full_homography: FullHomographyConfig = field(default_factory=FullHomographyConfig)
 
     @property
     def runs_attention(self) -> bool:
@@ -117,7 +119,9 @@ class MatchingConfig:
         self.verify.validate()
         self.dense.validate()
         self.polish.validate()
+        self.full_homography.validate()
         require(not self.polish.enabled or self.verify.enabled, "polish.enabled needs verify.enabled")
+        require(not self.full_homography.enabled or self.polish.enabled, "full_homography.enabled needs polish.enabled")
 
 
 PROFILES = Path(__file__).resolve().parent / "profiles"

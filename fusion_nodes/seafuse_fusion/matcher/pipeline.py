@@ -29,6 +29,7 @@ from .canvas_maps import CanvasMaps
 from .data import normalize, resize_to_side, to_gray
 from .dense_search import correlation_peaks, peak_to_canvas
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity, warp_points
+from .homography import FullHomographyRefiner, HomographyCounts, refine_result
 from .matching_config import MatchingConfig
 from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
 from .polish import PolishConfig, polish_fit
@@ -66,6 +67,7 @@ class CrossModalPipeline:
         self._canvases = CanvasMaps(self.search_local, self.config.dense)  # keeps cell masks
         self._geometries = ShiftGeometries()  # keeps the FFT search's overlap counts, keyed by those masks
         self._clock = StageClock()  # the current call's stage times (`MatchResult.stage_ms`), new per call
+        self.homography_counts = HomographyCounts()  # the 8-DOF stage's outcomes (for /diagnostics; no fit uses it)
         self._plain = None
         if self.config.semantic == "plain_cnn" and self.net is not None:
             torch.manual_seed(self.config.seed)
@@ -252,7 +254,17 @@ class CrossModalPipeline:
         with self._clock("polish"):
             polished, scores = self._polish_starts(starts, image0, image1, verifiers, polish)
         with self._clock("guided"):
-            return self._guided(polished, scores, g0, g1, scale0, scale1, local0)
+            result = self._guided(polished, scores, g0, g1, scale0, scale1, local0)
+        if self.config.full_homography.enabled:
+            with self._clock("homography"):
+                refiner = FullHomographyRefiner(image0, image1, self.config.full_homography, self.config.verify)
+                sizes = {"size0": image0.shape[::-1], "size1": image1.shape[::-1], "scale1": max(scale1)}
+                threshold = self.config.homography.similarity_threshold_px / max(scale1)
+                result = refine_result(
+                    result, refiner, verifiers[0].score, **sizes, threshold_px=threshold, seed=self.config.seed
+                )
+        self.homography_counts.add(result.homography_outcome)
+        return result
 
     def _polish_starts(self, starts: list[np.ndarray], image0, image1, verifiers, cfg: PolishConfig):
         """(polished fits, their full-size scores) of `_polished`."""

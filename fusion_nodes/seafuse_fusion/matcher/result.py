@@ -33,5 +33,9 @@ class MatchResult:
     alternatives: list[np.ndarray] = field(default_factory=list)
     """The other polished fits [3 x 3] (input px 0 -> 1), best score first, that the chosen one beat (the other
     polish starts: `polish.seeds` - 1 without prior fits; tracking.py follows them too)."""
+    model: str = "similarity"
+    """Motion model of the published fit: similarity (4 DOF) or homography (8 DOF, homography.py)."""
+    homography_outcome: str = "off"
+    """The 8-DOF stage's outcome (`homography.OUTCOMES`): off, kept, not_better or degenerate."""
     stage_ms: dict[str, float] = field(default_factory=dict)
     """Wall time of each stage of the call, milliseconds (`stages.STAGES`; only the stages that ran)."""

@@ -8,12 +8,12 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-STAGES = ("prepare", "backbone", "correlation", "ranking", "rotations", "refinement", "polish", "guided")
+STAGES = ("prepare", "backbone", "correlation", "ranking", "rotations", "refinement", "polish", "guided", "homography")
 """Stage names in pipeline order: `prepare` (grey images, resizing, the verifiers' image-0 channels), `backbone`
 (the descriptor maps the dense search correlates, and image 0's local map), `correlation` (the FFT search over
 rotations x scales x shifts), `ranking` (the dense scores of its best peaks), `rotations` and `refinement` (the
 keypoint matchers of `search: rotations` and `refine_top`), `polish` (the polishes and the full verifier's pick),
-`guided` (the guided matches behind Correspondences)."""
+`guided` (the guided matches behind Correspondences), `homography` (the 8-DOF refinement, homography.py)."""
 
 
 class StageClock:

@@ -1,0 +1,343 @@
+"""Full-homography (8-DOF) stage after the similarity polish: the published fit becomes a real homography.
+
+The polish (polish.py) searches rotation, scale and shift only, so a tilted camera over a plane or an affine
+ground truth keeps a residual the similarity cannot express. This stage refines all 8 parameters of the
+polished fit by inverse-compositional Gauss-Newton (Lucas-Kanade) on the same CFOG channels the verifier scores
+(verify.py), coarse to fine, with robust per-pixel weights; optionally it also starts from a MAGSAC homography
+of the guided matches. The refined fit replaces the similarity only when the full verifier's score improves
+and the fit is not degenerate (non-finite, mirrored or non-convex corners, extreme area ratio against the
+similarity, corners moved too far from it); the outcome of each call is in `MatchResult.homography_outcome`
+and counted in `HomographyCounts`.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from seafuse_bags.config import require
+
+from .geometry import FitStatus, HomographyResult, estimate_homography, grid_points, is_degenerate, warp_points
+from .result import MatchResult
+from .verify import VerifyConfig, cfog
+
+OBJECTIVES = ("ecc", "ssd")
+"""`FullHomographyConfig.objective` values."""
+OUTCOMES = ("off", "kept", "not_better", "degenerate")
+"""`MatchResult.homography_outcome` values: stage off (or no OK fit), 8-DOF fit published, similarity kept
+(no score gain), similarity kept because every 8-DOF candidate was degenerate."""
+
+
+@dataclass
+class FullHomographyConfig:
+    """8-DOF refinement of the polished similarity (`matching.full_homography`)."""
+
+    enabled: bool = False
+    """Refine the polished fit to a full homography, kept only when the verifier's score improves."""
+    sides: tuple[int, ...] = (128, 256)
+    """Longer side of image 0 per Gauss-Newton level, coarse to fine, px, each >= 32."""
+    objective: str = "ecc"
+    """What each level climbs: ecc (masked ZNCC of the channels, the verifier's score) or ssd (robust channel SSD)."""
+    iterations: int = 6
+    """Gauss-Newton iterations per level, >= 1."""
+    robust_k: float = 2.0
+    """ssd only: Huber threshold of the per-pixel channel residual, multiples of its mean over the overlap, > 0."""
+    from_matches: bool = False
+    """Also refine a MAGSAC homography of the guided matches (the better-scoring candidate wins)."""
+    threshold_px: float = 4.0
+    """MAGSAC inlier threshold of `from_matches`, px of image 1 at max_side, > 0."""
+    min_gain: float = 0.0
+    """Score gain over the similarity needed to publish the 8-DOF fit, ZNCC units, >= 0."""
+    max_area_ratio: float = 2.0
+    """Largest area ratio of image 0's warped corners against the similarity's (either way), > 1."""
+    max_shift: float = 0.15
+    """Largest displacement from the similarity of a point in the overlap, fraction of image 1's longer side, > 0."""
+
+    def validate(self) -> None:
+        require(len(self.sides) >= 1 and all(s >= 32 for s in self.sides), "full_homography.sides must be >= 32")
+        require(self.objective in OBJECTIVES, f"full_homography.objective must be one of {OBJECTIVES}")
+        require(self.iterations >= 1, "full_homography.iterations must be >= 1")
+        require(self.robust_k > 0, "full_homography.robust_k must be > 0")
+        require(self.threshold_px > 0, "full_homography.threshold_px must be > 0")
+        require(self.min_gain >= 0, "full_homography.min_gain must be >= 0")
+        require(self.max_area_ratio > 1, "full_homography.max_area_ratio must be > 1")
+        require(self.max_shift > 0, "full_homography.max_shift must be > 0")
+
+
+@dataclass
+class HomographyCounts:
+    """Outcomes of the 8-DOF stage since start (for /diagnostics): one count per `OUTCOMES` name."""
+
+    counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(OUTCOMES, 0))
+
+    def add(self, outcome: str) -> None:
+        self.counts[outcome] += 1
+
+    @property
+    def degenerate(self) -> int:
+        """Calls whose 8-DOF fits were all degenerate (the similarity was published)."""
+        return self.counts["degenerate"]
+
+
+def _normaliser(shape: tuple[int, int]) -> np.ndarray:
+    """[3 x 3] pixels of a [h x w] image -> coordinates centred on it, half its longer side = 1."""
+    h, w = shape
+    n = max(h, w) / 2.0
+    return np.array([[1 / n, 0.0, -(w - 1) / 2 / n], [0.0, 1 / n, -(h - 1) / 2 / n], [0.0, 0.0, 1.0]])
+
+
+def _increment(p: np.ndarray) -> np.ndarray:
+    """[3 x 3] warp of the 8 parameters about the identity (Baker-Matthews order)."""
+    return np.array([[1 + p[0], p[2], p[4]], [p[1], 1 + p[3], p[5]], [p[6], p[7], 1.0]])
+
+
+MONOMIALS = tuple((a, d - a) for d in range(5) for a in range(d, -1, -1))
+"""(power of u, power of v) of the 15 monomials of degree <= 4 (degree <= 2 first): the Gauss-Newton normal
+matrix of an 8-DOF warp is a sum of pixel moments of these."""
+_WARP_X = ((1, 1, 0), (0, 0, 0), (1, 0, 1), (0, 0, 0), (1, 0, 0), (0, 0, 0), (-1, 2, 0), (-1, 1, 1))
+_WARP_Y = ((0, 0, 0), (1, 1, 0), (0, 0, 0), (1, 0, 1), (0, 0, 0), (1, 0, 0), (-1, 1, 1), (-1, 0, 2))
+"""dWx/dp and dWy/dp at p = 0 per parameter as (coefficient, power of u, power of v): each is one monomial."""
+
+
+@functools.cache
+def _normal_assembly() -> np.ndarray:
+    """[64 x 45] (8 x 8 normal matrix) from the moments [15 x 3] of (gx gx, gx gy, gy gy) over the monomials."""
+    index = {m: i for i, m in enumerate(MONOMIALS)}
+    out = np.zeros((8, 8, len(MONOMIALS), 3))
+    for i, j in itertools.product(range(8), range(8)):
+        for (ci, ai, bi), (cj, aj, bj), g in (
+            (_WARP_X[i], _WARP_X[j], 0), (_WARP_X[i], _WARP_Y[j], 1), (_WARP_Y[i], _WARP_X[j], 1), (_WARP_Y[i], _WARP_Y[j], 2)
+        ):  # fmt: skip
+            if ci and cj:
+                out[i, j, index[(ai + aj, bi + bj)], g] += ci * cj
+    return out.reshape(64, -1)
+
+
+@functools.cache
+def _gradient_assembly() -> np.ndarray:
+    """[8 x 12] Gauss-Newton gradient from the moments [6 x 2] of (gx . e, gy . e) over the degree <= 2 monomials."""
+    index = {m: i for i, m in enumerate(MONOMIALS)}
+    out = np.zeros((8, 6, 2))
+    for j in range(8):
+        for g, (c, a, b) in enumerate((_WARP_X[j], _WARP_Y[j])):
+            if c:
+                out[j, index[(a, b)], g] += c
+    return out.reshape(8, -1)
+
+
+class CfogLevel:
+    """One Gauss-Newton level: image 0's CFOG channels at `side`, their steepest-descent images and the
+    per-pixel Gauss-Newton products (precomputed, inverse compositional); `step(H)` -> the updated H."""
+
+    def __init__(self, gray0: np.ndarray, gray1: np.ndarray, side: int, verify: VerifyConfig, config) -> None:
+        self.scale = side / max(gray0.shape)
+        small = cv2.resize(gray0, None, fx=self.scale, fy=self.scale, interpolation=cv2.INTER_AREA)
+        self.shape = small.shape
+        self._g1, self._k, self._objective = np.asarray(gray1, np.float32), config.robust_k, config.objective
+        sigma = verify.sigma_px * side / verify.side
+        self._cfog = lambda image: cfog(image, sigma_px=sigma, bins=verify.bins, harmonics=verify.harmonics)
+        self._t = self._cfog(small).reshape(-1, small.size)  # [K x P]
+        self._norm = _normaliser(self.shape)
+        n = max(self.shape) / 2.0
+        template = self._t.reshape(-1, *self.shape)
+        gx = np.stack([cv2.Sobel(c, cv2.CV_32F, 1, 0, ksize=3) / 8 for c in template]).reshape(len(template), -1) * n
+        gy = np.stack([cv2.Sobel(c, cv2.CV_32F, 0, 1, ksize=3) / 8 for c in template]).reshape(len(template), -1) * n
+        ys, xs = np.mgrid[: self.shape[0], : self.shape[1]].astype(np.float32)
+        u = (xs.reshape(-1) - (self.shape[1] - 1) / 2) / n
+        v = (ys.reshape(-1) - (self.shape[0] - 1) / 2) / n
+        self._monomials = np.stack([u**a * v**b for a, b in MONOMIALS])  # [15 x P]
+        self._gx, self._gy = gx, gy
+        self._gradient_products = np.stack([np.einsum("kp,kp->p", a, b) for a, b in ((gx, gx), (gx, gy), (gy, gy))])
+
+    def step(self, H: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+        """(updated H image-0 px -> image-1 px, largest corner move in px at this level, masked ZNCC of the channels
+        at H), or None when the overlap is lost or the normal equations are singular."""
+        h, w = self.shape
+        to_small = np.diag([self.scale, self.scale, 1.0])
+        small_to_1 = H @ np.linalg.inv(to_small)
+        flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+        try:  # outside image 1 reads -1: the overlap mask without a second warp
+            warped = cv2.warpPerspective(self._g1, small_to_1, (w, h), flags=flags, borderValue=-1.0)
+        except cv2.error:
+            return None
+        mask = cv2.erode((warped >= 0).view(np.uint8), np.ones((5, 5), np.uint8))  # the edge is a false gradient
+        inside = mask.reshape(-1) > 0
+        if inside.sum() < 64:
+            return None
+        channels = self._cfog(np.maximum(warped, 0.0)).reshape(len(self._t), -1)
+        solve = self._delta_ecc if self._objective == "ecc" else self._delta_ssd
+        delta, score = solve(channels, inside)
+        if delta is None:
+            return None
+        update = np.linalg.inv(self._norm) @ np.linalg.inv(_increment(delta)) @ self._norm
+        corners = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], np.float64)
+        moved = float(np.abs(warp_points(update, corners) - corners).max())
+        out = small_to_1 @ update @ to_small
+        return out / out[2, 2], moved, score
+
+    def _normal(self, weight: np.ndarray) -> np.ndarray:
+        """[8 x 8] sum over pixels of weight x (steepest-descent products)."""
+        moments = self._monomials @ (self._gradient_products * weight).T  # [15 x 3]
+        return (_normal_assembly() @ moments.reshape(-1)).reshape(8, 8)
+
+    def _project(self, values: np.ndarray, weight: np.ndarray) -> np.ndarray:
+        """[8] sum over pixels and channels of weight x steepest descent x values [K x P]."""
+        ex = np.einsum("kp,kp->p", self._gx, values) * weight
+        ey = np.einsum("kp,kp->p", self._gy, values) * weight
+        return _gradient_assembly() @ (self._monomials[:6] @ np.stack([ex, ey]).T).reshape(-1)
+
+    def _delta_ssd(self, channels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray | None, float]:
+        """(Gauss-Newton step of the channel SSD, Huber-weighted per pixel (`robust_k`), masked ZNCC)."""
+        error = channels - self._t
+        residual = np.sqrt(np.einsum("kp,kp->p", error, error))
+        limit = self._k * float(residual[inside].mean()) + 1e-9
+        weight = np.where(inside, np.minimum(1.0, limit / np.maximum(residual, 1e-9)), 0.0).astype(np.float32)
+        return _solve(self._normal(weight), self._project(error, weight)), _zncc(self._t, channels, inside)
+
+    def _delta_ecc(self, channels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray | None, float]:
+        """(step of the enhanced correlation coefficient (Evangelidis and Psarakis 2008), inverse compositional: the
+        closed-form maximiser of the linearised masked ZNCC, the score the verifier takes; that ZNCC)."""
+        weight = inside.astype(np.float32)
+        count = float(weight.sum())
+        t = self._t - (self._t @ weight / count)[:, None]  # zero mean over the overlap, per channel
+        i = channels - (channels @ weight / count)[:, None]
+        # Zero-mean Jacobian: the normal matrix less the per-channel mean of the steepest-descent images.
+        first = self._monomials[:6] @ (np.concatenate([self._gx, self._gy]) * weight).T
+        k = len(self._t)
+        means = np.stack(
+            [_gradient_assembly() @ np.stack([first[:, c], first[:, k + c]], 1).reshape(-1) for c in range(k)]
+        )
+        normal = self._normal(weight) - means.T @ means / count
+        gt, gi = self._project(t, weight), self._project(i, weight)
+        try:
+            inv = np.linalg.inv(normal + 1e-6 * np.trace(normal) / 8 * np.eye(8))
+        except np.linalg.LinAlgError:
+            return None, -np.inf
+        tw = t * weight
+        tt, it, ii = float(np.vdot(tw, t)), float(np.vdot(tw, i)), float(np.vdot(i * weight, i))
+        denominator = it - gi @ inv @ gt
+        scale = (tt - gt @ inv @ gt) / denominator if denominator > 0 else np.sqrt(tt / max(ii, 1e-12))
+        return inv @ (scale * gi - gt), it / np.sqrt(max(tt * ii, 1e-24))
+
+
+def _zncc(t: np.ndarray, i: np.ndarray, inside: np.ndarray) -> float:
+    """Masked ZNCC of channels [K x P] over the pixels inside [P]."""
+    a, b = t[:, inside], i[:, inside]
+    a, b = a - a.mean(1, keepdims=True), b - b.mean(1, keepdims=True)
+    return float(np.vdot(a, b) / np.sqrt(max(float(np.vdot(a, a) * np.vdot(b, b)), 1e-24)))
+
+
+def _solve(normal: np.ndarray, gradient: np.ndarray) -> np.ndarray | None:
+    """normal^-1 gradient, lightly damped; None when singular."""
+    try:
+        return np.linalg.solve(normal + 1e-6 * np.trace(normal) / 8 * np.eye(8), gradient)
+    except np.linalg.LinAlgError:
+        return None
+
+
+class FullHomographyRefiner:
+    """The levels of one image pair; `refine(H)` -> the 8-DOF fit started from H (None if it failed)."""
+
+    def __init__(self, gray0: np.ndarray, gray1: np.ndarray, config: FullHomographyConfig, verify: VerifyConfig):
+        self.config = config
+        self.levels = [CfogLevel(gray0, gray1, side, verify, config) for side in config.sides]
+
+    def refine(self, H: np.ndarray) -> np.ndarray | None:
+        """Each level in turn from H: steps while the level's masked ZNCC rises (the fit of the best one is kept),
+        at most `iterations`, stopping once the corners move < 0.01 px; None when the first step fails."""
+        H = np.asarray(H, np.float64) / H[2, 2]
+        for level in self.levels:
+            best, best_score = None, -np.inf
+            for iteration in range(self.config.iterations + 1):
+                stepped = level.step(H)
+                if stepped is None or stepped[2] <= best_score:
+                    break  # lost the overlap, or the last step lowered the score
+                best, best_score = H, stepped[2]
+                if stepped[1] < 0.01 or iteration == self.config.iterations or not np.all(np.isfinite(stepped[0])):
+                    break
+                H = stepped[0]
+            if best is None:
+                return None
+            H = best
+        return H
+
+
+def degenerate_against(H: np.ndarray, similarity: np.ndarray, size0, size1, config: FullHomographyConfig) -> bool:
+    """True for an 8-DOF fit to refuse: `is_degenerate` (non-finite, mirrored, non-convex, beyond 8x scale), an
+    area ratio of image 0's warped corners beyond `max_area_ratio` against the similarity's, or a point of the
+    overlap (a 10 x 10 grid of image 0 that the similarity maps into image 1) moved further than
+    `max_shift` of image 1's longer side from where the similarity maps it."""
+    if not np.all(np.isfinite(H)) or is_degenerate(H, size0):
+        return True
+    w, h = size0
+    corners = np.array([[0, 0], [w, 0], [w, h], [0, h]], np.float64)
+    ratio = _area(warp_points(H, corners)) / max(_area(warp_points(similarity, corners)), 1e-12)
+    if not 1 / config.max_area_ratio <= ratio <= config.max_area_ratio:
+        return True
+    grid = grid_points(w, h, 10)
+    ref = warp_points(similarity, grid)
+    inside = np.all((ref >= 0) & (ref <= np.asarray(size1, np.float64)), axis=1)
+    if not inside.any():
+        return True
+    moved = np.linalg.norm(warp_points(H, grid[inside]) - ref[inside], axis=1)
+    return float(moved.max()) > config.max_shift * max(size1)
+
+
+def _area(quad: np.ndarray) -> float:
+    """Area of a polygon [N x 2] (shoelace)."""
+    return 0.5 * abs(float(np.sum(quad[:, 0] * np.roll(quad[:, 1], -1) - np.roll(quad[:, 0], -1) * quad[:, 1])))
+
+
+def candidates(refiner: FullHomographyRefiner, similarity: np.ndarray, p0, p1, *, size0, scale1: float, seed: int):
+    """The 8-DOF fits to score: Gauss-Newton from the similarity, and (with `from_matches`) from a MAGSAC
+    homography of the matches p0 -> p1 [N x 2] (input px); scale1 = processing / input size of image 1."""
+    cfg = refiner.config
+    starts = [similarity]
+    if cfg.from_matches:
+        fit = estimate_homography(p0, p1, size0=size0, threshold_px=cfg.threshold_px / scale1, seed=seed)
+        if fit.status == FitStatus.OK:
+            starts.append(fit.H)
+    return [H for H in (refiner.refine(start) for start in starts) if H is not None]
+
+
+def inlier_fit(H: np.ndarray, p0: np.ndarray, p1: np.ndarray, threshold_px: float) -> HomographyResult:
+    """HomographyResult of H with the matches p0 -> p1 [N x 2] within threshold_px (image 1) as inliers and
+    their RMS transfer error."""
+    err = np.linalg.norm(warp_points(H, p0) - p1, axis=1)
+    inliers = err < threshold_px
+    rmse = float(np.sqrt(np.mean(err[inliers] ** 2))) if inliers.any() else float("nan")
+    return HomographyResult(H, FitStatus.OK, inliers, reprojection_rmse_px=rmse)
+
+
+def refine_result(
+    result: MatchResult,
+    refiner: FullHomographyRefiner,
+    score,
+    *,
+    size0,
+    size1,
+    scale1: float,
+    threshold_px: float,
+    seed: int = 0,
+) -> MatchResult:
+    """The polished result with its fit replaced by the best-scoring non-degenerate 8-DOF candidate when that
+    beats `result.verify_score` by more than `min_gain` (score: the full verifier, H -> float); inliers (matches
+    within threshold_px of image 1) and RMS error of the published fit; `homography_outcome` set either way."""
+    similarity = result.homography.H
+    found = candidates(refiner, similarity, result.kpts0, result.kpts1, size0=size0, scale1=scale1, seed=seed)
+    valid = [H for H in found if not degenerate_against(H, similarity, size0, size1, refiner.config)]
+    if not valid:
+        result.homography_outcome = "degenerate"
+        return result
+    scores = [float(score(H)) for H in valid]
+    best = int(np.argmax(scores))
+    if not scores[best] > result.verify_score + refiner.config.min_gain:
+        result.homography_outcome = "not_better"
+        return result
+    result.homography = inlier_fit(valid[best], result.kpts0, result.kpts1, threshold_px)
+    result.verify_score, result.model, result.homography_outcome = scores[best], "homography", "kept"
+    return result
