@@ -242,10 +242,15 @@ class InputAges:
             age = max(age, self._newest_stamp - last[1])
         return age / 1e9
 
-    def stale(self, topic: str, clock_ns: int) -> bool:
-        """True when `topic` delivered before and its age is past the WARN threshold."""
-        age = self.age_s(topic, clock_ns)
-        return age is not None and age > self.warn_s
+    def stale(self, topic: str) -> bool:
+        """True when `topic` delivered before and the newest stamp on any input is more than the WARN
+        threshold ahead of its newest stamp. Header stamps only, not the node clock: a node that changes
+        its output on it (a fallback) then does the same in every replay of a bag, however loaded."""
+        with self._lock:
+            last = self._last.get(topic)
+            if last is None or last[1] is None or self._newest_stamp is None:
+                return False
+            return self._newest_stamp - last[1] > self.warn_s * 1e9
 
     def grade(self, clock_ns: int) -> tuple[int, str, dict[str, str]]:
         """(level, message, {diagnostics key: age}) over every watched topic."""

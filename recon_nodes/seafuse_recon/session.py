@@ -7,13 +7,13 @@ because training steps can be tied to keyframes (`steps_per_keyframe`).
 
 from __future__ import annotations
 
-import bisect
 import threading
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
+from seafuse_bags.stamps import StampedBuffer
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import Frame, scene_box
 from seafuse_recon.frames import FrameSelector
@@ -30,27 +30,6 @@ class Outcome:
     keyframe: bool = False
 
 
-class StampedBuffer:
-    """Bounded, stamp-sorted buffer with nearest-stamp lookup within a tolerance."""
-
-    def __init__(self, maxlen: int) -> None:
-        self.items: deque[tuple[int, object]] = deque(maxlen=maxlen)
-
-    def add(self, stamp_ns: int, value) -> None:
-        self.items.append((stamp_ns, value))
-
-    def nearest(self, stamp_ns: int, tolerance_ns: int):
-        if not self.items:
-            return None
-        stamps = [s for s, _ in self.items]
-        i = bisect.bisect_left(stamps, stamp_ns)
-        best = min((j for j in (i - 1, i) if 0 <= j < len(stamps)), key=lambda j: abs(stamps[j] - stamp_ns))
-        return self.items[best][1] if abs(stamps[best] - stamp_ns) <= tolerance_ns else None
-
-    def clear(self) -> None:
-        self.items.clear()
-
-
 class ReconSession:
     """Keyframe buffer + trainer; thread-safe through `lock`."""
 
@@ -58,7 +37,7 @@ class ReconSession:
                  t_cam_lidar: np.ndarray | None = None, aabb: np.ndarray | None = None,
                  pending_timeout_s: float = 1.0) -> None:  # fmt: skip
         self.config = config
-        self.tolerance_ns = int(tolerance_s * 1e9)
+        self.tolerance_s = tolerance_s
         self.pending_timeout_ns = int(pending_timeout_s * 1e9)
         self.pending_images: list[tuple[int, np.ndarray]] = []
         self.init_keyframes = init_keyframes
@@ -161,9 +140,9 @@ class ReconSession:
         """Process every queued image whose inputs are complete (call after each new input)."""
         resolved, keep = [], []
         for stamp, rgb in self.pending_images:
-            info = self.infos.nearest(stamp, self.tolerance_ns)
-            pose = self.poses.nearest(stamp, self.tolerance_ns)
-            lidar_ok = self.t_cam_lidar is None or self.lidar.nearest(stamp, self.tolerance_ns) is not None
+            info = self.infos.nearest(stamp, self.tolerance_s)
+            pose = self.poses.nearest(stamp, self.tolerance_s)
+            lidar_ok = self.t_cam_lidar is None or self.lidar.nearest(stamp, self.tolerance_s) is not None
             if info is not None and pose is not None and lidar_ok:
                 resolved.append((stamp, self._associate(stamp, rgb, info, pose)))
             else:
@@ -179,8 +158,8 @@ class ReconSession:
             if newest_ns - stamp <= self.pending_timeout_ns and len(keep) < 4:
                 keep.append((stamp, rgb))
                 continue
-            info = self.infos.nearest(stamp, self.tolerance_ns)
-            pose = self.poses.nearest(stamp, self.tolerance_ns)
+            info = self.infos.nearest(stamp, self.tolerance_s)
+            pose = self.poses.nearest(stamp, self.tolerance_s)
             if info is None:
                 resolved.append((stamp, self._rejected("missing_camera_info")))
             elif pose is None:
@@ -195,7 +174,7 @@ class ReconSession:
         if rgb.shape[:2] != (h, w):
             return self._rejected("size_mismatch")
         depth = None
-        xyz = self.lidar.nearest(stamp_ns, self.tolerance_ns) if self.t_cam_lidar is not None else None
+        xyz = self.lidar.nearest(stamp_ns, self.tolerance_s) if self.t_cam_lidar is not None else None
         if xyz is not None:
             pts = xyz @ self.t_cam_lidar[:3, :3].T + self.t_cam_lidar[:3, 3]
             depth = project_depth(pts, k, w, h)

@@ -20,7 +20,8 @@ re-sends a stamp).
 Silent inputs: /diagnostics reports every subscribed topic's age ("in TOPIC age_s", by the node
 clock and by header stamps, `seafuse_bags.diagnostics.InputAges`) and the level rises to WARN past
 `node.stale_warn_s` and to ERROR past `node.stale_error_s` for a topic that delivered before;
-`input_stale(topic)` lets a node fall back meanwhile. Subscribe with `graded_age=False` for event
+`input_stale(topic)` (by header stamps only, so deterministic in a replay) lets a node fall back
+meanwhile. Subscribe with `graded_age=False` for event
 topics that are quiet by design. Named faults (`diag.set_fault`) raise the level too.
 
 Output age: `publish_counted` reports per output topic how old the input behind each published
@@ -171,8 +172,9 @@ class SeaFuseNode(Node):
         """Called when `topic`'s stamps jump backwards (looped replay): override to reset state."""
 
     def input_stale(self, topic: str) -> bool:
-        """True when `topic` delivered before and has now been silent past node.stale_warn_s."""
-        return self.input_ages.stale(topic, self.get_clock().now().nanoseconds)
+        """True when `topic` delivered before and the other inputs' stamps have moved on past it by more
+        than node.stale_warn_s (stamps only, so a fallback on it replays deterministically)."""
+        return self.input_ages.stale(topic)
 
     # -- input bookkeeping --------------------------------------------------------------------
     def reject(self, topic: str, reason: str, detail: str = "", *, stamp_ns: int = 0) -> None:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from seafuse_bags.stamps import StampedBuffer
 from seafuse_fusion.icp import degeneracy
 from seafuse_fusion.icp.config import DegeneracyConfig, OdometryConfig
 from seafuse_fusion.icp.odometry import LidarOdometry, OdometryResult
@@ -40,31 +41,6 @@ def pose_covariance(result: OdometryResult) -> np.ndarray:
     scale = np.r_[np.ones(3), np.full(3, 1.0 / rep.length_scale)]
     cov = cov * np.outer(scale, scale)
     return np.clip(cov, -1e6, 1e6)
-
-
-class PriorBuffer:
-    """The newest `capacity` (stamp ns, 4x4 pose) priors; lookup of the one nearest a stamp."""
-
-    def __init__(self, capacity: int = PRIOR_CAPACITY) -> None:
-        self._priors: deque[tuple[int, np.ndarray]] = deque(maxlen=capacity)
-
-    def __len__(self) -> int:
-        return len(self._priors)
-
-    def add(self, stamp_ns: int, pose: np.ndarray) -> None:
-        self._priors.append((int(stamp_ns), pose))
-
-    def clear(self) -> None:
-        self._priors.clear()
-
-    def nearest(self, stamp_ns: int, max_age_s: float) -> np.ndarray | None:
-        """The prior nearest `stamp_ns` (the earlier one on a tie), None when none is within max_age_s."""
-        if not self._priors:
-            return None
-        best_stamp, best = min(self._priors, key=lambda p: abs(p[0] - stamp_ns))
-        if abs(best_stamp - stamp_ns) > max_age_s * 1e9:
-            return None
-        return best
 
 
 class MapAnchor:
@@ -165,7 +141,7 @@ class AnchoredOdometry:
         self.config = config
         self.odometry = LidarOdometry(config, degeneracy_config)
         self.anchor = MapAnchor(base_to_lidar)
-        self.priors = PriorBuffer()
+        self.priors: StampedBuffer[np.ndarray] = StampedBuffer(PRIOR_CAPACITY)
         self._disagreement: deque[float] = deque(maxlen=DISAGREEMENT_WINDOW)
         self._rng = np.random.default_rng(0)
         self.reset()

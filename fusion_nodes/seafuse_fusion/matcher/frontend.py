@@ -1,9 +1,8 @@
-"""Stream-side helpers of the matcher (no ROS): input checks, stamp pairing with a tolerance and
-stale-drop, panoramic ambient crop to the camera field of view, overlay drawing."""
+"""Stream-side helpers of the matcher (no ROS): input checks, the pairing settings (the pairing itself is
+`seafuse_bags.stamps.StampPairer`), panoramic ambient crop to the camera field of view, overlay drawing."""
 
 from __future__ import annotations
 
-import collections
 from dataclasses import dataclass
 
 import cv2
@@ -53,51 +52,6 @@ class StampedImage:
     topic: str
     image: np.ndarray
     frame_id: str = ""
-
-
-class PairBuffer:
-    """Pairs stream 0 (camera) and stream 1 (ambient) by nearest stamp within the tolerance.
-
-    `push(i, item)` returns (pair or None, dropped items). A pair is (item0, item1); items older
-    than `stale_s` behind the newest stamp, or beyond `queue`, are dropped (returned) so latency
-    stays bounded.
-    """
-
-    def __init__(self, config: PairingConfig) -> None:
-        self.config = config
-        self.queues: tuple[collections.deque, collections.deque] = (collections.deque(), collections.deque())
-        self.newest_ns = 0
-
-    def reset(self) -> None:
-        self.queues[0].clear()
-        self.queues[1].clear()
-        self.newest_ns = 0
-
-    def push(self, stream: int, item: StampedImage) -> tuple[tuple[StampedImage, StampedImage] | None, list]:
-        self.newest_ns = max(self.newest_ns, item.stamp_ns)
-        dropped = self._drop_stale()
-        other = self.queues[1 - stream]
-        tol = int(self.config.tolerance_s * 1e9)
-        best = min(other, key=lambda o: abs(o.stamp_ns - item.stamp_ns), default=None)
-        if best is not None and abs(best.stamp_ns - item.stamp_ns) <= tol:
-            # Older entries of the other stream can no longer pair with anything newer: drop them.
-            while other and other[0] is not best:
-                dropped.append(other.popleft())
-            other.popleft()
-            return ((item, best) if stream == 0 else (best, item)), dropped
-        own = self.queues[stream]
-        own.append(item)
-        while len(own) > self.config.queue:
-            dropped.append(own.popleft())
-        return None, dropped
-
-    def _drop_stale(self) -> list[StampedImage]:
-        limit = self.newest_ns - int(self.config.stale_s * 1e9)
-        dropped = []
-        for q in self.queues:
-            while q and q[0].stamp_ns < limit:
-                dropped.append(q.popleft())
-        return dropped
 
 
 def check_image(image: np.ndarray, *, saturated_fraction: float = 0.5) -> str | None:

@@ -34,8 +34,23 @@ from seafuse_bags.ros.convert import (
     time_to_ns,
 )
 from seafuse_bags.ros.node import SeaFuseNode, run_node
+from seafuse_bags.stamps import StampPairer
 from seafuse_fusion.detector.infer import Detector, resolve_checkpoint
 from seafuse_fusion.nodes.box_msgs import boxes_to_detections, boxes_to_msg, markers_msg
+
+
+@dataclass
+class _Image:
+    stamp_ns: int
+    rgb: np.ndarray
+    arrival_s: float
+    """time.monotonic() at arrival (the radar_wait_s timeout is wall time)."""
+
+
+@dataclass
+class _Radar:
+    stamp_ns: int
+    points: np.ndarray
 
 
 @dataclass
@@ -91,8 +106,9 @@ class DetectorNode(SeaFuseNode):
         self.detector = Detector.from_checkpoint(path, post=post)
         self.radar_fields = ("x", "y", "z", "doppler", self.detector.cfg.encoder.intensity_field)
         self.get_logger().info(f"loaded detector checkpoint {path} (radar fields {', '.join(self.radar_fields)})")
-        self.pending_image: tuple[int, np.ndarray, float] | None = None  # stamp, rgb, arrival (monotonic)
-        self.pending_radar: tuple[int, np.ndarray] | None = None
+        # Stream 0 images, stream 1 radar clouds; one of each waits (a newer image retires the older).
+        self.pairer: StampPairer = StampPairer(tolerance_s=self.config.pair_max_dt_s, queue=1,
+                                               stale_s=self.config.pair_max_dt_s)  # fmt: skip
         self.camera_only_frames = 0
         self.pub_boxes = self.create_publisher(_box_array_type(), "/detector/boxes", 10)
         self.pub_markers = self.create_publisher(MarkerArray, "/detector/markers", 10)
@@ -106,7 +122,7 @@ class DetectorNode(SeaFuseNode):
         self.create_timer(0.05, self.on_timer)
 
     def on_time_jump(self, topic: str, stamp_ns: int) -> None:
-        self.pending_image, self.pending_radar = None, None
+        self.pairer.reset()
 
     # -- inputs ----------------------------------------------------------------------------------
     def on_image(self, msg) -> None:
@@ -121,15 +137,10 @@ class DetectorNode(SeaFuseNode):
             return self.reject(topic, "bad_encoding", f"need rgb8/bgr8, got {encoding}", stamp_ns=stamp)
         rgb = rgb[:, :, ::-1] if encoding == "bgr8" else rgb
         self.diag.timing("decode", time.perf_counter() - t0)
-        if self.pending_image is not None:  # its radar never came
-            self.process(*self.pending_image[:2], None)
-        self.pending_image = (stamp, np.ascontiguousarray(rgb), time.monotonic())
         self.diag.accepted(topic, 0.0)
+        self.pair(0, _Image(stamp, np.ascontiguousarray(rgb), time.monotonic()))
         if self.input_stale(self.config.radar_topic):  # silent radar: camera-only now, no radar_wait_s
-            self.process(*self.pending_image[:2], None)
-            self.pending_image = None
-        if self.pending_radar is not None:
-            self.try_pair()
+            self.process_camera_only(self.pairer.take(0))
         self.ack(topic, stamp)
 
     def _decode(self, msg) -> tuple[np.ndarray, str]:
@@ -156,31 +167,31 @@ class DetectorNode(SeaFuseNode):
             return self.reject(
                 topic, "nan_points", f"{int((~np.isfinite(points)).any(1).sum())} non-finite points", stamp_ns=stamp
             )
-        if self.pending_image is not None and abs(stamp - self.pending_image[0]) > self.config.pair_max_dt_s * 1e9:
-            dt = (stamp - self.pending_image[0]) / 1e9
+        waiting = self.pairer.waiting(0)
+        if waiting and abs(stamp - waiting[-1].stamp_ns) > self.config.pair_max_dt_s * 1e9:
+            dt = (stamp - waiting[-1].stamp_ns) / 1e9
             return self.reject(topic, "stamp_mismatch", f"radar {dt:+.3f} s from the pending image", stamp_ns=stamp)
         self.diag.accepted(topic, 0.0)
-        self.pending_radar = (stamp, points)
-        self.try_pair()
+        self.pair(1, _Radar(stamp, points))
         self.ack(topic, stamp)
 
-    def try_pair(self) -> None:
-        if self.pending_image is None or self.pending_radar is None:
-            return
-        img_stamp, rgb, _ = self.pending_image
-        rad_stamp, points = self.pending_radar
-        if abs(img_stamp - rad_stamp) > self.config.pair_max_dt_s * 1e9:
-            if rad_stamp < img_stamp:
-                self.pending_radar = None  # stale radar: an image for it never came
-            return
-        self.pending_image, self.pending_radar = None, None
-        self.process(img_stamp, rgb, points)
+    def pair(self, stream: int, item) -> None:
+        """Offer an image (stream 0) or a radar cloud (1) to the pairer; process what it hands back: images
+        it retired unpaired camera-only (their radar never came), then the pair."""
+        pair, dropped = self.pairer.push(stream, item)
+        self.process_camera_only([d for d in dropped if isinstance(d, _Image)])
+        if pair is not None:
+            image, radar = pair
+            self.process(image.stamp_ns, image.rgb, radar.points)
+
+    def process_camera_only(self, images: list[_Image]) -> None:
+        for image in images:
+            self.process(image.stamp_ns, image.rgb, None)
 
     def on_timer(self) -> None:
-        if self.pending_image is not None and time.monotonic() - self.pending_image[2] > self.config.radar_wait_s:
-            stamp, rgb, _ = self.pending_image
-            self.pending_image = None
-            self.process(stamp, rgb, None)
+        waiting = self.pairer.waiting(0)
+        if waiting and time.monotonic() - waiting[0].arrival_s > self.config.radar_wait_s:
+            self.process_camera_only(self.pairer.take(0))
 
     # -- core call and outputs -------------------------------------------------------------------
     def process(self, stamp_ns: int, rgb: np.ndarray, radar: np.ndarray | None) -> None:

@@ -1,6 +1,6 @@
 """Cross-modal matcher node: camera image vs LiDAR ambient image -> correspondences + homography.
 
-Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp (`PairBuffer`), crop a
+Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp (`StampPairer`), crop a
 panoramic ambient image to the camera sector, run `FitTracker.match` (the previous pair's fits polished;
 `CrossModalPipeline.match` when they fail its score tests or a search is due), publish
 seafuse_msgs/Correspondences, seafuse_msgs/Homography and (when `publish_overlay`) an rgb8 overlay with
@@ -22,8 +22,8 @@ from seafuse_bags.config import require
 from seafuse_bags.profiles import UserParameters
 from seafuse_bags.ros.convert import ConversionError, array_to_image, image_to_array, make_header, ns_to_time, to_rgb
 from seafuse_bags.ros.node import SeaFuseNode, run_node
+from seafuse_bags.stamps import StampPairer
 from seafuse_fusion.matcher.frontend import (
-    PairBuffer,
     PairingConfig,
     PanoramaConfig,
     StampedImage,
@@ -92,7 +92,8 @@ class MatcherNode(SeaFuseNode):
         self.diag.set_value("dense_precision", precision)
         self.tracker = FitTracker(self.pipeline, cfg.tracking)
         self._pair_counts = {"tracked": 0, "searched": 0}
-        self.pairs = PairBuffer(cfg.pairing)
+        pairing = cfg.pairing
+        self.pairs = StampPairer(tolerance_s=pairing.tolerance_s, queue=pairing.queue, stale_s=pairing.stale_s)
         from seafuse_msgs.msg import Correspondences, Homography
 
         self._corr_type, self._hom_type = Correspondences, Homography

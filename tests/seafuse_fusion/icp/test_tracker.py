@@ -13,7 +13,6 @@ from seafuse_fusion.icp.tracker import (
     DISAGREEMENT_WINDOW,
     AnchoredOdometry,
     MapAnchor,
-    PriorBuffer,
     pose_covariance,
 )
 from tests.seafuse_fusion.icp.test_odometry import _room
@@ -23,20 +22,6 @@ S = 1_000_000_000
 
 def _rigid(rng) -> np.ndarray:
     return se3.exp(np.r_[rng.normal(scale=3.0, size=3), rng.normal(scale=0.5, size=3)])
-
-
-def test_prior_buffer_nearest_within_age():
-    buf = PriorBuffer(capacity=3)
-    assert buf.nearest(5 * S, 0.2) is None
-    for k in range(4):  # the first one falls out of the buffer
-        buf.add(k * S, se3.translation([k, 0.0, 0.0]))
-    assert len(buf) == 3
-    assert buf.nearest(2 * S + 100_000_000, 0.2)[0, 3] == 2.0
-    assert buf.nearest(int(2.5 * S), 0.5)[0, 3] == 2.0  # a tie goes to the earlier prior
-    assert buf.nearest(int(2.5 * S), 0.4) is None  # 0.5 s from either
-    assert buf.nearest(0, 0.2) is None  # dropped, and 1 s from the oldest kept
-    buf.clear()
-    assert len(buf) == 0 and buf.nearest(S, 10.0) is None
 
 
 def test_map_anchor_frames_compose():
