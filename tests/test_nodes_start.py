@@ -66,8 +66,10 @@ def test_invalid_parameter_is_a_clear_error(package, exe, node_name):
         # a params file from before the profile: the algorithm field is refused, not silently ignored
         ("matcher_node", ["-p", "matching.max_side:=192"], "matching.max_side (a profile field)"),
         ("recon_trainer", ["-p", "profile:=PROFILE"], "profile 'PROFILE': unknown key(s) batch_ray"),
+        ("icp_node", ["-p", "registration.refine.max_iterations:=40"], "registration.refine.max_iterations (a profile"),
+        ("icp_node", ["-p", "profile:=PROFILE"], "profile 'PROFILE': unknown key(s) batch_ray"),
     ],
-    ids=["undeclared_parameter", "unknown_profile_key"],
+    ids=["undeclared_parameter", "unknown_profile_key", "icp_undeclared_parameter", "icp_unknown_profile_key"],
 )
 def test_a_profile_field_as_parameter_or_an_unknown_profile_key_is_a_clear_error(tmp_path, exe, args, message):
     profile = tmp_path / "typo.yaml"

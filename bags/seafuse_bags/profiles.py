@@ -40,7 +40,7 @@ def read_profile(name: str, folder: Path, what: str) -> dict[str, Any]:
         values = yaml.safe_load(path.read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         known = ", ".join(sorted(p.stem for p in folder.glob("*.yaml")))
-        raise ConfigError(f"{what} {name!r} ({path}): {exc} (shipped: {known})") from None
+        raise ConfigError(f"{what} {name!r} ({path}): {exc} (shipped: {known or 'none'})") from None
     if not isinstance(values, dict) or any(isinstance(v, dict) for v in values.values()):
         raise ConfigError(f"{what} {path}: expected a mapping of flat dotted names")
     return values

@@ -134,8 +134,21 @@ def _node_configs() -> dict[str, type]:
     return out
 
 
-def test_node_configs_with_a_profile_are_the_matcher_and_the_trainer():
-    assert set(_node_configs()) == {"matcher_node", "recon_trainer"}
+def test_node_configs_with_a_profile_are_the_matcher_the_trainer_and_the_icp_node():
+    assert set(_node_configs()) == {"matcher_node", "recon_trainer", "icp_node"}
+
+
+def test_the_icp_profile_sets_algorithm_fields_and_a_set_parameter_wins(tmp_path):
+    from seafuse_fusion.icp.config import IcpNodeConfig
+
+    profile = tmp_path / "icp.yaml"
+    profile.write_text("registration.refine.max_iterations: 40\nodometry.max_num_threads: 4\n")
+    config = node_config(IcpNodeConfig, {"profile": str(profile), "odometry.max_num_threads": 1})
+    assert config.registration.refine.max_iterations == 40
+    assert config.odometry.max_num_threads == 1
+    assert flatten(node_config(IcpNodeConfig)) == flatten(IcpNodeConfig())
+    with pytest.raises(ConfigError, match=r"odometry.voxel_size \(a profile field\)"):
+        node_config(IcpNodeConfig, {"odometry.voxel_size": 0.5})
 
 
 @pytest.mark.parametrize("suite_file", sorted(p.name for p in CONFIG.glob("suite_*.yaml")))

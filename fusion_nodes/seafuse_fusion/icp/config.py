@@ -1,12 +1,18 @@
 """Typed configuration of the ICP aligner: preprocessing, local refinement, global initialisation,
-degeneracy detection, LiDAR odometry and the node. Dotted names match ros_ws/config/icp.yaml."""
+degeneracy detection, LiDAR odometry and the node. The node's ROS parameters are IcpNodeConfig.USER_PARAMETERS
+(ros_ws/config/icp.yaml); a profile (flat dotted names, e.g. ``registration.refine.max_iterations``) sets the rest."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from pathlib import Path
+from typing import ClassVar, Literal
 
 from seafuse_bags.config import require
+from seafuse_bags.profiles import UserParameters, yaml_profiles
+
+PROFILES = Path(__file__).resolve().parent / "profiles"
+"""Folder of the shipped ICP profiles: `profile: NAME` reads NAME.yaml there (none ships)."""
 
 
 @dataclass
@@ -18,7 +24,7 @@ class PreprocessConfig:
     remove_outliers: bool = True
     """Apply statistical outlier removal after down-sampling."""
     outlier_neighbors: int = 8
-    """Neighbours used by the statistical outlier removal (8: half the cost of 16, same results here)."""
+    """Neighbours used by the statistical outlier removal, >= 2."""
     outlier_std_ratio: float = 2.5
     """Points farther than mean + ratio * std of the neighbour distance are dropped."""
     normal_radius: float = 0.75
@@ -46,28 +52,25 @@ class RefineConfig:
     max_iterations: int = 30
     """Maximum Gauss-Newton iterations."""
     kernel: Literal["tukey", "huber", "cauchy", "none"] = "huber"
-    """Robust kernel on the point-to-plane residual (Tukey at 0.5-1 m stalls in local minima on real scans)."""
+    """Robust kernel on the point-to-plane residual."""
     kernel_scale: float = 0.5
     """Scale of the robust kernel, metres."""
     convergence_mse: float = 1e-6
-    """Stop when the mean squared residual changes by less than this, m^2 (paper 002)."""
+    """Stop when the mean squared residual changes by less than this, m^2."""
     convergence_pose: float = 1e-5
-    """Stop when the pose update (translation m + rotation rad) is smaller than this (paper 002)."""
+    """Stop when the pose update (translation m + rotation rad) is smaller than this."""
     coarse_points: int = 1500
     """First stage on this many seeded random source points, then a final stage on all (0 = one stage)."""
     seed: int = 0
     """Seed of the coarse-stage subset."""
     lookup_resolution: float = 0.125
-    """Cell size of the approximate nearest-neighbour grid used on a prepared (reused) target by all
-    but the last exact_iterations iterations, metres; 0 = exact KD-tree queries throughout."""
+    """Cell of the approximate-neighbour grid on a reused target (all but the exact iterations), m; 0 = exact only."""
     lookup_max_cells: int = 8_000_000
     """Upper bound on that grid's cells (4 bytes each): a larger target gets coarser cells."""
     exact_iterations: int = 2
-    """At most this many final Gauss-Newton iterations on exact KD-tree neighbours after the grid
-    iterations (they stop on the usual criteria; their last correspondences are reported)."""
+    """Final Gauss-Newton iterations on exact KD-tree neighbours after the grid ones, at most; >= 1."""
     lookup_convergence_pose: float = 1e-3
-    """Pose-update convergence threshold of the grid iterations (approximate neighbours: a tighter
-    one only adds iterations the exact stage redoes), metres + radians."""
+    """Pose-update convergence threshold of the grid iterations, metres + radians."""
 
     def validate(self) -> None:
         require(self.lookup_resolution >= 0, "registration.refine.lookup_resolution must be >= 0")
@@ -99,8 +102,7 @@ class GlobalInitConfig:
     ransac_iterations: int = 20000
     """Maximum RANSAC iterations (method ransac)."""
     min_fitness: float = 0.85
-    """A local result with lower fitness counts as poor and triggers the global fallback (wrong local
-    minima on the real small_gicp pair reach 0.75, the right one 0.947)."""
+    """A local result with lower fitness counts as poor and triggers the global fallback, in [0, 1]."""
     seed: int = 0
     """Seed of Open3D's random generator (RANSAC / FGR sampling) for deterministic results."""
 
@@ -119,8 +121,7 @@ class DegeneracyConfig:
     """Degeneracy test on the eigenvalues of the point-to-plane Hessian J^T J (registration and odometry)."""
 
     eigen_ratio_threshold: float = 0.1
-    """A direction is unconstrained when its eigenvalue / largest eigenvalue is below this (real
-    structured scans measured here: >= 0.15; simulated harbor / tidal flat: 0.007-0.06)."""
+    """A direction is unconstrained when its eigenvalue / largest eigenvalue is below this, in (0, 1)."""
     length_scale: float = 0.0
     """Length that makes rotations comparable to translations (rad -> m); 0 = RMS radius of the cloud."""
 
@@ -150,8 +151,7 @@ class OdometryConfig:
     deskew: bool = True
     """Motion-compensate each scan from the per-point time field t (constant velocity)."""
     crop_below_z: float = -1000.0
-    """Drop points below this height in the sensor frame, metres (water-surface returns on a USV:
-    about 0.5 m minus the mount height); -1000 = keep all."""
+    """Drop points below this height in the sensor frame (water returns on a USV), metres; -1000 = keep all."""
     voxel_size: float = 0.0
     """Voxel size of the local map, metres; 0 = max_range / 100 (KISS-ICP default)."""
     max_points_per_voxel: int = 20
@@ -171,8 +171,7 @@ class OdometryConfig:
     degeneracy_max_points: int = 4000
     """Points (random, seeded) used to build the degeneracy Hessian of a scan."""
     normal_radius_voxels: float = 10.0
-    """Normal search radius of the degeneracy Hessian, in map voxels (wide: sparse scans are lines
-    of points whose small neighbourhoods give meaningless normals)."""
+    """Normal search radius of the degeneracy Hessian, in map voxels, > 0."""
     normal_max_nn: int = 30
     """Maximum neighbours of that normal estimation."""
     prior_max_age_s: float = 0.2
@@ -208,7 +207,17 @@ class IcpConfig:
 
 @dataclass
 class IcpNodeConfig(IcpConfig):
-    """ICP node: the algorithm config plus topic wiring and output rates."""
+    """ICP node: the algorithm config plus topic wiring and output rates; USER_PARAMETERS are its ROS parameters,
+    a profile sets the rest (`registration.*`, `odometry.*` but the thread count)."""
+
+    USER_PARAMETERS: ClassVar[UserParameters] = UserParameters(
+        names=(
+            "scan_topic", "cloud_in_topic", "prior_type", "prior_topic", "base_to_lidar", "sensors_file",
+            "local_map_period_s", "local_map_max_points", "map_frame", "odom_frame", "base_frame", "publish_tf",
+            "odometry.max_num_threads",
+        ),
+        load=yaml_profiles(PROFILES, "icp profile"),
+    )  # fmt: skip
 
     scan_topic: str = "/lidar/points"
     """LiDAR scans (sensor_msgs/PointCloud2, frame lidar) the odometry registers."""
@@ -221,9 +230,7 @@ class IcpNodeConfig(IcpConfig):
     base_to_lidar: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     """Extrinsic base_link -> lidar, 4x4 row-major (p_base = T * p_lidar), from sensors.yaml."""
     sensors_file: str = ""
-    """sensors.yaml of the rig (beside a simulated bag); when set, base_to_lidar is read from its
-    frames.lidar.base_link_to_sensor instead. The prior (base_link) and the scans (lidar) are only
-    comparable through this extrinsic: a wrong one makes prior fusion diverge on a tilted mount."""
+    """The rig's sensors.yaml; when set, base_to_lidar is its frames.lidar.base_link_to_sensor instead."""
     local_map_period_s: float = 1.0
     """Minimum interval between two /icp/local_map publications, seconds."""
     local_map_max_points: int = 50000
@@ -236,6 +243,8 @@ class IcpNodeConfig(IcpConfig):
     """child_frame_id of /icp/odom and of the odom -> base_link transform."""
     publish_tf: bool = True
     """Publish map -> odom and odom -> base_link on /tf with every scan."""
+    profile: str = ""
+    """Profile of the other fields over the defaults: a YAML path, a file in ros_ws/config or a name in PROFILES."""
 
     def validate(self) -> None:
         require(len(self.base_to_lidar) == 16, "base_to_lidar must have 16 values (4x4 row-major)")
