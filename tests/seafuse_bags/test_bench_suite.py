@@ -29,9 +29,9 @@ def test_timed_replay_measures_a_ready_node(tmp_path):
 
 
 def test_overrides_parse_as_yaml_and_reject_unknown_nodes():
-    assert bench_suite.parse_overrides(["detector.threads=1", "icp.odometry.voxel_size=0.5"]) == {
+    assert bench_suite.parse_overrides(["detector.threads=1", "icp.odometry.max_num_threads=1"]) == {
         "detector": {"threads": 1},
-        "icp": {"odometry.voxel_size": 0.5},
+        "icp": {"odometry.max_num_threads": 1},
     }
     for bad in ("threads=1", "radar.threads=1", "detector.threads"):
         with pytest.raises(SystemExit, match="LABEL.PARAM=VALUE"):

@@ -17,7 +17,9 @@ within what a bounded input queue allows); the table and the JSON ("starved_cpu"
                                            [--set detector.threads=1 ...] [--runs baseline,trainer_suite] [--hog 2]
 
 `--set LABEL.PARAM=VALUE` overrides a node parameter in every run (VALUE parsed as YAML), to
-compare a setting against the committed one with two invocations.
+compare a setting against the committed one with two invocations. PARAM is a declared ROS parameter of the
+node (docs/parameters.md); an algorithm field of a node with a profile goes in a profile YAML
+(`--set icp.profile=FILE.yaml`).
 """
 
 from __future__ import annotations
