@@ -27,18 +27,19 @@ from .verify import VerifyConfig, cfog
 
 OBJECTIVES = ("ecc", "ssd")
 """`FullHomographyConfig.objective` values."""
-OUTCOMES = ("off", "kept", "not_better", "degenerate")
+OUTCOMES = ("off", "kept", "not_better", "fewer_inliers", "degenerate")
 """`MatchResult.homography_outcome` values: stage off (or no OK fit), 8-DOF fit published, similarity kept
-(no score gain), similarity kept because every 8-DOF candidate was degenerate."""
+(no score gain; fewer guided inliers than `min_inlier_ratio` allows), similarity kept because every 8-DOF
+candidate was degenerate."""
 
 
 @dataclass
 class FullHomographyConfig:
     """8-DOF refinement of the polished similarity (`matching.full_homography`)."""
 
-    enabled: bool = False
-    """Refine the polished fit to a full homography, kept only when the verifier's score improves."""
-    sides: tuple[int, ...] = (128, 256)
+    enabled: bool = True
+    """Refine the polished fit to a full homography, kept only when the verifier's score improves (runs after the polish only)."""
+    sides: tuple[int, ...] = (256,)
     """Longer side of image 0 per Gauss-Newton level, coarse to fine, px, each >= 32."""
     objective: str = "ecc"
     """What each level climbs: ecc (masked ZNCC of the channels, the verifier's score) or ssd (robust channel SSD)."""
@@ -52,6 +53,8 @@ class FullHomographyConfig:
     """MAGSAC inlier threshold of `from_matches`, px of image 1 at max_side, > 0."""
     min_gain: float = 0.0
     """Score gain over the similarity needed to publish the 8-DOF fit, ZNCC units, >= 0."""
+    min_inlier_ratio: float = 1.0
+    """Guided-match inliers the 8-DOF fit needs, fraction of the similarity's, >= 0 (0 = no check)."""
     max_area_ratio: float = 2.0
     """Largest area ratio of image 0's warped corners against the similarity's (either way), > 1."""
     max_shift: float = 0.15
@@ -64,6 +67,7 @@ class FullHomographyConfig:
         require(self.robust_k > 0, "full_homography.robust_k must be > 0")
         require(self.threshold_px > 0, "full_homography.threshold_px must be > 0")
         require(self.min_gain >= 0, "full_homography.min_gain must be >= 0")
+        require(self.min_inlier_ratio >= 0, "full_homography.min_inlier_ratio must be >= 0")
         require(self.max_area_ratio > 1, "full_homography.max_area_ratio must be > 1")
         require(self.max_shift > 0, "full_homography.max_shift must be > 0")
 
@@ -151,6 +155,9 @@ class CfogLevel:
         v = (ys.reshape(-1) - (self.shape[0] - 1) / 2) / n
         self._monomials = np.stack([u**a * v**b for a, b in MONOMIALS])  # [15 x P]
         self._gx, self._gy = gx, gy
+        self._gxy = np.concatenate([gx, gy])  # [2K x P]
+        self._gt = [(np.einsum("kp,kp->p", g, self._t), g) for g in (gx, gy)]  # sum_k g_k t_k [P], and g
+        self._t2 = np.einsum("kp,kp->p", self._t, self._t)  # [P]
         self._gradient_products = np.stack([np.einsum("kp,kp->p", a, b) for a, b in ((gx, gx), (gx, gy), (gy, gy))])
 
     def step(self, H: np.ndarray) -> tuple[np.ndarray, float, float] | None:
@@ -190,6 +197,11 @@ class CfogLevel:
         ey = np.einsum("kp,kp->p", self._gy, values) * weight
         return _gradient_assembly() @ (self._monomials[:6] @ np.stack([ex, ey]).T).reshape(-1)
 
+    @staticmethod
+    def _gradient_of(x_moments: np.ndarray, y_moments: np.ndarray) -> np.ndarray:
+        """[8] Gauss-Newton gradient from the degree <= 2 moments [6] of the x and of the y image-gradient terms."""
+        return _gradient_assembly() @ np.stack([x_moments, y_moments], 1).reshape(-1)
+
     def _delta_ssd(self, channels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray | None, float]:
         """(Gauss-Newton step of the channel SSD, Huber-weighted per pixel (`robust_k`), masked ZNCC)."""
         error = channels - self._t
@@ -203,22 +215,23 @@ class CfogLevel:
         closed-form maximiser of the linearised masked ZNCC, the score the verifier takes; that ZNCC)."""
         weight = inside.astype(np.float32)
         count = float(weight.sum())
-        t = self._t - (self._t @ weight / count)[:, None]  # zero mean over the overlap, per channel
-        i = channels - (channels @ weight / count)[:, None]
+        mt, mi = self._t @ weight / count, channels @ weight / count  # [K] channel means over the overlap
         # Zero-mean Jacobian: the normal matrix less the per-channel mean of the steepest-descent images.
-        first = self._monomials[:6] @ (np.concatenate([self._gx, self._gy]) * weight).T
+        first = (self._monomials[:6] * weight) @ self._gxy.T  # [6 x 2K]
         k = len(self._t)
-        means = np.stack(
-            [_gradient_assembly() @ np.stack([first[:, c], first[:, k + c]], 1).reshape(-1) for c in range(k)]
-        )
+        means = np.stack([self._gradient_of(first[:, c], first[:, k + c]) for c in range(k)])
         normal = self._normal(weight) - means.T @ means / count
-        gt, gi = self._project(t, weight), self._project(i, weight)
+        # Projections of the zero-mean template and warped channels: sum_k g_k (x_k - m_k) = sum_k g_k x_k - m . g
+        gt = self._gradient_of(*(self._monomials[:6] @ np.stack([(a - mt @ g) * weight for a, g in self._gt]).T).T)
+        pi = [(np.einsum("kp,kp->p", g, channels) - mi @ g) * weight for g in (self._gx, self._gy)]
+        gi = self._gradient_of(*(self._monomials[:6] @ np.stack(pi).T).T)
         try:
             inv = np.linalg.inv(normal + 1e-6 * np.trace(normal) / 8 * np.eye(8))
         except np.linalg.LinAlgError:
             return None, -np.inf
-        tw = t * weight
-        tt, it, ii = float(np.vdot(tw, t)), float(np.vdot(tw, i)), float(np.vdot(i * weight, i))
+        tt = float(self._t2 @ weight) - count * float(mt @ mt)
+        it = float(np.einsum("kp,kp->p", self._t, channels) @ weight) - count * float(mt @ mi)
+        ii = float(np.einsum("kp,kp->p", channels, channels) @ weight) - count * float(mi @ mi)
         denominator = it - gi @ inv @ gt
         scale = (tt - gt @ inv @ gt) / denominator if denominator > 0 else np.sqrt(tt / max(ii, 1e-12))
         return inv @ (scale * gi - gt), it / np.sqrt(max(tt * ii, 1e-24))
@@ -325,13 +338,18 @@ def refine_result(
     seed: int = 0,
 ) -> MatchResult:
     """The polished result with its fit replaced by the best-scoring non-degenerate 8-DOF candidate when that
-    beats `result.verify_score` by more than `min_gain` (score: the full verifier, H -> float); inliers (matches
+    beats `result.verify_score` by more than `min_gain` and keeps `min_inlier_ratio` of its inliers (score: the full verifier, H -> float); inliers (matches
     within threshold_px of image 1) and RMS error of the published fit; `homography_outcome` set either way."""
     similarity = result.homography.H
     found = candidates(refiner, similarity, result.kpts0, result.kpts1, size0=size0, scale1=scale1, seed=seed)
     valid = [H for H in found if not degenerate_against(H, similarity, size0, size1, refiner.config)]
     if not valid:
         result.homography_outcome = "degenerate"
+        return result
+    floor = refiner.config.min_inlier_ratio * result.homography.num_inliers
+    valid = [H for H in valid if inlier_fit(H, result.kpts0, result.kpts1, threshold_px).num_inliers >= floor]
+    if not valid:
+        result.homography_outcome = "fewer_inliers"
         return result
     scores = [float(score(H)) for H in valid]
     best = int(np.argmax(scores))

@@ -121,7 +121,6 @@ class MatchingConfig:
         self.polish.validate()
         self.full_homography.validate()
         require(not self.polish.enabled or self.verify.enabled, "polish.enabled needs verify.enabled")
-        require(not self.full_homography.enabled or self.polish.enabled, "full_homography.enabled needs polish.enabled")
 
 
 PROFILES = Path(__file__).resolve().parent / "profiles"

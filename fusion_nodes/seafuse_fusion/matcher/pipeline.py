@@ -3,7 +3,8 @@
 Images of any size are resized so that the longer side is `max_side` (coordinates mapped back to input pixels).
 Hypotheses come from the dense correlation search (`search: dense`, dense_search.py) and/or the attention matcher
 on every rotation of image 1 (`search: rotations`: each network, match source of `SOURCES` and motion model);
-the dense verifier (verify.py) picks one, and the polish (polish.py) refines it and adds guided matches.
+the dense verifier (verify.py) picks one, the polish (polish.py) refines it and adds guided matches, and the
+8-DOF stage (homography.py) may replace the similarity with a full homography.
 """
 
 from __future__ import annotations

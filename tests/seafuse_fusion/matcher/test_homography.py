@@ -10,7 +10,7 @@ import pytest
 
 from seafuse_bags.config import ConfigError
 from seafuse_fusion.matcher import homography
-from seafuse_fusion.matcher.geometry import FitStatus, HomographyResult, warp_points
+from seafuse_fusion.matcher.geometry import warp_points
 from seafuse_fusion.matcher.homography import (
     FullHomographyConfig,
     FullHomographyRefiner,
@@ -68,7 +68,7 @@ def _grey(image: np.ndarray) -> np.ndarray:
 def test_refinement_recovers_a_projective_warp_the_similarity_cannot(objective):
     image0, image1 = _pair()
     similarity = _best_similarity(TRUTH)
-    config = FullHomographyConfig(enabled=True, objective=objective, iterations=10)
+    config = FullHomographyConfig(enabled=True, objective=objective, sides=(128, 256), iterations=10)  # 16 px: 2 levels
     refined = FullHomographyRefiner(_grey(image0), _grey(image1), config, VerifyConfig()).refine(similarity)
     assert _corner_error(similarity, TRUTH) > 10.0
     assert _corner_error(refined, TRUTH) < 0.5
@@ -83,7 +83,7 @@ def _result(H: np.ndarray, score: float) -> MatchResult:
     p0 = rng.uniform([0, 0], SIZE, (40, 2)).astype(np.float32)
     p1 = warp_points(TRUTH, p0).astype(np.float32)
     p1[30:] += 40.0
-    fit = HomographyResult(H, FitStatus.OK, np.ones(40, bool), reprojection_rmse_px=9.0)
+    fit = homography.inlier_fit(H, p0, p1, 3.0)  # as the guided matches count them
     result = MatchResult(p0, p1, np.ones(40, np.float32), fit, source="polish")
     result.verify_score = score
     return result
@@ -96,7 +96,8 @@ def _refine(result: MatchResult, refiner, verifier: DenseVerifier) -> MatchResul
 def test_refined_fit_is_published_with_its_inliers_and_error_only_when_the_score_rises():
     image0, image1 = _pair()
     verifier, similarity = DenseVerifier(image0, image1), _best_similarity(TRUTH)
-    refiner = FullHomographyRefiner(_grey(image0), _grey(image1), FullHomographyConfig(enabled=True), VerifyConfig())
+    config = FullHomographyConfig(enabled=True, sides=(128, 256))
+    refiner = FullHomographyRefiner(_grey(image0), _grey(image1), config, VerifyConfig())
     kept = _refine(_result(similarity, verifier.score(similarity)), refiner, verifier)
     assert kept.homography_outcome == "kept" and kept.model == "homography"
     assert _corner_error(kept.homography.H, TRUTH) < 0.5
@@ -107,6 +108,28 @@ def test_refined_fit_is_published_with_its_inliers_and_error_only_when_the_score
     held = _refine(_result(similarity, 2.0), refiner, verifier)
     assert held.homography_outcome == "not_better" and held.model == "similarity"
     np.testing.assert_array_equal(held.homography.H, similarity)
+
+
+class _FixedRefiner:
+    """A refiner stub whose every 8-DOF candidate is the given fit."""
+
+    def __init__(self, H: np.ndarray, config: FullHomographyConfig) -> None:
+        self.H, self.config = H, config
+
+    def refine(self, start: np.ndarray) -> np.ndarray:
+        return self.H
+
+
+def test_a_fit_that_loses_guided_inliers_is_not_published():
+    """Matches on the true warp: the truth holds all 30 inliers; a fit 6 px off holds none of them within 3 px,
+    so with min_inlier_ratio it stays unpublished however well it scores."""
+    off = np.array([[1, 0, 6.0], [0, 1, 0], [0, 0, 1]]) @ TRUTH
+    always = lambda H: 1.0  # noqa: E731  (a score every candidate beats the similarity on)
+    for ratio, outcome in ((0.0, "kept"), (0.5, "fewer_inliers")):
+        config = FullHomographyConfig(enabled=True, min_inlier_ratio=ratio)
+        result = refine_result(_result(TRUTH, 0.5), _FixedRefiner(off, config), always, size0=SIZE, size1=SIZE, scale1=1.0,
+                               threshold_px=3.0)  # fmt: skip
+        assert result.homography_outcome == outcome
 
 
 def test_degenerate_fits_are_refused():
@@ -126,8 +149,9 @@ def test_degenerate_results_fall_back_to_the_similarity_and_are_counted(monkeypa
     pipeline without the stage, and the pipeline counts the fallback."""
     image0, image1 = _pair()
     config = dataclasses.replace(MatchingConfig(), threads=1, polish=PolishConfig(max_evals=12))
-    plain = CrossModalPipeline(config).match(image0, image1)
-    staged = CrossModalPipeline(dataclasses.replace(config, full_homography=FullHomographyConfig(enabled=True)))
+    plain = CrossModalPipeline(dataclasses.replace(config, full_homography=FullHomographyConfig(enabled=False)))
+    plain = plain.match(image0, image1)
+    staged = CrossModalPipeline(config)  # the node default: the stage on
     mirror = np.diag([-1.0, 1.0, 1.0])
     monkeypatch.setattr(FullHomographyRefiner, "refine", lambda self, H: H @ mirror)
     for _ in range(2):
@@ -143,7 +167,8 @@ def test_counts_and_config_are_validated():
     counts = HomographyCounts()
     for outcome in ("kept", "kept", "degenerate"):
         counts.add(outcome)
-    assert counts.counts == {"off": 0, "kept": 2, "not_better": 0, "degenerate": 1} and counts.degenerate == 1
+    assert counts.counts == {"off": 0, "kept": 2, "not_better": 0, "fewer_inliers": 0, "degenerate": 1}
+    assert counts.degenerate == 1
     assert set(counts.counts) == set(homography.OUTCOMES)
     for bad in (
         dict(sides=()),
@@ -152,15 +177,14 @@ def test_counts_and_config_are_validated():
         dict(iterations=0),
         dict(robust_k=0.0),
         dict(min_gain=-0.1),
+        dict(min_inlier_ratio=-0.5),
         dict(max_area_ratio=1.0),
         dict(max_shift=0.0),
     ):
         with pytest.raises(ConfigError):
             FullHomographyConfig(**bad).validate()
     with pytest.raises(ConfigError, match="full_homography"):
-        MatchingConfig(
-            full_homography=FullHomographyConfig(enabled=True), polish=PolishConfig(enabled=False)
-        ).validate()
+        MatchingConfig(full_homography=FullHomographyConfig(sides=(8,))).validate()
 
 
 def test_tilted_camera_pairs_are_projective_and_leave_the_nadir_pairs_as_they_were():
