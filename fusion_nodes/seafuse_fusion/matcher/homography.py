@@ -2,12 +2,12 @@
 
 The polish (polish.py) searches rotation, scale and shift only, so a tilted camera over a plane or an affine
 ground truth keeps a residual the similarity cannot express. This stage refines all 8 parameters of the
-polished fit by inverse-compositional Gauss-Newton (Lucas-Kanade) on the same CFOG channels the verifier scores
-(verify.py), coarse to fine, with robust per-pixel weights; optionally it also starts from a MAGSAC homography
-of the guided matches. The refined fit replaces the similarity only when the full verifier's score improves
-and the fit is not degenerate (non-finite, mirrored or non-convex corners, extreme area ratio against the
-similarity, corners moved too far from it); the outcome of each call is in `MatchResult.homography_outcome`
-and counted in `HomographyCounts`.
+polished fit by inverse-compositional Gauss-Newton on the CFOG channels the verifier scores (verify.py): ECC
+steps on their masked ZNCC (or a robust SSD), coarse to fine over `sides`; optionally also from a MAGSAC
+homography of the guided matches. The refined fit replaces the similarity only when the full verifier's score
+improves, it keeps enough of the similarity's guided inliers, and it is not degenerate (non-finite, mirrored or
+non-convex corners, an extreme area ratio or overlap shift against the similarity); each call's outcome is in
+`MatchResult.homography_outcome` and counted in `HomographyCounts`.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ class FullHomographyConfig:
     """8-DOF refinement of the polished similarity (`matching.full_homography`)."""
 
     enabled: bool = True
-    """Refine the polished fit to a full homography, kept only when the verifier's score improves (runs after the polish only)."""
+    """Refine the polished fit to 8 DOF (after a polish only), published when the verifier's score improves."""
     sides: tuple[int, ...] = (256,)
     """Longer side of image 0 per Gauss-Newton level, coarse to fine, px, each >= 32."""
     objective: str = "ecc"
