@@ -39,6 +39,8 @@ class FullHomographyConfig:
 
     enabled: bool = True
     """Refine the polished fit to 8 DOF (after a polish only), published when the verifier's score improves."""
+    tracked: bool = True
+    """Also refine the tracked pairs' fits (`match_near`; their tracks carry the last 8-DOF fit either way)."""
     sides: tuple[int, ...] = (256,)
     """Longer side of image 0 per Gauss-Newton level, coarse to fine, px, each >= 32."""
     objective: str = "ecc"
@@ -359,3 +361,13 @@ def refine_result(
     result.homography = inlier_fit(valid[best], result.kpts0, result.kpts1, threshold_px)
     result.verify_score, result.model, result.homography_outcome = scores[best], "homography", "kept"
     return result
+
+
+def refine_polished(result: MatchResult, gray0, gray1, config, score, scale1: float) -> MatchResult:
+    """`refine_result` of a polished result as the pipeline runs it: grey images [h x w] as received, config the
+    MatchingConfig (its full_homography, verify, homography and seed), score the full verifier, scale1 =
+    processing / input size of image 1 (the guided matches' inlier threshold is set at the processing size)."""
+    refiner = FullHomographyRefiner(gray0, gray1, config.full_homography, config.verify)
+    threshold = config.homography.similarity_threshold_px / scale1
+    return refine_result(result, refiner, score, size0=gray0.shape[::-1], size1=gray1.shape[::-1], scale1=scale1,
+                         threshold_px=threshold, seed=config.seed)  # fmt: skip

@@ -30,7 +30,7 @@ from .canvas_maps import CanvasMaps
 from .data import normalize, resize_to_side, to_gray
 from .dense_search import correlation_peaks, peak_to_canvas
 from .geometry import FitStatus, HomographyResult, estimate_homography, estimate_similarity, warp_points
-from .homography import FullHomographyRefiner, HomographyCounts, refine_result
+from .homography import HomographyCounts, refine_polished
 from .matching_config import MatchingConfig
 from .model import LocalFeatureNet, MatcherNet, SemanticNet, keypoint_set
 from .polish import PolishConfig, polish_fit
@@ -188,7 +188,8 @@ class CrossModalPipeline:
             g0, sx0, sy0 = self._prepare(image0)
             g1, sx1, sy1 = self._prepare(image1)
             verifiers = DenseVerifier(image0, image1, self.config.verify), self._polish_verifier(image0, image1, polish)
-        return self._polished(fits, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), verifiers, polish=polish)
+        full = self.config.full_homography.tracked  # the tracks may carry an 8-DOF fit already
+        return self._polished(fits, image0, image1, g0, g1, (sx0, sy0), (sx1, sy1), verifiers, polish=polish, full=full)
 
     def _match(self, image0: np.ndarray, image1: np.ndarray, prior_fits: list[np.ndarray]) -> MatchResult:
         """`match` without the timing and thread settings."""
@@ -246,24 +247,19 @@ class CrossModalPipeline:
             image0, image1, replace(verify, side=cfg.side, sigma_px=verify.sigma_px * cfg.side / verify.side)
         )
 
-    def _polished(
-        self, starts: list[np.ndarray], image0, image1, g0, g1, scale0, scale1, verifiers, *, polish, local0=None
-    ) -> MatchResult:
+    def _polished(self, starts: list[np.ndarray], image0, image1, g0, g1, scale0, scale1, verifiers, *, polish,
+                  local0=None, full: bool = True) -> MatchResult:  # fmt: skip
         """Fits [3 x 3] polished on the coarse dense score (polish.py); the best by the full verifier, with guided matches: mutual nearest local descriptors of image 0 and of image 1 aligned
         onto it by the polished fit; inliers are those within `homography.similarity_threshold_px` of it.
-        verifiers: (full-size, coarse) DenseVerifier; polish: its settings; local0: `_local_maps(g0)` when run."""
+        verifiers: (full-size, coarse) DenseVerifier; polish: its settings; local0: `_local_maps(g0)` when run;
+        full: run the 8-DOF stage (when enabled)."""
         with self._clock("polish"):
             polished, scores = self._polish_starts(starts, image0, image1, verifiers, polish)
         with self._clock("guided"):
             result = self._guided(polished, scores, g0, g1, scale0, scale1, local0)
-        if self.config.full_homography.enabled:
+        if self.config.full_homography.enabled and full:
             with self._clock("homography"):
-                refiner = FullHomographyRefiner(image0, image1, self.config.full_homography, self.config.verify)
-                sizes = {"size0": image0.shape[::-1], "size1": image1.shape[::-1], "scale1": max(scale1)}
-                threshold = self.config.homography.similarity_threshold_px / max(scale1)
-                result = refine_result(
-                    result, refiner, verifiers[0].score, **sizes, threshold_px=threshold, seed=self.config.seed
-                )
+                result = refine_polished(result, image0, image1, self.config, verifiers[0].score, max(scale1))
         self.homography_counts.add(result.homography_outcome)
         return result
 

@@ -193,3 +193,14 @@ def test_tilted_camera_pairs_are_projective_and_leave_the_nadir_pairs_as_they_we
     np.testing.assert_array_equal(nadir[0].H, tidal_flat_pairs(1, seed=100)[0].H)
     for flat, tilt in zip(nadir, tilted, strict=True):
         assert np.abs(tilt.H[2, :2]).max() > 3 * np.abs(flat.H[2, :2]).max()
+
+
+@pytest.mark.parametrize("tracked", [True, False])
+def test_tracked_pairs_run_the_stage_only_when_configured(tracked):
+    image0, image1 = _pair()
+    fh = FullHomographyConfig(tracked=tracked)
+    pipeline = CrossModalPipeline(dataclasses.replace(MatchingConfig(), threads=1, full_homography=fh))
+    result = pipeline.match_near(image0, image1, [_best_similarity(TRUTH)])
+    assert ("homography" in result.stage_ms) == tracked
+    assert (result.homography_outcome != "off") == tracked
+    assert pipeline.homography_counts.counts["off"] == (0 if tracked else 1)
