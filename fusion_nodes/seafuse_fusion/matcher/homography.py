@@ -39,7 +39,7 @@ class FullHomographyConfig:
 
     enabled: bool = True
     """Refine the polished fit to 8 DOF (after a polish only), published when the verifier's score improves."""
-    tracked: bool = True
+    tracked: bool = False
     """Also refine the tracked pairs' fits (`match_near`; their tracks carry the last 8-DOF fit either way)."""
     sides: tuple[int, ...] = (256,)
     """Longer side of image 0 per Gauss-Newton level, coarse to fine, px, each >= 32."""

@@ -50,12 +50,12 @@ def test_tracker_searches_the_first_pair_then_tracks(pipeline, stream):
     assert all(_pck5(m.result.homography.H, s) >= 90.0 for m, s in zip(matches, stream, strict=True))
     assert tracker.since_search == 2 and len(tracker.tracks) >= 1
     assert matches[1].result.kpts0.shape[0] > 0  # tracked fits carry guided matches for Correspondences
-    # where the time went: the search's stages on the first pair, only the polish's (and the 8-DOF stage's after
-    # it) on a tracked one
+    # where the time went: the search's stages and the 8-DOF stage on the first pair, only the polish's on a
+    # tracked one (full_homography.tracked is off)
     assert {"prepare", "backbone", "correlation", "ranking", "polish", "guided", "homography"} == set(
         matches[0].stage_ms
     )
-    assert set(matches[1].stage_ms) == {"prepare", "polish", "guided", "homography"}
+    assert set(matches[1].stage_ms) == {"prepare", "polish", "guided"}
     for m in matches:  # the stages run one after another inside the timed call
         assert 0.5 * m.ms <= sum(m.stage_ms.values()) <= m.ms
 
