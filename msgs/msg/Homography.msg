@@ -15,6 +15,9 @@ uint8 status
 
 # 3x3 row-major homography, unitless (pixel to pixel), normalised so that h[8] = 1 when status is OK.
 float64[9] h
+# h is a full 8-DOF homography where the matcher's final stage kept one (the dense score rose, no guided
+# inlier was lost, not degenerate), else a 4-DOF similarity (rotation, scale, shift: h[6] = h[7] = 0);
+# the matcher's /diagnostics says which (last_model) and counts the degenerate 8-DOF fits it refused.
 # Number of matches given to the robust estimator and number of inliers among them.
 # Both are 0 for a dense-search fit (matching.search "dense", polish off): a similarity found by
 # dense descriptor correlation and ranked by a dense image score, with no point matches behind it.

@@ -289,6 +289,8 @@ class CrossModalPipeline:
                              fit, rotation_deg=rotation_deg(H), source="polish")  # fmt: skip
         result.verify_score = float(max(scores))
         result.alternatives = [polished[i] for i in np.argsort(scores, kind="stable")[::-1][1:]]
+        if np.abs(H[2, :2]).max() > 0:  # a tracked pair's start carried an 8-DOF fit, which the polish keeps
+            result.model = "homography"
         return result
 
     @staticmethod

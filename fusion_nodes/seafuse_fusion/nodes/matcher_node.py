@@ -174,6 +174,9 @@ class MatcherNode(SeaFuseNode):
         self.diag.set_value("last_verify_score", f"{res.verify_score:.3f}")  # dense CFOG score of the fit, [-1, 1]
         self.diag.set_value("last_rotation_deg", f"{res.rotation_deg:g}")
         self.diag.set_value("last_source", res.source)  # match source of the published fit
+        self.diag.set_value("last_model", res.model)  # similarity or homography (8-DOF stage kept)
+        for outcome, count in self.pipeline.homography_counts.counts.items():
+            self.diag.set_value(f"homography_{outcome}", count)  # 8-DOF stage outcomes; degenerate = fallbacks
         self._pair_counts["searched" if match.searched else "tracked"] += 1
         self.diag.set_value("pairs_tracked", self._pair_counts["tracked"])  # published without a search
         self.diag.set_value("pairs_searched", self._pair_counts["searched"])

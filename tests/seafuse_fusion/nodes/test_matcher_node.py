@@ -128,6 +128,11 @@ def test_tidal_flat_bag_replay_gives_ok_homography(matcher):
     stages = dict(part.rsplit(" ", 1) for part in h.diag["last_stage_ms"].split(", "))  # a tracked pair's stages
     assert set(stages) == {"prepare", "polish", "guided"} and all(float(v) >= 0 for v in stages.values()), h.diag
     assert -1.0 <= float(h.diag["last_verify_score"]) <= 1.0, h.diag  # the dense score that chose the fit
+    # the 8-DOF stage ran on the searched pair only (full_homography.tracked off): one outcome per pair
+    outcomes = {k: int(v) for k, v in h.diag.items() if k.startswith("homography_")}
+    assert sum(outcomes.values()) == 3 and outcomes["homography_off"] == 2, outcomes
+    projective = abs(hom.h[6]) + abs(hom.h[7]) > 0
+    assert h.diag["last_model"] == ("homography" if projective else "similarity"), (h.diag, hom.h)
     # the node process runs on this machine, so `dense.precision: auto` resolves there as it does here
     assert h.diag["dense_precision"] == precision_name(resolve_precision("auto")), h.diag
 
