@@ -5,5 +5,5 @@ bev_detector:
   ros__parameters:
     checkpoint: astyx_cc-by-nc-sa-4.0/rcf_free_astyx.pt   # relative to the shipped checkpoints folder
     radar_refine: false       # the refinement is for buoys; the Astyx network has none to refine
-    threads: 2                # the detector runs alone in suite_astyx
+    threads: 1                # 1 beats 2 beside the camera and radar feeds (docs/detector.md, Real data)
     image_transport: compressed   # the published JPEG (3.8 MB raw frames lose fragments over best-effort UDP)

@@ -134,6 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     _, cfg = models["RCF-Free (shipped)"]
     frames, skipped = load_records(root, parse_frames(args.frames), cfg)
     results: dict = {"frames": args.frames, "scored_frames": len(frames), "skipped": skipped, "methods": {}}
+    # Timed first, as in a node process that holds one network, before the other networks' batch predictions.
+    ms = end_to_end_ms(Detector(*models["RCF-Free (shipped)"]), root, frames)
+    results["ms_per_frame"], results["ms_per_frame_p95"], results["ms_by_stage"] = ms["median"], ms["p95"], ms
+    results["ms_by_input_size"] = input_size_latency(cfg, root, frames[:20])
     header = (f"{'method':<42} {'AP50':>6} {'':>7} {'easy':>6} {'mod.':>6} {'hard':>6} {'AP3D':>6} {'AP25':>6}"
               "   (car AP_BEV@0.5 %, difficulty by occlusion; AP_3D@0.5; AP_BEV@0.25)")  # fmt: skip
     lines = [header]
@@ -150,14 +154,10 @@ def main(argv: list[str] | None = None) -> int:
     lines.append(f"radar + camera over the best radar-only method: {shipped - radar_only:+.1f} points")
     lines += ["", "calibration study: loss against each method's own clean AP_BEV@0.5"]
     results["calibration"] = calibration_study({k: models[k] for k in STUDIED if k in models}, frames, results, lines)
-    detector = Detector(*models["RCF-Free (shipped)"])
-    ms = end_to_end_ms(detector, root, frames)
-    results["ms_per_frame"], results["ms_per_frame_p95"], results["ms_by_stage"] = ms["median"], ms["p95"], ms
     lines += ["", f"RCF-Free end to end (JPEG decode, radar encoding, network, NMS): {ms['median']:.1f} ms median, "
               f"{ms['p95']:.1f} ms p95 per frame, batch 1, {args.threads} threads; {len(frames)} frames {args.frames}",
               "  stage medians: " + ", ".join(f"{k} {ms[k]:.1f}" for k in ("decode", "inputs", "network", "boxes"))
               + " ms (decode: the JPEG at the network's scale; inputs: resize and radar encoding; boxes: decoding, NMS)"]  # fmt: skip
-    results["ms_by_input_size"] = input_size_latency(cfg, root, frames[:20])
     lines += ["network input size (the 2048 x 618 image resized), end to end without boxes (untrained weights, so "
               "no NMS work): " + ", ".join(f"{k} {v:.1f} ms" for k, v in results["ms_by_input_size"].items())]  # fmt: skip
     print("\n".join(lines))
