@@ -1,21 +1,25 @@
-"""Silent sensors (issue 39): a lockstep replay (each input acked before the next) in which one
+"""Silent sensors: a lockstep replay (each input acked before the next) in which one
 input topic goes silent for 30 s of stamp time and comes back. The node's /diagnostics report the
 topic's age, the level goes OK -> WARN (past node.stale_warn_s = 2 s) -> ERROR (past
 node.stale_error_s = 10 s) and back to OK within 2 inputs of the return; meanwhile the detector
-runs camera-only without waiting for the silent radar, and is back on radar + camera after it.
+runs camera-only without waiting for the silent radar, and is back on radar + camera after it; the
+matcher keeps its track through the gap (ICP coasting: tests/seafuse_fusion/nodes/test_icp_silent_scans.py).
 """
 
 from __future__ import annotations
 
 import signal
 
+import numpy as np
 import pytest
 
+from seafuse_bags.ros.convert import ns_to_time
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.infer import save_checkpoint
 from seafuse_fusion.detector.model import RCFFree
 from tests.helpers import start_process
 from tests.seafuse_fusion.nodes.test_detector_node import detector_harness, image_msg, radar_msg
+from tests.seafuse_fusion.nodes.test_matcher_node import TIDAL_BAG, _bag_pairs, _pck5, matcher_harness
 
 S = 1_000_000_000
 OK, WARN, ERROR = 0, 1, 2
@@ -37,6 +41,12 @@ def detector(tmp_path, ros_node):
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
         assert proc.returncode == 0, out
+
+
+@pytest.fixture
+def matcher(ros_node):
+    with matcher_harness(*ros_node) as harness:
+        yield harness
 
 
 def _level(h) -> tuple[int, str]:
@@ -65,3 +75,29 @@ def test_detector_grades_a_silent_input_and_recovers(detector, silent):
     assert seen[20][0] == ERROR and f"{silent} silent" in seen[20][1] and float(seen[20][2]) >= 17.0, seen
     assert seen[33][0] == ERROR and float(seen[33][2]) >= 30.0, seen
     assert seen[34][0] == OK and float(seen[34][2]) < 2.0, seen  # the first input after the gap
+
+
+@pytest.mark.skipif(not TIDAL_BAG.exists(), reason="shipped tidal_flat bag not present")
+@pytest.mark.parametrize("silent", ["/lidar/ambient", "/camera/image_raw"])
+def test_matcher_keeps_its_track_through_a_silent_input(matcher, silent):
+    """The matcher grades the silent input like any node, publishes nothing it cannot pair, and keeps its
+    track: the first pair after the gap is tracked from the fit before it (a reset would search it)."""
+    h = matcher
+    (cam, amb, truth), *_ = _bag_pairs(1)
+    size0, size1 = (cam.width, cam.height), (amb.width, amb.height)
+    seen = {}
+    for second in range(1, 36):
+        stamp = second * S
+        for topic, msg in (("/camera/image_raw", cam), ("/lidar/ambient", amb)):
+            if not (topic == silent and second in GAP):
+                msg.header.stamp = ns_to_time(stamp)
+                h.send(topic, msg, timeout_s=120.0)
+        if second in (3, 8, 20, 34):
+            seen[second] = (*_level(h), h.diag.get(f"in {silent} age_s"))
+    assert seen[3][0] == OK and seen[8][0] == WARN and seen[20][0] == ERROR, seen
+    assert seen[34][0] == OK and float(seen[34][2]) < 2.0, seen  # the first input after the gap
+    after = h.output_at("/matcher/homography", 34 * S, timeout_s=10.0)
+    assert after.status == after.STATUS_OK and _pck5(np.array(after.h).reshape(3, 3), truth, size0, size1) >= 90.0
+    h.output_at("/matcher/homography", 35 * S, timeout_s=10.0)
+    assert [m.header.stamp.sec for m in h.received["/matcher/homography"]] == [1, 2, 3, 34, 35]
+    assert h.counter("pairs_searched", "1") and h.counter("pairs_tracked", "4"), h.diag

@@ -26,6 +26,7 @@ nodes:
     params_files: [{path: matcher.yaml, optional: true}]
     parameters:
       publish_overlay: true
+      matching.threads: 1           # beside the detector / ICP on 2 cores: 2 threads stall each other (docs/launch.md)
   detector:
     executable: detector_node
     class: seafuse_fusion.nodes.detector_node:DetectorNode

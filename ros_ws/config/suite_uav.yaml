@@ -23,6 +23,8 @@ nodes:
     executable: matcher_node
     class: seafuse_fusion.nodes.matcher_node:MatcherNode
     params_files: [{path: matcher.yaml, optional: true}]
+    parameters:
+      matching.threads: 1           # beside the detector / ICP on 2 cores: 2 threads stall each other (docs/launch.md)
   recon:
     executable: recon_trainer
     class: seafuse_recon.nodes.trainer_node:ReconTrainerNode

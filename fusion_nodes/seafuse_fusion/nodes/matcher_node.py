@@ -93,6 +93,7 @@ class MatcherNode(SeaFuseNode):
         self.tracker = FitTracker(self.pipeline, cfg.tracking)
         self._pair_counts = {"tracked": 0, "searched": 0}
         pairing = cfg.pairing
+        self._unpaired = 0
         self.pairs = StampPairer(tolerance_s=pairing.tolerance_s, queue=pairing.queue, stale_s=pairing.stale_s)
         from seafuse_msgs.msg import Correspondences, Homography
 
@@ -134,8 +135,9 @@ class MatcherNode(SeaFuseNode):
         if array is None:
             return
         pair, dropped = self.pairs.push(stream, StampedImage(stamp_ns, topic, array, msg.header.frame_id))
-        for item in dropped:
-            self.diag.rejected(item.topic, "stale")  # already acked on arrival
+        if dropped:  # images whose partner never came (a silent input shows in its age): not bad input
+            self._unpaired += len(dropped)
+            self.diag.set_value("unpaired_dropped", self._unpaired)
         if pair is not None:
             self._process(*pair)
         self.diag.accepted(topic, time.monotonic() - start)

@@ -3,6 +3,7 @@ camera/ambient pair gives a Homography; replay of tidal_flat data gives status O
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 
 import numpy as np
@@ -19,12 +20,13 @@ TIDAL_BAG = ROOT / "bags" / "data" / "tidal_flat"
 REPLAY_MIN_PCK5 = 10.0  # identity and SIFT+MAGSAC score 0 here; the issue target (90 %) is not reached
 
 
-@pytest.fixture
-def matcher(ros_node):
+@contextlib.contextmanager
+def matcher_harness(node, executor):
+    """A matcher_node subprocess (diagnostics every 0.2 s) and a harness on its inputs and homography."""
     from seafuse_msgs.msg import Homography
 
     harness = NodeHarness(
-        *ros_node, node_name="cross_modal_matcher",
+        node, executor, node_name="cross_modal_matcher",
         inputs={"/camera/image_raw": Image, "/lidar/ambient": Image}, outputs={"/matcher/homography": Homography},
     )  # fmt: skip
     proc = start_process([shutil.which("matcher_node"), "--ros-args", "-p", "node.diagnostics_period_s:=0.2"])
@@ -36,6 +38,12 @@ def matcher(ros_node):
         out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 0, out
     assert "Traceback" not in out, out
+
+
+@pytest.fixture
+def matcher(ros_node):
+    with matcher_harness(*ros_node) as harness:
+        yield harness
 
 
 def _pck5(H_pred, H_gt, size0, size1):
