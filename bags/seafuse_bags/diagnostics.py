@@ -98,6 +98,11 @@ class NodeDiagnostics:
             level = max(lv for lv, _ in self.faults.values())
             return level, "; ".join(m for lv, m in self.faults.values() if lv == level)
 
+    def fault_messages(self) -> list[str]:
+        """The current faults as "name: message", sorted by name (empty without any)."""
+        with self._lock:
+            return [f"{key}: {message}" for key, (_level, message) in sorted(self.faults.items())]
+
     def received(self, topic: str) -> None:
         """Count an arriving message on an input topic."""
         with self._lock:

@@ -20,3 +20,6 @@ float32 heldout_depth_error_m
 # Resident memory of the process and bytes held by the keyframe buffer, bytes.
 uint64 rss_bytes
 uint64 buffer_bytes
+# Current faults of the trainer as "name: message", e.g. "checkpoint: checkpoint not written (the
+# previous one is kept): [Errno 28] No space left on device"; empty when none.
+string[] faults

@@ -1,6 +1,6 @@
-"""NodeDiagnostics counters, output ages and the per-reason warning throttle."""
+"""NodeDiagnostics counters, named faults, output ages and the per-reason warning throttle."""
 
-from seafuse_bags.diagnostics import InputAges, NodeDiagnostics, WarnThrottle
+from seafuse_bags.diagnostics import ERROR, WARN, InputAges, NodeDiagnostics, WarnThrottle
 
 
 def test_counters_rates_and_latency():
@@ -21,6 +21,18 @@ def test_counters_rates_and_latency():
     assert snap["out /out published"] == "1"
     assert float(snap["time inference ms.p95"]) == 40.0
     assert diag.total_rejected() == 1
+
+
+def test_named_faults_raise_the_level_until_cleared():
+    diag = NodeDiagnostics()
+    assert diag.fault_messages() == [] and diag.worst_fault() is None
+    diag.set_fault("export", WARN, "export not written: full")
+    diag.set_fault("checkpoint", ERROR, "checkpoint not written: full")
+    assert diag.fault_messages() == ["checkpoint: checkpoint not written: full", "export: export not written: full"]
+    assert diag.worst_fault() == (ERROR, "checkpoint not written: full")
+    diag.clear_fault("checkpoint")
+    assert diag.fault_messages() == ["export: export not written: full"]
+    assert diag.worst_fault() == (WARN, "export not written: full")
 
 
 def test_warn_throttle_per_reason():

@@ -39,6 +39,7 @@ def samples():
     status.loss_names = ["rgb", "eikonal"]
     status.loss_values = [0.01, 0.002]
     status.rss_bytes = 3 * 1024**3
+    status.faults = ["checkpoint: checkpoint not written: [Errno 28] No space left on device", "export: gone"]
     ack = ProcessedAck(node="/x", topic="/camera/image", accepted=False)
     return {
         "Correspondences": corr,

@@ -297,6 +297,7 @@ class ReconTrainerNode(SeaFuseNode):
             msg.loss_values = [float(v) for v in last.losses.values()]
         msg.rss_bytes = rss_bytes()
         msg.buffer_bytes = s.buffer_bytes
+        msg.faults = self.diag.fault_messages()
         self.publish_counted(self.status_pub, msg)
         self.diag.set_value("keyframes", s.num_keyframes)
         if s.resume_discarded and not self._discard_reported:
