@@ -8,9 +8,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
-
-from seafuse_bags.config import ConfigError, flatten, from_flat, require
+from seafuse_bags.config import flatten, from_flat, require
+from seafuse_bags.profiles import read_profile
 
 from .dense_search import DenseSearchConfig
 from .homography import FullHomographyConfig
@@ -131,19 +130,9 @@ def profile_values(name: str) -> dict[str, Any]:
     """{dotted name: value} of a profile: a name in PROFILES ('budget'), a YAML file path, or '' (the defaults: {}).
 
     Raises:
-        ConfigError: unknown profile, unreadable file, or not a mapping.
+        ConfigError: unknown profile, unreadable file, or not a flat mapping.
     """
-    if not name:
-        return {}
-    path = Path(name) if name.endswith((".yaml", ".yml")) else PROFILES / f"{name}.yaml"
-    try:
-        values = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        known = ", ".join(sorted(p.stem for p in PROFILES.glob("*.yaml")))
-        raise ConfigError(f"matching profile {name!r} ({path}): {exc} (shipped: {known})") from None
-    if not isinstance(values, dict):
-        raise ConfigError(f"matching profile {path}: expected a mapping of dotted names")
-    return values
+    return read_profile(name, PROFILES, "matching profile")
 
 
 def load_profile(name: str, overrides: dict[str, Any] | None = None, **fields: Any) -> MatchingConfig:
