@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -58,3 +59,20 @@ def start_process(args: list[str], **kwargs) -> subprocess.Popen:
     return subprocess.Popen(
         args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy(), **kwargs
     )
+
+
+@contextlib.contextmanager
+def tmpfs(mount_point: Path, size_mib: int):
+    """Mount a tmpfs of size_mib MiB on mount_point (created) for the block, unmount afterwards; skip the
+    test with the reason when it cannot be mounted (needs root)."""
+    import pytest
+
+    mount_point.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_mib}m", "tmpfs", str(mount_point)],
+                          capture_output=True, text=True)  # fmt: skip
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a {size_mib} MiB tmpfs (needs root): {done.stderr.strip()}")
+    try:
+        yield mount_point
+    finally:
+        subprocess.run(["umount", "-l", str(mount_point)], check=True)

@@ -8,17 +8,11 @@ matcher keeps its track through the gap (ICP coasting: tests/seafuse_fusion/node
 
 from __future__ import annotations
 
-import signal
-
 import numpy as np
 import pytest
 
 from seafuse_bags.ros.convert import ns_to_time
-from seafuse_fusion.detector.config import DetectorConfig
-from seafuse_fusion.detector.infer import save_checkpoint
-from seafuse_fusion.detector.model import RCFFree
-from tests.helpers import start_process
-from tests.seafuse_fusion.nodes.test_detector_node import detector_harness, image_msg, radar_msg
+from tests.seafuse_fusion.nodes.test_detector_node import image_msg, radar_msg, untrained_detector
 from tests.seafuse_fusion.nodes.test_matcher_node import TIDAL_BAG, _bag_pairs, _pck5, matcher_harness
 
 S = 1_000_000_000
@@ -30,17 +24,8 @@ RADAR = [[20.0, 1.0, 0.5, 1.0, 5.0], [21.0, 1.5, 0.6, 1.0, 6.0]]
 
 @pytest.fixture
 def detector(tmp_path, ros_node):
-    ckpt = tmp_path / "untrained.pt"
-    save_checkpoint(ckpt, RCFFree(DetectorConfig()), DetectorConfig())
-    params = [f"checkpoint:={ckpt}", "score_threshold:=0.0", "node.diagnostics_period_s:=0.2", "threads:=1",
-              "radar_wait_s:=5.0"]  # fmt: skip
-    proc = start_process(["detector_node", "--ros-args", *(a for p in params for a in ("-p", p))])
-    try:
-        yield detector_harness(*ros_node)
-    finally:
-        proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=20)
-        assert proc.returncode == 0, out
+    with untrained_detector(tmp_path, *ros_node, radar_wait_s=5.0) as harness:
+        yield harness
 
 
 @pytest.fixture

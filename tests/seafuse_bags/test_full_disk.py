@@ -7,7 +7,6 @@ working. Needs root (or CAP_SYS_ADMIN) to mount the tmpfs; skips with the reason
 from __future__ import annotations
 
 import errno
-import subprocess
 import sys
 
 import numpy as np
@@ -21,7 +20,7 @@ from std_msgs.msg import String
 from seafuse_bags.bag_space import RESERVE_NAME
 from seafuse_bags.bagio import BagDiskFullError, BagWriter, typestore
 from seafuse_bags.cli_bag import EXIT_DISK_FULL
-from tests.helpers import ROOT, spin_until, start_process
+from tests.helpers import ROOT, spin_until, start_process, tmpfs
 from tests.seafuse_bags.bag_consumer_node import OUTPUT_TOPIC
 
 TOPIC = "/camera/image_raw"
@@ -31,15 +30,8 @@ IMAGE = "sensor_msgs/msg/Image"
 @pytest.fixture
 def small_disk(tmp_path):
     """A 4 MiB tmpfs mounted on tmp_path/disk, unmounted afterwards."""
-    mount_point = tmp_path / "disk"
-    mount_point.mkdir()
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mount_point)], capture_output=True, text=True
-    )
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a 4 MiB tmpfs (needs root): {done.stderr.strip()}")
-    yield mount_point
-    subprocess.run(["umount", "-l", str(mount_point)], check=True)
+    with tmpfs(tmp_path / "disk", 4) as mount_point:
+        yield mount_point
 
 
 def _image(i: int, size: int = 200_000) -> Image:

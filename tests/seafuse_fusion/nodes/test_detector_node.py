@@ -5,6 +5,7 @@ shipped harbor bag is checked against its /gt/boxes."""
 
 from __future__ import annotations
 
+import contextlib
 import signal
 
 import cv2
@@ -50,18 +51,27 @@ def detector_harness(node, executor) -> NodeHarness:
     return harness
 
 
-@pytest.fixture
-def detector(tmp_path, ros_node):
+@contextlib.contextmanager
+def untrained_detector(tmp_path, node, executor, *, radar_wait_s: float):
+    """A detector_node subprocess on an untrained checkpoint (score threshold 0, 1 thread, diagnostics every
+    0.2 s) and its harness; the node must exit cleanly on SIGINT."""
     ckpt = tmp_path / "untrained.pt"
     save_checkpoint(ckpt, RCFFree(DetectorConfig()), DetectorConfig())
-    proc = start_process(["detector_node", "--ros-args", "-p", f"checkpoint:={ckpt}", "-p", "score_threshold:=0.0",
-                          "-p", "node.diagnostics_period_s:=0.2", "-p", "threads:=1", "-p", "radar_wait_s:=0.5"])  # fmt: skip
+    params = [f"checkpoint:={ckpt}", "score_threshold:=0.0", "node.diagnostics_period_s:=0.2", "threads:=1",
+              f"radar_wait_s:={radar_wait_s}"]  # fmt: skip
+    proc = start_process(["detector_node", "--ros-args", *(a for p in params for a in ("-p", p))])
     try:
-        yield detector_harness(*ros_node)
+        yield detector_harness(node, executor)
     finally:
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
         assert proc.returncode == 0, out
+
+
+@pytest.fixture
+def detector(tmp_path, ros_node):
+    with untrained_detector(tmp_path, *ros_node, radar_wait_s=0.5) as harness:
+        yield harness
 
 
 def test_pairs_degrades_and_rejects(detector):

@@ -7,7 +7,6 @@ CAP_SYS_ADMIN) to mount the tmpfs; skips with the reason otherwise."""
 from __future__ import annotations
 
 import os
-import subprocess
 import threading
 
 import pytest
@@ -18,7 +17,7 @@ from std_srvs.srv import Trigger
 from seafuse_bags.ros.node import ACK_QOS
 from seafuse_msgs.msg import ProcessedAck, ReconStatus
 from seafuse_recon.checkpoint import load_trainer, read_checkpoint
-from tests.helpers import spin_until, start_process
+from tests.helpers import spin_until, start_process, tmpfs
 from tests.seafuse_bags.test_full_disk import _fill
 from tests.seafuse_recon.nodes.test_trainer_node import BAG, SMALL, node_args, scene_aabb, stop
 
@@ -31,15 +30,8 @@ IMAGES = 6
 @pytest.fixture
 def disk(tmp_path):
     """A 24 MiB tmpfs (room for a checkpoint and its temporary) on tmp_path/disk, unmounted afterwards."""
-    mount_point = tmp_path / "disk"
-    mount_point.mkdir()
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=24m", "tmpfs", str(mount_point)], capture_output=True, text=True
-    )
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a 24 MiB tmpfs (needs root): {done.stderr.strip()}")
-    yield mount_point
-    subprocess.run(["umount", "-l", str(mount_point)], check=True)
+    with tmpfs(tmp_path / "disk", 24) as mount_point:
+        yield mount_point
 
 
 def call(executor, client, timeout_s: float = 30.0) -> Trigger.Response:
