@@ -83,6 +83,15 @@ def crop_panorama(image: np.ndarray, config: PanoramaConfig) -> tuple[np.ndarray
     return np.ascontiguousarray(image[:, idx]), int(start)
 
 
+def to_panorama_columns(kpts: np.ndarray, col0: int, width: int) -> np.ndarray:
+    """Points [N x 2] of a `crop_panorama` crop starting at column col0 -> float32 pixels of the panorama of
+    `width` columns (wrapping around); col0 0 (no crop) leaves them as they are."""
+    out = np.asarray(kpts, np.float32).reshape(-1, 2) + np.array([col0, 0], np.float32)
+    if col0:
+        out[:, 0] %= width
+    return out
+
+
 def draw_overlay(image0: np.ndarray, image1: np.ndarray, kpts0, kpts1, inliers) -> np.ndarray:
     """Side-by-side RGB [max(h) x (w0 + w1) x 3] with matches: inliers green, outliers red."""
     from .data import to_gray

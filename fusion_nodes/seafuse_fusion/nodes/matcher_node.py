@@ -30,6 +30,7 @@ from seafuse_fusion.matcher.frontend import (
     check_image,
     crop_panorama,
     draw_overlay,
+    to_panorama_columns,
 )
 from seafuse_fusion.matcher.geometry import FitStatus
 from seafuse_fusion.matcher.matching_config import MatchingConfig, profile_values
@@ -147,9 +148,7 @@ class MatcherNode(SeaFuseNode):
         ambient, col0 = crop_panorama(amb.image, self.config.panorama)
         match = self.tracker.match(cam.image, ambient)
         res = match.result
-        kpts1 = res.kpts1 + np.array([col0, 0], np.float32)
-        if col0:  # back to panorama columns (wrapping)
-            kpts1[:, 0] %= amb.image.shape[1]
+        kpts1 = to_panorama_columns(res.kpts1, col0, amb.image.shape[1])  # back to panorama columns (wrapping)
         fit = res.homography
         header = make_header(cam.stamp_ns, cam.frame_id)
         corr = self._corr_type(
