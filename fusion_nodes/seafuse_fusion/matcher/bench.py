@@ -3,9 +3,11 @@ simulated tidal_flat pairs (viewpoint gaps 0-30 deg, illumination changes; and w
 10-25 deg off nadir), SIFT+MAGSAC and ORB+MAGSAC measured in the same run, ms per pair at 256/512/1024 px, the semantic-backbone
 ablation (paper 000 Table 4), and simulated streams of pairs searched pair by pair against tracking
 (tracking.py, the node default). Ratios are against SIFT+MAGSAC of the same run (the stream rows: against
-searching every pair).
+searching every pair). On the shipped simulated bags (tidal_flat, harbor) the node's configuration (panorama crop,
+every pair searched and tracked) is scored per correspondence against ground truth (bag_eval.py): precision at
+1 / 3 / 5 px of the ambient image and correct (<= 3 px) correspondences per pair. Latency per pair: median, p90, max.
 
-    python -m seafuse_fusion.matcher.bench [--out out/bench_matcher.json] [--quick]
+    python -m seafuse_fusion.matcher.bench [--out out/bench_matcher.json] [--quick] [--parts bags --bag-pairs 3]
 """
 
 from __future__ import annotations
@@ -20,9 +22,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .bag_eval import evaluate_bag, latency, load_bag_pairs
 from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
 from .evaluate import evaluate_samples
+from .frontend import PanoramaConfig
 from .matching_config import MatchingConfig, load_profile
 from .pipeline import CrossModalPipeline
 from .precision import precision_name, resolve_precision
@@ -34,6 +38,7 @@ from .train import SRIF_ROOT
 from .weights import load_net
 
 OUT_DEFAULT = Path(__file__).resolve().parents[3] / "out" / "bench_matcher.json"
+BAGS = Path(__file__).resolve().parents[3] / "bags" / "data"
 
 
 NODE_MATCHING = MatchingConfig()
@@ -125,7 +130,7 @@ def _interleaved_medians(matchers: dict, im0: np.ndarray, im1: np.ndarray, repea
         processed = matcher.config.max_side if isinstance(matcher, CrossModalPipeline) else side  # SIFT: the input
         names = {stage for call in stages[name] for stage in call}
         stage_ms = {stage: float(np.median([call.get(stage, 0.0) for call in stages[name]])) for stage in names}
-        rows.append({"px": side, "method": name, "processed_side": processed, "ms_median": float(np.median(ms[name])),
+        rows.append({"px": side, "method": name, "processed_side": processed, **latency(ms[name]),
                      "calls": len(ms[name]), "stage_ms_median": add_stages(stage_ms)})  # fmt: skip
     return rows
 
@@ -153,7 +158,7 @@ def run(args) -> dict:
         for mname, matcher in methods.items():
             rep = evaluate_samples(matcher, samples)
             results.append({"dataset": dname, "method": mname, "pck1": rep.pck1, "pck3": rep.pck3, "pck5": rep.pck5,
-                            "ms_per_pair": rep.ms_per_pair, "pairs": rep.num_pairs,
+                            "ms_per_pair": rep.ms_per_pair, **latency([p.ms for p in rep.pairs]), "pairs": rep.num_pairs,
                             "ok_fits": sum(p.status == "ok" for p in rep.pairs)})  # fmt: skip
             print(f"  {dname:32s} {mname:30s} PCK5 {rep.pck5:5.1f}", flush=True)
     for r in results:
@@ -161,11 +166,12 @@ def run(args) -> dict:
         r["pck5_vs_sift"] = r["pck5"] / base_row["pck5"] if base_row["pck5"] > 0 else None
     timing = _timing(net, base, load_pair(SRIF_ROOT / "Optical-Depth", 41), 7, wanted) if "timing" in parts else []
     streams = _streams(net, quick=args.quick) if "stream" in parts else []
+    bags = _bag_rows(net, limit=args.bag_pairs or (3 if args.quick else None)) if "bags" in parts else []
     return {"config": dataclasses.asdict(NODE_MATCHING), "paper_config": dataclasses.asdict(base),
             "checkpoint": args.checkpoint or "shipped", "torch_threads": NODE_MATCHING.threads, "load_average": os.getloadavg(),
             "dense_precision_auto": precision_name(resolve_precision("auto")),
             "image_size_for_pck": "max(width, height) of image 2", "results": results, "timing": timing,
-            "streams": streams, "unix_time": time.time()}  # fmt: skip
+            "streams": streams, "bags": bags, "unix_time": time.time()}  # fmt: skip
 
 
 STREAM_METHODS = {
@@ -189,27 +195,69 @@ def _streams(net, *, quick: bool) -> list[dict]:
     return rows
 
 
+BAG_METHODS = {
+    "node, every pair searched (tracking off)": TrackingConfig(enabled=False),
+    "node, tracking (node default)": TrackingConfig(),
+}
+
+
+def _bag_rows(net, *, limit: int | None) -> list[dict]:
+    """The node's configuration (`MatchingConfig()`, `PanoramaConfig()`) on the shipped tidal_flat and harbor bags,
+    the first `limit` pairs of each (all when None) in stamp order, scored per correspondence (bag_eval.py)."""
+    rows = []
+    for scene in ("tidal_flat", "harbor"):
+        rig, pairs = load_bag_pairs(BAGS / scene, limit=limit)
+        for method, tracking in BAG_METHODS.items():
+            row = {"bag": scene, "method": method, "ambient": "panorama" if rig.ambient.panoramic else "pinhole"}
+            row.update(evaluate_bag(rig, pairs, matching=NODE_MATCHING, tracking=tracking, panorama=PanoramaConfig(),
+                                    net=net))  # fmt: skip
+            rows.append(row)
+            print(f"  bag {scene:10s} {method:42s} P@3px {row['precision3']:5.1f} correct/pair {row['correct_per_pair']:6.1f}",
+                  flush=True)  # fmt: skip
+    return rows
+
+
 def print_table(report: dict) -> None:
     print(f"\ndense.precision auto runs the local heads in {report.get('dense_precision_auto', 'float32')} here")
-    print(
-        f"\n{'dataset':34s} {'method':30s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'x SIFT':>7s} {'ok':>6s} {'ms/pair':>8s}"
-    )
+    print(f"\n{'dataset':34s} {'method':30s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'x SIFT':>7s} {'ok':>6s} "
+          f"{'ms/pair':>8s} {'median':>7s} {'p90':>6s} {'max':>6s}")  # fmt: skip
     for r in report["results"]:
         ratio = f"{r['pck5_vs_sift']:.1f}" if r["pck5_vs_sift"] is not None else "n/a"
         print(f"{r['dataset']:34s} {r['method']:30s} {r['pck1']:6.1f} {r['pck3']:6.1f} {r['pck5']:6.1f} {ratio:>7s} "
-              f"{r['ok_fits']:>3d}/{r['pairs']:<2d} {r['ms_per_pair']:8.0f}")  # fmt: skip
-    print(f"\n{'input px':>8s} {'method':36s} {'processed side':>14s} {'ms (median)':>12s}")
+              f"{r['ok_fits']:>3d}/{r['pairs']:<2d} {r['ms_per_pair']:8.0f} {r['ms_median']:7.0f} {r['ms_p90']:6.0f} "
+              f"{r['ms_max']:6.0f}")  # fmt: skip
+    print(f"\n{'input px':>8s} {'method':36s} {'processed side':>14s} {'ms (median)':>12s} {'p90':>7s} {'max':>7s}")
     for t in report["timing"]:
-        print(f"{t['px']:8d} {t['method']:36s} {t['processed_side']:14d} {t['ms_median']:12.1f}")
+        print(f"{t['px']:8d} {t['method']:36s} {t['processed_side']:14d} {t['ms_median']:12.1f} {t['ms_p90']:7.1f} "
+              f"{t['ms_max']:7.1f}")  # fmt: skip
     print("\nwhere the time goes, median ms per stage (stages.STAGES)")
     for t in report["timing"]:
         if t.get("stage_ms_median") and "node" in t["method"] and t["px"] == 512:
             print(f"{t['px']:8d} {t['method']:36s} {format_stages(t['stage_ms_median'])}")
     print(f"\n{'stream method (512 px)':46s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'ms mean':>8s} {'x search':>8s} "
-          f"{'median':>7s} {'max':>6s} {'searched':>8s}")  # fmt: skip
+          f"{'median':>7s} {'p90':>6s} {'max':>6s} {'searched':>8s}")  # fmt: skip
     for r in report["streams"]:
         print(f"{r['method']:46s} {r['pck1']:6.1f} {r['pck3']:6.1f} {r['pck5']:6.1f} {r['ms_mean']:8.0f} "
-              f"{r['ms_mean_vs_search']:8.2f} {r['ms_median']:7.0f} {r['ms_max']:6.0f} {r['searched']:8.2f}")  # fmt: skip
+              f"{r['ms_mean_vs_search']:8.2f} {r['ms_median']:7.0f} {r['ms_p90']:6.0f} {r['ms_max']:6.0f} "
+              f"{r['searched']:8.2f}")  # fmt: skip
+    _print_bags(report.get("bags", []))
+
+
+def _print_bags(rows: list[dict]) -> None:
+    """The per-correspondence rows: precision % at 1 / 3 / 5 px of the ambient image (all published; inliers)."""
+    if not rows:
+        return
+    print(f"\n{'bag (node config, per correspondence)':40s} {'method':42s} {'P@1px':>6s} {'P@3px':>6s} {'P@5px':>6s} "
+          f"{'inl P@3':>7s} {'PCK@5':>6s} {'correct/pair':>12s} {'scorable':>9s} {'pairs':>5s} {'median':>7s} {'p90':>6s} {'max':>6s}")  # fmt: skip
+    for r in rows:
+        print(f"{r['bag'] + ' (' + r['ambient'] + ')':40s} {r['method']:42s} {r['precision1']:6.1f} {r['precision3']:6.1f} "
+              f"{r['precision5']:6.1f} {r['inlier_precision3']:7.1f} {_cell(r.get('pck5'))} {r['correct_per_pair']:12.1f} "
+              f"{r['scorable']:>4d}/{r['matches']:<4d} {r['pairs']:5d} {r['ms_median']:7.0f} {r['ms_p90']:6.0f} "
+              f"{r['ms_max']:6.0f}")  # fmt: skip
+
+
+def _cell(value: float | None) -> str:
+    return f"{value:6.1f}" if value is not None else f"{'-':>6s}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -219,8 +267,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="5 SRIF pairs per folder, 4 sim pairs")
     p.add_argument(
         "--parts",
-        default="depth,infrared,sim,tilt,timing,stream",
-        help="comma list of depth,infrared,sim,tilt,timing,stream",
+        default="depth,infrared,sim,tilt,timing,stream,bags",
+        help="comma list of depth,infrared,sim,tilt,timing,stream,bags",
+    )
+    p.add_argument(
+        "--bag-pairs", type=int, default=0, help="bags: the first N pairs of each bag (default: all; 3 with --quick)"
     )
     p.add_argument(
         "--methods", default="", help="comma list of method-name substrings to run, timing too (default: all)"

@@ -26,6 +26,7 @@ class StreamReport:
     ms_mean: float
     """Mean wall time per pair, milliseconds (what a stream costs)."""
     ms_median: float
+    ms_p90: float
     ms_max: float
     """The slowest pair (a searched one, when tracking)."""
     searched: float
@@ -71,6 +72,7 @@ def evaluate_streams(
         table = np.asarray(values, np.float64)
         reports.append(StreamReport(
             name, *(float(v) for v in table[:, :3].mean(0)), float(table[:, 3].mean()), float(np.median(table[:, 3])),
-            float(table[:, 3].max()), float(table[:, 4].mean()), len(values), len(streams),
+            float(np.percentile(table[:, 3], 90)), float(table[:, 3].max()), float(table[:, 4].mean()), len(values),
+            len(streams),
         ))  # fmt: skip
     return reports
