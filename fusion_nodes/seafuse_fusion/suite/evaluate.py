@@ -2,17 +2,22 @@
 
 Each function takes decoded messages (see outputs.read_topics) and returns a flat dict of
 numbers plus the arrays the figures need. The metric definitions are the packages' own
-(detector BevEvaluator, matcher PCK), so the demo and the benchmarks agree.
+(detector BevEvaluator, matcher PCK and per-correspondence precision), so the demo and the benchmarks agree.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 
 from seafuse_fusion.detector.bagdata import boxes_from_msg
 from seafuse_fusion.detector.config import CLASSES, GridConfig
 from seafuse_fusion.detector.metrics import BevEvaluator
+from seafuse_fusion.matcher.bag_eval import PAIR_TOPICS, pairs_from_messages, score_correspondences, truth_of
+from seafuse_fusion.matcher.correspondence_metrics import correspondence_errors, summarize
 from seafuse_fusion.matcher.geometry import pck
+from seafuse_fusion.matcher.ground_truth import load_rig
 from seafuse_fusion.suite.outputs import by_stamp, pose_matrix, stamp_ns
 
 
@@ -86,6 +91,53 @@ def matcher_metrics(hom_msgs: list, gt_msgs: list, *, size0: tuple[int, int], si
     out = {k: float(np.mean([s[k] for s in scores])) for k in ("pck1", "pck3", "pck5")}
     out.update(pairs=len(scores), ok_ratio=ok / len(scores))
     return out
+
+
+CORRESPONDENCE_KEYS = ("precision1", "precision3", "precision5", "inlier_precision3", "correct_per_pair",
+                       "min_correct", "matches", "scorable", "no_depth", "outside")  # fmt: skip
+"""The per-correspondence figures of the report (correspondence_metrics.summarize)."""
+
+
+def correspondence_metrics(corr_msgs: list, inp: dict, sensors_file: str | Path) -> dict:
+    """Precision at 1 / 3 / 5 px of the ambient image (% of the scorable published correspondences), correct
+    (<= 3 px) correspondences per pair and the counts, of recorded /matcher/correspondences against the ground
+    truth of the input bag (its camera depth, sensors.yaml and /gt/odom: matcher/ground_truth.py), pairs by the
+    camera stamp; "example": the pair with the most scorable correspondences (pair, kpts0, kpts1, errors [N] px,
+    NaN unscorable) for the figure, None without one."""
+    rig = load_rig(sensors_file)
+    pairs = pairs_from_messages(rig, {topic: by_stamp(inp.get(topic, [])) for topic in PAIR_TOPICS})
+    by_camera = {p.stamp_ns: p for p in pairs}
+    scores, example = [], None
+    for msg in corr_msgs:
+        pair = by_camera.get(stamp_ns(msg))
+        if pair is None:
+            continue
+        kpts0 = np.asarray(msg.keypoints_0, np.float64).reshape(-1, 2)
+        kpts1 = np.asarray(msg.keypoints_1, np.float64).reshape(-1, 2)
+        score = score_correspondences(rig, pair, kpts0, kpts1, np.asarray(msg.inliers, bool))
+        scores.append(score)
+        if example is None or score.scorable > example[0]:
+            example = (score.scorable, pair, kpts0, kpts1)
+    out = {k: v for k, v in summarize(scores).items() if k in CORRESPONDENCE_KEYS}
+    out["scored_pairs"] = len(scores)
+    out["example"] = None
+    if example is not None:
+        _, pair, kpts0, kpts1 = example
+        wrap = rig.ambient.width if rig.ambient.panoramic else None
+        truth = truth_of(rig, pair, kpts0)
+        errors = correspondence_errors(kpts1=kpts1, truth=truth, wrap_width=wrap)
+        out["example"] = {"pair": pair, "kpts0": kpts0, "kpts1": kpts1, "truth": truth.uv, "errors": errors,
+                          "panoramic": rig.ambient.panoramic, "aspect": _pixel_aspect(rig.ambient)}  # fmt: skip
+    return out
+
+
+def _pixel_aspect(ambient) -> float:
+    """Height / width of an ambient pixel in angle (a panorama's rows are several columns tall), 1 for a pinhole."""
+    if not ambient.panoramic:
+        return 1.0
+    row = (ambient.elevations[0] - ambient.elevations[-1]) / max(ambient.height - 1, 1)
+    column = (ambient.azimuths[0] - ambient.azimuths[-1]) / max(ambient.width - 1, 1)
+    return float(row / column)
 
 
 def recon_metrics(status_msgs: list) -> dict:

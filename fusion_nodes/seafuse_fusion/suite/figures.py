@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.patches import Polygon
+from matplotlib.patches import ConnectionPatch, Polygon
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from seafuse_fusion.detector.geometry import corners as box_corners
@@ -126,4 +126,60 @@ def registration_overlay(map_xyz: np.ndarray, scan_xyz: np.ndarray, path: Path, 
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(markerscale=8)
     ax.set_title(title)
+    return _save(fig, path)
+
+
+def _stretch(image: np.ndarray) -> np.ndarray:
+    """Grey image in [0, 1]: RGB averaged, then its 1 - 99.5 percentiles stretched (a 16-bit ambient image)."""
+    grey = image.astype(np.float64).mean(axis=2) if image.ndim == 3 else image.astype(np.float64)
+    lo, hi = np.percentile(grey, [1.0, 99.5])
+    return np.clip((grey - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+
+
+def _panorama_window(image1: np.ndarray, columns: np.ndarray, margin: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """(the panorama's columns around `columns` (wrapping), the columns' x in that window)."""
+    width = image1.shape[1]
+    ang = 2 * np.pi * columns / width
+    centre = (np.angle(np.mean(np.exp(1j * ang))) % (2 * np.pi)) * width / (2 * np.pi)
+    offset = (columns - centre + width / 2) % width - width / 2
+    lo = int(np.floor(offset.min())) - margin
+    hi = min(int(np.ceil(offset.max())) + margin, lo + width - 1)
+    idx = (np.round(centre).astype(int) + np.arange(lo, hi + 1)) % width
+    return image1[:, idx], offset - lo + (centre - np.round(centre))
+
+
+def correspondences(example: dict, path: Path, title: str, *, correct_px: float = 3.0) -> str:
+    """Published correspondences against ground truth: the camera image above, the ambient image below (a panorama
+    cut to the columns its correspondences and their truths fall in, rows drawn `example["aspect"]` tall); a line
+    is green where the correspondence lies within correct_px of its truth, red where not (a cross at the truth),
+    grey where it is unscorable; correspondences published off the ambient image are counted, not drawn.
+    example: `evaluate.correspondence_metrics`' "example"."""
+    pair, kpts0, kpts1, truth, errors = (example[k] for k in ("pair", "kpts0", "kpts1", "truth", "errors"))
+    h1, w1 = pair.image1.shape[:2]
+    on = (kpts1[:, 0] >= -0.5) & (kpts1[:, 0] <= w1 - 0.5) & (kpts1[:, 1] >= -0.5) & (kpts1[:, 1] <= h1 - 0.5)
+    kpts0, kpts1, truth, errors = kpts0[on], kpts1[on], truth[on], errors[on]
+    image1, x1, xt = pair.image1, kpts1[:, 0].copy(), truth[:, 0].copy()
+    finite = np.isfinite(xt)
+    if example["panoramic"] and len(kpts1):
+        image1, xs = _panorama_window(image1, np.concatenate([x1, xt[finite]]))
+        x1, xt[finite] = xs[: len(x1)], xs[len(x1) :]
+    aspect = float(example.get("aspect", 1.0))
+    ratio0, ratio1 = pair.image0.shape[0] / pair.image0.shape[1], image1.shape[0] * aspect / image1.shape[1]
+    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(6.0, 6.0 * (ratio0 + ratio1) + 0.8),
+                                   gridspec_kw={"height_ratios": [ratio0, ratio1]})  # fmt: skip
+    ax0.imshow(_stretch(pair.image0), cmap="gray")
+    ax1.imshow(_stretch(image1), cmap="gray", aspect=aspect)
+    wrong = np.isfinite(errors) & (errors > correct_px)
+    for i in np.argsort(np.nan_to_num(errors, nan=-1.0)):  # grey first, red on top
+        colour = "0.6" if not np.isfinite(errors[i]) else "tab:red" if wrong[i] else "tab:green"
+        fig.add_artist(ConnectionPatch(xyA=(kpts0[i, 0], kpts0[i, 1]), coordsA=ax0.transData, xyB=(x1[i], kpts1[i, 1]),
+                                       coordsB=ax1.transData, color=colour, lw=0.6, alpha=0.8))  # fmt: skip
+    shown = wrong & finite & (truth[:, 1] >= -0.5) & (truth[:, 1] <= h1 - 0.5)
+    ax1.scatter(xt[shown], truth[shown, 1], marker="x", s=12, c="tab:red", lw=0.8)
+    ax0.set_title(title, fontsize=9)
+    where = " (panorama columns around the camera)" if example["panoramic"] else ""
+    ax1.set_xlabel(f"ambient image{where}; x: truth of a wrong one; {int((~on).sum())} published off the image")
+    for ax in (ax0, ax1):
+        ax.set_xticks([])
+        ax.set_yticks([])
     return _save(fig, path)

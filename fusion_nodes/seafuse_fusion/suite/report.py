@@ -3,6 +3,7 @@ figures and write the HTML report. No ROS runtime: bags are decoded with the ros
 
 from __future__ import annotations
 
+import functools
 import html
 import json
 import math
@@ -15,10 +16,10 @@ from seafuse_fusion.suite.outputs import by_stamp, cloud_xyz, image_array, read_
 
 OUTPUT_TOPICS = [
     "/recon/status", "/recon/preview/image", "/recon/preview/depth", "/recon/mesh", "/recon/cloud",
-    "/matcher/homography", "/matcher/overlay", "/detector/boxes", "/icp/odom", "/icp/local_map",
-    "/icp/registered_scan", "/icp/registration",
+    "/matcher/homography", "/matcher/correspondences", "/matcher/overlay", "/detector/boxes", "/icp/odom",
+    "/icp/local_map", "/icp/registered_scan", "/icp/registration",
 ]  # fmt: skip
-GT_TOPICS = ["/gt/boxes", "/gt/odom", "/gt/homography", "/camera/image_raw", "/lidar/ambient"]
+GT_TOPICS = ["/gt/boxes", "/gt/odom", "/gt/homography", "/gt/depth", "/camera/image_raw", "/lidar/ambient"]
 
 
 def _last(msgs: dict, topic: str):
@@ -54,7 +55,9 @@ def _recon_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
     return {"metrics": metrics, "figures": figs}
 
 
-def _matcher_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
+def _matcher_section(out: dict, inp: dict, fig_dir: Path, scene: str, *, sensors_file: Path | None = None) -> dict:
+    """PCK of /matcher/homography where the bag has /gt/homography; with the bag's sensors.yaml and /gt/depth,
+    precision at 1 / 3 / 5 px of /matcher/correspondences against the depth-based ground truth and its figure."""
     cams, ambs = inp.get("/camera/image_raw", []), inp.get("/lidar/ambient", [])
     if not (cams and ambs and inp.get("/gt/homography")):
         metrics = {"pairs": len(out.get("/matcher/homography", [])), "note": "no ground-truth homography in this bag"}
@@ -64,6 +67,16 @@ def _matcher_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
             out.get("/matcher/homography", []), inp["/gt/homography"], size0=size0, size1=size1
         )
     figs = []
+    corr = out.get("/matcher/correspondences", [])
+    if corr and inp.get("/gt/depth") and sensors_file is not None and Path(sensors_file).is_file():
+        accuracy = evaluate.correspondence_metrics(corr, inp, sensors_file)
+        example = accuracy.pop("example")
+        metrics.update(accuracy)
+        if example is not None:
+            title = (f"{scene}: correspondences vs ground truth (green <= 3 px, red wrong, grey unscorable)\n"
+                     f"precision@1/3/5 px {accuracy['precision1']:.1f} / {accuracy['precision3']:.1f} / "
+                     f"{accuracy['precision5']:.1f} %, {accuracy['correct_per_pair']:.0f} correct a pair")  # fmt: skip
+            figs.append(figures.correspondences(example, fig_dir / f"{scene}_matcher_truth.png", title))
     overlay = _last(out, "/matcher/overlay")
     if overlay is not None:
         title = f"matches (PCK@5% {metrics['pck5']:.1f})" if "pck5" in metrics else "matches"
@@ -137,7 +150,8 @@ def evaluate_scene(scene: str, input_bag: Path, output_bag: Path, fig_dir: Path)
     fig_dir.mkdir(parents=True, exist_ok=True)
     out = read_topics(output_bag, OUTPUT_TOPICS)
     inp = read_topics(input_bag, GT_TOPICS)
-    return {node: section(out, inp, fig_dir, scene) for node, section in SECTIONS.items()}
+    sections = dict(SECTIONS, matcher=functools.partial(_matcher_section, sensors_file=input_bag / "sensors.yaml"))
+    return {node: section(out, inp, fig_dir, scene) for node, section in sections.items()}
 
 
 def _fmt(value) -> str:
