@@ -70,7 +70,6 @@ def test_third_party_subscriber_receives_outputs_of_a_replay(
 ):
     if not (bag / "metadata.yaml").is_file():
         pytest.skip(f"shipped bag {bag.name} missing")
-    from seafuse_bags.rig import mission_area
     from seafuse_bags.ros.player import BagPlayer
 
     node, _ = ros_node
@@ -78,8 +77,8 @@ def test_third_party_subscriber_receives_outputs_of_a_replay(
     spec = {"executable": executable, "params_files": [{"path": str(params), "optional": True}]}
     if parameters:
         spec["parameters"] = dict(parameters)
-    if label == "recon":  # the rig's survey area, as the demo gives it; outputs in this test's tmp
-        spec["parameters"].update(aabb=mission_area(bag), output_dir=str(tmp_path / "recon"))
+    if label == "recon":  # outputs in this test's tmp
+        spec["parameters"].update(output_dir=str(tmp_path / "recon"))
     suite = tmp_path / "suite.yaml"
     suite.write_text(yaml.safe_dump({"suite": "interop_replay", "nodes": {label: spec}}))
     launch = LaunchProcess(str(suite))

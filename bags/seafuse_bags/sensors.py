@@ -76,3 +76,13 @@ def sensor_frames(path: str | Path) -> dict[str, np.ndarray]:
         if frame not in out:
             out[frame] = sensors_extrinsic(path, sensor)
     return out
+
+
+def sensor_to_sensor(path: str | Path, *, source: str, target: str) -> np.ndarray:
+    """target <- source 4x4 (p_target = T p_source) from a sensors.yaml, e.g. lidar -> camera_optical for
+    projecting LiDAR points into the camera: inv(base_link_to_target) @ base_link_to_source.
+
+    Raises:
+        ConfigError: either entry is missing or not rigid.
+    """
+    return np.linalg.inv(sensors_extrinsic(path, target)) @ sensors_extrinsic(path, source)

@@ -175,6 +175,11 @@ class FrameSelectConfig:
     """Keyframe buffer capacity; the least novel keyframe is dropped when full."""
     holdout_every: int = 8
     """Every n-th keyframe is held out for evaluation (0: none)."""
+    box_margin: float = 0.5
+    """Measured scene box: margin on each side as a fraction of the measured extent, >= 0."""
+    box_regrow_outside: float = 0.2
+    """Measured scene box: a keyframe with more than this fraction of its points outside rebuilds the model in a
+    box around all keyframes, 0-1 (1: never)."""
 
     def validate(self) -> None:
         require(0 <= self.min_sharpness_ratio < 1, "frames.min_sharpness_ratio must be in [0, 1)")
@@ -183,6 +188,8 @@ class FrameSelectConfig:
         require(self.min_rotation_deg >= 0, "frames.min_rotation_deg must be >= 0")
         require(self.max_keyframes >= 2, "frames.max_keyframes must be >= 2")
         require(self.holdout_every >= 0, "frames.holdout_every must be >= 0")
+        require(self.box_margin >= 0, "frames.box_margin must be >= 0")
+        require(0 <= self.box_regrow_outside <= 1, "frames.box_regrow_outside must be in [0, 1]")
 
 
 @dataclass

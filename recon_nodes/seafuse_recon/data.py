@@ -275,18 +275,19 @@ def back_project(frame: Frame) -> np.ndarray:
     return np.stack([(u + 0.5 - cx) / fx * z, (v + 0.5 - cy) / fy * z, z], axis=1)
 
 
+def measured_points(frame: Frame, *, max_points: int = 200000) -> np.ndarray:
+    """[N x 3] world points a frame measures: its camera centre and (at most `max_points` of) its depth pixels."""
+    pts = [frame.c2w[:3, 3][None]]
+    if frame.depth is not None:
+        cam = back_project(frame)
+        cam = cam[:: max(1, len(cam) // max_points)]
+        pts.append(cam @ frame.c2w[:3, :3].T + frame.c2w[:3, 3])
+    return np.concatenate(pts)
+
+
 def scene_box(frames: list[Frame], *, margin: float = 0.1, max_points: int = 200000) -> np.ndarray:
     """Axis-aligned box [2 x 3] around the cameras and the points their depth maps see."""
-    pts = [f.c2w[:3, 3][None] for f in frames]
-    for f in frames:
-        if f.depth is None:
-            continue
-        cam = back_project(f)
-        if len(cam) == 0:
-            continue
-        cam = cam[:: max(1, len(cam) * len(frames) // max_points)]
-        pts.append(cam @ f.c2w[:3, :3].T + f.c2w[:3, 3])
-    allp = np.concatenate(pts)
+    allp = np.concatenate([measured_points(f, max_points=max(1, max_points // len(frames))) for f in frames])
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     if not any(f.depth is not None for f in frames):
         # Without depth, assume the scene is around the cameras' look-at region: grow the box.

@@ -142,6 +142,29 @@ def clean_cloud(points: np.ndarray, colors: np.ndarray | None, *, voxel: float, 
     return np.asarray(pcd.points), out_colors
 
 
+def poisson_mesh(points: np.ndarray, viewpoints: np.ndarray, *, depth: int = 8,
+                 trim_quantile: float = 0.1) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Screened Poisson surface [V x 3], [F x 3] of a surface cloud [N x 3] (Open3D; as nerfstudio exports
+    density fields): normals estimated from the neighbours and turned towards the nearest of the
+    `viewpoints` [C x 3] (the cameras that saw them); vertices with the lowest `trim_quantile` of Poisson
+    support (the surface it invents far from any point) removed."""
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    if len(points) < 16:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=20))
+    normals = np.asarray(pcd.normals)
+    to_view = viewpoints[cKDTree(viewpoints).query(points)[1]] - points
+    normals[np.einsum("ij,ij->i", normals, to_view) < 0] *= -1.0
+    pcd.normals = o3d.utility.Vector3dVector(normals)
+    mesh, support = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth)
+    support = np.asarray(support)
+    mesh.remove_vertices_by_mask(support < np.quantile(support, trim_quantile))
+    return np.asarray(mesh.vertices), np.asarray(mesh.triangles, dtype=np.int64)
+
+
 def _write_ply(path: Path, vertices: np.ndarray, colors: np.ndarray | None, faces: np.ndarray | None) -> None:
     """Binary little-endian PLY (works for empty clouds too, unlike Open3D's writer)."""
     vertices = np.asarray(vertices, dtype=np.float32).reshape(-1, 3)

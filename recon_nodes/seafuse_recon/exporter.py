@@ -8,7 +8,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from seafuse_recon.export import clean_cloud, marching_tetrahedra, visible_faces, write_cloud_ply, write_mesh_ply
+from seafuse_recon.export import (
+    clean_cloud,
+    marching_tetrahedra,
+    poisson_mesh,
+    visible_faces,
+    write_cloud_ply,
+    write_mesh_ply,
+)
 
 StopCheck = Callable[[], bool] | None
 """Polled between the export's steps (frames, grid chunks); True ends it with ExportCancelledError."""
@@ -46,16 +53,41 @@ def surface_cloud(
     return clean_cloud(np.concatenate(pts), np.concatenate(cols), voxel=trainer.config.export_voxel_m)
 
 
-@torch.no_grad()
 def extract_mesh(
-    trainer, *, resolution: int | None = None, cull: bool | None = None, should_stop: StopCheck = None
+    trainer,
+    *,
+    resolution: int | None = None,
+    cull: bool | None = None,
+    should_stop: StopCheck = None,
+    cloud: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Marching tetrahedra on the SDF zero level (or the density at alpha 0.5 over one cell),
-    restricted to cells the occupancy grid marks and to space some training camera sees; with
-    `cull` (default: config.mesh_visibility_cull) also to faces some training pixel's ray hits first."""
+    """The model's surface as a mesh in space some training camera sees; with `cull` (default:
+    config.mesh_visibility_cull) only faces some training pixel's ray hits first.
+
+    SDF models: marching tetrahedra on the zero level, in cells the occupancy grid marks. Density models,
+    whose iso-surfaces break into floaters, as nerfstudio exports them: the Poisson surface of the
+    rendered surface cloud (`cloud` [N x 3], else rendered here by `surface_cloud`)."""
+    if trainer.model.is_sdf:
+        verts, faces = _sdf_mesh(trainer, resolution or trainer.config.mesh_resolution, should_stop)
+    else:
+        points = cloud if cloud is not None else surface_cloud(trainer, stride=4, should_stop=should_stop)[0]
+        _check(should_stop)
+        centres = np.stack([trainer.frame_pose(s)[:3, 3] for s in trainer.frames])
+        verts, faces = poisson_mesh(points, centres)
+        if len(faces):
+            faces = faces[_seen(trainer, verts[faces].mean(axis=1))]
+    if len(faces) and (trainer.config.mesh_visibility_cull if cull is None else cull):
+        _check(should_stop)
+        faces = faces[visible_faces(verts, faces, training_cameras(trainer))]
+    used, inverse = np.unique(faces.reshape(-1), return_inverse=True)
+    return verts[used], inverse.reshape(-1, 3)
+
+
+@torch.no_grad()
+def _sdf_mesh(trainer, res: int, should_stop: StopCheck) -> tuple[np.ndarray, np.ndarray]:
+    """Marching tetrahedra on the SDF zero level over a res^3 grid, faces in occupied, seen cells."""
     model = trainer.model
     field = model.field
-    res = resolution or trainer.config.mesh_resolution
     lo, hi = field.aabb[0].double().numpy(), field.aabb[1].double().numpy()
     axes = [np.linspace(lo[i], hi[i], res + 1) for i in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
@@ -65,23 +97,14 @@ def extract_mesh(
         geo, _ = field.geometry(chunk)
         vals.append(geo)
     values = torch.cat(vals).reshape(res + 1, res + 1, res + 1).double().numpy()
-    spacing = (hi - lo) / res
-    if model.is_sdf:
-        level = 0.0
-    else:  # iso-surface on -sigma so that "inside" is below the level like an SDF
-        values, level = -values, -np.log(2.0) / float(spacing.max())
     _check(should_stop)
-    verts, faces = marching_tetrahedra(values, level=level, origin=lo, spacing=spacing)
+    verts, faces = marching_tetrahedra(values, level=0.0, origin=lo, spacing=(hi - lo) / res)
     _check(should_stop)
     if len(faces):
-        centroids = torch.from_numpy(verts[faces].mean(axis=1).astype(np.float32))
-        keep = model.occupancy.occupied(centroids).numpy() & _seen(trainer, verts[faces].mean(axis=1))
-        faces = faces[keep]
-    if len(faces) and (trainer.config.mesh_visibility_cull if cull is None else cull):
-        _check(should_stop)
-        faces = faces[visible_faces(verts, faces, training_cameras(trainer))]
-    used, inverse = np.unique(faces.reshape(-1), return_inverse=True)
-    return verts[used], inverse.reshape(-1, 3)
+        centroids = verts[faces].mean(axis=1)
+        keep = model.occupancy.occupied(torch.from_numpy(centroids.astype(np.float32))).numpy()
+        faces = faces[keep & _seen(trainer, centroids)]
+    return verts, faces
 
 
 def training_cameras(trainer) -> list[tuple]:
@@ -111,7 +134,7 @@ def export_all(trainer, folder: Path) -> dict[str, object]:
     write_cloud_ply(folder / "cloud.ply", pts, cols)
     out: dict[str, object] = {"cloud": str(folder / "cloud.ply"), "cloud_points": len(pts)}
     if hasattr(trainer.model, "field"):
-        verts, faces = extract_mesh(trainer)
+        verts, faces = extract_mesh(trainer, cloud=pts)
         write_mesh_ply(folder / "mesh.ply", verts, faces)
         out.update(mesh=str(folder / "mesh.ply"), mesh_vertices=len(verts), mesh_faces=len(faces))
     return out

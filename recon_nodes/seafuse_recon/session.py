@@ -15,7 +15,7 @@ import numpy as np
 
 from seafuse_bags.stamps import StampedBuffer
 from seafuse_recon.config import ReconConfig
-from seafuse_recon.data import Frame, scene_box
+from seafuse_recon.data import Frame, measured_points, scene_box
 from seafuse_recon.frames import FrameSelector
 from seafuse_recon.geometry import project_depth
 from seafuse_recon.trainer import EvalResult, Trainer
@@ -59,6 +59,8 @@ class ReconSession:
         self.frames_rejected = 0
         self.keyframes_seen = 0
         self.resets = 0
+        self.box_regrowths = 0
+        """Times the measured scene box was outgrown and the model rebuilt in a larger one."""
         self.last_image_stamp: int | None = None
         self.last_eval: EvalResult | None = None
         # A trainer resumed from a checkpoint has no frames: it waits for init_keyframes new ones
@@ -226,17 +228,36 @@ class ReconSession:
         if self.trainer is None:
             self.pending.append(frame)
             if len(self.pending) >= self.init_keyframes:
-                box = self.fixed_aabb if self.fixed_aabb is not None else scene_box(self.pending, margin=0.5)
-                self.trainer = Trainer(self.config, aabb=box, capacity=self.config.frames.max_keyframes + 1)
-                for f in self.pending:
-                    self.slot_of_keyframe.append(self.trainer.add_frame(f))
-                self.pending.clear()
-                self.training_ready = True
+                self._start_trainer(self.pending)
+                self.pending = []
             return
         if drop_index is not None and drop_index < len(self.slot_of_keyframe):
             self.trainer.remove_frame(self.slot_of_keyframe.pop(drop_index))
+        if self._outgrows_box(frame):
+            # A hash grid cannot be extended in place: train afresh in a box around every keyframe.
+            self.box_regrowths += 1
+            self._start_trainer([self.trainer.frames[s] for s in self.slot_of_keyframe] + [frame])
+            return
         self.slot_of_keyframe.append(self.trainer.add_frame(frame))
         self.training_ready = self.training_ready or len(self.trainer.frames) >= self.init_keyframes
+
+    def _start_trainer(self, frames: list[Frame]) -> None:
+        """A new trainer on `frames`, in the configured box or one measured around them."""
+        box = self.fixed_aabb
+        if box is None:
+            box = scene_box(frames, margin=self.config.frames.box_margin)
+        self.trainer = Trainer(self.config, aabb=box, capacity=self.config.frames.max_keyframes + 1)
+        self.slot_of_keyframe = [self.trainer.add_frame(f) for f in frames]
+        self.training_ready = True
+
+    def _outgrows_box(self, frame: Frame) -> bool:
+        """True when the box is measured, training has begun, and too much of what `frame` measures lies outside."""
+        if self.fixed_aabb is not None or not self.training_ready:
+            return False
+        lo, hi = self.trainer.model_aabb.double().numpy()
+        pts = measured_points(frame, max_points=4096)
+        outside = np.any((pts < lo) | (pts > hi), axis=1).mean()
+        return bool(outside > self.config.frames.box_regrow_outside)
 
     # -- training and queries ----------------------------------------------------------------
     def train(self, steps: int) -> int:
@@ -266,6 +287,11 @@ class ReconSession:
             return int(sum(f.image.nbytes for f in list(self.pending)))
         return trainer.store_bytes
 
+    def snapshot(self) -> Trainer | None:
+        """A frozen copy of the trainer (Trainer.snapshot) to export from without holding the lock, or None."""
+        with self.lock:
+            return None if self.trainer is None else self.trainer.snapshot()
+
     def preview(self, scale: float = 0.5) -> dict[str, np.ndarray] | None:
         """Render the latest held-out view (or the latest keyframe) at `scale` of its size: rgb,
         depth, acc, and stamp_ns of that view; a held-out render also updates `last_eval` (PSNR/SSIM/depth error at that size)."""
@@ -279,10 +305,11 @@ class ReconSession:
                 return None  # a resumed trainer before its first keyframe has no view to render
             held = bool(self.heldout)
             f = self.heldout[-1] if held else self.trainer.frames[self.slot_of_keyframe[-1]]
-            h, w = f.size
-            sw, sh = max(int(w * scale), 8), max(int(h * scale), 8)
-            k = np.asarray(f.intrinsics) * np.array([sw / w, sh / h, sw / w, sh / h])
-            out = self.trainer.render_image(k, f.gt_c2w if f.gt_c2w is not None else f.c2w, sw, sh)
+            model = self.trainer.snapshot()  # rendered outside the lock: training goes on meanwhile
+        h, w = f.size
+        sw, sh = max(int(w * scale), 8), max(int(h * scale), 8)
+        k = np.asarray(f.intrinsics) * np.array([sw / w, sh / h, sw / w, sh / h])
+        out = model.render_image(k, f.gt_c2w if f.gt_c2w is not None else f.c2w, sw, sh)
         if held:
             gt = cv2.resize(f.image, (sw, sh), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
             pred, ref = torch.from_numpy(out["rgb"]), torch.from_numpy(gt)

@@ -7,6 +7,7 @@ the incremental node can add and drop keyframes while training continues.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 
@@ -134,6 +135,16 @@ class Trainer:
         c2w = torch.tensor(self.frames[slot].c2w, dtype=torch.float32)[None]
         with torch.no_grad():
             return self.refined_c2w(torch.tensor([slot]), c2w)[0].double().numpy()
+
+    def snapshot(self) -> Trainer:
+        """A frozen copy to render and export from while this trainer goes on training: the model and the pose
+        corrections copied, the frames shared (never modified), no optimiser."""
+        snap = copy.copy(self)
+        snap.model = copy.deepcopy(self.model)
+        snap.pose_xi = torch.nn.Parameter(self.pose_xi.detach().clone(), requires_grad=False)
+        snap.frames = dict(self.frames)
+        snap.optimizer, snap._store, snap._clouds = None, None, {}
+        return snap
 
     # -- optimisation ------------------------------------------------------------------------
     def _rays(self, pick: torch.Tensor, uv: torch.Tensor):

@@ -10,10 +10,10 @@ recon_trainer:
     pose_topic: /camera/pose        # PoseStamped of camera_optical in map (pose_is_odometry: true for Odometry)
     pose_is_odometry: false
     lidar_topic: /lidar/points
-    camera_t_lidar: []              # 16 values, row-major lidar -> camera_optical; [] disables LiDAR depth
+    sensors_file: ""                # the rig's sensors.yaml (frames camera, lidar) for LiDAR depth; "" disables it
     stamp_tolerance_s: 0.05
     steps_per_keyframe: 0           # > 0: train in the callback (deterministic lockstep replay); 0: worker thread
-    aabb: []                        # [xmin, ymin, zmin, xmax, ymax, zmax] in map; [] = from the first keyframes
+    aabb: []                        # [xmin, ymin, zmin, xmax, ymax, zmax] in map; [] = measured, grown as needed
     status_period_s: 1.0
     preview_period_s: 5.0
     export_period_s: 20.0

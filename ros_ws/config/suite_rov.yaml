@@ -14,9 +14,10 @@ nodes:
     class: seafuse_recon.nodes.trainer_node:ReconTrainerNode
     params_files: [{path: recon.yaml, optional: true}]
     # glibc keeps freed tensor memory in per-thread arenas and raises its mmap threshold after big
-    # frees, so a long-running trainer's RSS creeps up (soak: +21 % in 20 min). A fixed threshold
-    # returns every large buffer to the OS on free; two arenas bound the per-thread heaps.
-    env: {MALLOC_MMAP_THRESHOLD_: "131072", MALLOC_ARENA_MAX: "2"}
+    # frees, so a long-running trainer's RSS creeps up (soak: +21 % in 20 min). A fixed 16 MiB threshold
+    # returns every large buffer to the OS on free (at 128 KiB the page faults halved the step rate:
+    # docs/launch.md); two arenas bound the per-thread heaps.
+    env: {MALLOC_MMAP_THRESHOLD_: "16777216", MALLOC_ARENA_MAX: "2"}
     parameters:
       node.diagnostics_period_s: 1.0
     respawn: true

@@ -23,6 +23,8 @@ nodes:
     executable: icp_node
     class: seafuse_fusion.nodes.icp_node:IcpNode
     params_files: [{path: icp.yaml, optional: true}]
+    parameters:
+      cloud_in_topic: /recon/cloud  # paper 002's chain: the trainer's surface cloud registered onto the LiDAR map
   matcher:                          # /camera/image_raw vs /lidar/ambient -> /matcher/correspondences, homography
     executable: matcher_node
     class: seafuse_fusion.nodes.matcher_node:MatcherNode
@@ -35,9 +37,11 @@ nodes:
     params_files: [{path: recon.yaml, optional: true}]
     # Training is the heaviest job: give the real-time nodes the CPU first, restart less eagerly.
     # glibc keeps freed tensor memory in per-thread arenas and raises its mmap threshold after big
-    # frees, so a long-running trainer's RSS creeps up (soak: +21 % in 20 min). A fixed threshold
-    # returns every large buffer to the OS on free; two arenas bound the per-thread heaps.
-    env: {OMP_NUM_THREADS: "1", MALLOC_MMAP_THRESHOLD_: "131072", MALLOC_ARENA_MAX: "2"}
+    # frees, so a long-running trainer's RSS creeps up (soak: +21 % in 20 min). A fixed 16 MiB threshold
+    # returns every large buffer to the OS on free (at 128 KiB the page faults halved the step rate:
+    # docs/launch.md); two arenas bound the per-thread heaps.
+    env: {OMP_NUM_THREADS: "1", MALLOC_MMAP_THRESHOLD_: "16777216", MALLOC_ARENA_MAX: "2"}
     nice: 10                        # trains on the CPU the real-time nodes leave idle (docs/launch.md)
     respawn_delay: 5.0
     max_respawns: 3
+    parameters: {sensors_file: sensors_usv.yaml}   # LiDAR depth: lidar -> camera_optical from the rig's sensors

@@ -55,3 +55,19 @@ def test_visible_faces_keeps_the_first_surface_only():
     back[2, 3] = 5.0
     assert visible_faces(verts, faces, [(camera[0], back, 60, 60)]).tolist() == [False, False, True, True, False, False]
     assert not visible_faces(verts, faces, []).any()
+
+
+def test_poisson_mesh_of_a_seen_terrain_lies_on_it_covers_it_and_faces_the_cameras():
+    from seafuse_recon.export import poisson_mesh
+
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(-10, 10, (6000, 2))
+    terrain = np.c_[xy, 0.5 * np.sin(xy[:, 0] / 2)]
+    cameras = np.array([[-5.0, 0.0, 15.0], [5.0, 0.0, 15.0]])
+    verts, faces = poisson_mesh(terrain, cameras)
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(verts), o3d.utility.Vector3iVector(faces))
+    off_surface = np.abs(verts[:, 2] - 0.5 * np.sin(verts[:, 0] / 2))
+    assert np.median(off_surface) < 0.05 and np.quantile(off_surface, 0.95) < 0.3
+    assert 0.8 * 400 < mesh.get_surface_area() < 1.2 * 400  # the 20 m x 20 m patch, no invented balloon
+    mesh.compute_triangle_normals()
+    assert np.mean(np.asarray(mesh.triangle_normals)[:, 2] > 0) > 0.95

@@ -1,5 +1,7 @@
 """Incremental session: association by stamp, queued images, keyframe cap, reset, determinism."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -14,9 +16,9 @@ SMALL = {"batch_rays": 64, "sampler.num_samples": 12, "field.num_levels": 4, "fi
          "frames.max_keyframes": 5, "frames.max_noise": 40.0, "threads": 1}  # fmt: skip
 
 
-def feed(session, frames, steps=2, *, train=True):
+def feed(session, frames, steps=2, *, train=True, first=0):
     outcomes = []
-    for i, f in enumerate(frames):
+    for i, f in enumerate(frames, start=first):
         stamp = (i + 1) * 500_000_000
         h, w = f.size
         # The image first: it waits for its CameraInfo and pose.
@@ -110,3 +112,34 @@ def test_keyframes_arriving_while_the_trainer_holds_the_lock_never_block_and_are
     assert deferred.num_keyframes == direct.num_keyframes and len(deferred.heldout) == len(direct.heldout)
     assert deferred.slot_of_keyframe == direct.slot_of_keyframe and deferred.trainer.frames == direct.trainer.frames
     assert [f.stamp_ns for f in deferred.heldout] == [f.stamp_ns for f in direct.heldout]
+
+
+def test_a_keyframe_outside_the_measured_box_rebuilds_the_model_around_every_keyframe(frames):
+    session = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, init_keyframes=2)
+    feed(session, frames[:4], steps=1)
+    kept = session.num_keyframes
+    lo, hi = session.trainer.model_aabb.double().numpy()
+    assert session.box_regrowths == 0
+    far = dataclasses.replace(frames[4], c2w=frames[4].c2w.copy())
+    far.c2w[:3, 3] += 3.0 * (hi - lo)  # the platform moved three box sizes away
+    feed(session, [far], steps=1, first=4)
+    lo2, hi2 = session.trainer.model_aabb.double().numpy()
+    assert session.box_regrowths == 1 and session.num_keyframes == kept + 1
+    assert np.all(lo2 <= lo) and np.all(far.c2w[:3, 3] < hi2) and session.trainer.step_count == 1
+    fixed = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, init_keyframes=2,
+                         aabb=np.stack([lo, hi]))  # fmt: skip
+    feed(fixed, [*frames[:4], far], steps=1)
+    assert fixed.box_regrowths == 0 and np.allclose(fixed.trainer.model_aabb.double().numpy(), [lo, hi], atol=1e-5)
+
+
+def test_a_snapshot_renders_as_the_trainer_and_is_untouched_by_later_steps(frames):
+    session = ReconSession(from_flat(ReconConfig, SMALL), tolerance_s=0.01, init_keyframes=2)
+    feed(session, frames[:4], steps=2)
+    trainer, f = session.trainer, frames[0]
+    h, w = f.size
+    snap = session.snapshot()
+    before = snap.render_image(f.intrinsics, f.c2w, w, h)["rgb"]
+    assert np.array_equal(before, trainer.render_image(f.intrinsics, f.c2w, w, h)["rgb"])
+    session.train(3)
+    assert np.array_equal(before, snap.render_image(f.intrinsics, f.c2w, w, h)["rgb"])
+    assert not np.array_equal(before, trainer.render_image(f.intrinsics, f.c2w, w, h)["rgb"])

@@ -157,3 +157,53 @@ def recon_metrics(status_msgs: list) -> dict:
         "rss_mb": float(last.rss_bytes) / 2**20,
         "curve": curve,
     }
+
+
+def mesh_metrics(triangles: np.ndarray, bag_dir: str | Path, *, samples: int = 30000) -> dict:
+    """Chamfer-L1 of the trainer's mesh (triangles [T x 3 x 3], map frame) against the bag's scene_mesh.ply
+    where the rig measured it: ground truth inside some camera's view and within that frame's LiDAR range;
+    coverage: the fraction of that ground truth within 2 % of its extent of the mesh."""
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    from seafuse_recon.metrics import chamfer_l1, sample_mesh
+    from seafuse_recon.ros.bag_data import load_bag
+
+    gt_mesh = o3d.io.read_triangle_mesh(str(Path(bag_dir) / "scene_mesh.ply"))
+    gt = sample_mesh(np.asarray(gt_mesh.vertices), np.asarray(gt_mesh.triangles), 4 * samples)
+    train, test = load_bag(bag_dir, ambient=False)
+    seen = np.zeros(len(gt), dtype=bool)
+    for f in [f for f in train + test if f.depth is not None and (f.depth > 0).any()]:
+        cam = (gt - f.c2w[:3, 3]) @ f.c2w[:3, :3]
+        fx, fy, cx, cy = f.intrinsics
+        h, w = f.size
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u, v = cam[:, 0] / cam[:, 2] * fx + cx, cam[:, 1] / cam[:, 2] * fy + cy
+        seen |= (cam[:, 2] > 0) & (cam[:, 2] <= f.depth.max()) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    gt = gt[seen]
+    extent = float(np.ptp(gt, axis=0).max()) if len(gt) else float("nan")
+    tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    faces = np.arange(3 * len(tri)).reshape(-1, 3)
+    pred = sample_mesh(tri.reshape(-1, 3), faces, samples) if len(tri) else np.zeros((0, 3))
+    chamfer = chamfer_l1(pred, gt)
+    covered = float((cKDTree(pred).query(gt)[0] <= 0.02 * extent).mean()) if len(pred) and len(gt) else 0.0
+    return {"mesh_chamfer_m": chamfer, "mesh_chamfer_pct_extent": 100.0 * chamfer / extent,
+            "mesh_coverage_pct": 100.0 * covered, "seen_extent_m": extent}  # fmt: skip
+
+
+def cloud_registration_metrics(reg_msgs: list) -> dict:
+    """Paper 002's check of the trainer's surface cloud against the LiDAR map (the ICP node's /icp/registration of
+    /recon/cloud, source and target both map): the last one's inlier RMSE, fitness and pose correction."""
+    from scipy.spatial.transform import Rotation
+
+    if not reg_msgs:
+        return {"nerf_registrations": 0}
+    last = reg_msgs[-1]
+    t = np.asarray(last.transform, dtype=np.float64).reshape(4, 4)
+    return {
+        "nerf_registrations": len(reg_msgs),
+        "nerf_rmse_m": float(last.inlier_rmse),
+        "nerf_fitness_pct": 100.0 * float(last.fitness),
+        "nerf_correction_m": float(np.linalg.norm(t[:3, 3])),
+        "nerf_correction_deg": float(np.degrees(Rotation.from_matrix(t[:3, :3]).magnitude())),
+    }

@@ -26,7 +26,9 @@ def _last(msgs: dict, topic: str):
     return msgs[topic][-1] if msgs.get(topic) else None
 
 
-def _recon_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
+def _recon_section(out: dict, inp: dict, fig_dir: Path, scene: str, *, bag_dir: Path | None = None) -> dict:
+    """Held-out PSNR from /recon/status, the last preview beside its camera image, and the last mesh, scored
+    against the bag's scene_mesh.ply where the rig measured it (when `bag_dir` has one)."""
     metrics = evaluate.recon_metrics(out.get("/recon/status", []))
     figs = []
     if metrics.get("reports"):
@@ -50,6 +52,8 @@ def _recon_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
         verts = np.array([[p.x, p.y, p.z] for p in mesh.points])
         figs.append(figures.mesh_view(verts, fig_dir / f"{scene}_recon_mesh.png", f"{scene}: reconstructed mesh"))
         metrics["mesh_triangles"] = len(verts) // 3
+        if bag_dir is not None and (bag_dir / "scene_mesh.ply").is_file():
+            metrics.update(evaluate.mesh_metrics(verts, bag_dir))
     cloud = _last(out, "/recon/cloud")
     metrics["cloud_points"] = len(cloud_xyz(cloud)) if cloud is not None else 0
     return {"metrics": metrics, "figures": figs}
@@ -136,9 +140,10 @@ def _icp_section(out: dict, inp: dict, fig_dir: Path, scene: str) -> dict:
             )
         )
     regs = out.get("/icp/registration", [])
-    if regs:
-        metrics["mean_fitness"] = float(np.mean([r.fitness for r in regs]))
-        metrics["degenerate_frames"] = int(sum(bool(r.degenerate) for r in regs))
+    scans = [r for r in regs if r.source_frame != r.target_frame]
+    if scans:
+        metrics["degenerate_frames"] = int(sum(bool(r.degenerate) for r in scans))
+    metrics.update(evaluate.cloud_registration_metrics([r for r in regs if r.source_frame == r.target_frame]))
     return {"metrics": metrics, "figures": figs}
 
 
@@ -150,7 +155,8 @@ def evaluate_scene(scene: str, input_bag: Path, output_bag: Path, fig_dir: Path)
     fig_dir.mkdir(parents=True, exist_ok=True)
     out = read_topics(output_bag, OUTPUT_TOPICS)
     inp = read_topics(input_bag, GT_TOPICS)
-    sections = dict(SECTIONS, matcher=functools.partial(_matcher_section, sensors_file=input_bag / "sensors.yaml"))
+    sections = dict(SECTIONS, matcher=functools.partial(_matcher_section, sensors_file=input_bag / "sensors.yaml"),
+                    recon=functools.partial(_recon_section, bag_dir=input_bag))  # fmt: skip
     return {node: section(out, inp, fig_dir, scene) for node, section in sections.items()}
 
 

@@ -18,7 +18,7 @@ class TrainerNodeConfig:
 
     USER_PARAMETERS: ClassVar[UserParameters] = UserParameters(
         names=(
-            "image_topic", "camera_info_topic", "pose_topic", "pose_is_odometry", "lidar_topic", "camera_t_lidar",
+            "image_topic", "camera_info_topic", "pose_topic", "pose_is_odometry", "lidar_topic", "sensors_file",
             "stamp_tolerance_s", "steps_per_keyframe", "aabb", "status_period_s", "preview_period_s",
             "export_period_s", "output_dir", "checkpoint_period_s", "resume", "frame_id", "recon.threads",
         ),
@@ -38,9 +38,9 @@ class TrainerNodeConfig:
     pose_is_odometry: bool = False
     """Subscribe nav_msgs/Odometry on pose_topic instead of PoseStamped."""
     lidar_topic: str = "/lidar/points"
-    """LiDAR PointCloud2 projected into the camera as depth (needs camera_T_lidar)."""
-    camera_t_lidar: list[float] = dc_field(default_factory=list)
-    """Row-major 4x4 transform lidar -> camera_optical (16 values); empty disables LiDAR depth."""
+    """LiDAR PointCloud2 projected into the camera as depth (needs sensors_file)."""
+    sensors_file: str = ""
+    """The rig's sensors.yaml (a path, or a file in ros_ws/config): its camera and lidar give the LiDAR depth; empty: none."""
     stamp_tolerance_s: float = 0.05
     """Maximum stamp difference when associating image, CameraInfo, pose and LiDAR, seconds."""
     steps_per_keyframe: int = 0
@@ -53,7 +53,7 @@ class TrainerNodeConfig:
     init_keyframes: int = 3
     """Keyframes collected before the scene box is fixed and training starts."""
     aabb: list[float] = dc_field(default_factory=list)
-    """Scene box [xmin, ymin, zmin, xmax, ymax, zmax] in map; empty = from the first keyframes."""
+    """Scene box [xmin, ymin, zmin, xmax, ymax, zmax] in map; empty: measured (cameras, LiDAR depth), grown as needed."""
     status_period_s: float = 1.0
     """Period of /recon/status, seconds."""
     preview_period_s: float = 5.0
@@ -76,7 +76,6 @@ class TrainerNodeConfig:
     """Frame of the reconstruction outputs."""
 
     def validate(self) -> None:
-        require(len(self.camera_t_lidar) in (0, 16), "camera_t_lidar must have 0 or 16 values")
         require(len(self.aabb) in (0, 6), "aabb must have 0 or 6 values")
         require(self.stamp_tolerance_s >= 0, "stamp_tolerance_s must be >= 0")
         require(self.steps_per_keyframe >= 0, "steps_per_keyframe must be >= 0")

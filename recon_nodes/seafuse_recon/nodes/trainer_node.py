@@ -29,7 +29,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker
 
 from seafuse_bags.diagnostics import WARN
-from seafuse_bags.paths import confined_path
+from seafuse_bags.paths import config_file, confined_path
 from seafuse_bags.ros.convert import (
     ConversionError,
     array_to_image,
@@ -45,6 +45,7 @@ from seafuse_bags.ros.convert import (
     xyz_to_cloud_array,
 )
 from seafuse_bags.ros.node import SeaFuseNode, run_node
+from seafuse_bags.sensors import sensor_to_sensor
 from seafuse_msgs.msg import ReconStatus
 from seafuse_recon.autosave import SessionCheckpointer
 from seafuse_recon.export import write_cloud_ply, write_mesh_ply
@@ -78,7 +79,12 @@ class ReconTrainerNode(SeaFuseNode):
         import torch
 
         torch.set_num_threads(cfg.recon.threads)
-        t_cl = np.asarray(cfg.camera_t_lidar, dtype=np.float64).reshape(4, 4) if cfg.camera_t_lidar else None
+        t_cl = None
+        if cfg.sensors_file:
+            t_cl = sensor_to_sensor(config_file(cfg.sensors_file), source="lidar", target="camera")
+            self.get_logger().info(
+                f"lidar -> camera_optical from {cfg.sensors_file}:\n{np.array2string(t_cl, precision=4)}"
+            )
         aabb = np.asarray(cfg.aabb, dtype=np.float64).reshape(2, 3) if cfg.aabb else None
         self.session = ReconSession(cfg.recon, tolerance_s=cfg.stamp_tolerance_s, init_keyframes=cfg.init_keyframes,
                                     t_cam_lidar=t_cl, aabb=aabb, pending_timeout_s=cfg.pending_timeout_s)  # fmt: skip
@@ -300,6 +306,9 @@ class ReconTrainerNode(SeaFuseNode):
         msg.faults = self.diag.fault_messages()
         self.publish_counted(self.status_pub, msg)
         self.diag.set_value("keyframes", s.num_keyframes)
+        self.diag.set_value("box_regrowths", s.box_regrowths)
+        if trainer is not None:
+            self.diag.set_value("scene_box", np.round(trainer.model_aabb.numpy().reshape(-1), 2).tolist())
         if s.resume_discarded and not self._discard_reported:
             self._discard_reported = True
             self.get_logger().warning(s.resume_discarded)
@@ -307,9 +316,8 @@ class ReconTrainerNode(SeaFuseNode):
         self.diag.set_value("rss_mb", f"{msg.rss_bytes / 2**20:.0f}")
 
     def publish_preview(self) -> None:
-        """Timer: render the preview in its own thread. The render needs the session lock, which
-        the worker holds during each step, and seconds of CPU; in the executor it held back every
-        input meanwhile. One render at a time; a tick that finds one running is skipped."""
+        """Timer: render the preview in its own thread, from a snapshot of the model (seconds of CPU; in the
+        executor it held back every input meanwhile). One render at a time; a tick that finds one running is skipped."""
         if self.session.trainer is not None and not self._preview_job.start():
             self.diag.set_value("previews_skipped_busy", self._preview_job.skipped)
 
@@ -333,13 +341,12 @@ class ReconTrainerNode(SeaFuseNode):
                 raise  # a render that outlives the node has nothing to publish to (as the export)
 
     def _geometry(self):
-        with self.session.lock:
-            trainer = self.session.trainer
-            if trainer is None or not trainer.frames:
-                return None  # nothing to publish from a resumed model before its first keyframe
-            stop = self._closing.is_set
-            pts, cols = surface_cloud(trainer, stride=4, max_frames=8, should_stop=stop)
-            verts, faces = extract_mesh(trainer, should_stop=stop)
+        trainer = self.session.snapshot()  # exported outside the session lock: training goes on meanwhile
+        if trainer is None or not trainer.frames:
+            return None  # nothing to publish from a resumed model before its first keyframe
+        stop = self._closing.is_set
+        pts, cols = surface_cloud(trainer, stride=4, should_stop=stop)
+        verts, faces = extract_mesh(trainer, should_stop=stop, cloud=pts)
         return pts, cols, verts, faces
 
     def publish_geometry(self) -> None:

@@ -15,7 +15,6 @@ from visualization_msgs.msg import Marker
 from seafuse_bags.ros.convert import CameraIntrinsics, array_to_image, intrinsics_to_camera_info, make_header
 from seafuse_bags.ros.node import ACK_QOS
 from seafuse_msgs.msg import ProcessedAck, ReconStatus
-from seafuse_recon.ros.bag_data import extrinsic, read_sensors
 from tests.helpers import ROOT, spin_until, start_process
 
 BAG = ROOT / "bags" / "data" / "tidal_flat"
@@ -90,12 +89,6 @@ def scene_aabb() -> str:
     return "[" + ",".join(repr(float(v)) for v in scene_box(train).reshape(-1)) + "]"
 
 
-def camera_t_lidar() -> list[float]:
-    sensors = read_sensors(BAG)
-    t = np.linalg.inv(extrinsic(sensors, "camera")) @ extrinsic(sensors, "lidar")
-    return [float(v) for v in t.reshape(-1)]
-
-
 @pytest.mark.skipif(not (BAG / "metadata.yaml").is_file(), reason="shipped tidal_flat bag missing")
 def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node, tmp_path):
     from seafuse_bags.ros.player import BagPlayer
@@ -105,11 +98,10 @@ def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node, tmp_path):
     node.create_subscription(ReconStatus, "/recon/status", status.append, 50)
     node.create_subscription(PointCloud2, "/recon/cloud", clouds.append, 5)
     node.create_subscription(Marker, "/recon/mesh", meshes.append, 5)
-    t_cl = "[" + ",".join(repr(float(v)) for v in camera_t_lidar()) + "]"
     profile = tmp_path / "profile.yaml"
     profile.write_text(SMALL_PROFILE.read_text() + "frames.holdout_every: 6\n")
     params = {**SMALL, "profile": str(profile), "steps_per_keyframe": 5, "pose_topic": "/gt/camera/pose",
-              "camera_t_lidar": t_cl, "status_period_s": 0.5, "preview_period_s": 4.0, "export_period_s": 10.0,
+              "sensors_file": str(BAG / "sensors.yaml"), "status_period_s": 0.5, "preview_period_s": 4.0, "export_period_s": 10.0,
               "aabb": scene_aabb(), "output_dir": str(tmp_path)}  # fmt: skip
     proc = start_process(node_args(params))
     topics = ["/camera/image_raw", "/camera/camera_info", "/gt/camera/pose", "/lidar/points"]
