@@ -39,4 +39,6 @@ nodes:
     nice: 10                        # trains on the CPU the real-time nodes leave idle (docs/launch.md)
     respawn_delay: 5.0
     max_respawns: 3
-    parameters: {sensors_file: sensors_uav.yaml}   # LiDAR depth: lidar -> camera_optical from the rig's sensors
+    parameters:
+      sensors_file: sensors_uav.yaml  # LiDAR depth: lidar -> camera_optical from the rig's sensors
+      recon.threads: 1              # beside the other nodes a 2-thread step waits on its preempted thread (docs/launch.md)

@@ -35,10 +35,15 @@ SUMMARY = [
     ("detector", "ap_bev50_car", "car AP_BEV@0.5 % (real)"),
     ("matcher", "pck5", "PCK@5 %"),
     ("matcher", "ok_ratio", "homography ok ratio"),
+    ("matcher", "precision3", "matches within 3 px %"),
+    ("matcher", "correct_per_pair", "correct matches a pair"),
     ("icp", "ate_rmse_m", "ICP ATE RMSE m"),
     ("icp", "drift_pct", "ICP drift % of path"),
+    ("icp", "nerf_rmse_m", "NeRF cloud -> map RMSE m"),
+    ("icp", "nerf_fitness_pct", "NeRF cloud fitness %"),
     ("recon", "heldout_psnr", "recon held-out PSNR dB"),
-    ("recon", "mesh_triangles", "recon mesh triangles"),
+    ("recon", "mesh_chamfer_pct_extent", "mesh Chamfer % extent"),
+    ("recon", "mesh_coverage_pct", "mesh coverage %"),
 ]
 
 
@@ -49,7 +54,7 @@ def add_parser(parser) -> None:
     parser.add_argument("--scenes", default="harbor,tidal_flat", help="comma-separated shipped bags to replay")
     parser.add_argument("--suite", default=str(ROOT / "ros_ws" / "config" / "suite_demo.yaml"), help="suite file")
     parser.add_argument("--nodes", default="", help="comma-separated suite labels to run (default: all)")
-    parser.add_argument("--train-s", type=float, default=45.0, help="trainer time after each bag, seconds")
+    parser.add_argument("--train-s", type=float, default=75.0, help="trainer time after each bag, seconds")
     parser.add_argument("--no-real", action="store_true", help="leave out the real-radar (Astyx) detector section")
     parser.set_defaults(func=run)
 
