@@ -226,17 +226,19 @@ class ReconSession:
         if self.trainer is not None and not self.training_ready and not self.slot_of_keyframe:
             self._check_resumed_box(frame)
         if self.trainer is None:
+            # The trainer is built by the next train() call: its first construction takes ~2 s, which in
+            # an input callback overflowed the image queue (7 of 40 harbor images lost in the demo).
+            if drop_index is not None and drop_index < len(self.pending):
+                self.pending.pop(drop_index)
             self.pending.append(frame)
-            if len(self.pending) >= self.init_keyframes:
-                self._start_trainer(self.pending)
-                self.pending = []
             return
         if drop_index is not None and drop_index < len(self.slot_of_keyframe):
             self.trainer.remove_frame(self.slot_of_keyframe.pop(drop_index))
         if self._outgrows_box(frame):
             # A hash grid cannot be extended in place: train afresh in a box around every keyframe.
             self.box_regrowths += 1
-            self._start_trainer([self.trainer.frames[s] for s in self.slot_of_keyframe] + [frame])
+            self.pending = [self.trainer.frames[s] for s in self.slot_of_keyframe] + [frame]
+            self.trainer, self.slot_of_keyframe, self.training_ready = None, [], False
             return
         self.slot_of_keyframe.append(self.trainer.add_frame(frame))
         self.training_ready = self.training_ready or len(self.trainer.frames) >= self.init_keyframes
@@ -261,11 +263,14 @@ class ReconSession:
 
     # -- training and queries ----------------------------------------------------------------
     def train(self, steps: int) -> int:
-        """Run up to `steps` optimisation steps (0 before the trainer exists or, when resumed, before
-        init_keyframes keyframes are in); returns steps done."""
+        """Run up to `steps` optimisation steps (0 before init_keyframes keyframes are in, also when resumed);
+        builds the trainer (or rebuilds it in a grown box) first when it is due; returns steps done."""
         done = 0
         with self.lock:
             self._drain_inbox()
+            if self.trainer is None and len(self.pending) >= self.init_keyframes:
+                self._start_trainer(self.pending)
+                self.pending = []
             if self.trainer is None or not self.training_ready:
                 return 0
             for _ in range(steps):

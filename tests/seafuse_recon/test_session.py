@@ -108,6 +108,8 @@ def test_keyframes_arriving_while_the_trainer_holds_the_lock_never_block_and_are
     assert deferred.trainer is None and len(deferred.inbox) == len(frames) - len(deferred.heldout) > 0
     deferred.train(0)  # the next train() call takes them in
     feed(direct, frames, train=False)
+    assert direct.trainer is None and direct.num_keyframes == len(frames) - len(direct.heldout)
+    direct.train(0)  # the trainer itself is built by train(), not in an input callback
     assert not deferred.inbox and deferred.trainer is not None
     assert deferred.num_keyframes == direct.num_keyframes and len(deferred.heldout) == len(direct.heldout)
     assert deferred.slot_of_keyframe == direct.slot_of_keyframe and deferred.trainer.frames == direct.trainer.frames

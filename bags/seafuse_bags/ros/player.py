@@ -305,6 +305,14 @@ class BagPlayer:
 
         return matched
 
+    def _subscribers_matched(self) -> bool:
+        """Every played topic has a subscriber and every subscription the graph shows is matched: a node
+        that is not in lockstep (a trainer) must not miss the first messages while its readers match."""
+        return all(
+            0 < len(self._node.get_subscriptions_info_by_topic(self._live[t])) <= p.get_subscription_count()
+            for t, p in self._pubs.items()
+        )
+
     # -- playback --------------------------------------------------------------------------------
     def run(self) -> PlayStats:
         """Play the bag (see the module docstring); returns the statistics."""
@@ -315,7 +323,7 @@ class BagPlayer:
             if self.lockstep:
                 self._discover()
             if self.wait_for_subscribers:
-                self._wait(lambda: all(p.get_subscription_count() > 0 for p in self._pubs.values()), 10.0)
+                self._wait(self._subscribers_matched, 10.0)
                 self._spin_for(0.2)  # the subscriber side may match a moment after the publisher side
             while not self._stop.is_set():
                 pass_started = time.monotonic()
