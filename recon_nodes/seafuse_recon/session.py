@@ -226,8 +226,8 @@ class ReconSession:
         if self.trainer is not None and not self.training_ready and not self.slot_of_keyframe:
             self._check_resumed_box(frame)
         if self.trainer is None:
-            # The trainer is built by the next train() call: its first construction takes ~2 s, which in
-            # an input callback overflowed the image queue (7 of 40 harbor images lost in the demo).
+            # The trainer is built by the next train() call: its first construction takes seconds, and in an
+            # input callback the best-effort image queue overflows meanwhile.
             if drop_index is not None and drop_index < len(self.pending):
                 self.pending.pop(drop_index)
             self.pending.append(frame)
