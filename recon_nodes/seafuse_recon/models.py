@@ -37,7 +37,7 @@ class RenderOutputs:
 
 
 class HashModel(nn.Module):
-    """Hash-grid field + occupancy grid + optional water medium + learned background colour."""
+    """Hash-grid field + occupancy grid + optional water medium + a learned background colour per ray direction."""
 
     def __init__(self, field_cfg: FieldConfig, sampler_cfg: SamplerConfig, *, aabb: torch.Tensor, num_images: int):
         super().__init__()
@@ -45,6 +45,9 @@ class HashModel(nn.Module):
         self.field = ReconField(field_cfg, aabb=aabb, num_images=num_images)
         self.water = WaterMedium() if field_cfg.water else None
         self.background = nn.Parameter(torch.zeros(3))
+        # What a ray sees past the box depends on its direction (a sky's gradient, a horizon): with one colour
+        # the field grew fog inside the box to paint it (a sky over water: the held-out depth error doubles).
+        self.sky = nn.Sequential(nn.Linear(3, 32), nn.ReLU(), nn.Linear(32, 3))
         self.occupancy = OccupancyGrid(
             self.field.aabb, resolution=sampler_cfg.occupancy_resolution, threshold=sampler_cfg.occupancy_threshold
         )
@@ -91,7 +94,7 @@ class HashModel(nn.Module):
         if self.water is not None:
             rgb = self.water(rgb, depth, acc)
         else:
-            rgb = rgb + (1.0 - acc)[:, None] * torch.sigmoid(self.background)[None]
+            rgb = rgb + (1.0 - acc)[:, None] * torch.sigmoid(self.background[None] + self.sky(rays.directions))
         return RenderOutputs(rgb=rgb, depth=depth, acc=acc, num_samples=int(sel.numel()))
 
     @torch.no_grad()
