@@ -87,12 +87,12 @@ def mesh_chamfer(trainer, mesh_path: Path) -> dict:
     the mesh as exported (visibility-culled when config.mesh_visibility_cull) and without the culling."""
     import open3d as o3d
 
-    from seafuse_recon.export import visible_faces
-    from seafuse_recon.exporter import _seen, extract_mesh, training_cameras
+    from seafuse_recon.export import seen_by, visible_faces
+    from seafuse_recon.exporter import extract_mesh, training_cameras
 
     gt = o3d.io.read_triangle_mesh(str(mesh_path))
     gt_pts = sample_mesh(np.asarray(gt.vertices), np.asarray(gt.triangles), 60000)
-    gt_pts = gt_pts[_seen(trainer, gt_pts)]
+    gt_pts = gt_pts[seen_by(gt_pts, training_cameras(trainer))]
     box = trainer.model_aabb.double().numpy()
     gt_pts = gt_pts[((gt_pts >= box[0]) & (gt_pts <= box[1])).all(axis=1)]
     extent = float(np.ptp(gt_pts, axis=0).max()) if len(gt_pts) else float("nan")

@@ -97,6 +97,22 @@ def _orient(vertices, faces, values, origin, spacing) -> np.ndarray:
     return faces
 
 
+def seen_by(points: np.ndarray, cameras: list[tuple[np.ndarray, np.ndarray, int, int]], *,
+            max_depths: list[float] | None = None) -> np.ndarray:  # fmt: skip
+    """[N] bool: the point [N x 3] projects inside at least one camera's image, in front of it (and no farther
+    than that camera's `max_depths` entry, z-depth in metres, when given). cameras: as for `visible_faces`."""
+    seen = np.zeros(len(points), dtype=bool)
+    for i, ((fx, fy, cx, cy), c2w, width, height) in enumerate(cameras):
+        c2w = np.asarray(c2w)
+        cam = (points - c2w[:3, 3]) @ c2w[:3, :3]
+        z = cam[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u, v = cam[:, 0] / z * fx + cx, cam[:, 1] / z * fy + cy
+        inside = (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+        seen |= inside if max_depths is None else inside & (z <= max_depths[i])
+    return seen
+
+
 def visible_faces(vertices: np.ndarray, faces: np.ndarray, cameras: list[tuple[np.ndarray, np.ndarray, int, int]],
                   *, max_rays_per_camera: int = 1 << 15) -> np.ndarray:  # fmt: skip
     """[F] bool: the triangle is the first surface hit by at least one pixel ray of some camera.

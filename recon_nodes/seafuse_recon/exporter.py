@@ -12,6 +12,7 @@ from seafuse_recon.export import (
     clean_cloud,
     marching_tetrahedra,
     poisson_mesh,
+    seen_by,
     visible_faces,
     write_cloud_ply,
     write_mesh_ply,
@@ -67,25 +68,25 @@ def extract_mesh(
     SDF models: marching tetrahedra on the zero level, in cells the occupancy grid marks. Density models,
     whose iso-surfaces break into floaters, as nerfstudio exports them: the Poisson surface of the
     rendered surface cloud (`cloud` [N x 3], else rendered here by `surface_cloud`)."""
+    cameras = training_cameras(trainer)
     if trainer.model.is_sdf:
         verts, faces = _sdf_mesh(trainer, resolution or trainer.config.mesh_resolution, should_stop)
     else:
         points = cloud if cloud is not None else surface_cloud(trainer, stride=4, should_stop=should_stop)[0]
         _check(should_stop)
-        centres = np.stack([trainer.frame_pose(s)[:3, 3] for s in trainer.frames])
-        verts, faces = poisson_mesh(points, centres)
-        if len(faces):
-            faces = faces[_seen(trainer, verts[faces].mean(axis=1))]
+        verts, faces = poisson_mesh(points, np.stack([c2w[:3, 3] for _, c2w, _, _ in cameras]))
+    if len(faces):
+        faces = faces[seen_by(verts[faces].mean(axis=1), cameras)]
     if len(faces) and (trainer.config.mesh_visibility_cull if cull is None else cull):
         _check(should_stop)
-        faces = faces[visible_faces(verts, faces, training_cameras(trainer))]
+        faces = faces[visible_faces(verts, faces, cameras)]
     used, inverse = np.unique(faces.reshape(-1), return_inverse=True)
     return verts[used], inverse.reshape(-1, 3)
 
 
 @torch.no_grad()
 def _sdf_mesh(trainer, res: int, should_stop: StopCheck) -> tuple[np.ndarray, np.ndarray]:
-    """Marching tetrahedra on the SDF zero level over a res^3 grid, faces in occupied, seen cells."""
+    """Marching tetrahedra on the SDF zero level over a res^3 grid, faces in occupied cells."""
     model = trainer.model
     field = model.field
     lo, hi = field.aabb[0].double().numpy(), field.aabb[1].double().numpy()
@@ -101,30 +102,15 @@ def _sdf_mesh(trainer, res: int, should_stop: StopCheck) -> tuple[np.ndarray, np
     verts, faces = marching_tetrahedra(values, level=0.0, origin=lo, spacing=(hi - lo) / res)
     _check(should_stop)
     if len(faces):
-        centroids = verts[faces].mean(axis=1)
-        keep = model.occupancy.occupied(torch.from_numpy(centroids.astype(np.float32))).numpy()
-        faces = faces[keep & _seen(trainer, centroids)]
+        centroids = torch.from_numpy(verts[faces].mean(axis=1).astype(np.float32))
+        faces = faces[model.occupancy.occupied(centroids).numpy()]
     return verts, faces
 
 
 def training_cameras(trainer) -> list[tuple]:
-    """(intrinsics, refined camera-to-world, width, height) of every training frame, for `visible_faces`."""
+    """(intrinsics, refined camera-to-world, width, height) of every training frame, for `visible_faces` and
+    `seen_by`."""
     return [(f.intrinsics, trainer.frame_pose(s), f.size[1], f.size[0]) for s, f in trainer.frames.items()]
-
-
-def _seen(trainer, points: np.ndarray) -> np.ndarray:
-    """[N] bool: the point projects inside at least one training image, in front of the camera."""
-    seen = np.zeros(len(points), dtype=bool)
-    for slot, f in trainer.frames.items():
-        c2w = trainer.frame_pose(slot)
-        cam = (points - c2w[:3, 3]) @ c2w[:3, :3]
-        z = cam[:, 2]
-        fx, fy, cx, cy = f.intrinsics
-        h, w = f.size
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u, v = cam[:, 0] / z * fx + cx, cam[:, 1] / z * fy + cy
-        seen |= (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    return seen
 
 
 def export_all(trainer, folder: Path) -> dict[str, object]:

@@ -166,21 +166,16 @@ def mesh_metrics(triangles: np.ndarray, bag_dir: str | Path, *, samples: int = 3
     import open3d as o3d
     from scipy.spatial import cKDTree
 
+    from seafuse_recon.export import seen_by
     from seafuse_recon.metrics import chamfer_l1, sample_mesh
     from seafuse_recon.ros.bag_data import load_bag
 
     gt_mesh = o3d.io.read_triangle_mesh(str(Path(bag_dir) / "scene_mesh.ply"))
     gt = sample_mesh(np.asarray(gt_mesh.vertices), np.asarray(gt_mesh.triangles), 4 * samples)
     train, test = load_bag(bag_dir, ambient=False)
-    seen = np.zeros(len(gt), dtype=bool)
-    for f in [f for f in train + test if f.depth is not None and (f.depth > 0).any()]:
-        cam = (gt - f.c2w[:3, 3]) @ f.c2w[:3, :3]
-        fx, fy, cx, cy = f.intrinsics
-        h, w = f.size
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u, v = cam[:, 0] / cam[:, 2] * fx + cx, cam[:, 1] / cam[:, 2] * fy + cy
-        seen |= (cam[:, 2] > 0) & (cam[:, 2] <= f.depth.max()) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    gt = gt[seen]
+    ranged = [f for f in train + test if f.depth is not None and (f.depth > 0).any()]
+    cameras = [(f.intrinsics, f.c2w, f.size[1], f.size[0]) for f in ranged]
+    gt = gt[seen_by(gt, cameras, max_depths=[float(f.depth.max()) for f in ranged])]
     extent = float(np.ptp(gt, axis=0).max()) if len(gt) else float("nan")
     tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
     faces = np.arange(3 * len(tri)).reshape(-1, 3)
