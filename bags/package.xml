@@ -3,7 +3,7 @@
 <package format="3">
   <name>seafuse_bags</name>
   <version>0.1.0</version>
-  <description>SeaFuse bag tooling (record, play, info, import), the sensor simulator, and the shared ROS plumbing (message converters, diagnostics, parameters) used by every SeaFuse node.</description>
+  <description>SeaFuse bag tooling and sensor simulator (seafuse_bags), the ROS-free common helpers (seafuse_common) and the ROS plumbing of every SeaFuse node: node base, converters, launcher, CLI (seafuse_ros).</description>
   <maintainer email="dev@seafuse.example.com">SeaFuse developers</maintainer>
   <license>Apache-2.0</license>
 

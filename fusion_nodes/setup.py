@@ -23,5 +23,16 @@ setup(
             "detector_node = seafuse_fusion.nodes.detector_node:main",
             "icp_node = seafuse_fusion.nodes.icp_node:main",
         ],
+        "seafuse.cli": [
+            "match = seafuse_fusion.matcher.cli:add_parser",
+            "detect = seafuse_fusion.detector.cli:add_parser",
+            "icp = seafuse_fusion.icp.cli:add_parser",
+            "demo = seafuse_fusion.suite.demo:add_parser",
+        ],
+        "seafuse.nodes": [
+            "matcher_node = seafuse_fusion.nodes.matcher_node:MatcherNode",
+            "detector_node = seafuse_fusion.nodes.detector_node:DetectorNode",
+            "icp_node = seafuse_fusion.nodes.icp_node:IcpNode",
+        ],
     },
 )

@@ -21,5 +21,7 @@ setup(
         "console_scripts": [
             "recon_trainer = seafuse_recon.nodes.trainer_node:main",
         ],
+        "seafuse.cli": ["recon = seafuse_recon.cli:add_parser"],
+        "seafuse.nodes": ["recon_trainer = seafuse_recon.nodes.trainer_node:ReconTrainerNode"],
     },
 )

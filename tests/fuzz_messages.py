@@ -14,7 +14,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
-from seafuse_bags.ros import convert as cv
+from seafuse_ros import convert as cv
 
 NS = 1_000_000_000
 _counter = itertools.count(1)

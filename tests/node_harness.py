@@ -13,9 +13,9 @@ import threading
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 
-from seafuse_bags.ros.convert import time_to_ns
 from seafuse_bags.ros.messages import message_class
-from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
+from seafuse_ros.convert import time_to_ns
+from seafuse_ros.node import ACK_QOS, ACK_TOPIC
 from tests.helpers import spin_until
 
 

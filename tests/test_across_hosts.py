@@ -27,7 +27,7 @@ import subprocess
 
 import pytest
 
-from seafuse_bags.launcher.dds import PROFILE_VARS
+from seafuse_ros.launcher.dds import PROFILE_VARS
 from tests.helpers import PYTHON
 from tests.test_interop import SUBSCRIBER, third_party_env
 

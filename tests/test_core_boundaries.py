@@ -1,8 +1,8 @@
 """Architecture rule: algorithm cores never import rclpy or ROS message packages.
 
-Core = every module of seafuse_recon / seafuse_fusion / seafuse_bags outside the ROS layers:
-`nodes/` and `ros/` packages, and the command-line front ends (cli*.py, launch.py, demo.py)
-which may start ROS processes.
+Core = every module of seafuse_common, of the suite launcher (seafuse_ros.launcher) and of
+seafuse_recon / seafuse_fusion / seafuse_bags outside the ROS layers: `nodes/` and `ros/` packages,
+and the command-line front ends (cli*.py, launch.py, demo.py) which may start ROS processes.
 """
 
 import ast
@@ -13,6 +13,8 @@ import pytest
 from tests.helpers import ROOT
 
 PACKAGES = [
+    ROOT / "bags" / "seafuse_common",
+    ROOT / "bags" / "seafuse_ros" / "launcher",
     ROOT / "recon_nodes" / "seafuse_recon",
     ROOT / "fusion_nodes" / "seafuse_fusion",
     ROOT / "bags" / "seafuse_bags",

@@ -26,7 +26,7 @@ def test_tests_reach_third_party_data_only_through_the_helpers():
 
 
 def test_code_finds_third_party_data_through_real_data_dir():
-    allowed = ROOT / "bags" / "seafuse_bags" / "paths.py"  # real_data_dir itself
+    allowed = ROOT / "bags" / "seafuse_common" / "paths.py"  # real_data_dir itself
     offenders = [
         f"{path.relative_to(ROOT)}:{n}: {line.strip()}"
         for package in PACKAGES
@@ -35,4 +35,4 @@ def test_code_finds_third_party_data_through_real_data_dir():
         for n, line in enumerate(path.read_text().splitlines(), 1)
         if CODE_PATTERNS.search(line)
     ]
-    assert not offenders, "use seafuse_bags.paths.real_data_dir():\n" + "\n".join(offenders)
+    assert not offenders, "use seafuse_common.paths.real_data_dir():\n" + "\n".join(offenders)

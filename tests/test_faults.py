@@ -10,7 +10,7 @@ tests/seafuse_recon/nodes/test_trainer_resume.py.
 The bug this test found: with Fast DDS's shared-memory transport, SIGKILLing a camera subscriber
 (after another node's kill and respawn) stopped the 230 kB /camera/image_raw samples for every
 subscriber on the host, respawned ones included, while small topics kept flowing (5 of 8 runs).
-The launcher now keeps its nodes off SHM (seafuse_bags/launcher/dds.py, docs/network.md); the
+The launcher now keeps its nodes off SHM (seafuse_ros/launcher/dds.py, docs/network.md); the
 tests' LOCALHOST discovery becomes UDP on loopback for the launched nodes. About 30-50 s.
 """
 
@@ -28,7 +28,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 
 from tests.helpers import ROOT, spin_until
-from tests.seafuse_bags.test_launch import LaunchProcess
+from tests.seafuse_ros.test_launch import LaunchProcess
 
 HARBOR = ROOT / "bags" / "data" / "harbor"
 # label -> (executable, node name, the input whose accepted counter shows it is working)

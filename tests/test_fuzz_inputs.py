@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import pytest
 
 from seafuse_bags.bagio import BagReader
-from seafuse_bags.ros.convert import ns_to_time
 from seafuse_bags.ros.messages import deserialize, message_class
+from seafuse_ros.convert import ns_to_time
 from tests import fuzz_messages as fm
 from tests.helpers import ROOT, spin_until, start_process
 from tests.node_harness import NodeHarness

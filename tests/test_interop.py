@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from tests.helpers import PYTHON
-from tests.seafuse_bags.test_launch import LaunchProcess
+from tests.seafuse_ros.test_launch import LaunchProcess
 
 NODE_NAMES = ["recon_trainer", "cross_modal_matcher", "bev_detector", "icp_aligner"]
 

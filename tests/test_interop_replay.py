@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from tests.helpers import ROOT
-from tests.seafuse_bags.test_launch import LaunchProcess
+from tests.seafuse_ros.test_launch import LaunchProcess
 from tests.test_interop import start_subscriber, subscriber_report
 
 HARBOR = ROOT / "bags" / "data" / "harbor"

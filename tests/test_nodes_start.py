@@ -110,8 +110,8 @@ def test_ros_init_failure_is_one_line_not_a_traceback(tmp_path):
 
 HUNG_TEARDOWN = """
 import re, sys, time
-from seafuse_bags.ros import multi_node
-from seafuse_bags.ros import node as base
+from seafuse_ros import multi_node
+from seafuse_ros import node as base
 
 class HungTeardown(base.SeaFuseNode):
     def __init__(self):
@@ -155,7 +155,7 @@ def test_hung_teardown_is_bounded_and_reports_where_it_hung(hang, runner):
 
 BUSY_CALLBACK = """
 import sys, time
-from seafuse_bags.ros import node as base
+from seafuse_ros import node as base
 
 class BusyCallback(base.SeaFuseNode):
     def __init__(self):

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import pytest
 
-from seafuse_bags.launcher import load_suite
 from seafuse_bags.rig import configure_for_rig
 from seafuse_bags.ros.replay import replay_through_suite
 from seafuse_fusion.suite.demo import LOCKSTEP_LABELS, NODE_NAMES, OUTPUT_REGEX
 from seafuse_fusion.suite.fingerprint import bag_fingerprint
 from seafuse_fusion.suite.report import evaluate_scene
+from seafuse_ros.launcher import load_suite
 from tests.helpers import ROOT
 
 BAGS = ROOT / "bags" / "data"
@@ -62,7 +62,7 @@ def test_harbor_replay_speaks_tf_and_vision_msgs(harbor_runs):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from seafuse_bags.sensors import sensor_frames
+    from seafuse_common.sensors import sensor_frames
 
     _, (first, _) = harbor_runs
     assert first.publishers["/tf_static"] == ["/sensor_tf"] and first.publishers["/tf"] == ["/icp_aligner"]

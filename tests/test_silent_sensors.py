@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from seafuse_bags.ros.convert import ns_to_time
+from seafuse_ros.convert import ns_to_time
 from tests.seafuse_fusion.nodes.test_detector_node import image_msg, radar_msg, untrained_detector
 from tests.seafuse_fusion.nodes.test_matcher_node import TIDAL_BAG, _bag_pairs, _pck5, matcher_harness
 

@@ -1,7 +1,6 @@
-"""SeaFuse bag tooling, simulator, and the shared ROS plumbing used by every SeaFuse package.
+"""SeaFuse bag tooling (record, play, info, import, replay) and the sensor simulator.
 
-Modules that import rclpy live in `seafuse_bags.ros` (and `seafuse_bags.nodes`); everything else
-is plain Python/NumPy so algorithm cores can use it without a ROS runtime.
+Modules that import rclpy live in `seafuse_bags.ros`; everything else is plain Python/NumPy.
 """
 
 __version__ = "0.1.0"

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from seafuse_bags.images import decode_image, jpeg_size, reduction_for
+from seafuse_common.images import decode_image, jpeg_size, reduction_for
 
 RADAR_FIELDS = ("x", "y", "z", "doppler", "magnitude")
 """Columns of `AstyxFrame.radar`: X, Y, Z (m), V_r (m/s, as published: not ego-motion compensated),

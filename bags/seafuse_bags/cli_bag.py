@@ -21,8 +21,10 @@ import signal
 import sys
 import time
 
-from seafuse_bags.launcher.dds import apply_to_this_process
-from seafuse_bags.paths import cli_output_path
+from seafuse_common.paths import cli_output_path
+from seafuse_ros.launcher.dds import apply_to_this_process
+
+HELP = "record, play, inspect and import MCAP bags"
 
 EXIT_DISK_FULL = 3
 """`seafuse bag record`'s exit code when the disk filled up (the bag is closed and readable)."""

@@ -14,7 +14,9 @@ import sys
 import time
 from pathlib import Path
 
-from seafuse_bags.paths import cli_output_path
+from seafuse_common.paths import cli_output_path
+
+HELP = "generate a simulated sensor bag with ground truth"
 
 SCENE_NAMES = ("tidal_flat", "harbor", "underwater")
 SHIPPED_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -61,11 +63,11 @@ def make_shipped(out: Path = SHIPPED_DIR, scenes: list[str] | None = None) -> li
 
 def run(args) -> int:
     from seafuse_bags.bagio import BagError
-    from seafuse_bags.config import ConfigError
     from seafuse_bags.ros.sim_writer import write_scene_bag
     from seafuse_bags.sim import make_scene
     from seafuse_bags.sim.overrides import apply_overrides
     from seafuse_bags.sim.presets import preset_config
+    from seafuse_common.config import ConfigError
 
     if args.scene == "shipped":
         make_shipped(Path(args.out) if args.out else SHIPPED_DIR)

@@ -1,6 +1,6 @@
 """Arrays from messages decoded by the rosbags typestore (bag readers, reports, benchmarks).
 
-The ROS-runtime converters in `seafuse_bags.ros.convert` work on rclpy messages; these serve
+The ROS-runtime converters in `seafuse_ros.convert` work on rclpy messages; these serve
 code that reads bags without a ROS runtime.
 """
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from seafuse_bags.launcher import Suite
+from seafuse_ros.launcher import Suite
 
 
 def configure_for_rig(suite: Suite, bag_dir: str | Path) -> None:

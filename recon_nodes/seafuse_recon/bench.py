@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from seafuse_bags.config import from_flat
+from seafuse_common.config import from_flat
 from seafuse_recon.cameras import relative_pose_error, se3_exp
 from seafuse_recon.config import PRESETS, ReconConfig
 from seafuse_recon.data import Frame

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import torch
 
-from seafuse_bags.config import from_flat
+from seafuse_common.config import from_flat
 from seafuse_recon.config import ReconConfig, profile_values
 from seafuse_recon.data import scene_box
 from seafuse_recon.ros.bag_data import load_bag

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from seafuse_bags.config import ConfigError, flatten, from_flat
+from seafuse_common.config import ConfigError, flatten, from_flat
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.models import HashModel
 from seafuse_recon.trainer import Trainer

@@ -14,8 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from seafuse_bags.config import ConfigError, flatten, from_flat
-from seafuse_bags.paths import cli_output_path
+from seafuse_common.config import ConfigError, flatten, from_flat
+from seafuse_common.paths import cli_output_path
+
+HELP = "train / evaluate the NeRF/SDF reconstruction offline"
 
 
 def _overrides(pairs: list[str]) -> dict[str, object]:

@@ -11,8 +11,8 @@ from dataclasses import field as dc_field
 from pathlib import Path
 from typing import Any, Literal
 
-from seafuse_bags.config import require
-from seafuse_bags.profiles import read_profile
+from seafuse_common.config import require
+from seafuse_common.profiles import read_profile
 
 
 @dataclass

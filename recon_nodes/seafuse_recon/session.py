@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from seafuse_bags.stamps import StampedBuffer
+from seafuse_common.stamps import StampedBuffer
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import Frame, measured_points, scene_box
 from seafuse_recon.frames import FrameSelector

@@ -12,7 +12,7 @@ defaults:
 nodes:
   tf:                               # the rig's extrinsics on /tf_static (base_link -> camera_optical, lidar, radar)
     executable: sensor_tf_node
-    class: seafuse_bags.nodes.sensor_tf_node:SensorTfNode
+    class: seafuse_ros.nodes.sensor_tf_node:SensorTfNode
     parameters: {sensors_file: sensors_usv.yaml}   # a path, or a file in ros_ws/config
   icp:
     executable: icp_node

@@ -17,9 +17,9 @@ from rclpy.qos import QoSProfile, QoSReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
-from seafuse_bags.config import require
-from seafuse_bags.ros.convert import ConversionError, image_to_array, time_to_ns
-from seafuse_bags.ros.node import SeaFuseNode, run_node
+from seafuse_common.config import require
+from seafuse_ros.convert import ConversionError, image_to_array, time_to_ns
+from seafuse_ros.node import SeaFuseNode, run_node
 
 OUTPUT_TOPIC = "/test_consumer/derived"
 NODE_NAME = "bag_test_consumer"

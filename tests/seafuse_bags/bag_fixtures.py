@@ -12,8 +12,8 @@ from std_msgs.msg import String
 
 from seafuse_bags.bagio import BagWriter
 from seafuse_bags.ros.bag_qos import to_bag_qos
-from seafuse_bags.ros.convert import array_to_image, make_header
 from seafuse_bags.ros.messages import serialize
+from seafuse_ros.convert import array_to_image, make_header
 
 IMAGE = "/camera/image_raw"
 INFO = "/camera/camera_info"

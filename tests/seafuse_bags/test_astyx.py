@@ -13,8 +13,8 @@ from seafuse_bags.astyx import AstyxError, frame_numbers, parse_frames, read_fra
 from seafuse_bags.bagio import BagError, BagReader
 from seafuse_bags.cli_bag import import_format
 from seafuse_bags.ros.astyx_import import import_astyx
-from seafuse_bags.ros.convert import pointcloud2_to_array
 from seafuse_bags.ros.messages import deserialize
+from seafuse_ros.convert import pointcloud2_to_array
 from tests.helpers import real_data
 from tests.seafuse_bags.astyx_fixture import write_astyx_folder
 

@@ -7,9 +7,9 @@ import pytest
 
 from seafuse_bags.bag_info import bag_summary
 from seafuse_bags.bagio import BagReader
-from seafuse_bags.ros.convert import image_to_array, pointcloud2_to_array
 from seafuse_bags.ros.messages import deserialize
 from seafuse_bags.ros.ouster_import import import_osf
+from seafuse_ros.convert import image_to_array, pointcloud2_to_array
 from tests.helpers import data_path, requires_data
 
 OSF = data_path("ouster_os1_128/OS-1-128_v2.3.0_1024x10_lb_n3.osf")

@@ -12,9 +12,9 @@ from mcap_ros2.decoder import DecoderFactory
 
 from seafuse_bags.bag_info import bag_summary
 from seafuse_bags.bagio import BagReader, BagWriter, header_stamp_ns
-from seafuse_bags.ros.convert import make_header
 from seafuse_bags.ros.messages import serialize
 from seafuse_msgs.msg import BevBox, BevBoxArray, ProcessedAck
+from seafuse_ros.convert import make_header
 
 BOXES, ACK = "seafuse_msgs/msg/BevBoxArray", "seafuse_msgs/msg/ProcessedAck"
 

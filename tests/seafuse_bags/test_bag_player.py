@@ -84,8 +84,8 @@ def test_missing_acks_are_counted_and_playback_continues(tmp_path, ros_node):
     node, _ = ros_node
     from sensor_msgs.msg import Image
 
-    from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
     from seafuse_msgs.msg import ProcessedAck
+    from seafuse_ros.node import ACK_QOS, ACK_TOPIC
 
     # A node that looks like a lockstep consumer (ack publisher + image subscriber) but never acks.
     node.create_publisher(ProcessedAck, ACK_TOPIC, ACK_QOS)

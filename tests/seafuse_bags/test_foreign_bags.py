@@ -94,7 +94,7 @@ def test_bad_remaps_and_bags_are_refused_before_anything_is_played(tmp_path):
         BagPlayer(tmp_path / "bag", remap={"/ouster/points": "lidar/points"})
     assert remap_rule("/a:=/b") == ("/a", "/b")
     (tmp_path / "bag" / "metadata.yaml").unlink()
-    res = subprocess.run([PYTHON, "-m", "seafuse_bags.cli", "bag", "play", str(tmp_path / "bag"), "--remap",
+    res = subprocess.run([PYTHON, "-m", "seafuse_ros.cli", "bag", "play", str(tmp_path / "bag"), "--remap",
                           "/ouster/points:=/lidar/points"], capture_output=True, text=True, timeout=60)  # fmt: skip
     assert res.returncode == 2 and "metadata.yaml" in res.stderr and "sent" not in res.stdout, res
 

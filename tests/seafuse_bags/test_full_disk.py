@@ -122,7 +122,7 @@ def _fill(path, limit: int = 2**40) -> None:
 def test_bag_record_stops_on_a_full_disk_and_a_node_beside_it_keeps_working(small_disk, ros_node):
     node, executor = ros_node
     consumer = start_process([sys.executable, "-m", "tests.seafuse_bags.bag_consumer_node"], cwd=ROOT)
-    record = [sys.executable, "-m", "seafuse_bags.cli", "bag", "record", "-o", str(small_disk / "bag"), TOPIC]
+    record = [sys.executable, "-m", "seafuse_ros.cli", "bag", "record", "-o", str(small_disk / "bag"), TOPIC]
     recorder = start_process(record, cwd=ROOT)
     outputs: list[str] = []
     node.create_subscription(String, OUTPUT_TOPIC, lambda m: outputs.append(m.data), 100)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import torch
 
-from seafuse_bags.config import from_flat
+from seafuse_common.config import from_flat
 from seafuse_recon.autosave import SessionCheckpointer
 from seafuse_recon.checkpoint import CheckpointError, atomic_save, load_trainer, read_checkpoint, save_checkpoint
 from seafuse_recon.config import ReconConfig

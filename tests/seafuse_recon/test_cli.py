@@ -11,7 +11,7 @@ SMALL = ["--set", "batch_rays=64", "--set", "sampler.num_samples=12", "--set", "
 
 def run_fit(data, tmp_path, *extra):
     report = tmp_path / "report.json"
-    cmd = [PYTHON, "-m", "seafuse_bags.cli", "recon", "fit", str(data), "--seconds", "60", "--max-steps", "2",
+    cmd = [PYTHON, "-m", "seafuse_ros.cli", "recon", "fit", str(data), "--seconds", "60", "--max-steps", "2",
            "--report", str(report), *SMALL, *extra]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -34,7 +34,7 @@ def test_fit_bag(tmp_path):
 
 
 def test_bad_data_dir_is_exit_2(tmp_path):
-    cmd = [PYTHON, "-m", "seafuse_bags.cli", "recon", "fit", str(tmp_path), "--max-steps", "1"]
+    cmd = [PYTHON, "-m", "seafuse_ros.cli", "recon", "fit", str(tmp_path), "--max-steps", "1"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "transforms" in proc.stderr
 
@@ -45,7 +45,7 @@ def test_under_three_usable_views_is_exit_2(tiny_dataset, tmp_path):
                       for fr in meta["frames"][:2]]  # fmt: skip
     meta["frames"] += [{**meta["frames"][0], "file_path": "missing.png"}]
     (tmp_path / "transforms.json").write_text(json.dumps(meta))
-    cmd = [PYTHON, "-m", "seafuse_bags.cli", "recon", "fit", str(tmp_path), "--max-steps", "1"]
+    cmd = [PYTHON, "-m", "seafuse_ros.cli", "recon", "fit", str(tmp_path), "--max-steps", "1"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "2 usable frames of 3, need 3" in proc.stderr and "missing.png" in proc.stderr
     assert "Traceback" not in proc.stderr

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from seafuse_bags.config import from_flat
+from seafuse_common.config import from_flat
 from seafuse_recon.cameras import relative_pose_error, se3_exp
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import Frame, back_project

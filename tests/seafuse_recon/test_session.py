@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from seafuse_bags.config import from_flat
+from seafuse_common.config import from_flat
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import load_transforms
 from seafuse_recon.nodes.trainer_node import safe_output_path

@@ -28,7 +28,7 @@ def test_fox_subset_is_posed_like_the_published_poses_and_trains(tmp_path):
     for path in sorted((fox / "images").glob("*.jpg"))[::4]:
         shutil.copy(path, images / path.name)
     sfm_dir, report = tmp_path / "sfm", tmp_path / "report.json"
-    cmd = [PYTHON, "-m", "seafuse_bags.cli", "recon", "fit", str(images), "--sfm-dir", str(sfm_dir), "--downscale", "8",
+    cmd = [PYTHON, "-m", "seafuse_ros.cli", "recon", "fit", str(images), "--sfm-dir", str(sfm_dir), "--downscale", "8",
            "--max-steps", "2", "--report", str(report), "--set", "threads=1", "--set", "batch_rays=64"]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -5,7 +5,7 @@ import open3d as o3d
 import pytest
 import torch
 
-from seafuse_bags.config import from_flat
+from seafuse_common.config import from_flat
 from seafuse_recon.cli import build_config
 from seafuse_recon.config import PRESETS, ReconConfig
 from seafuse_recon.data import load_transforms

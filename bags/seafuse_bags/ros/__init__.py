@@ -1,1 +1,1 @@
-"""ROS 2 plumbing shared by SeaFuse nodes: converters, diagnostics, parameters, node main."""
+"""ROS 2 side of the bag tooling: player, recorder, importers, replay and the suite benchmarks."""

@@ -34,15 +34,15 @@ from sensor_msgs.msg import CompressedImage
 from seafuse_bags.astyx import AstyxError, AstyxFrame, frame_files, frame_numbers, read_frame
 from seafuse_bags.bagio import BagError, BagWriter
 from seafuse_bags.ros.bag_qos import to_bag_qos
-from seafuse_bags.ros.convert import (
+from seafuse_bags.ros.messages import serialize, type_name
+from seafuse_bags.ros.sim_writer import FRAME_BASE, FRAME_CAMERA, FRAME_RADAR
+from seafuse_ros.convert import (
     CameraIntrinsics,
     array_to_image,
     array_to_pointcloud2,
     intrinsics_to_camera_info,
     make_header,
 )
-from seafuse_bags.ros.messages import serialize, type_name
-from seafuse_bags.ros.sim_writer import FRAME_BASE, FRAME_CAMERA, FRAME_RADAR
 
 LABELS = ("car", "truck", "bus", "person", "cyclist", "motorcyclist", "trailer", "towed_object")
 """class_id of a /gt/boxes box = its label's index here (published class names, lower case)."""

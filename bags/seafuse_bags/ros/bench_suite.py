@@ -36,10 +36,10 @@ import numpy as np
 import yaml
 from rclpy.qos import qos_profile_sensor_data
 
-from seafuse_bags.launcher import load_suite
 from seafuse_bags.rig import configure_for_rig
 from seafuse_bags.ros.bench_hog import BusyProcesses, format_verdict, starvation_verdict
 from seafuse_bags.ros.replay import replay_through_suite
+from seafuse_ros.launcher import load_suite
 
 ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
 # label -> (node name, primary input topic)

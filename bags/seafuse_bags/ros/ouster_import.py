@@ -21,8 +21,8 @@ from rclpy.qos import qos_profile_sensor_data
 
 from seafuse_bags.bagio import BagError, BagWriter
 from seafuse_bags.ros.bag_qos import to_bag_qos
-from seafuse_bags.ros.convert import array_to_image, array_to_pointcloud2, make_header, xyz_to_cloud_array
 from seafuse_bags.ros.messages import serialize
+from seafuse_ros.convert import array_to_image, array_to_pointcloud2, make_header, xyz_to_cloud_array
 
 POINTS, AMBIENT, REFLECTIVITY = "/lidar/points", "/lidar/ambient", "/lidar/reflectivity"
 CLOUD_TYPE, IMAGE_TYPE = "sensor_msgs/msg/PointCloud2", "sensor_msgs/msg/Image"

@@ -53,7 +53,7 @@ from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from seafuse_bags.bagio import BagError, BagMessage, BagReader, header_stamp_ns
 from seafuse_bags.ros.bag_qos import playback_qos
 from seafuse_bags.ros.messages import UnknownMessageTypeError, message_class
-from seafuse_bags.ros.node import ACK_QOS, ACK_TOPIC
+from seafuse_ros.node import ACK_QOS, ACK_TOPIC
 
 _MAX_MISSING_LISTED = 20
 

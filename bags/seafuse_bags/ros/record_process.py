@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import TextIO
 
 from seafuse_bags.bagio import BagError, BagReader
-from seafuse_bags.launcher.process import LineSink, ManagedProcess
+from seafuse_ros.launcher.process import LineSink, ManagedProcess
 
 # The recorder's log lines for each topic it subscribes or gives up on (recorder.py `_subscribe`).
 _RECORDING = re.compile(r"(?<!not )\brecording (/\S+) \(")
@@ -67,7 +67,7 @@ class _RecorderLines(LineSink):
 
 
 class RecorderProcess:
-    """Runs `python -m seafuse_bags.cli bag record` until `stop()`, as the launcher runs a node
+    """Runs `python -m seafuse_ros.cli bag record` until `stop()`, as the launcher runs a node
     (`ManagedProcess`: own process group, ended with its parent, output prefixed `[recorder] `)."""
 
     def __init__(
@@ -86,7 +86,7 @@ class RecorderProcess:
         self.node_name = node_name
         self.per_topic: dict[str, int] = {}
         """Messages per topic in the closed bag (filled by `stop()`)."""
-        command = [sys.executable, "-m", "seafuse_bags.cli", "bag", "record", "-o", str(self.output_bag)]
+        command = [sys.executable, "-m", "seafuse_ros.cli", "bag", "record", "-o", str(self.output_bag)]
         command += ["--regex", regex, "--node-name", node_name] + (["--zstd"] if compression else [])
         self._lines = _RecorderLines(stream)
         self._process = ManagedProcess("recorder", command, dict(os.environ), self._lines, log_dir=log_dir)

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import rclpy
 
-from seafuse_bags.launcher import Suite
-from seafuse_bags.launcher.manager import Launcher
 from seafuse_bags.ros.monitor import SuiteMonitor
 from seafuse_bags.ros.player import BagPlayer, PlayStats
 from seafuse_bags.ros.record_process import RecorderProcess
 from seafuse_bags.ros.recorder import HIDDEN_TOPICS as RECORDER_HIDDEN
+from seafuse_ros.launcher import Suite
+from seafuse_ros.launcher.manager import Launcher
 
 
 @dataclass

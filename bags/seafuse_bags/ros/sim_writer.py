@@ -16,9 +16,12 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 
 from seafuse_bags.bagio import BagWriter
-from seafuse_bags.config import flatten
 from seafuse_bags.ros.bag_qos import to_bag_qos
-from seafuse_bags.ros.convert import (
+from seafuse_bags.ros.messages import serialize, type_name
+from seafuse_bags.sim.frame import Frame
+from seafuse_common.config import flatten
+from seafuse_msgs.msg import BevBox, BevBoxArray, Homography
+from seafuse_ros.convert import (
     CameraIntrinsics,
     array_to_image,
     array_to_pointcloud2,
@@ -27,9 +30,6 @@ from seafuse_bags.ros.convert import (
     matrix_to_pose,
     ns_to_time,
 )
-from seafuse_bags.ros.messages import serialize, type_name
-from seafuse_bags.sim.frame import Frame
-from seafuse_msgs.msg import BevBox, BevBoxArray, Homography
 
 FRAME_MAP, FRAME_BASE, FRAME_CAMERA, FRAME_LIDAR, FRAME_RADAR = "map", "base_link", "camera_optical", "lidar", "radar"
 SENSOR_TOPICS = {

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from seafuse_bags.launcher import load_suite
 from seafuse_bags.rig import configure_for_rig
 from seafuse_bags.ros.replay import replay_through_suite
+from seafuse_ros.launcher import load_suite
 
 ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
 

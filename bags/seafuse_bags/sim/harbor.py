@@ -6,12 +6,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from seafuse_bags.config import require
 from seafuse_bags.sim.geometry import Mesh, box_mesh, cylinder_mesh, grid_mesh, pose_rpy, rpy_matrix
 from seafuse_bags.sim.materials import material_id
 from seafuse_bags.sim.noise import value_noise
 from seafuse_bags.sim.scene import ObjectState, SimScene
 from seafuse_bags.sim.sensors import CameraConfig, LidarConfig, Lighting, Mount, PoseNoiseConfig, RadarConfig
+from seafuse_common.config import require
 
 GRAVITY = 9.81
 

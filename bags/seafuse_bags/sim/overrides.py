@@ -7,7 +7,7 @@ from typing import Any
 
 import yaml
 
-from seafuse_bags.config import ConfigError
+from seafuse_common.config import ConfigError
 
 
 def set_dotted(config: Any, name: str, value: Any) -> Any:

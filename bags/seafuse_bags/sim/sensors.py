@@ -10,11 +10,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from seafuse_bags.config import require
 from seafuse_bags.sim import materials as mats
 from seafuse_bags.sim.geometry import interpolate_poses, rotate, sensor_extrinsic, transform_points
 from seafuse_bags.sim.noise import value_noise
 from seafuse_bags.sim.raycast import Hits, Raycaster
+from seafuse_common.config import require
 
 
 @dataclass

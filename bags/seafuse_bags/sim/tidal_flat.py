@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from seafuse_bags.config import require
 from seafuse_bags.sim.geometry import Mesh, fit_plane, grid_mesh, plane_homography, rpy_matrix
 from seafuse_bags.sim.materials import material_id
 from seafuse_bags.sim.noise import value_noise
@@ -25,6 +24,7 @@ from seafuse_bags.sim.sensors import (
     pinhole_rays,
     to_mono16,
 )
+from seafuse_common.config import require
 
 _LIDAR_MOUNT = ((0.25, 0.12, -0.25), (0.02, np.pi / 2 - 0.03, 0.05))
 

@@ -11,12 +11,12 @@ from typing import Literal
 
 import numpy as np
 
-from seafuse_bags.config import require
 from seafuse_bags.sim.geometry import Mesh, box_mesh, cylinder_mesh, grid_mesh, make_transform, rpy_matrix
 from seafuse_bags.sim.materials import material_id
 from seafuse_bags.sim.noise import value_noise
 from seafuse_bags.sim.scene import ObjectState, SimScene
 from seafuse_bags.sim.sensors import CameraConfig, Lighting, Mount, PoseNoiseConfig
+from seafuse_common.config import require
 
 
 def _water_light() -> Lighting:

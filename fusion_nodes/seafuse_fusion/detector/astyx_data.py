@@ -82,7 +82,8 @@ def frame_record(frame: AstyxFrame, cfg: DetectorConfig) -> dict:
 def _record_key(root: Path, index: int, cfg: DetectorConfig) -> str:
     """Digest of what a cached record depends on: its four files (size, mtime), the reader, the image
     decoder and this module, and the network input size and classes."""
-    from seafuse_bags import astyx, images
+    from seafuse_bags import astyx
+    from seafuse_common import images
 
     digest = hashlib.sha256(b"".join(Path(f).read_bytes() for f in (__file__, astyx.__file__, images.__file__)))
     for path in frame_files(root, index):

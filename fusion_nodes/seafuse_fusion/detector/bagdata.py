@@ -15,7 +15,7 @@ import numpy as np
 
 from seafuse_bags.bagio import BagReader, typestore
 from seafuse_bags.decoded import cloud_fields, image_array, stamp_ns
-from seafuse_bags.images import decode_image
+from seafuse_common.images import decode_image
 from seafuse_fusion.detector.config import CLASSES
 from seafuse_fusion.detector.types import Boxes
 

@@ -27,8 +27,8 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from seafuse_bags.astyx import parse_frames
-from seafuse_bags.images import decode_image
-from seafuse_bags.paths import real_data_dir
+from seafuse_common.images import decode_image
+from seafuse_common.paths import real_data_dir
 from seafuse_fusion.detector.astyx_data import load_records
 from seafuse_fusion.detector.augment import rotate_camera
 from seafuse_fusion.detector.baselines import CarClusterBaseline

@@ -9,7 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from seafuse_bags.paths import cli_output_path
+from seafuse_common.paths import cli_output_path
+
+HELP = "RCF-Free BEV detection: evaluate, train"
 
 
 def image_size(text: str) -> tuple[int, int]:
@@ -149,7 +151,7 @@ def _astyx_samples(args, cfg) -> tuple[list, list[dict], list[str]]:
     """(decode, radar) per Astyx frame, where decode turns the JPEG bytes into RGB as the node decodes
     compressed input; the frames to score; one message per frame skipped for a missing or unreadable file."""
     from seafuse_bags.astyx import frame_numbers, parse_frames
-    from seafuse_bags.images import decode_image
+    from seafuse_common.images import decode_image
     from seafuse_fusion.detector.astyx_data import load_records
 
     indices = parse_frames(args.frames) if args.frames else frame_numbers(args.source)
@@ -208,7 +210,7 @@ def _sim_splits(args, cfg) -> tuple[list[dict], list[dict]]:
 
 def _astyx_splits(args, cfg) -> tuple[list[dict], list[dict]]:
     from seafuse_bags.astyx import parse_frames
-    from seafuse_bags.paths import real_data_dir
+    from seafuse_common.paths import real_data_dir
     from seafuse_fusion.detector.astyx_data import load_records
 
     root = Path(args.data) if args.data else real_data_dir() / "astyx_hires2019"

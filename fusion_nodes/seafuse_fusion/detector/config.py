@@ -9,7 +9,7 @@ from typing import Literal
 
 import yaml
 
-from seafuse_bags.config import ConfigError, from_flat, require
+from seafuse_common.config import ConfigError, from_flat, require
 
 CLASSES: tuple[str, ...] = ("boat", "buoy", "debris")
 
@@ -259,7 +259,7 @@ class TrainConfig:
     init: str = ""
     """Checkpoint to start from (fine-tuning); empty = random initialisation."""
     ema_decay: float = 0.0
-    """Decay of an exponential moving average of the weights, validated and saved instead of them, 0-1 (0 = off)."""
+    """Largest decay of the warmed-up moving average of the weights validated and saved instead of them, 0-1 (0 = off)."""
 
     def validate(self) -> None:
         require(self.epochs >= 1 and self.batch_size >= 1, "train.epochs and train.batch_size must be >= 1")

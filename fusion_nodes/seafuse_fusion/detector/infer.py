@@ -10,8 +10,8 @@ import cv2
 import numpy as np
 import torch
 
-from seafuse_bags.config import flatten as flatten_config
-from seafuse_bags.config import from_flat
+from seafuse_common.config import flatten as flatten_config
+from seafuse_common.config import from_flat
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.geometry import fuse_boxes, rotated_nms

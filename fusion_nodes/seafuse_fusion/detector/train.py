@@ -57,9 +57,7 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     # The averaged weights smooth the step-to-step noise of 240 near-duplicate frames; BatchNorm statistics
     # are averaged with them (use_buffers), so the saved network is self-consistent.
     ema = (
-        torch.optim.swa_utils.AveragedModel(
-            model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(tcfg.ema_decay), use_buffers=True
-        )
+        torch.optim.swa_utils.AveragedModel(model, multi_avg_fn=warmed_ema(tcfg.ema_decay), use_buffers=True)
         if tcfg.ema_decay > 0
         else None
     )
@@ -118,6 +116,22 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
         save_curves(hist, Path(out).with_suffix(".png"))
         Path(out).with_suffix(".history.json").write_text(json.dumps(hist))
     return kept.eval(), hist
+
+
+def warmed_ema(decay: float):
+    """AveragedModel's multi_avg_fn: an EMA whose decay after n updates is min(decay, (1 + n) / (10 + n)).
+
+    The warm-up (TensorFlow's ExponentialMovingAverage with num_updates) keeps the first, untrained
+    weights out of the average: with a fixed 0.999 they would still weigh 9 % after 2400 steps.
+    """
+
+    def update(averaged: list[torch.Tensor], current: list[torch.Tensor], num_averaged) -> None:
+        n = int(num_averaged)
+        weight = 1.0 - min(decay, (1 + n) / (10 + n))
+        for avg, cur in zip(averaged, current):
+            avg.lerp_(cur, weight) if avg.is_floating_point() else avg.copy_(cur)
+
+    return update
 
 
 def load_grown(model: torch.nn.Module, state: dict[str, torch.Tensor]) -> None:

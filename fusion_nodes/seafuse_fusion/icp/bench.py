@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from seafuse_bags.paths import real_data_dir
+from seafuse_common.paths import real_data_dir
 
 ROOT = Path(__file__).resolve().parents[3] if (Path(__file__).resolve().parents[3] / "bags").is_dir() else Path.cwd()
 REAL = real_data_dir()

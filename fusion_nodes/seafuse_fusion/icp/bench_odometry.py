@@ -10,7 +10,7 @@ import numpy as np
 import yaml
 
 from seafuse_bags.decoded import cloud_fields
-from seafuse_bags.transforms import pose_matrix
+from seafuse_common.transforms import pose_matrix
 from seafuse_fusion.icp import se3
 from seafuse_fusion.icp.config import DegeneracyConfig, OdometryConfig
 from seafuse_fusion.icp.odometry import LidarOdometry

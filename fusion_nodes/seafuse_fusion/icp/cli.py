@@ -13,11 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from seafuse_bags.paths import cli_output_path
+from seafuse_common.paths import cli_output_path
 from seafuse_fusion.icp.config import RegistrationConfig
 from seafuse_fusion.icp.metrics import chamfer, cloud_to_cloud
 from seafuse_fusion.icp.preprocess import CloudError
 from seafuse_fusion.icp.registration import CloudRegistrar, read_cloud
+
+HELP = "point cloud registration and odometry"
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
@@ -49,7 +51,7 @@ def _config(args) -> RegistrationConfig:
         config.refine.max_correspondence_distance = args.max_distance
     if args.global_init is not None:
         config.global_init.mode = args.global_init
-    from seafuse_bags.config import validate
+    from seafuse_common.config import validate
 
     validate(config)
     return config

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar, Literal
 
-from seafuse_bags.config import require
-from seafuse_bags.profiles import UserParameters, yaml_profiles
+from seafuse_common.config import require
+from seafuse_common.profiles import UserParameters, yaml_profiles
 
 PROFILES = Path(__file__).resolve().parent / "profiles"
 """Folder of the shipped ICP profiles: `profile: NAME` reads NAME.yaml there (none ships)."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from seafuse_bags.sensors import rigid, sensors_extrinsic
+from seafuse_common.sensors import rigid, sensors_extrinsic
 
 
 def base_to_lidar(base_to_lidar_values, sensors_file: str = "") -> np.ndarray:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from seafuse_bags.stamps import StampedBuffer
+from seafuse_common.stamps import StampedBuffer
 from seafuse_fusion.icp import degeneracy
 from seafuse_fusion.icp.config import DegeneracyConfig, OdometryConfig
 from seafuse_fusion.icp.odometry import LidarOdometry, OdometryResult

@@ -15,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from seafuse_bags.paths import cli_output_path
+from seafuse_common.paths import cli_output_path
+
+HELP = "cross-modal matching: evaluate, match a pair, train"
 
 
 def matching_config(args: argparse.Namespace):
@@ -30,7 +32,7 @@ def matching_config(args: argparse.Namespace):
 
 def _pipeline(args):
     """The pipeline of `matching_config(args)`, or None (the error printed) for a bad profile or option."""
-    from seafuse_bags.config import ConfigError
+    from seafuse_common.config import ConfigError
 
     from .pipeline import CrossModalPipeline
 

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 
-from seafuse_bags.config import require
+from seafuse_common.config import require
 
 from .precision import PRECISIONS
 from .shift_geometry import (

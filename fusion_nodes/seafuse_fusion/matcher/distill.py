@@ -24,7 +24,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 
-from seafuse_bags.config import require
+from seafuse_common.config import require
 
 from .canvas import rotate_canvas
 from .data import appearance, normalize, resize_to_side, to_gray

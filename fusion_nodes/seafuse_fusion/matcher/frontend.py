@@ -1,5 +1,5 @@
 """Stream-side helpers of the matcher (no ROS): input checks, the pairing settings (the pairing itself is
-`seafuse_bags.stamps.StampPairer`), panoramic ambient crop to the camera field of view, overlay drawing."""
+`seafuse_common.stamps.StampPairer`), panoramic ambient crop to the camera field of view, overlay drawing."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from seafuse_bags.config import require
+from seafuse_common.config import require
 
 
 @dataclass

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from seafuse_bags.config import ConfigError
-from seafuse_bags.sensors import sensors_extrinsic
 from seafuse_bags.sim.geometry import interpolate_poses, invert, rotation_exp, transform_points
 from seafuse_bags.sim.sensors import LidarConfig, lidar_directions
+from seafuse_common.config import ConfigError
+from seafuse_common.sensors import sensors_extrinsic
 
 
 @dataclass(frozen=True)

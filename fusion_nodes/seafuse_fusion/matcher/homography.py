@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from seafuse_bags.config import require
+from seafuse_common.config import require
 
 from .geometry import FitStatus, HomographyResult, estimate_homography, grid_points, is_degenerate, warp_points
 from .result import MatchResult

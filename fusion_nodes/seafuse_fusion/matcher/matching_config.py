@@ -8,8 +8,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from seafuse_bags.config import flatten, from_flat, require
-from seafuse_bags.profiles import read_profile
+from seafuse_common.config import flatten, from_flat, require
+from seafuse_common.profiles import read_profile
 
 from .dense_search import DenseSearchConfig
 from .homography import FullHomographyConfig

@@ -47,7 +47,7 @@ class ModelConfig:
     orientation of their content; 1: the descriptors do not change, the map only turns)."""
 
     def validate(self) -> None:
-        from seafuse_bags.config import require
+        from seafuse_common.config import require
 
         require(self.dim > 0 and self.dim % self.heads == 0, "model.dim must be > 0 and divisible by model.heads")
         require(self.semantic_dim > 0, "model.semantic_dim must be > 0")

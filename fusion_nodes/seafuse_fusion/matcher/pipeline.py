@@ -23,7 +23,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from threadpoolctl import ThreadpoolController
 
-from seafuse_bags.config import require
+from seafuse_common.config import require
 
 from .canvas import aligned_canvas, pixel_scaling, rotated_canvases, rotation_deg
 from .canvas_maps import CanvasMaps

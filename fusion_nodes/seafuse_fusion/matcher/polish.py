@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from seafuse_bags.config import require
+from seafuse_common.config import require
 
 POLISH_METHODS = ("coordinate", "quadratic")
 """`PolishConfig.method` values."""

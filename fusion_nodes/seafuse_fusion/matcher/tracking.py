@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from seafuse_bags.config import require
+from seafuse_common.config import require
 
 from .geometry import FitStatus
 from .pipeline import CrossModalPipeline

@@ -22,8 +22,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 
-from seafuse_bags.config import require
-from seafuse_bags.paths import real_data_dir
+from seafuse_common.config import require
+from seafuse_common.paths import real_data_dir
 
 from .data import PairSample, load_pair, make_training_pair
 from .model import LocalFeatureNet, MatcherNet, ModelConfig, dual_softmax, keypoint_set, turn_descriptor_map

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from seafuse_bags.config import require
+from seafuse_common.config import require
 
 from .data import to_gray
 

@@ -14,8 +14,8 @@ from scipy.spatial.transform import Rotation
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from seafuse_bags.ros.convert import make_header
 from seafuse_fusion.detector.types import Boxes
+from seafuse_ros.convert import make_header
 
 CLASS_COLOURS = ((1.0, 0.3, 0.1), (1.0, 0.85, 0.0), (0.2, 0.9, 0.4), (0.6, 0.6, 1.0))
 

@@ -24,8 +24,11 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CompressedImage, Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
-from seafuse_bags.config import require
-from seafuse_bags.ros.convert import (
+from seafuse_common.config import require
+from seafuse_common.stamps import StampPairer
+from seafuse_fusion.detector.infer import Detector, resolve_checkpoint
+from seafuse_fusion.nodes.box_msgs import boxes_to_detections, boxes_to_msg, markers_msg
+from seafuse_ros.convert import (
     ConversionError,
     compressed_to_array,
     image_to_array,
@@ -33,10 +36,7 @@ from seafuse_bags.ros.convert import (
     pointcloud2_to_array,
     time_to_ns,
 )
-from seafuse_bags.ros.node import SeaFuseNode, run_node
-from seafuse_bags.stamps import StampPairer
-from seafuse_fusion.detector.infer import Detector, resolve_checkpoint
-from seafuse_fusion.nodes.box_msgs import boxes_to_detections, boxes_to_msg, markers_msg
+from seafuse_ros.node import SeaFuseNode, run_node
 
 
 @dataclass
@@ -93,9 +93,10 @@ class DetectorNodeConfig:
 
 class DetectorNode(SeaFuseNode):
     NODE_NAME = "bev_detector"
+    CONFIG = DetectorNodeConfig
 
     def __init__(self) -> None:
-        super().__init__(self.NODE_NAME, config_cls=DetectorNodeConfig)
+        super().__init__(self.NODE_NAME, config_cls=self.CONFIG)
         import torch
 
         torch.set_num_threads(self.config.threads)
@@ -214,8 +215,8 @@ class DetectorNode(SeaFuseNode):
             self.publish_counted(self.pub_bev, self.bev_image(det, stamp_ns))
 
     def bev_image(self, det, stamp_ns: int) -> Image:
-        from seafuse_bags.ros.convert import array_to_image
         from seafuse_fusion.detector.viz import draw_bev
+        from seafuse_ros.convert import array_to_image
 
         img = draw_bev(det.bev_raster, det.boxes, self.detector.cfg)
         return array_to_image(img, encoding="rgb8", header=make_header(stamp_ns, self.config.frame_id))

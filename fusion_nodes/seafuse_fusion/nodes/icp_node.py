@@ -22,8 +22,13 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
 
-from seafuse_bags.diagnostics import WARN
-from seafuse_bags.ros.convert import (
+from seafuse_common.diagnostics import WARN
+from seafuse_fusion.icp import extrinsics
+from seafuse_fusion.icp.config import IcpNodeConfig
+from seafuse_fusion.icp.preprocess import CloudError
+from seafuse_fusion.icp.registration import CloudRegistrar, RegistrationResult
+from seafuse_fusion.icp.tracker import DISAGREEMENT_WINDOW, AnchoredOdometry, AnchoredPose, PriorCheck, TrackedPose
+from seafuse_ros.convert import (
     ConversionError,
     array_to_pointcloud2,
     make_header,
@@ -35,12 +40,7 @@ from seafuse_bags.ros.convert import (
     xyz_array,
     xyz_to_cloud_array,
 )
-from seafuse_bags.ros.node import SeaFuseNode, run_node
-from seafuse_fusion.icp import extrinsics
-from seafuse_fusion.icp.config import IcpNodeConfig
-from seafuse_fusion.icp.preprocess import CloudError
-from seafuse_fusion.icp.registration import CloudRegistrar, RegistrationResult
-from seafuse_fusion.icp.tracker import DISAGREEMENT_WINDOW, AnchoredOdometry, AnchoredPose, PriorCheck, TrackedPose
+from seafuse_ros.node import SeaFuseNode, run_node
 
 COASTING_FAULT = "coasting"
 """/diagnostics fault key while odometry is carried on the prior because scans are stale."""
@@ -48,9 +48,10 @@ COASTING_FAULT = "coasting"
 
 class IcpNode(SeaFuseNode):
     NODE_NAME = "icp_aligner"
+    CONFIG = IcpNodeConfig
 
     def __init__(self) -> None:
-        super().__init__(self.NODE_NAME, config_cls=IcpNodeConfig)
+        super().__init__(self.NODE_NAME, config_cls=self.CONFIG)
         cfg: IcpNodeConfig = self.config
         base_to_lidar = extrinsics.base_to_lidar(cfg.base_to_lidar, cfg.sensors_file)
         self.tracker = AnchoredOdometry(cfg.odometry, cfg.registration.degeneracy, base_to_lidar)

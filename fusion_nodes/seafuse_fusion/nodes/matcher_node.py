@@ -18,11 +18,9 @@ import numpy as np
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
-from seafuse_bags.config import require
-from seafuse_bags.profiles import UserParameters
-from seafuse_bags.ros.convert import ConversionError, array_to_image, image_to_array, make_header, ns_to_time, to_rgb
-from seafuse_bags.ros.node import SeaFuseNode, run_node
-from seafuse_bags.stamps import StampPairer
+from seafuse_common.config import require
+from seafuse_common.profiles import UserParameters
+from seafuse_common.stamps import StampPairer
 from seafuse_fusion.matcher.frontend import (
     PairingConfig,
     PanoramaConfig,
@@ -38,6 +36,8 @@ from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.precision import precision_name
 from seafuse_fusion.matcher.stages import format_stages
 from seafuse_fusion.matcher.tracking import FitTracker, TrackingConfig
+from seafuse_ros.convert import ConversionError, array_to_image, image_to_array, make_header, ns_to_time, to_rgb
+from seafuse_ros.node import SeaFuseNode, run_node
 
 CAMERA_ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
 AMBIENT_ENCODINGS = ("mono16", "mono8", "16UC1")
@@ -81,9 +81,10 @@ class MatcherNodeConfig:
 
 class MatcherNode(SeaFuseNode):
     NODE_NAME = "cross_modal_matcher"
+    CONFIG = MatcherNodeConfig
 
     def __init__(self, **kwargs) -> None:
-        super().__init__(self.NODE_NAME, config_cls=MatcherNodeConfig, **kwargs)
+        super().__init__(self.NODE_NAME, config_cls=self.CONFIG, **kwargs)
         cfg: MatcherNodeConfig = self.config
         self.pipeline = CrossModalPipeline(cfg.matching)
         precision = precision_name(self.pipeline.dense_dtype)

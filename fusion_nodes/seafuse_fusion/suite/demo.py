@@ -15,8 +15,10 @@ import sys
 import time
 from pathlib import Path
 
-from seafuse_bags.paths import OUTPUT_ROOT_ENV, cli_output_path
 from seafuse_bags.rig import configure_for_rig
+from seafuse_common.paths import OUTPUT_ROOT_ENV, cli_output_path
+
+HELP = "run the end-to-end demo and write a report"
 
 ROOT = Path(os.environ.get("SEAFUSE_ROOT", Path(__file__).resolve().parents[3]))
 NODE_NAMES = {
@@ -90,11 +92,11 @@ ASTYX_FRAMES = list(range(240, 260))
 def _replay_astyx(out_dir: Path, args):
     """Import Astyx frames into a bag and replay it through suite_astyx (the detector alone), or None
     when the data set (SEAFUSE_DATA) or the Astyx checkpoint is missing."""
-    from seafuse_bags.launcher import load_suite
-    from seafuse_bags.paths import real_data_dir
     from seafuse_bags.ros.astyx_import import import_astyx
     from seafuse_bags.ros.replay import replay_through_suite
+    from seafuse_common.paths import real_data_dir
     from seafuse_fusion.detector.infer import ASTYX_CHECKPOINT
+    from seafuse_ros.launcher import load_suite
 
     source = real_data_dir() / "astyx_hires2019"
     if not (source / "radar_6455").is_dir() or not ASTYX_CHECKPOINT.is_file():
@@ -131,8 +133,8 @@ def _print_summary(results: dict, replays: dict) -> None:
 
 
 def run(args) -> int:
-    from seafuse_bags.launcher import load_suite
     from seafuse_fusion.suite.report import evaluate_scene, write_html
+    from seafuse_ros.launcher import load_suite
 
     out_dir = Path(args.out).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)

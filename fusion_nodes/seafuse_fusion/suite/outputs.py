@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from seafuse_bags import transforms
 from seafuse_bags.bagio import BagReader, typestore
 from seafuse_bags.decoded import cloud_fields, image_array, stamp_ns
+from seafuse_common import transforms
 
 __all__ = ["by_stamp", "cloud_xyz", "image_array", "pose_matrix", "read_topics", "stamp_ns"]
 

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 from dataclasses import field as dc_field
 from typing import ClassVar
 
-from seafuse_bags.config import require
-from seafuse_bags.profiles import UserParameters
+from seafuse_common.config import require
+from seafuse_common.profiles import UserParameters
 from seafuse_recon.config import ReconConfig, profile_values
 
 

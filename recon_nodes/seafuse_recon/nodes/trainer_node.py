@@ -28,9 +28,17 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker
 
-from seafuse_bags.diagnostics import WARN
-from seafuse_bags.paths import config_file, confined_path
-from seafuse_bags.ros.convert import (
+from seafuse_common.diagnostics import WARN
+from seafuse_common.paths import config_file, confined_path
+from seafuse_common.sensors import sensor_to_sensor
+from seafuse_msgs.msg import ReconStatus
+from seafuse_recon.autosave import SessionCheckpointer
+from seafuse_recon.export import write_cloud_ply, write_mesh_ply
+from seafuse_recon.exporter import ExportCancelledError, extract_mesh, surface_cloud
+from seafuse_recon.nodes.background import BackgroundJob
+from seafuse_recon.nodes.trainer_config import TrainerNodeConfig
+from seafuse_recon.session import ReconSession
+from seafuse_ros.convert import (
     ConversionError,
     array_to_image,
     array_to_pointcloud2,
@@ -44,15 +52,7 @@ from seafuse_bags.ros.convert import (
     xyz_array,
     xyz_to_cloud_array,
 )
-from seafuse_bags.ros.node import SeaFuseNode, run_node
-from seafuse_bags.sensors import sensor_to_sensor
-from seafuse_msgs.msg import ReconStatus
-from seafuse_recon.autosave import SessionCheckpointer
-from seafuse_recon.export import write_cloud_ply, write_mesh_ply
-from seafuse_recon.exporter import ExportCancelledError, extract_mesh, surface_cloud
-from seafuse_recon.nodes.background import BackgroundJob
-from seafuse_recon.nodes.trainer_config import TrainerNodeConfig
-from seafuse_recon.session import ReconSession
+from seafuse_ros.node import SeaFuseNode, run_node
 
 COLOR_ENCODINGS = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8", "8UC3", "8UC1")
 
@@ -72,9 +72,10 @@ def rss_bytes() -> int:
 
 class ReconTrainerNode(SeaFuseNode):
     NODE_NAME = "recon_trainer"
+    CONFIG = TrainerNodeConfig
 
     def __init__(self) -> None:
-        super().__init__(self.NODE_NAME, config_cls=TrainerNodeConfig)
+        super().__init__(self.NODE_NAME, config_cls=self.CONFIG)
         cfg: TrainerNodeConfig = self.config
         import torch
 

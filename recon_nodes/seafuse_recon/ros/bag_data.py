@@ -14,7 +14,10 @@ import numpy as np
 import yaml
 
 from seafuse_bags.bagio import BagReader
-from seafuse_bags.ros.convert import (
+from seafuse_bags.ros.messages import deserialize
+from seafuse_recon.data import DatasetError, Frame
+from seafuse_recon.geometry import project_depth
+from seafuse_ros.convert import (
     ConversionError,
     camera_info_to_intrinsics,
     image_to_array,
@@ -24,9 +27,6 @@ from seafuse_bags.ros.convert import (
     to_rgb,
     xyz_array,
 )
-from seafuse_bags.ros.messages import deserialize
-from seafuse_recon.data import DatasetError, Frame
-from seafuse_recon.geometry import project_depth
 
 TOPICS = (
     "/camera/image_raw",

@@ -11,8 +11,8 @@ import pytest
 import yaml
 
 from seafuse_bags.bagio import BagReader
-from seafuse_bags.ros.convert import camera_info_to_intrinsics, image_to_array, pointcloud2_to_array
 from seafuse_bags.ros.messages import deserialize
+from seafuse_ros.convert import camera_info_to_intrinsics, image_to_array, pointcloud2_to_array
 from tests.helpers import PYTHON, ROOT
 
 SHIPPED = ROOT / "bags" / "data"
@@ -33,7 +33,7 @@ TOPICS = {
 
 
 def _sim(scene: str, out: Path, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [PYTHON, "-m", "seafuse_bags.cli", "sim", scene, "--out", str(out), "--seconds", "1", "--rate", "2"]
+    cmd = [PYTHON, "-m", "seafuse_ros.cli", "sim", scene, "--out", str(out), "--seconds", "1", "--rate", "2"]
     return subprocess.run(
         [*cmd, "--seed", "4", "--preset", "shipped", *extra], capture_output=True, text=True, timeout=120
     )

@@ -7,13 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from seafuse_bags.config import ConfigError
 from seafuse_bags.sim import make_scene
 from seafuse_bags.sim.materials import material_id
 from seafuse_bags.sim.overrides import apply_overrides
 from seafuse_bags.sim.presets import preset_config
 from seafuse_bags.sim.raycast import Raycaster
 from seafuse_bags.sim.sensors import Lighting, lidar_preset, render_lidar
+from seafuse_common.config import ConfigError
 from tests.seafuse_bags.sim.conftest import small_scene
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from seafuse_bags.config import ConfigError, validate
+from seafuse_common.config import ConfigError, validate
 from seafuse_fusion.detector.config import DetectorConfig, PostConfig
 from seafuse_fusion.detector.infer import postprocess
 from seafuse_fusion.detector.model import cell_centres

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from seafuse_bags.config import ConfigError
+from seafuse_common.config import ConfigError
 from seafuse_fusion.detector.augment import camera_projection
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig, TrainConfig
@@ -75,8 +75,8 @@ def test_training_is_deterministic(tmp_path):
 
 
 def test_ema_weights_are_the_average_of_the_steps(tmp_path):
-    """With ema_decay the network returned and saved is the running average: after two steps
-    decay * w1 + (1 - decay) * w2 (the first update copies w1), not the raw w2."""
+    """With ema_decay the network returned and saved is the running average: the first update copies
+    w1, the second takes d * w1 + (1 - d) * w2 with the warmed-up d = min(decay, 2 / 11), not the raw w2."""
     torch.set_num_threads(1)
     cfg = variant("full")
     frames = synthetic_frames(4, cfg)
@@ -91,7 +91,8 @@ def test_ema_weights_are_the_average_of_the_steps(tmp_path):
         if "head.0.weight" in avg.state_dict()
         else next(k for k, v in avg.state_dict().items() if v.dtype.is_floating_point and v.dim() > 1)
     )
-    want = 0.9 * w1.state_dict()[name] + 0.1 * w2.state_dict()[name]
+    d = min(0.9, 2 / 11)
+    want = d * w1.state_dict()[name] + (1 - d) * w2.state_dict()[name]
     assert torch.allclose(avg.state_dict()[name], want, atol=1e-6)
     assert not torch.allclose(avg.state_dict()[name], w2.state_dict()[name], atol=1e-6)
     assert torch.equal(load_checkpoint(out)[0].state_dict()[name], avg.state_dict()[name])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from seafuse_bags.config import ConfigError
+from seafuse_common.config import ConfigError
 from seafuse_fusion.icp import extrinsics
 from tests.helpers import ROOT
 

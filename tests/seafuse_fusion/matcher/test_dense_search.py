@@ -9,7 +9,7 @@ import pytest
 import torch
 import torch.nn.functional as F  # noqa: N812
 
-from seafuse_bags.config import ConfigError
+from seafuse_common.config import ConfigError
 from seafuse_fusion.matcher.canvas import rotated_canvases
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.dense_search import (

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from seafuse_bags.config import ConfigError
+from seafuse_common.config import ConfigError
 from seafuse_fusion.matcher import homography
 from seafuse_fusion.matcher.geometry import warp_points
 from seafuse_fusion.matcher.homography import (

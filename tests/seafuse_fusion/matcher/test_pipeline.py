@@ -7,7 +7,7 @@ import contextlib
 import numpy as np
 import pytest
 
-from seafuse_bags.config import ConfigError
+from seafuse_common.config import ConfigError
 from seafuse_fusion.matcher.canvas import rotated_canvases
 from seafuse_fusion.matcher.data import load_pair, to_gray
 from seafuse_fusion.matcher.dense_search import DenseSearchConfig

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from seafuse_bags.config import ConfigError
+from seafuse_common.config import ConfigError
 from seafuse_fusion.matcher import polish
 from seafuse_fusion.matcher.data import load_pair
 from seafuse_fusion.matcher.geometry import FitStatus, pck, warp_points

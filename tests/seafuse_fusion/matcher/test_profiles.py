@@ -8,8 +8,8 @@ import argparse
 import pytest
 import yaml
 
-from seafuse_bags.config import ConfigError, flatten
-from seafuse_bags.profiles import node_config
+from seafuse_common.config import ConfigError, flatten
+from seafuse_common.profiles import node_config
 from seafuse_fusion.matcher import bench, cli
 from seafuse_fusion.matcher.matching_config import PROFILES, MatchingConfig, changed_fields, load_profile
 from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from seafuse_bags.config import ConfigError
+from seafuse_common.config import ConfigError
 from seafuse_fusion.matcher.geometry import pck
 from seafuse_fusion.matcher.matching_config import MatchingConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from seafuse_bags.config import ConfigError
+from seafuse_common.config import ConfigError
 from seafuse_fusion.matcher.canvas import rotate_canvas
 from seafuse_fusion.matcher.geometry import to_homography
 from seafuse_fusion.matcher.verify import DenseVerifier, VerifyConfig, cfog

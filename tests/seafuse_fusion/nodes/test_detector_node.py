@@ -14,11 +14,11 @@ import pytest
 from sensor_msgs.msg import CompressedImage, Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
-from seafuse_bags.ros.convert import array_to_image, array_to_pointcloud2, make_header, time_to_ns, xyz_to_cloud_array
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.infer import save_checkpoint
 from seafuse_fusion.detector.model import RCFFree
 from seafuse_msgs.msg import BevBoxArray
+from seafuse_ros.convert import array_to_image, array_to_pointcloud2, make_header, time_to_ns, xyz_to_cloud_array
 from tests.helpers import ROOT, spin_until, start_process
 from tests.node_harness import NodeHarness, play_lockstep
 

@@ -14,7 +14,8 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import PointCloud2, PointField
 from tf2_msgs.msg import TFMessage
 
-from seafuse_bags.ros.convert import (
+from seafuse_msgs.msg import Registration
+from seafuse_ros.convert import (
     array_to_pointcloud2,
     make_header,
     pose_to_matrix,
@@ -22,7 +23,6 @@ from seafuse_bags.ros.convert import (
     transform_to_matrix,
     xyz_to_cloud_array,
 )
-from seafuse_msgs.msg import Registration
 from tests.helpers import ROOT, spin_until, start_process
 from tests.node_harness import NodeHarness, play_lockstep
 

@@ -18,9 +18,9 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import PointCloud2
 from tf2_msgs.msg import TFMessage
 
-from seafuse_bags.ros.convert import make_header, matrix_to_pose, pose_to_matrix, time_to_ns
 from seafuse_fusion.icp import se3
 from seafuse_msgs.msg import Registration
+from seafuse_ros.convert import make_header, matrix_to_pose, pose_to_matrix, time_to_ns
 from tests.helpers import spin_until, start_process
 from tests.node_harness import NodeHarness
 from tests.seafuse_fusion.nodes.test_icp_node import _room_scan, _scan_msg

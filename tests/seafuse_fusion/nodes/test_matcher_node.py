@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 
-from seafuse_bags.ros.convert import array_to_image, make_header, time_to_ns
 from seafuse_fusion.matcher.precision import precision_name, resolve_precision
+from seafuse_ros.convert import array_to_image, make_header, time_to_ns
 from tests.helpers import ROOT, start_process
 from tests.node_harness import NodeHarness
 
@@ -150,7 +150,7 @@ def test_shipped_parameter_files_give_the_default_and_the_budget_profile():
     and a ROS parameter the user sets wins over the profile's value."""
     import yaml
 
-    from seafuse_bags.profiles import node_config
+    from seafuse_common.profiles import node_config
     from seafuse_fusion.matcher.matching_config import load_profile
     from seafuse_fusion.nodes.matcher_node import MatcherNodeConfig
 
@@ -176,9 +176,9 @@ def test_node_profile_parameter_sets_the_profile_and_a_set_parameter_wins():
     import rclpy
     from rclpy.parameter import Parameter
 
-    from seafuse_bags.ros.node import NodeCommonConfig
     from seafuse_fusion.matcher.matching_config import load_profile
     from seafuse_fusion.nodes.matcher_node import MatcherNode, MatcherNodeConfig
+    from seafuse_ros.node import NodeCommonConfig
 
     context = rclpy.Context()
     rclpy.init(context=context)

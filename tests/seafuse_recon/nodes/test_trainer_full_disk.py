@@ -14,9 +14,9 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import Trigger
 
-from seafuse_bags.ros.node import ACK_QOS
 from seafuse_msgs.msg import ProcessedAck, ReconStatus
 from seafuse_recon.checkpoint import load_trainer, read_checkpoint
+from seafuse_ros.node import ACK_QOS
 from tests.helpers import spin_until, start_process, tmpfs
 from tests.seafuse_bags.test_full_disk import _fill
 from tests.seafuse_recon.nodes.test_trainer_node import BAG, SMALL, node_args, scene_aabb, stop

@@ -12,9 +12,9 @@ import pytest
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from visualization_msgs.msg import Marker
 
-from seafuse_bags.ros.convert import CameraIntrinsics, array_to_image, intrinsics_to_camera_info, make_header
-from seafuse_bags.ros.node import ACK_QOS
 from seafuse_msgs.msg import ProcessedAck, ReconStatus
+from seafuse_ros.convert import CameraIntrinsics, array_to_image, intrinsics_to_camera_info, make_header
+from seafuse_ros.node import ACK_QOS
 from tests.helpers import ROOT, spin_until, start_process
 
 BAG = ROOT / "bags" / "data" / "tidal_flat"

@@ -16,11 +16,11 @@ import torch
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 
-from seafuse_bags.ros.node import ACK_QOS
 from seafuse_msgs.msg import ProcessedAck, ReconStatus
+from seafuse_ros.node import ACK_QOS
 from tests.helpers import spin_until
-from tests.seafuse_bags.test_launch import LaunchProcess, process_gone
 from tests.seafuse_recon.nodes.test_trainer_node import BAG, SMALL, scene_aabb
+from tests.seafuse_ros.test_launch import LaunchProcess, process_gone
 
 TOPICS = ["/camera/image_raw", "/camera/camera_info", "/gt/camera/pose"]
 FIRST_PART_IMAGES = 14  # of 30: the kill comes mid-bag, the rest is played after the respawn

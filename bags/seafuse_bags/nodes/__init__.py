@@ -1,1 +1,0 @@
-"""ROS 2 node wrappers: convert message -> call core -> publish."""

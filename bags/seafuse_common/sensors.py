@@ -1,0 +1,88 @@
+"""The rig's sensor extrinsics from its sensor description, `sensors.yaml` (beside a simulated or
+imported bag, or the suite's own): frames.<sensor>.{frame_id, base_link_to_sensor (4 x 4)}.
+
+Plain YAML and NumPy (no rclpy): the ICP node reads its LiDAR extrinsic here, the sensor tf node
+publishes every one on /tf_static.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from seafuse_common.config import ConfigError
+
+
+def rigid(values, *, what: str) -> np.ndarray:
+    """values (16, row-major) -> 4x4 rigid transform.
+
+    Raises:
+        ConfigError: R is not a rotation or the last row is not 0 0 0 1.
+    """
+    mat = np.asarray(values, dtype=np.float64).reshape(4, 4)
+    rot = mat[:3, :3]
+    if (
+        not np.isfinite(mat).all()
+        or not np.allclose(mat[3], [0.0, 0.0, 0.0, 1.0])
+        or not np.allclose(rot.T @ rot, np.eye(3), atol=1e-4)
+        or np.linalg.det(rot) < 0
+    ):
+        raise ConfigError(f"{what} is not a rigid transform (rotation + translation, last row 0 0 0 1)")
+    return mat
+
+
+def _frames(path: str | Path) -> dict:
+    try:
+        frames = yaml.safe_load(Path(path).read_text())["frames"]
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+        raise ConfigError(f"sensors_file {path}: no frames mapping ({exc})") from exc
+    if not isinstance(frames, dict):
+        raise ConfigError(f"sensors_file {path}: frames must map sensor names to entries")
+    return frames
+
+
+def sensors_extrinsic(path: str | Path, sensor: str = "lidar") -> np.ndarray:
+    """base_link -> sensor 4x4 from a sensors.yaml (frames.<sensor>.base_link_to_sensor).
+
+    Raises:
+        ConfigError: the file, the entry or a rigid 4 x 4 is missing.
+    """
+    frames = _frames(path)
+    try:
+        values = np.asarray(frames[sensor]["base_link_to_sensor"], dtype=np.float64).reshape(-1)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"sensors_file {path}: no frames.{sensor}.base_link_to_sensor 4x4 ({exc})") from exc
+    if values.size != 16:
+        raise ConfigError(
+            f"sensors_file {path}: frames.{sensor}.base_link_to_sensor has {values.size} values, not 4 x 4"
+        )
+    return rigid(values, what=f"{path}: frames.{sensor}")
+
+
+def sensor_frames(path: str | Path) -> dict[str, np.ndarray]:
+    """{frame_id: base_link -> frame 4 x 4} of every sensor in a sensors.yaml, one per frame_id (the
+    first entry of a frame wins: the simulator also lists the LiDAR's ambient view under frame lidar).
+
+    Raises:
+        ConfigError: unreadable file, an entry without frame_id, or a transform that is not rigid.
+    """
+    out: dict[str, np.ndarray] = {}
+    for sensor, entry in _frames(path).items():
+        frame = entry.get("frame_id") if isinstance(entry, dict) else None
+        if not frame:
+            raise ConfigError(f"sensors_file {path}: frames.{sensor} has no frame_id")
+        if frame not in out:
+            out[frame] = sensors_extrinsic(path, sensor)
+    return out
+
+
+def sensor_to_sensor(path: str | Path, *, source: str, target: str) -> np.ndarray:
+    """target <- source 4x4 (p_target = T p_source) from a sensors.yaml, e.g. lidar -> camera_optical for
+    projecting LiDAR points into the camera: inv(base_link_to_target) @ base_link_to_source.
+
+    Raises:
+        ConfigError: either entry is missing or not rigid.
+    """
+    return np.linalg.inv(sensors_extrinsic(path, target)) @ sensors_extrinsic(path, source)
