@@ -7,6 +7,7 @@ The data set's licence is CC BY-NC-SA 4.0: the cache is derived data and is not 
 from __future__ import annotations
 
 import hashlib
+import os
 import zipfile
 from pathlib import Path
 
@@ -138,6 +139,6 @@ def _read_cached(path: Path | None, key: str) -> dict | None:
 
 def _write_cached(path: Path, record: dict, key: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
+    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")  # per process: two trainings may fill the cache at once
     np.savez(tmp, key=np.array(key), **record)
     tmp.replace(path)
