@@ -7,7 +7,6 @@ across neighbouring cubes); vertices on shared grid edges are merged.
 
 from __future__ import annotations
 
-from itertools import combinations
 from pathlib import Path
 
 import numpy as np
@@ -213,8 +212,3 @@ def write_cloud_ply(path: Path, points: np.ndarray, colors: np.ndarray | None = 
 
 def write_mesh_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
     _write_ply(Path(path), vertices, None, faces)
-
-
-def tet_edges() -> list[tuple[int, int]]:
-    """The 6 edges of a tetrahedron (for tests)."""
-    return list(combinations(range(4), 2))

@@ -258,8 +258,6 @@ class TrainConfig:
     alone (paper 003 Table 8: empty point clouds); 0 = never."""
     init: str = ""
     """Checkpoint to start from (fine-tuning); empty = random initialisation."""
-    ema_decay: float = 0.0
-    """Largest decay of the warmed-up moving average of the weights validated and saved instead of them, 0-1 (0 = off)."""
 
     def validate(self) -> None:
         require(self.epochs >= 1 and self.batch_size >= 1, "train.epochs and train.batch_size must be >= 1")
@@ -270,4 +268,3 @@ class TrainConfig:
         require(0 <= self.radar_dropout < 1, "train.radar_dropout must be in [0, 1)")
         require(0 <= self.scene_rotation_deg <= 45, "train.scene_rotation_deg must be in [0, 45]")
         require(0 <= self.point_dropout < 1, "train.point_dropout must be in [0, 1)")
-        require(0 <= self.ema_decay < 1, "train.ema_decay must be in [0, 1)")

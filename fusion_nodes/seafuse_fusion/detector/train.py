@@ -54,14 +54,6 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     if tcfg.max_iters:
         steps_total = min(steps_total, tcfg.max_iters)
     opt = torch.optim.AdamW(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
-    # The averaged weights smooth the step-to-step noise of 240 near-duplicate frames; BatchNorm statistics
-    # are averaged with them (use_buffers), so the saved network is self-consistent.
-    ema = (
-        torch.optim.swa_utils.AveragedModel(model, multi_avg_fn=warmed_ema(tcfg.ema_decay), use_buffers=True)
-        if tcfg.ema_decay > 0
-        else None
-    )
-    kept = model if ema is None else ema.module
     hist: dict = {"step": [], "loss": {}, "val_epoch": [], "val_map": [], "val_miou": [], "minutes": 0.0}
     t0, step, progress = time.monotonic(), 0, 0.0
     for epoch in range(tcfg.epochs):
@@ -78,8 +70,6 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
             losses["total"].backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
-            if ema is not None:
-                ema.update_parameters(model)
             step += 1
             # Progress = the larger of step and wall-clock fractions: the cosine decay ends when the budget does.
             progress = max(step / steps_total, (time.monotonic() - t0) / 60 / tcfg.max_minutes)
@@ -97,41 +87,22 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
                 break
         last = progress >= 1.0 or epoch == tcfg.epochs - 1
         if val_frames and ((epoch + 1) % tcfg.val_every == 0 or last):
-            res = evaluate_model(kept, cfg, val_frames)
+            res = evaluate_model(model, cfg, val_frames)
             hist["val_epoch"].append(epoch)
             hist["val_map"].append(res["map_bev50"])
             hist["val_miou"].append(res["miou_bev"])
-            if ema is not None:  # the raw weights' curve beside the average's: what the average adds
-                hist.setdefault("val_map_raw", []).append(evaluate_model(model, cfg, val_frames)["map_bev50"])
-                log(f"epoch {epoch} val mAP_BEV@0.5 of the raw weights={hist['val_map_raw'][-1]:.1f}")
             log(
                 f"epoch {epoch} val mAP_BEV@0.5={res['map_bev50']:.1f} mIoU_BEV={res['miou_bev']:.1f} {res['ap_per_class']}"
             )
         hist["minutes"] = (time.monotonic() - t0) / 60
         if out is not None:
-            save_checkpoint(out, kept, cfg, epoch=epoch, steps=step, minutes=hist["minutes"], seed=tcfg.seed)
+            save_checkpoint(out, model, cfg, epoch=epoch, steps=step, minutes=hist["minutes"], seed=tcfg.seed)
         if last:
             break
     if out is not None:
         save_curves(hist, Path(out).with_suffix(".png"))
         Path(out).with_suffix(".history.json").write_text(json.dumps(hist))
-    return kept.eval(), hist
-
-
-def warmed_ema(decay: float):
-    """AveragedModel's multi_avg_fn: an EMA whose decay after n updates is min(decay, (1 + n) / (10 + n)).
-
-    The warm-up (TensorFlow's ExponentialMovingAverage with num_updates) keeps the first, untrained
-    weights out of the average: with a fixed 0.999 they would still weigh 9 % after 2400 steps.
-    """
-
-    def update(averaged: list[torch.Tensor], current: list[torch.Tensor], num_averaged) -> None:
-        n = int(num_averaged)
-        weight = 1.0 - min(decay, (1 + n) / (10 + n))
-        for avg, cur in zip(averaged, current):
-            avg.lerp_(cur, weight) if avg.is_floating_point() else avg.copy_(cur)
-
-    return update
+    return model.eval(), hist
 
 
 def load_grown(model: torch.nn.Module, state: dict[str, torch.Tensor]) -> None:

@@ -74,32 +74,6 @@ def test_training_is_deterministic(tmp_path):
         assert torch.equal(va, vb), ka
 
 
-def test_ema_weights_are_the_average_of_the_steps(tmp_path):
-    """With ema_decay the network returned and saved is the running average: the first update copies
-    w1, the second takes d * w1 + (1 - d) * w2 with the warmed-up d = min(decay, 2 / 11), not the raw w2."""
-    torch.set_num_threads(1)
-    cfg = variant("full")
-    frames = synthetic_frames(4, cfg)
-    raw_cfg = TrainConfig(epochs=1, batch_size=2, max_iters=1, threads=1, seed=3)
-    w1, _ = train(frames, [], cfg=cfg, tcfg=raw_cfg, log=lambda _m: None)
-    w2, _ = train(frames, [], cfg=cfg, tcfg=dataclasses.replace(raw_cfg, max_iters=2), log=lambda _m: None)
-    out = tmp_path / "ema.pt"
-    ema_cfg = dataclasses.replace(raw_cfg, max_iters=2, ema_decay=0.9)
-    avg, _ = train(frames, frames[:2], cfg=cfg, tcfg=ema_cfg, out=out, log=lambda _m: None)
-    name = (
-        "head.0.weight"
-        if "head.0.weight" in avg.state_dict()
-        else next(k for k, v in avg.state_dict().items() if v.dtype.is_floating_point and v.dim() > 1)
-    )
-    d = min(0.9, 2 / 11)
-    want = d * w1.state_dict()[name] + (1 - d) * w2.state_dict()[name]
-    assert torch.allclose(avg.state_dict()[name], want, atol=1e-6)
-    assert not torch.allclose(avg.state_dict()[name], w2.state_dict()[name], atol=1e-6)
-    assert torch.equal(load_checkpoint(out)[0].state_dict()[name], avg.state_dict()[name])
-    with pytest.raises(ConfigError):
-        TrainConfig(ema_decay=1.0).validate()
-
-
 def test_dataset_targets_and_flip():
     cfg = variant("full")
     frame = synthetic_frames(1, cfg)[0]
