@@ -144,11 +144,14 @@ def run(args) -> dict:
         methods = {k: v for k, v in methods.items() if k == "SIFT+MAGSAC" or _is_wanted(k, wanted)}
     datasets = {}
     parts = set(args.parts.split(","))
-    test_pairs = list(range(41, 61)) if not args.quick else list(range(41, 46))
+    # SRIF: the networks train on pairs 1-30, settings are chosen on 31-40 (part "val"), 41-60 is the test split.
+    splits = {"41-60": range(41, 61) if not args.quick else range(41, 46)}
+    if "val" in parts:
+        splits["31-40 (validation)"] = range(31, 41) if not args.quick else range(31, 36)
     for folder, part in (("Optical-Depth", "depth"), ("Optical-Infrared", "infrared")):
-        if part in parts:
-            idx = [i for i in test_pairs if i in set(pair_indices(SRIF_ROOT / folder))]
-            datasets[f"SRIF {folder} 41-60"] = [load_pair(SRIF_ROOT / folder, i) for i in idx]
+        for split, wanted_pairs in splits.items() if part in parts else ():
+            idx = [i for i in wanted_pairs if i in set(pair_indices(SRIF_ROOT / folder))]
+            datasets[f"SRIF {folder} {split}"] = [load_pair(SRIF_ROOT / folder, i) for i in idx]
     if "sim" in parts:
         datasets["sim tidal_flat (gaps 0-30 deg)"] = tidal_flat_pairs(16 if not args.quick else 4, seed=100)
     if "tilt" in parts:  # seeds 400+: neither trained on (1000+) nor used to choose a setting (200, 300)
@@ -267,8 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="5 SRIF pairs per folder, 4 sim pairs")
     p.add_argument(
         "--parts",
-        default="depth,infrared,sim,tilt,timing,stream,bags",
-        help="comma list of depth,infrared,sim,tilt,timing,stream,bags",
+        default="depth,infrared,val,sim,tilt,timing,stream,bags",
+        help="comma list of depth,infrared,val (their validation pairs 31-40 too),sim,tilt,timing,stream,bags",
     )
     p.add_argument(
         "--bag-pairs", type=int, default=0, help="bags: the first N pairs of each bag (default: all; 3 with --quick)"

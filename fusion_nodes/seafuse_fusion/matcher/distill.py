@@ -7,8 +7,7 @@ reproduce the teacher's unit descriptors on what the search feeds it (grey image
 size, turned by any angle on their own canvas, both modalities), so the search ranks its peaks as
 before while the verifier, the polish and the guided matches keep the teacher.
 
-    flock /tmp/seafuse-cpu.lock python -m seafuse_fusion.matcher.distill --steps 3000 \
-        --out fusion_nodes/seafuse_fusion/matcher/checkpoints/search16.pt
+    python -m seafuse_fusion.matcher.distill --threads 1 --out fusion_nodes/seafuse_fusion/matcher/checkpoints/search16.pt
 """
 
 from __future__ import annotations
@@ -41,7 +40,7 @@ class DistillConfig:
     """Base channel width of the student (`LocalFeatureNet`; the teacher's is 32)."""
     dim: int = 64
     """Descriptor dimension (the teacher's, so both describe the same space)."""
-    steps: int = 3000
+    steps: int = 8000
     """Optimiser steps."""
     batch: int = 8
     """Canvases per step."""
@@ -55,8 +54,8 @@ class DistillConfig:
     """Seed of numpy and torch."""
     threads: int = 2
     """torch threads."""
-    sim_pairs: int = 24
-    """Simulated tidal_flat pairs (scene seeds 1000+) added to the SRIF training pairs 1-40."""
+    sim_pairs: int = 64
+    """Simulated tidal_flat pairs (scene seeds 1000+) added to the SRIF training pairs 1-30."""
     teacher: str = ""
     """Checkpoint of the teacher (empty = the shipped matcher/checkpoints/matcher.pt)."""
     save_every: int = 500
@@ -155,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         width=args.width, steps=args.steps, batch=args.batch, crop=args.crop, side=args.side, lr=args.lr,
         seed=args.seed, threads=args.threads, sim_pairs=args.sim_pairs, teacher=args.teacher,
     )  # fmt: skip
-    samples = load_training_samples(TrainConfig(sim_pairs=cfg.sim_pairs), args.srif_root)  # SRIF 1-40 + sim
+    samples = load_training_samples(TrainConfig(sim_pairs=cfg.sim_pairs), args.srif_root)  # SRIF 1-30 + sim
     distill(cfg, images=prepared_images(samples, cfg.side), out=args.out)
     return 0
 

@@ -40,11 +40,6 @@ class ModelConfig:
     """"absolute": an MLP embedding of the coordinates added to queries and keys of self- and
     cross-attention (paper 000 eqs. 9-11); "rotary": rotary encoding of the coordinates in
     self-attention only (LightGlue), so that no "same place in both images" prior can form."""
-    turn_groups: int = 1
-    """How a quarter turn of the image acts on the local descriptors when the network is trained for it
-    (`train.quarter_turn_loss`, `turn_descriptor_map`): the D channels form this many groups that a quarter
-    turn shifts cyclically (4: the regular representation of the quarter turns, so the descriptors keep the
-    orientation of their content; 1: the descriptors do not change, the map only turns)."""
 
     def validate(self) -> None:
         from seafuse_common.config import require
@@ -56,10 +51,6 @@ class ModelConfig:
         require(self.width >= 4, "model.width must be >= 4")
         require(self.temperature > 0, "model.temperature must be > 0")
         require(self.positions in ("absolute", "rotary"), "model.positions must be absolute or rotary")
-        require(
-            self.turn_groups in (1, 2, 4) and self.dim % self.turn_groups == 0,
-            "model.turn_groups: 1, 2 or 4, dividing dim",
-        )
 
 
 def conv(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
@@ -113,17 +104,6 @@ class SemanticNet(nn.Module):
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         return F.normalize(self.net(image), dim=1)
-
-
-def turn_descriptor_map(maps: torch.Tensor, turns: int, groups: int) -> torch.Tensor:
-    """Descriptor maps [B x D x h x w] of an image -> the maps its turn by `turns` quarter turns should have:
-    the cells turned (torch.rot90, as np.rot90 turns the image) and, with `groups` > 1, the D channels' groups
-    shifted cyclically by `turns` (a quarter turn acts on the groups as on the 4 directions)."""
-    turned = torch.rot90(maps, turns, dims=(2, 3))
-    if groups == 1:
-        return turned
-    b, d, h, w = turned.shape
-    return turned.reshape(b, groups, d // groups, h, w).roll(turns, dims=1).reshape(b, d, h, w)
 
 
 def sample_map(fmap: torch.Tensor, kpts: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:

@@ -1,8 +1,7 @@
-"""Self-supervised training of the matcher network on SRIF training pairs (1-40) with random
+"""Self-supervised training of the matcher network on SRIF training pairs (1-30) with random
 homographies and cross-modal appearance augmentation (exact GT for every crop pair).
 
-    flock /tmp/seafuse-cpu.lock python -m seafuse_fusion.matcher.train --steps 1500 \
-        --out fusion_nodes/seafuse_fusion/matcher/checkpoints/matcher.pt
+    python -m seafuse_fusion.matcher.train --threads 1 --out fusion_nodes/seafuse_fusion/matcher/checkpoints/matcher.pt
 
 Losses: dual-softmax NLL of the matcher's assignment at GT matches, the same on the raw local
 descriptors (auxiliary), cross-modal InfoNCE on the semantic descriptors, and a BCE reliability
@@ -26,7 +25,7 @@ from seafuse_common.config import require
 from seafuse_common.paths import real_data_dir
 
 from .data import PairSample, load_pair, make_training_pair
-from .model import LocalFeatureNet, MatcherNet, ModelConfig, dual_softmax, keypoint_set, turn_descriptor_map
+from .model import LocalFeatureNet, MatcherNet, ModelConfig, dual_softmax, keypoint_set
 
 SRIF_ROOT = real_data_dir() / "srif"
 
@@ -36,11 +35,11 @@ class TrainConfig:
     """Training run (written next to the checkpoint)."""
 
     model: ModelConfig = field(default_factory=ModelConfig)
-    steps: int = 1500
-    """Optimiser steps."""
+    steps: int = 3600
+    """Optimiser steps (the shipped matcher.pt's, chosen on the validation pairs 31-40)."""
     batch: int = 4
     """Crop pairs per step."""
-    crop: int = 192
+    crop: int = 160
     """Crop side, pixels."""
     lr: float = 2e-3
     """AdamW learning rate (cosine decay to 5 %)."""
@@ -53,28 +52,24 @@ class TrainConfig:
     matcher's positional embeddings less of a "same place" prior to learn (docs/history/matcher.md)."""
     threads: int = 2
     """torch threads."""
-    pairs: tuple[int, ...] = tuple(range(1, 41))
-    """SRIF pair indices used for training (41-60 are the development test split)."""
+    pairs: tuple[int, ...] = tuple(range(1, 31))
+    """SRIF pair indices used for training, within 1-30 (31-40 validate, 41-60 test)."""
     folders: tuple[str, ...] = ("Optical-Depth", "Optical-Infrared")
     """SRIF sub-folders used."""
-    sim_pairs: int = 0
+    sim_pairs: int = 24
     """Simulated tidal_flat pairs added to the training set (scene seeds 1000+, disjoint from the bench's)."""
     init: str = ""
     """Checkpoint to start from (fine-tuning / continuing a run); empty = random init."""
     save_every: int = 100
     """Write the checkpoint every this many steps (and at the end)."""
-    equivariance: float = 0.0
-    """Weight of the quarter-turn equivariance loss of the local descriptors (`quarter_turn_loss`): the map of
-    an image turned by 90 k deg should be the map turned by 90 k deg (0 = off, the shipped checkpoints)."""
 
     def validate(self) -> None:
         require(self.steps >= 1, "steps must be >= 1")
         require(self.batch >= 1, "batch must be >= 1")
         require(self.crop >= 64 and self.crop % 16 == 0, "crop must be >= 64 and a multiple of 16")
         require(0 <= self.max_shift < 0.5, "max_shift must be in [0, 0.5)")
-        require(self.equivariance >= 0, "equivariance must be >= 0")
         self.model.validate()
-        require(not set(self.pairs) & set(range(41, 61)), "pairs 41-60 are the test split: do not train on them")
+        require(not set(self.pairs) & set(range(31, 61)), "pairs 31-40 validate and 41-60 test: do not train on them")
 
 
 def gt_matches(xy0: torch.Tensor, xy1: torch.Tensor, H: torch.Tensor, size: int) -> torch.Tensor:
@@ -145,15 +140,6 @@ def compute_losses(net: MatcherNet, batch: dict[str, torch.Tensor], size: int) -
     return losses
 
 
-def quarter_turn_loss(local: LocalFeatureNet, images: torch.Tensor, turns: int, groups: int = 1) -> torch.Tensor:
-    """Mean (1 - cosine) between the descriptors of images [B x 1 x S x S] turned by `turns` quarter turns and
-    what their descriptor maps say they should be (`turn_descriptor_map` with `groups`; S a multiple of the
-    stride, so cells map onto cells)."""
-    maps = F.normalize(local.describe(images), dim=1)
-    turned = F.normalize(local.describe(torch.rot90(images, turns, dims=(2, 3))), dim=1)
-    return (1 - (turn_descriptor_map(maps, turns, groups) * turned).sum(1)).mean()
-
-
 def adamw_cosine(net: torch.nn.Module, *, lr: float, steps: int):
     """AdamW (weight decay 1e-4) and its schedule: cosine decay of the learning rate to 5 % over `steps`."""
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
@@ -197,11 +183,6 @@ def train(cfg: TrainConfig, *, samples: list[PairSample], out: Path | None = Non
         ]
         batch = batch_tensors(pairs)
         losses = compute_losses(net.train(), batch, cfg.crop)
-        if cfg.equivariance > 0:
-            images = torch.cat([batch["image0"], batch["image1"]])
-            turns = int(rng.integers(1, 4))
-            losses["quarter"] = quarter_turn_loss(net.local, images, turns, cfg.model.turn_groups)
-            losses["total"] = losses["total"] + cfg.equivariance * losses["quarter"]
         opt.zero_grad()
         losses["total"].backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
@@ -241,14 +222,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-rot-deg", type=float, default=TrainConfig.max_rot_deg)
     p.add_argument("--max-shift", type=float, default=TrainConfig.max_shift)
     p.add_argument("--sim-pairs", type=int, default=TrainConfig.sim_pairs)
-    p.add_argument("--equivariance", type=float, default=TrainConfig.equivariance)
     p.add_argument("--positions", default=ModelConfig.positions, choices=["absolute", "rotary"])
-    p.add_argument("--turn-groups", type=int, default=ModelConfig.turn_groups, choices=[1, 2, 4])
     p.add_argument("--srif-root", type=Path, default=SRIF_ROOT)
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     cfg = TrainConfig(
-        model=ModelConfig(positions=args.positions, turn_groups=args.turn_groups),
+        model=ModelConfig(positions=args.positions),
         steps=args.steps,
         batch=args.batch,
         crop=args.crop,
@@ -259,7 +238,6 @@ def main(argv: list[str] | None = None) -> int:
         init=args.init,
         max_rot_deg=args.max_rot_deg,
         max_shift=args.max_shift,
-        equivariance=args.equivariance,
     )
     train(cfg, samples=load_training_samples(cfg, args.srif_root), out=args.out)
     return 0

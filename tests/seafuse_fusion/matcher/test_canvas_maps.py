@@ -1,12 +1,11 @@
-"""Descriptor maps of the turned canvases: one map per angle, the cell masks kept for one image size; the
-quarter-turn action on descriptor maps (`model.turn_descriptor_map`, used by the equivariance loss)."""
+"""Descriptor maps of the turned canvases: one map per angle, the cell masks kept for one image size."""
 
 import numpy as np
 import torch
 
 from seafuse_fusion.matcher.canvas_maps import CanvasMaps
 from seafuse_fusion.matcher.dense_search import DenseSearchConfig
-from seafuse_fusion.matcher.model import LocalFeatureNet, turn_descriptor_map
+from seafuse_fusion.matcher.model import LocalFeatureNet
 from tests.seafuse_fusion.matcher.equivariant import cell_statistics, smooth_image
 
 ANGLES = [float(a) for a in range(0, 360, 10)]
@@ -37,13 +36,3 @@ def test_every_angle_is_described_once_and_cell_masks_are_kept_for_one_image_siz
     assert valid[0].all() and not valid[ANGLES.index(30.0)].all()  # a turn leaves empty corners
     canvases.maps(_image(96, 96), ANGLES)
     assert {key[0] for key in canvases._valid_cells} == {(96, 96)}
-
-
-def test_turn_descriptor_map_is_a_group_action():
-    maps = torch.randn(2, 8, 5, 7)
-    for groups in (1, 2, 4):
-        np.testing.assert_array_equal(turn_descriptor_map(maps, 4, groups), maps)
-        np.testing.assert_allclose(
-            turn_descriptor_map(turn_descriptor_map(maps, 1, groups), 2, groups), turn_descriptor_map(maps, 3, groups)
-        )
-    assert torch.equal(turn_descriptor_map(maps, 1, 1), torch.rot90(maps, 1, dims=(2, 3)))

@@ -18,6 +18,7 @@ from seafuse_fusion.matcher.verify import VerifyConfig
 from tests.helpers import data_path, requires_data
 
 INFRARED = data_path("srif/Optical-Infrared")
+DEPTH = data_path("srif/Optical-Depth")
 
 
 def paper(**fields) -> MatchingConfig:
@@ -25,21 +26,23 @@ def paper(**fields) -> MatchingConfig:
     return load_profile("paper000", **fields)
 
 
-PAIR = 46  # development split; GT rotation -69 deg, within 10 deg of the 300 deg candidate
+PAIR = 46  # an example from the test split (nothing is chosen on it); GT rotation -69 deg, near the 300 deg candidate
+ROTATED_PAIR = 7  # training split; GT rotation 276 deg, near the 270 deg candidate
 
 
-@requires_data(f"srif/Optical-Infrared/gt_{PAIR}.txt")
+@requires_data(f"srif/Optical-Infrared/gt_{ROTATED_PAIR}.txt")
 def test_dense_verification_picks_the_rotation_inlier_counting_misses():
-    sample = load_pair(INFRARED, PAIR)
+    sample = load_pair(INFRARED, ROTATED_PAIR)
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
     results = {}
     for verify in (True, False):
         # On the fitted canvas (on the image's own canvas the right fit also has the most inliers).
         verify_cfg = VerifyConfig(enabled=verify, harmonics=0)
-        cfg = paper(rotations=(0.0, 300.0), verify=verify_cfg, extra_checkpoints=(), rotation_canvas="fit")
+        cfg = paper(rotations=(0.0, 270.0), verify=verify_cfg, extra_checkpoints=(), rotation_canvas="fit")
         results[verify] = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
     verified, counted = results[True], results[False]
-    assert verified.homography.status == FitStatus.OK and verified.rotation_deg == 300.0
+    # the refinement (refine_top) turns the 270 deg fit by a few degrees towards the GT
+    assert verified.homography.status == FitStatus.OK and abs(verified.rotation_deg - 270.0) < 15.0
     assert pck(verified.homography.H, sample.H, size0=size0, size1=size1)["pck5"] > 90.0
     assert -1.0 <= verified.verify_score <= 1.0
     # most inliers: the 0 deg fit of "same place" matches wins and misses the GT
@@ -59,17 +62,17 @@ def test_two_shipped_networks_share_one_verified_pool():
     assert score["pck5"] > 90.0
 
 
-@requires_data("srif/Optical-Infrared/gt_18.txt")
+@requires_data("srif/Optical-Depth/gt_25.txt")
 def test_local_descriptor_candidates_find_the_fit_semantic_candidates_miss():
-    """SRIF infrared pair 18 at 0 deg: the attention matcher restricted to semantic candidates and the
-    raw mutual nearest neighbours give wrong fits; the same matcher with candidate sets from the local
+    """SRIF depth pair 25 at 285 deg (GT 282): the attention matcher restricted to semantic candidates and
+    the raw mutual nearest neighbours give wrong fits; the same matcher with candidate sets from the local
     descriptors gives the right one, and the dense score prefers it."""
-    sample = load_pair(INFRARED, 18)
+    sample = load_pair(DEPTH, 25)
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
     scores, chosen = {}, {}
     for sources in (("attention", "descriptor"), ("attention", "attention_local", "descriptor")):
-        # Without the refinement, which would lift the 2-source fit too (to 31 %): this is about the sources.
-        cfg = paper(rotations=(0.0,), extra_checkpoints=(), sources=sources, refine_top=0)
+        # Without the refinement, which could lift the 2-source fit too: this is about the sources.
+        cfg = paper(rotations=(285.0,), extra_checkpoints=(), sources=sources, refine_top=0)
         result = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
         assert result.homography.status == FitStatus.OK
         scores[len(sources)] = pck(result.homography.H, sample.H, size0=size0, size1=size1)["pck5"]
@@ -83,20 +86,17 @@ def test_unknown_match_source_is_refused():
         MatchingConfig(sources=("attention", "sift")).validate()
 
 
-DEPTH = data_path("srif/Optical-Depth")
-
-
-@requires_data("srif/Optical-Depth/gt_7.txt")
+@requires_data("srif/Optical-Depth/gt_2.txt")
 def test_same_size_canvas_finds_the_fit_the_fitted_canvas_misses():
-    """SRIF depth pair 7 (16:9) under the 315 deg rotation: on the canvas that holds all of the rotated
+    """SRIF depth pair 2 (16:9) under the 300 deg rotation: on the canvas that holds all of the rotated
     image (another aspect ratio, so the content moves in normalised coordinates) the attention matcher
     with local candidates is wrong; on the image's own canvas it is right, and 'both' keeps that fit."""
-    sample = load_pair(DEPTH, 7)
+    sample = load_pair(DEPTH, 2)
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
     scores = {}
     for canvas in ("fit", "same", "both"):
         # The canvases alone: no refinement.
-        cfg = paper(rotations=(315.0,), extra_checkpoints=(), sources=("attention_local",),
+        cfg = paper(rotations=(300.0,), extra_checkpoints=(), sources=("attention_local",),
                     rotation_canvas=canvas, refine_top=0)  # fmt: skip
         result = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
         ok = result.homography.status == FitStatus.OK
@@ -121,21 +121,21 @@ def test_both_canvases_run_an_exact_pixel_rotation_once():
         MatchingConfig(rotation_canvas="crop").validate()
 
 
-@requires_data("srif/Optical-Infrared/gt_19.txt")
+@requires_data("srif/Optical-Infrared/gt_29.txt")
 def test_refinement_on_the_aligned_canvases_recovers_the_fit_the_grid_leaves_coarse():
-    """SRIF infrared pair 19 (training split), 0 deg only, primary network: the search's best fit is
-    coarse (PCK@5 62 %); matching again on image 1 turned by that fit's own angle and warped onto
+    """SRIF infrared pair 29 (training split), 315 deg only (GT 316), primary network: the search's best fit
+    is coarse (PCK@5 36 %); matching again on image 1 turned by that fit's own angle and warped onto
     image 0 by it gives a fit within 5 % everywhere, and the dense score prefers it."""
-    sample = load_pair(INFRARED, 19)
+    sample = load_pair(INFRARED, 29)
     size0, size1 = sample.image0.shape[1::-1], sample.image1.shape[1::-1]
     results = {}
     for refine_top in (0, 1):
-        cfg = paper(rotations=(0.0,), extra_checkpoints=(), refine_top=refine_top)
+        cfg = paper(rotations=(315.0,), extra_checkpoints=(), refine_top=refine_top)
         results[refine_top] = CrossModalPipeline(cfg).match(sample.image0, sample.image1)
     coarse, refined = results[0], results[1]
-    assert coarse.rotation_deg == 0.0
+    assert coarse.rotation_deg == 315.0
     assert pck(coarse.homography.H, sample.H, size0=size0, size1=size1)["pck5"] < 70.0
-    assert refined.homography.status == FitStatus.OK and refined.rotation_deg != 0.0
+    assert refined.homography.status == FitStatus.OK and refined.rotation_deg != 315.0
     assert pck(refined.homography.H, sample.H, size0=size0, size1=size1)["pck5"] > 95.0
     assert refined.verify_score > coarse.verify_score
 

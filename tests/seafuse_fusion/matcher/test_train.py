@@ -30,9 +30,11 @@ def test_two_iteration_training_smoke(tmp_path):
     assert res.kpts0.shape == res.kpts1.shape and res.kpts0.shape[1] == 2
 
 
-def test_test_split_is_refused():
-    with pytest.raises(ValueError, match="test split"):
-        TrainConfig(pairs=(1, 45)).validate()
+def test_validation_and_test_pairs_are_refused():
+    for held_out in (35, 45):
+        with pytest.raises(ValueError, match="31-40 validate and 41-60 test"):
+            TrainConfig(pairs=(1, held_out)).validate()
+    TrainConfig(pairs=tuple(range(1, 31))).validate()
 
 
 def test_training_pairs_have_consistent_ground_truth():
@@ -43,37 +45,3 @@ def test_training_pairs_have_consistent_ground_truth():
     identity = gt_matches(xy.float(), xy.float(), torch.eye(3)[None], 64)
     assert torch.equal(identity[0], torch.arange(64))  # identity H: every cell matches itself
     assert b["image0"].shape == (1, 1, 64, 64) and b["H"].shape == (1, 3, 3)
-
-
-def test_quarter_turn_loss_is_zero_only_for_equivariant_descriptors():
-    """The shipped network is far from equivariant to quarter turns (0.28 on real images, docs/history/matcher.md
-    "Faster FFT search, quarter turns tried"); a network whose every cell gets the same descriptor is."""
-    import torch.nn.functional as F  # noqa: N812
-
-    from seafuse_fusion.matcher.train import quarter_turn_loss
-    from seafuse_fusion.matcher.weights import load_net
-
-    torch.manual_seed(0)
-    images = F.interpolate(torch.rand(2, 1, 12, 12), size=(96, 96), mode="bicubic", align_corners=False)
-    net = load_net().local.eval()
-    with torch.no_grad():
-        turned = [float(quarter_turn_loss(net, images, k)) for k in (1, 2, 3)]
-        for module in net.modules():  # weights zeroed: every cell's descriptor is the same bias vector
-            if isinstance(module, torch.nn.Conv2d):
-                module.weight.zero_()
-        constant = float(quarter_turn_loss(net, images, 1))
-    assert min(turned) > 0.05
-    assert constant == pytest.approx(0.0, abs=1e-6)
-
-
-@pytest.mark.parametrize("groups", [1, 4])
-def test_two_iteration_training_with_the_equivariance_loss(tmp_path, groups):
-    model = ModelConfig(layers=1, turn_groups=groups)
-    cfg = TrainConfig(model=model, steps=2, batch=2, crop=64, threads=1, equivariance=1.0)
-    rows = [r for r in train(cfg, samples=_samples(), log_every=1)["history"] if "total" in r]
-    assert len(rows) == 2 and all(np.isfinite(r["quarter"]) and r["quarter"] >= 0 for r in rows)
-    assert all(r["total"] > r["quarter"] for r in rows)  # the quarter-turn term is part of the total
-    with pytest.raises(ValueError, match="equivariance"):
-        TrainConfig(equivariance=-1.0).validate()
-    with pytest.raises(ValueError, match="turn_groups"):
-        ModelConfig(turn_groups=3).validate()
