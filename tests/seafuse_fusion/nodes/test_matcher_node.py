@@ -16,8 +16,9 @@ from tests.helpers import ROOT, start_process
 from tests.node_harness import NodeHarness
 
 TIDAL_BAG = ROOT / "bags" / "data" / "tidal_flat"
-# Mean PCK@5% the shipped checkpoint must reach on the first tidal_flat bag frames (see docs/history/matcher.md).
-REPLAY_MIN_PCK5 = 10.0  # identity and SIFT+MAGSAC score 0 here; the issue target (90 %) is not reached
+# Mean PCK@5% the shipped networks must reach on the first tidal_flat bag frames: 100 on all 30 pairs of the bag
+# (docs/matcher.md, correspondence accuracy); identity and SIFT+MAGSAC score 0 here.
+REPLAY_MIN_PCK5 = 80.0
 
 
 @contextlib.contextmanager
