@@ -21,6 +21,13 @@ OK, WARN, ERROR = 0, 1, 2
 """diagnostic_msgs/DiagnosticStatus levels."""
 
 
+def _ms_summary(key: str, seconds) -> dict[str, str]:
+    """p50 / p95 / max of durations in seconds, as milliseconds with two decimals, under `key`.p50 etc."""
+    ms = np.asarray(seconds) * 1000.0
+    return {f"{key}.p50": f"{np.percentile(ms, 50):.2f}", f"{key}.p95": f"{np.percentile(ms, 95):.2f}",
+            f"{key}.max": f"{ms.max():.2f}"}  # fmt: skip
+
+
 def _rate(stamps: collections.deque) -> float:
     if len(stamps) < 2:
         return 0.0
@@ -157,10 +164,7 @@ class NodeDiagnostics:
                     out[f"in {topic} rejected.{reason}"] = str(n)
                 out[f"in {topic} rate_hz"] = f"{_rate(s.arrivals):.2f}"
                 if s.latencies_s:
-                    lat = np.asarray(s.latencies_s) * 1000.0
-                    out[f"in {topic} latency_ms.p50"] = f"{np.percentile(lat, 50):.2f}"
-                    out[f"in {topic} latency_ms.p95"] = f"{np.percentile(lat, 95):.2f}"
-                    out[f"in {topic} latency_ms.max"] = f"{lat.max():.2f}"
+                    out.update(_ms_summary(f"in {topic} latency_ms", s.latencies_s))
             for name, series in sorted(self.timings.items()):
                 ms = np.asarray(series) * 1000.0
                 out[f"time {name} ms.p50"] = f"{np.percentile(ms, 50):.2f}"
@@ -169,10 +173,7 @@ class NodeDiagnostics:
                 out[f"out {topic} published"] = str(o.published)
                 out[f"out {topic} rate_hz"] = f"{_rate(o.times):.2f}"
                 if o.ages_s:
-                    age = np.asarray(o.ages_s) * 1000.0
-                    out[f"out {topic} age_ms.p50"] = f"{np.percentile(age, 50):.2f}"
-                    out[f"out {topic} age_ms.p95"] = f"{np.percentile(age, 95):.2f}"
-                    out[f"out {topic} age_ms.max"] = f"{age.max():.2f}"
+                    out.update(_ms_summary(f"out {topic} age_ms", o.ages_s))
             out.update(self.values)
             return out
 
