@@ -149,9 +149,13 @@ def run(args) -> dict:
     if "val" in parts:
         splits["31-40 (validation)"] = range(31, 41) if not args.quick else range(31, 36)
     for folder, part in (("Optical-Depth", "depth"), ("Optical-Infrared", "infrared")):
-        for split, wanted_pairs in splits.items() if part in parts else ():
-            idx = [i for i in wanted_pairs if i in set(pair_indices(SRIF_ROOT / folder))]
-            datasets[f"SRIF {folder} {split}"] = [load_pair(SRIF_ROOT / folder, i) for i in idx]
+        if part not in parts:
+            continue
+        available = set(pair_indices(SRIF_ROOT / folder))
+        for split, wanted_pairs in splits.items():
+            datasets[f"SRIF {folder} {split}"] = [
+                load_pair(SRIF_ROOT / folder, i) for i in wanted_pairs if i in available
+            ]
     if "sim" in parts:
         datasets["sim tidal_flat (gaps 0-30 deg)"] = tidal_flat_pairs(16 if not args.quick else 4, seed=100)
     if "tilt" in parts:  # seeds 400+: neither trained on (1000+) nor used to choose a setting (200, 300)
