@@ -45,10 +45,10 @@ NODE_MATCHING = MatchingConfig()
 """What the matcher node runs: the MatchingConfig defaults."""
 BUDGET_MATCHING = load_profile("budget")
 """The budget profile (matcher/profiles/budget.yaml)."""
-FULL_HOMOGRAPHY_MATCHING = dataclasses.replace(
-    NODE_MATCHING, full_homography=dataclasses.replace(NODE_MATCHING.full_homography, enabled=True)
+NO_HOMOGRAPHY_MATCHING = dataclasses.replace(
+    NODE_MATCHING, full_homography=dataclasses.replace(NODE_MATCHING.full_homography, enabled=False)
 )
-"""The node default with the 8-DOF stage after the polish (homography.py) on."""
+"""Ablation: the node default without the 8-DOF stage after the polish (homography.py)."""
 TILTED = "sim tidal_flat, camera 10-25 deg off nadir"
 """The tilted-camera sim set: a true projective camera -> ambient homography."""
 PAPER_PROFILE = "paper000"
@@ -74,7 +74,7 @@ def _methods(net, base: MatchingConfig) -> dict:
     return {
         "node default (dense search)": CrossModalPipeline(NODE_MATCHING, net=net),
         "budget profile": CrossModalPipeline(BUDGET_MATCHING, net=net),
-        "node + 8-DOF stage": CrossModalPipeline(FULL_HOMOGRAPHY_MATCHING, net=net),
+        "ablation: no 8-DOF stage": CrossModalPipeline(NO_HOMOGRAPHY_MATCHING, net=net),
         "paper 000 matcher, 24 rot., verified": CrossModalPipeline(base, net=net),
         "unverified paper pipe, 4 rot": CrossModalPipeline(paper_pipeline(base, (0.0, 90.0, 180.0, 270.0)), net=net),
         "unverified paper pipe, 0 deg": CrossModalPipeline(paper_pipeline(base, (0.0,)), net=net),
@@ -97,7 +97,7 @@ def _timing(net, base: MatchingConfig, sample, repeats: int, wanted: list[str]) 
     variants = [
         ("node default, 2 threads", NODE_MATCHING),
         ("node default, 1 thread", dataclasses.replace(NODE_MATCHING, threads=1)),
-        ("node + 8-DOF stage, 2 threads", FULL_HOMOGRAPHY_MATCHING),
+        ("ablation: no 8-DOF stage, 2 threads", NO_HOMOGRAPHY_MATCHING),
         ("budget profile, 2 threads", BUDGET_MATCHING),
         ("paper 000 matcher, 24 rot., 1 thread", base),
         ("unverified paper pipe, 0 deg", paper_pipeline(base, (0.0,))),

@@ -3,8 +3,7 @@
 The polish (polish.py) searches rotation, scale and shift only, so a tilted camera over a plane or an affine
 ground truth keeps a residual the similarity cannot express. This stage refines all 8 parameters of the
 polished fit by inverse-compositional Gauss-Newton on the CFOG channels the verifier scores (verify.py): ECC
-steps on their masked ZNCC (or a robust SSD), coarse to fine over `sides`; optionally also from a MAGSAC
-homography of the guided matches. The refined fit replaces the similarity only when the full verifier's score
+steps on their masked ZNCC, coarse to fine over `sides`. The refined fit replaces the similarity only when the full verifier's score
 improves, it keeps enough of the similarity's guided inliers, and it is not degenerate (non-finite, mirrored or
 non-convex corners, an extreme area ratio or overlap shift against the similarity); each call's outcome is in
 `MatchResult.homography_outcome` and counted in `HomographyCounts`.
@@ -21,12 +20,10 @@ import numpy as np
 
 from seafuse_common.config import require
 
-from .geometry import FitStatus, HomographyResult, estimate_homography, grid_points, is_degenerate, warp_points
+from .geometry import FitStatus, HomographyResult, grid_points, is_degenerate, warp_points
 from .result import MatchResult
 from .verify import VerifyConfig, cfog
 
-OBJECTIVES = ("ecc", "ssd")
-"""`FullHomographyConfig.objective` values."""
 OUTCOMES = ("off", "kept", "not_better", "fewer_inliers", "degenerate")
 """`MatchResult.homography_outcome` values: stage off (or no OK fit), 8-DOF fit published, similarity kept
 (no score gain; fewer guided inliers than `min_inlier_ratio` allows), similarity kept because every 8-DOF
@@ -43,16 +40,8 @@ class FullHomographyConfig:
     """Also refine the tracked pairs' fits (`match_near`; their tracks carry the last 8-DOF fit either way)."""
     sides: tuple[int, ...] = (256,)
     """Longer side of image 0 per Gauss-Newton level, coarse to fine, px, each >= 32."""
-    objective: str = "ecc"
-    """What each level climbs: ecc (masked ZNCC of the channels, the verifier's score) or ssd (robust channel SSD)."""
     iterations: int = 6
     """Gauss-Newton iterations per level, >= 1."""
-    robust_k: float = 2.0
-    """ssd only: Huber threshold of the per-pixel channel residual, multiples of its mean over the overlap, > 0."""
-    from_matches: bool = False
-    """Also refine a MAGSAC homography of the guided matches (the better-scoring candidate wins)."""
-    threshold_px: float = 4.0
-    """MAGSAC inlier threshold of `from_matches`, px of image 1 at max_side, > 0."""
     min_gain: float = 0.0
     """Score gain over the similarity needed to publish the 8-DOF fit, ZNCC units, >= 0."""
     min_inlier_ratio: float = 1.0
@@ -64,10 +53,7 @@ class FullHomographyConfig:
 
     def validate(self) -> None:
         require(len(self.sides) >= 1 and all(s >= 32 for s in self.sides), "full_homography.sides must be >= 32")
-        require(self.objective in OBJECTIVES, f"full_homography.objective must be one of {OBJECTIVES}")
         require(self.iterations >= 1, "full_homography.iterations must be >= 1")
-        require(self.robust_k > 0, "full_homography.robust_k must be > 0")
-        require(self.threshold_px > 0, "full_homography.threshold_px must be > 0")
         require(self.min_gain >= 0, "full_homography.min_gain must be >= 0")
         require(self.min_inlier_ratio >= 0, "full_homography.min_inlier_ratio must be >= 0")
         require(self.max_area_ratio > 1, "full_homography.max_area_ratio must be > 1")
@@ -139,11 +125,11 @@ class CfogLevel:
     """One Gauss-Newton level: image 0's CFOG channels at `side`, their steepest-descent images and the
     per-pixel Gauss-Newton products (precomputed, inverse compositional); `step(H)` -> the updated H."""
 
-    def __init__(self, gray0: np.ndarray, gray1: np.ndarray, side: int, verify: VerifyConfig, config) -> None:
+    def __init__(self, gray0: np.ndarray, gray1: np.ndarray, side: int, verify: VerifyConfig) -> None:
         self.scale = side / max(gray0.shape)
         small = cv2.resize(gray0, None, fx=self.scale, fy=self.scale, interpolation=cv2.INTER_AREA)
         self.shape = small.shape
-        self._g1, self._k, self._objective = np.asarray(gray1, np.float32), config.robust_k, config.objective
+        self._g1 = np.asarray(gray1, np.float32)
         sigma = verify.sigma_px * side / verify.side
         self._cfog = lambda image: cfog(image, sigma_px=sigma, bins=verify.bins, harmonics=verify.harmonics)
         self._t = self._cfog(small).reshape(-1, small.size)  # [K x P]
@@ -178,8 +164,7 @@ class CfogLevel:
         if inside.sum() < 64:
             return None
         channels = self._cfog(np.maximum(warped, 0.0)).reshape(len(self._t), -1)
-        solve = self._delta_ecc if self._objective == "ecc" else self._delta_ssd
-        delta, score = solve(channels, inside)
+        delta, score = self._delta_ecc(channels, inside)
         if delta is None:
             return None
         update = np.linalg.inv(self._norm) @ np.linalg.inv(_increment(delta)) @ self._norm
@@ -193,24 +178,10 @@ class CfogLevel:
         moments = self._monomials @ (self._gradient_products * weight).T  # [15 x 3]
         return (_normal_assembly() @ moments.reshape(-1)).reshape(8, 8)
 
-    def _project(self, values: np.ndarray, weight: np.ndarray) -> np.ndarray:
-        """[8] sum over pixels and channels of weight x steepest descent x values [K x P]."""
-        ex = np.einsum("kp,kp->p", self._gx, values) * weight
-        ey = np.einsum("kp,kp->p", self._gy, values) * weight
-        return _gradient_assembly() @ (self._monomials[:6] @ np.stack([ex, ey]).T).reshape(-1)
-
     @staticmethod
     def _gradient_of(x_moments: np.ndarray, y_moments: np.ndarray) -> np.ndarray:
         """[8] Gauss-Newton gradient from the degree <= 2 moments [6] of the x and of the y image-gradient terms."""
         return _gradient_assembly() @ np.stack([x_moments, y_moments], 1).reshape(-1)
-
-    def _delta_ssd(self, channels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray | None, float]:
-        """(Gauss-Newton step of the channel SSD, Huber-weighted per pixel (`robust_k`), masked ZNCC)."""
-        error = channels - self._t
-        residual = np.sqrt(np.einsum("kp,kp->p", error, error))
-        limit = self._k * float(residual[inside].mean()) + 1e-9
-        weight = np.where(inside, np.minimum(1.0, limit / np.maximum(residual, 1e-9)), 0.0).astype(np.float32)
-        return _solve(self._normal(weight), self._project(error, weight)), _zncc(self._t, channels, inside)
 
     def _delta_ecc(self, channels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray | None, float]:
         """(step of the enhanced correlation coefficient (Evangelidis and Psarakis 2008), inverse compositional: the
@@ -239,27 +210,12 @@ class CfogLevel:
         return inv @ (scale * gi - gt), it / np.sqrt(max(tt * ii, 1e-24))
 
 
-def _zncc(t: np.ndarray, i: np.ndarray, inside: np.ndarray) -> float:
-    """Masked ZNCC of channels [K x P] over the pixels inside [P]."""
-    a, b = t[:, inside], i[:, inside]
-    a, b = a - a.mean(1, keepdims=True), b - b.mean(1, keepdims=True)
-    return float(np.vdot(a, b) / np.sqrt(max(float(np.vdot(a, a) * np.vdot(b, b)), 1e-24)))
-
-
-def _solve(normal: np.ndarray, gradient: np.ndarray) -> np.ndarray | None:
-    """normal^-1 gradient, lightly damped; None when singular."""
-    try:
-        return np.linalg.solve(normal + 1e-6 * np.trace(normal) / 8 * np.eye(8), gradient)
-    except np.linalg.LinAlgError:
-        return None
-
-
 class FullHomographyRefiner:
     """The levels of one image pair; `refine(H)` -> the 8-DOF fit started from H (None if it failed)."""
 
     def __init__(self, gray0: np.ndarray, gray1: np.ndarray, config: FullHomographyConfig, verify: VerifyConfig):
         self.config = config
-        self.levels = [CfogLevel(gray0, gray1, side, verify, config) for side in config.sides]
+        self.levels = [CfogLevel(gray0, gray1, side, verify) for side in config.sides]
 
     def refine(self, H: np.ndarray) -> np.ndarray | None:
         """Each level in turn from H: steps while the level's masked ZNCC rises (the fit of the best one is kept),
@@ -307,18 +263,6 @@ def _area(quad: np.ndarray) -> float:
     return 0.5 * abs(float(np.sum(quad[:, 0] * np.roll(quad[:, 1], -1) - np.roll(quad[:, 0], -1) * quad[:, 1])))
 
 
-def candidates(refiner: FullHomographyRefiner, similarity: np.ndarray, p0, p1, *, size0, scale1: float, seed: int):
-    """The 8-DOF fits to score: Gauss-Newton from the similarity, and (with `from_matches`) from a MAGSAC
-    homography of the matches p0 -> p1 [N x 2] (input px); scale1 = processing / input size of image 1."""
-    cfg = refiner.config
-    starts = [similarity]
-    if cfg.from_matches:
-        fit = estimate_homography(p0, p1, size0=size0, threshold_px=cfg.threshold_px / scale1, seed=seed)
-        if fit.status == FitStatus.OK:
-            starts.append(fit.H)
-    return [H for H in (refiner.refine(start) for start in starts) if H is not None]
-
-
 def inlier_fit(H: np.ndarray, p0: np.ndarray, p1: np.ndarray, threshold_px: float) -> HomographyResult:
     """HomographyResult of H with the matches p0 -> p1 [N x 2] within threshold_px (image 1) as inliers and
     their RMS transfer error."""
@@ -329,45 +273,40 @@ def inlier_fit(H: np.ndarray, p0: np.ndarray, p1: np.ndarray, threshold_px: floa
 
 
 def refine_result(
-    result: MatchResult,
-    refiner: FullHomographyRefiner,
-    score,
-    *,
-    size0,
-    size1,
-    scale1: float,
-    threshold_px: float,
-    seed: int = 0,
+    result: MatchResult, refiner: FullHomographyRefiner, score, *, size0, size1, threshold_px: float
 ) -> MatchResult:
-    """The polished result with its fit replaced by the best-scoring non-degenerate 8-DOF candidate when that
-    beats `result.verify_score` by more than `min_gain` and keeps `min_inlier_ratio` of its inliers (score: the full verifier, H -> float); inliers (matches
-    within threshold_px of image 1) and RMS error of the published fit; `homography_outcome` set either way."""
+    """The polished result with its fit replaced by the 8-DOF refinement when that is not degenerate, keeps
+    `min_inlier_ratio` of the similarity's guided inliers and beats `result.verify_score` by more than
+    `min_gain` (score: the full verifier, H -> float); inliers (matches within threshold_px of image 1) and RMS
+    error of the published fit; `homography_outcome` set either way (a failed refinement counts as degenerate)."""
     similarity = result.homography.H
-    found = candidates(refiner, similarity, result.kpts0, result.kpts1, size0=size0, scale1=scale1, seed=seed)
-    valid = [H for H in found if not degenerate_against(H, similarity, size0, size1, refiner.config)]
-    if not valid:
+    H = refiner.refine(similarity)
+    if H is None or degenerate_against(H, similarity, size0, size1, refiner.config):
         result.homography_outcome = "degenerate"
         return result
-    floor = refiner.config.min_inlier_ratio * result.homography.num_inliers
-    valid = [H for H in valid if inlier_fit(H, result.kpts0, result.kpts1, threshold_px).num_inliers >= floor]
-    if not valid:
+    fit = inlier_fit(H, result.kpts0, result.kpts1, threshold_px)
+    if fit.num_inliers < refiner.config.min_inlier_ratio * result.homography.num_inliers:
         result.homography_outcome = "fewer_inliers"
         return result
-    scores = [float(score(H)) for H in valid]
-    best = int(np.argmax(scores))
-    if not scores[best] > result.verify_score + refiner.config.min_gain:
+    refined_score = float(score(H))
+    if not refined_score > result.verify_score + refiner.config.min_gain:
         result.homography_outcome = "not_better"
         return result
-    result.homography = inlier_fit(valid[best], result.kpts0, result.kpts1, threshold_px)
-    result.verify_score, result.model, result.homography_outcome = scores[best], "homography", "kept"
+    result.homography, result.verify_score, result.model, result.homography_outcome = (
+        fit,
+        refined_score,
+        "homography",
+        "kept",
+    )
     return result
 
 
 def refine_polished(result: MatchResult, gray0, gray1, config, score, scale1: float) -> MatchResult:
     """`refine_result` of a polished result as the pipeline runs it: grey images [h x w] as received, config the
-    MatchingConfig (its full_homography, verify, homography and seed), score the full verifier, scale1 =
+    MatchingConfig (its full_homography, verify and homography), score the full verifier, scale1 =
     processing / input size of image 1 (the guided matches' inlier threshold is set at the processing size)."""
     refiner = FullHomographyRefiner(gray0, gray1, config.full_homography, config.verify)
     threshold = config.homography.similarity_threshold_px / scale1
-    return refine_result(result, refiner, score, size0=gray0.shape[::-1], size1=gray1.shape[::-1], scale1=scale1,
-                         threshold_px=threshold, seed=config.seed)  # fmt: skip
+    return refine_result(
+        result, refiner, score, size0=gray0.shape[::-1], size1=gray1.shape[::-1], threshold_px=threshold
+    )

@@ -64,11 +64,10 @@ def _grey(image: np.ndarray) -> np.ndarray:
     return image.astype(np.float32) / 255
 
 
-@pytest.mark.parametrize("objective", ["ssd", "ecc"])
-def test_refinement_recovers_a_projective_warp_the_similarity_cannot(objective):
+def test_refinement_recovers_a_projective_warp_the_similarity_cannot():
     image0, image1 = _pair()
     similarity = _best_similarity(TRUTH)
-    config = FullHomographyConfig(enabled=True, objective=objective, sides=(128, 256), iterations=10)  # 16 px: 2 levels
+    config = FullHomographyConfig(enabled=True, sides=(128, 256), iterations=10)  # 16 px: 2 levels
     refined = FullHomographyRefiner(_grey(image0), _grey(image1), config, VerifyConfig()).refine(similarity)
     assert _corner_error(similarity, TRUTH) > 10.0
     assert _corner_error(refined, TRUTH) < 0.5
@@ -90,7 +89,7 @@ def _result(H: np.ndarray, score: float) -> MatchResult:
 
 
 def _refine(result: MatchResult, refiner, verifier: DenseVerifier) -> MatchResult:
-    return refine_result(result, refiner, verifier.score, size0=SIZE, size1=SIZE, scale1=1.0, threshold_px=3.0)
+    return refine_result(result, refiner, verifier.score, size0=SIZE, size1=SIZE, threshold_px=3.0)
 
 
 def test_refined_fit_is_published_with_its_inliers_and_error_only_when_the_score_rises():
@@ -111,7 +110,7 @@ def test_refined_fit_is_published_with_its_inliers_and_error_only_when_the_score
 
 
 class _FixedRefiner:
-    """A refiner stub whose every 8-DOF candidate is the given fit."""
+    """A refiner stub whose 8-DOF refinement is the given fit."""
 
     def __init__(self, H: np.ndarray, config: FullHomographyConfig) -> None:
         self.H, self.config = H, config
@@ -127,7 +126,7 @@ def test_a_fit_that_loses_guided_inliers_is_not_published():
     always = lambda H: 1.0  # noqa: E731  (a score every candidate beats the similarity on)
     for ratio, outcome in ((0.0, "kept"), (0.5, "fewer_inliers")):
         config = FullHomographyConfig(enabled=True, min_inlier_ratio=ratio)
-        result = refine_result(_result(TRUTH, 0.5), _FixedRefiner(off, config), always, size0=SIZE, size1=SIZE, scale1=1.0,
+        result = refine_result(_result(TRUTH, 0.5), _FixedRefiner(off, config), always, size0=SIZE, size1=SIZE,
                                threshold_px=3.0)  # fmt: skip
         assert result.homography_outcome == outcome
 
@@ -173,9 +172,7 @@ def test_counts_and_config_are_validated():
     for bad in (
         dict(sides=()),
         dict(sides=(16,)),
-        dict(objective="newton"),
         dict(iterations=0),
-        dict(robust_k=0.0),
         dict(min_gain=-0.1),
         dict(min_inlier_ratio=-0.5),
         dict(max_area_ratio=1.0),
