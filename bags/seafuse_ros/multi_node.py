@@ -14,17 +14,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import traceback
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
-from seafuse_common.config import ConfigError
 from seafuse_ros.launcher.command import import_node_class
 from seafuse_ros.launcher.suite import SuiteError
-from seafuse_ros.node import TEARDOWN_TIMEOUT_S, GracefulSigint
-from seafuse_ros.teardown import TeardownDeadline
+from seafuse_ros.node import GracefulSigint, spin_nodes
 
 
 def run_classes(classes: list[type], *, ros_args: list[str], threads: int = 0) -> int:
@@ -36,45 +31,7 @@ def run_classes(classes: list[type], *, ros_args: list[str], threads: int = 0) -
     """
     GracefulSigint.install()  # as in run_node: spin() ends between callbacks, not inside one
     rclpy.init(args=["seafuse_multi_node", "--ros-args", *ros_args])
-    nodes = []
-    code = 0
-    cls = None
-    try:
-        for cls in classes:
-            nodes.append(cls())
-        executor = MultiThreadedExecutor(num_threads=threads or max(2, len(nodes)))
-        for node in nodes:
-            executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RCLError as exc:
-        # As in run_node: a signal can shut the context down while spin() builds its wait set, and
-        # rclpy then raises RCLError("context is not valid") instead of ExternalShutdownException.
-        if rclpy.ok():
-            print(f"[{_name(cls)}] ROS error: {exc}", file=sys.stderr)
-            code = 1
-    except ConfigError as exc:
-        print(f"[{_name(cls)}] invalid parameters: {exc}", file=sys.stderr)
-        code = 2
-    except Exception:  # plugin boundary: any node failing to start must stop them all cleanly
-        print(f"[{_name(cls)}] failed:\n{traceback.format_exc()}", file=sys.stderr)
-        code = 1
-    finally:
-        for node in reversed(nodes):
-            close = getattr(node, "close", None)
-            if callable(close):
-                close()
-        # The same middleware teardown, and the same bound on it, as run_node (teardown.py).
-        with TeardownDeadline(timeout_s=TEARDOWN_TIMEOUT_S, exit_code=code):
-            for node in reversed(nodes):
-                node.destroy_node()
-            rclpy.try_shutdown()
-    return code
-
-
-def _name(cls) -> str:
-    return getattr(cls, "NODE_NAME", getattr(cls, "__name__", "?"))
+    return spin_nodes(classes, threads=threads or max(2, len(classes)))
 
 
 def main(argv: list[str] | None = None) -> int:

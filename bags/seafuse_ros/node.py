@@ -36,12 +36,13 @@ import faulthandler
 import signal
 import sys
 import time
+import traceback
 from dataclasses import dataclass, field
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
@@ -54,7 +55,7 @@ from seafuse_ros.teardown import TeardownDeadline
 
 ACK_TOPIC = "/seafuse/ack"
 TEARDOWN_TIMEOUT_S = 8.0
-"""Longest the middleware teardown (destroy_node, try_shutdown) may take in run_node and multi_node."""
+"""Longest the middleware teardown (destroy_node, try_shutdown) may take in spin_nodes."""
 # Acks must not be lost: reliable, deep enough for a burst of inputs.
 ACK_QOS = QoSProfile(
     history=QoSHistoryPolicy.KEEP_LAST,
@@ -277,7 +278,7 @@ def run_node(node_cls, args=None, *, threads: int = 1) -> int:
     Returns the process exit code: 0 on a clean shutdown, 2 when the parameters are invalid,
     1 when ROS itself cannot start the node (e.g. a missing SROS2 enclave), with one line saying so.
     """
-    label = getattr(node_cls, "NODE_NAME", node_cls.__name__)
+    label = _label(node_cls)
     # A node that hangs (e.g. ignores SIGINT/SIGTERM at shutdown) can be asked where it is:
     # SIGUSR1 prints every thread's Python stack to stderr. The launcher does so before SIGKILL.
     faulthandler.register(signal.SIGUSR1, all_threads=True)
@@ -290,29 +291,45 @@ def run_node(node_cls, args=None, *, threads: int = 1) -> int:
     if sigint.received:  # came before rclpy's handler was there to shut the context down
         rclpy.try_shutdown()
         return 0
-    node = None
+    return spin_nodes([node_cls], threads=threads)
+
+
+def spin_nodes(node_classes: list[type], *, threads: int = 1) -> int:
+    """Instantiate each class in the initialised context, spin them until SIGINT/SIGTERM, close and tear down.
+
+    threads: executor threads (more than one, or more than one node: a MultiThreadedExecutor). Returns 0
+    on a clean shutdown, 2 when a node's parameters are invalid, 1 on a ROS error or a node that fails to
+    start (its traceback on stderr; the nodes started so far are still closed).
+    """
+    nodes: list = []
     code = 0
+    cls = None
     try:
-        node = node_cls()
-        if threads > 1:
-            executor = MultiThreadedExecutor(num_threads=threads)
-            executor.add_node(node)
-            executor.spin()
+        for cls in node_classes:
+            nodes.append(cls())
+        if threads > 1 or len(nodes) > 1:
+            executor = MultiThreadedExecutor(num_threads=max(threads, 2))
         else:
-            rclpy.spin(node)
+            executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError as exc:
         # A signal can shut the context down while spin() builds its wait set; rclpy then raises
         # RCLError("context is not valid") instead of ExternalShutdownException.
         if rclpy.ok():
-            print(f"[{label}] ROS error: {exc}", file=sys.stderr)
+            print(f"[{_label(cls)}] ROS error: {exc}", file=sys.stderr)
             code = 1
     except ConfigError as exc:
-        print(f"[{label}] invalid parameters: {exc}", file=sys.stderr)
+        print(f"[{_label(cls)}] invalid parameters: {exc}", file=sys.stderr)
         code = 2
+    except Exception:  # a node failing to start must still let the others close cleanly
+        print(f"[{_label(cls)}] failed:\n{traceback.format_exc()}", file=sys.stderr)
+        code = 1
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             close = getattr(node, "close", None)
             if callable(close):
                 close()  # the node's own work (joins, a last checkpoint) is not bounded here
@@ -320,7 +337,11 @@ def run_node(node_cls, args=None, *, threads: int = 1) -> int:
         # it, so the process ends with its stacks on stderr and the exit code of its run instead of
         # waiting for SIGKILL (teardown.py says why the deadline is native).
         with TeardownDeadline(timeout_s=TEARDOWN_TIMEOUT_S, exit_code=code):
-            if node is not None:
+            for node in reversed(nodes):
                 node.destroy_node()
             rclpy.try_shutdown()
     return code
+
+
+def _label(cls) -> str:
+    return getattr(cls, "NODE_NAME", getattr(cls, "__name__", "?"))
