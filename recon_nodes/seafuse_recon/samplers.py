@@ -80,9 +80,6 @@ class OccupancyGrid:
         self.mask = mask
         self.active = True
 
-    def occupancy_fraction(self) -> float:
-        return float(self.mask.float().mean())
-
 
 def expand_mask_along_ray(mask: torch.Tensor) -> torch.Tensor:
     """Samples [R x S] bool -> also mark each kept sample's neighbours on the ray, so that every

@@ -39,11 +39,6 @@ class DegeneracyReport:
     length_scale: float
     """Length used to scale rotations, metres."""
 
-    @property
-    def condition_ratio(self) -> float:
-        """Smallest / largest eigenvalue (0 = fully degenerate, 1 = isotropic)."""
-        return float(self.eigenvalues[0] / max(self.eigenvalues[-1], 1e-300))
-
 
 def analyse(points: np.ndarray, normals: np.ndarray, config: DegeneracyConfig) -> DegeneracyReport:
     """Eigen-analysis of J^T J for points [N x 3] with normals [N x 3] (target frame, matched points)."""
