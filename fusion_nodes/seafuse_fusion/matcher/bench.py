@@ -242,11 +242,11 @@ def print_table(report: dict) -> None:
         if t.get("stage_ms_median") and "node" in t["method"] and t["px"] == 512:
             print(f"{t['px']:8d} {t['method']:36s} {format_stages(t['stage_ms_median'])}")
     print(f"\n{'stream method (512 px)':46s} {'PCK@1':>6s} {'PCK@3':>6s} {'PCK@5':>6s} {'ms mean':>8s} {'x search':>8s} "
-          f"{'median':>7s} {'p90':>6s} {'max':>6s} {'searched':>8s}")  # fmt: skip
+          f"{'median':>7s} {'p90':>6s} {'max':>6s} {'searched':>8s} {'p90 tracked':>11s} {'p90 searched':>12s}")  # fmt: skip
     for r in report["streams"]:
         print(f"{r['method']:46s} {r['pck1']:6.1f} {r['pck3']:6.1f} {r['pck5']:6.1f} {r['ms_mean']:8.0f} "
               f"{r['ms_mean_vs_search']:8.2f} {r['ms_median']:7.0f} {r['ms_p90']:6.0f} {r['ms_max']:6.0f} "
-              f"{r['searched']:8.2f}")  # fmt: skip
+              f"{r['searched']:8.2f} {r['ms_p90_tracked']:11.0f} {r['ms_p90_searched']:12.0f}")  # fmt: skip
     _print_bags(report.get("bags", []))
 
 

@@ -31,6 +31,10 @@ class StreamReport:
     """The slowest pair (a searched one, when tracking)."""
     searched: float
     """Fraction of the pairs that ran a full search."""
+    ms_p90_tracked: float
+    """p90 wall time of the pairs that did not search (a tracked polish), ms; nan when none."""
+    ms_p90_searched: float
+    """p90 wall time of the pairs that ran a full search, ms; nan when none."""
     pairs: int
     streams: int
 
@@ -70,9 +74,14 @@ def evaluate_streams(
     reports = []
     for name, values in rows.items():
         table = np.asarray(values, np.float64)
+        ms, searched = table[:, 3], table[:, 4] > 0
         reports.append(StreamReport(
-            name, *(float(v) for v in table[:, :3].mean(0)), float(table[:, 3].mean()), float(np.median(table[:, 3])),
-            float(np.percentile(table[:, 3], 90)), float(table[:, 3].max()), float(table[:, 4].mean()), len(values),
-            len(streams),
+            name, *(float(v) for v in table[:, :3].mean(0)), float(ms.mean()), float(np.median(ms)),
+            float(np.percentile(ms, 90)), float(ms.max()), float(searched.mean()), _p90(ms[~searched]),
+            _p90(ms[searched]), len(values), len(streams),
         ))  # fmt: skip
     return reports
+
+
+def _p90(ms: np.ndarray) -> float:
+    return float(np.percentile(ms, 90)) if len(ms) else float("nan")

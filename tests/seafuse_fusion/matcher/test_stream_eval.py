@@ -34,3 +34,6 @@ def test_every_pair_searched_against_tracking(stream):
     for report in (searched, tracked):
         assert 0 <= report.pck1 <= report.pck3 <= report.pck5 <= 100 and report.pck5 >= 90.0
         assert 0 < report.ms_median <= report.ms_max and report.ms_mean <= report.ms_max
+    # the tail split by kind: every pair searched has no tracked pair; tracking has one of each
+    assert np.isnan(searched.ms_p90_tracked) and searched.ms_p90_searched > 0
+    assert 0 < tracked.ms_p90_tracked <= tracked.ms_max and 0 < tracked.ms_p90_searched <= tracked.ms_max
