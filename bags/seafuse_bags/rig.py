@@ -13,12 +13,12 @@ from seafuse_ros.launcher import Suite
 
 
 def configure_for_rig(suite: Suite, bag_dir: str | Path) -> None:
-    """Give the trainer, the ICP node (base_link -> lidar) and the sensor tf node (/tf_static) the rig's
-    sensors.yaml beside the bag in `suite`; the trainer measures its scene box itself.
+    """Give the trainer, the ICP node (base_link -> lidar), the matcher (its panorama camera guess) and the sensor
+    tf node (/tf_static) the rig's sensors.yaml beside the bag in `suite`; the trainer measures its scene box itself.
 
     Without the extrinsic the pose prior is fused on the wrong axes: tidal_flat's LiDAR is pitched
     about 88 deg, and the node's ATE there is 45 m instead of 0.93 m (issue 7)."""
     sensors = Path(bag_dir) / "sensors.yaml"
     for spec in suite.nodes:
-        if spec.label in ("icp", "tf", "recon") and sensors.is_file():
+        if spec.label in ("icp", "tf", "recon", "matcher") and sensors.is_file():
             spec.parameters["sensors_file"] = str(sensors)

@@ -19,7 +19,9 @@ uint32 height_1
 # N matches. Flattened [u0, v0, u0, v0, ...] (length 2N) in image 0 and [u1, v1, ...] in image 1, px.
 float32[] keypoints_0
 float32[] keypoints_1
-# Per-match confidence in [0, 1] (dual-softmax assignment probability), length N.
+# Per-match confidence in [0, 1] (the match's descriptor confidence; 1 for a panorama's), length N.
 float32[] scores
-# Per-match inlier flag of the robust homography fit, length N.
+# Per-match inlier flag of the published fit, length N. A panoramic image 1 (Homography STATUS_PANORAMA) is
+# not matched: its correspondences are a grid of image-0 pixels projected into the panorama through the rig's
+# nominal camera (the matcher's panorama.* guess or sensors_file), all flagged inliers.
 bool[] inliers

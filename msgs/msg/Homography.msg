@@ -11,6 +11,9 @@ uint8 STATUS_TOO_FEW_MATCHES = 1
 uint8 STATUS_DEGENERATE = 2
 # No fit could be attempted (e.g. the input pair was rejected).
 uint8 STATUS_FAILED = 3
+# Image 1 is a panorama (a spinning LiDAR's rings x columns): no homography maps image 0 into it, h is all
+# zeros; the Correspondences message of the same stamp carries the mapping (panorama pixels).
+uint8 STATUS_PANORAMA = 4
 uint8 status
 
 # 3x3 row-major homography, unitless (pixel to pixel), normalised so that h[8] = 1 when status is OK.

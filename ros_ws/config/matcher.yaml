@@ -12,6 +12,9 @@ cross_modal_matcher:
     matching.threads: 2             # torch threads and worker threads of the dense scores / polishes (2 cores)
     tracking.enabled: true          # each pair starts from the previous pair's fits (polished); false = every pair searched in full
     pairing.tolerance_s: 0.05       # camera/ambient stamps further apart do not pair
-    panorama.enabled: true          # crop a panoramic (rings x columns) ambient image to the camera sector
-    panorama.camera_azimuth_deg: 0.0  # extrinsic guess: camera axis azimuth in the LiDAR frame
-    panorama.camera_hfov_deg: 90.0
+    sensors_file: ""                # the rig's sensors.yaml: the panorama guess below from its camera and lidar
+    panorama.enabled: true          # a panoramic (rings x columns) ambient image gets the guessed camera's projection
+    panorama.camera_azimuth_deg: 0.0  # extrinsic guess: camera axis azimuth in the LiDAR frame (left positive)
+    panorama.camera_elevation_deg: 0.0  # extrinsic guess: camera axis elevation in the LiDAR frame (down negative)
+    panorama.camera_hfov_deg: 90.0  # intrinsic guess: the camera's horizontal field of view
+    panorama.rows_elevation_deg: [22.5, -22.5]  # the LiDAR's first and last ring

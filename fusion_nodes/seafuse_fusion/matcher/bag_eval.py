@@ -15,11 +15,12 @@ from seafuse_bags.bagio import BagReader, typestore
 from seafuse_bags.decoded import image_array, stamp_ns
 
 from .correspondence_metrics import PairScore, score_pair, summarize
-from .frontend import PanoramaConfig, crop_panorama, to_panorama_columns
-from .geometry import FitStatus, pck
+from .geometry import pck
 from .ground_truth import GroundTruth, Rig, ground_truth_positions, load_rig, sweep_motion
 from .matching_config import MatchingConfig
+from .panorama import PanoramaConfig
 from .pipeline import CrossModalPipeline
+from .publish import Published, match_for_publication
 from .tracking import FitTracker, TrackingConfig
 
 PAIR_TOPICS = ("/camera/image_raw", "/lidar/ambient", "/gt/depth", "/gt/odom", "/gt/homography")
@@ -99,37 +100,10 @@ def score_correspondences(rig: Rig, pair: BagPair, kpts0: np.ndarray, kpts1: np.
     return score_pair(kpts1=kpts1, truth=truth_of(rig, pair, kpts0), inliers=inliers, wrap_width=wrap)
 
 
-@dataclass
-class Published:
-    """What the node publishes for a pair, and what it cost."""
-
-    kpts0: np.ndarray
-    kpts1: np.ndarray
-    """[N x 2] ambient pixels as published (panorama columns for a cropped panorama)."""
-    inliers: np.ndarray
-    """[N] inlier flags of the published fit."""
-    H: np.ndarray | None
-    """[3 x 3] published camera -> ambient transform (None for a failed fit)."""
-    ms: float
-    searched: bool
-
-
 def match_as_node(matcher, pair: BagPair, panorama: PanoramaConfig) -> Published:
-    """Match one pair as the node does: `matcher` a FitTracker (tracking) or a CrossModalPipeline (every pair
-    searched); the panorama cropped by `panorama` and the matches mapped back to its columns."""
-    ambient, col0 = crop_panorama(pair.image1, panorama)
-    if isinstance(matcher, FitTracker):
-        match = matcher.match(pair.image0, ambient)
-        res, ms, searched = match.result, match.ms, match.searched
-    else:
-        res = matcher.match(pair.image0, ambient)
-        ms, searched = res.ms, True
-    fit = res.homography
-    H = None
-    if fit.status == FitStatus.OK:
-        H = np.array([[1, 0, col0], [0, 1, 0], [0, 0, 1.0]]) @ fit.H
-    kpts1 = to_panorama_columns(res.kpts1, col0, pair.image1.shape[1])
-    return Published(res.kpts0, kpts1, np.asarray(fit.inliers, bool), H, ms, searched)
+    """Match one pair as the node does (`publish.match_for_publication`): `matcher` a FitTracker (tracking) or a
+    CrossModalPipeline (every pair on its own)."""
+    return match_for_publication(matcher, pair.image0, pair.image1, panorama)
 
 
 def latency(ms: list[float]) -> dict:

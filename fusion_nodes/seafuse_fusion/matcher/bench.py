@@ -26,8 +26,8 @@ from .bag_eval import evaluate_bag, latency, load_bag_pairs
 from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
 from .evaluate import evaluate_samples
-from .frontend import PanoramaConfig
 from .matching_config import MatchingConfig, load_profile
+from .panorama import PanoramaConfig
 from .pipeline import CrossModalPipeline
 from .precision import precision_name, resolve_precision
 from .sim_pairs import tidal_flat_pairs, tidal_flat_streams

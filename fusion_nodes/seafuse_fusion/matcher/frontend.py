@@ -1,5 +1,5 @@
 """Stream-side helpers of the matcher (no ROS): input checks, the pairing settings (the pairing itself is
-`seafuse_common.stamps.StampPairer`), panoramic ambient crop to the camera field of view, overlay drawing."""
+`seafuse_common.stamps.StampPairer`), overlay drawing."""
 
 from __future__ import annotations
 
@@ -29,24 +29,6 @@ class PairingConfig:
 
 
 @dataclass
-class PanoramaConfig:
-    """Crop of a panoramic (rings x columns) ambient image to the camera's field of view."""
-
-    enabled: bool = True
-    """Crop panoramic ambient images (width >= min_aspect * height) to the camera's azimuth sector."""
-    min_aspect: float = 4.0
-    """Width / height ratio from which an ambient image is treated as panoramic."""
-    camera_azimuth_deg: float = 0.0
-    """Extrinsic guess: azimuth of the camera's optical axis in the LiDAR frame (0 = column centre), deg."""
-    camera_hfov_deg: float = 90.0
-    """Extrinsic guess: horizontal field of view of the camera, degrees (sector width cropped)."""
-
-    def validate(self) -> None:
-        require(self.min_aspect > 1, "panorama.min_aspect must be > 1")
-        require(0 < self.camera_hfov_deg <= 360, "panorama.camera_hfov_deg must be in (0, 360]")
-
-
-@dataclass
 class StampedImage:
     stamp_ns: int
     topic: str
@@ -68,28 +50,6 @@ def check_image(image: np.ndarray, *, saturated_fraction: float = 0.5) -> str | 
     if float(image.max()) == float(image.min()):
         return "empty"
     return None
-
-
-def crop_panorama(image: np.ndarray, config: PanoramaConfig) -> tuple[np.ndarray, int]:
-    """Crop a panoramic image [rings x columns] to the camera's azimuth sector (wrapping around);
-    returns (crop, column offset of crop column 0 in the panorama). Non-panoramic input: unchanged."""
-    h, w = image.shape[:2]
-    if not config.enabled or w < config.min_aspect * h:
-        return image, 0
-    cols = max(8, min(w, round(config.camera_hfov_deg / 360.0 * w)))
-    centre = w / 2 + config.camera_azimuth_deg / 360.0 * w  # azimuth 0 at the column centre
-    start = round(centre - cols / 2) % w
-    idx = (np.arange(cols) + start) % w
-    return np.ascontiguousarray(image[:, idx]), int(start)
-
-
-def to_panorama_columns(kpts: np.ndarray, col0: int, width: int) -> np.ndarray:
-    """Points [N x 2] of a `crop_panorama` crop starting at column col0 -> float32 pixels of the panorama of
-    `width` columns (wrapping around); col0 0 (no crop) leaves them as they are."""
-    out = np.asarray(kpts, np.float32).reshape(-1, 2) + np.array([col0, 0], np.float32)
-    if col0:
-        out[:, 0] %= width
-    return out
 
 
 def draw_overlay(image0: np.ndarray, image1: np.ndarray, kpts0, kpts1, inliers) -> np.ndarray:

@@ -1,8 +1,8 @@
 """Cross-modal matcher node: camera image vs LiDAR ambient image -> correspondences + homography.
 
-Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp (`StampPairer`), crop a
-panoramic ambient image to the camera sector, run `FitTracker.match` (the previous pair's fits polished;
-`CrossModalPipeline.match` when they fail its score tests or a search is due), publish
+Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp (`StampPairer`), run
+`publish.match_for_publication` (`FitTracker.match`: the previous pair's fits polished, `CrossModalPipeline.match`
+when they fail its score tests or a search is due; a panorama through its pinhole view, panorama.py), publish
 seafuse_msgs/Correspondences, seafuse_msgs/Homography and (when `publish_overlay`) an rgb8 overlay with
 inliers in green.
 """
@@ -19,21 +19,16 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 
 from seafuse_common.config import require
+from seafuse_common.paths import config_file
 from seafuse_common.profiles import UserParameters
 from seafuse_common.stamps import StampPairer
-from seafuse_fusion.matcher.frontend import (
-    PairingConfig,
-    PanoramaConfig,
-    StampedImage,
-    check_image,
-    crop_panorama,
-    draw_overlay,
-    to_panorama_columns,
-)
+from seafuse_fusion.matcher.frontend import PairingConfig, StampedImage, check_image, draw_overlay
 from seafuse_fusion.matcher.geometry import FitStatus
 from seafuse_fusion.matcher.matching_config import MatchingConfig, profile_values
+from seafuse_fusion.matcher.panorama import PanoramaConfig, guess_from_sensors
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.precision import precision_name
+from seafuse_fusion.matcher.publish import PANORAMA_STATUS, match_for_publication
 from seafuse_fusion.matcher.stages import format_stages
 from seafuse_fusion.matcher.tracking import FitTracker, TrackingConfig
 from seafuse_ros.convert import ConversionError, array_to_image, image_to_array, make_header, ns_to_time, to_rgb
@@ -41,6 +36,8 @@ from seafuse_ros.node import SeaFuseNode, run_node
 
 CAMERA_ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
 AMBIENT_ENCODINGS = ("mono16", "mono8", "16UC1")
+STATUS_NAMES = {**{int(s): s.name.lower() for s in FitStatus}, PANORAMA_STATUS: "panorama"}
+"""/diagnostics `last_status` per seafuse_msgs/Homography status."""
 
 
 @dataclass
@@ -51,7 +48,7 @@ class MatcherNodeConfig:
         names=(
             "camera_topic", "ambient_topic", "publish_overlay", "matching.checkpoint", "matching.threads",
             "tracking.enabled", "pairing.tolerance_s", "panorama.enabled", "panorama.camera_azimuth_deg",
-            "panorama.camera_hfov_deg",
+            "panorama.camera_elevation_deg", "panorama.camera_hfov_deg", "panorama.rows_elevation_deg", "sensors_file",
         ),
         load=profile_values,
         section="matching",
@@ -67,6 +64,8 @@ class MatcherNodeConfig:
     """Reject an image when more than this fraction of its pixels is at the dtype's maximum."""
     profile: str = ""
     """Profile of the other fields over the defaults: budget, paper000 (matcher/profiles) or a YAML path; empty = none."""
+    sensors_file: str = ""
+    """Rig description (sensors.yaml): the panorama's camera guess from its camera and lidar entries; empty = panorama.*."""
     matching: MatchingConfig = field(default_factory=MatchingConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     pairing: PairingConfig = field(default_factory=PairingConfig)
@@ -93,6 +92,10 @@ class MatcherNode(SeaFuseNode):
         )
         self.diag.set_value("dense_precision", precision)
         self.tracker = FitTracker(self.pipeline, cfg.tracking)
+        self.panorama = cfg.panorama
+        if cfg.sensors_file:  # a bad file is invalid parameters (exit 2), as for the ICP node and the trainer
+            self.panorama = guess_from_sensors(cfg.panorama, config_file(cfg.sensors_file))
+            self.get_logger().info(f"panorama camera guess from {cfg.sensors_file}: {self.panorama}")
         self._pair_counts = {"tracked": 0, "searched": 0}
         pairing = cfg.pairing
         self._unpaired = 0
@@ -146,45 +149,40 @@ class MatcherNode(SeaFuseNode):
         self.ack(topic, stamp_ns)
 
     def _process(self, cam: StampedImage, amb: StampedImage) -> None:
-        ambient, col0 = crop_panorama(amb.image, self.config.panorama)
-        match = self.tracker.match(cam.image, ambient)
-        res = match.result
-        kpts1 = to_panorama_columns(res.kpts1, col0, amb.image.shape[1])  # back to panorama columns (wrapping)
-        fit = res.homography
+        out = match_for_publication(self.tracker, cam.image, amb.image, self.panorama)
+        res = out.result
         header = make_header(cam.stamp_ns, cam.frame_id)
         corr = self._corr_type(
             header=header, stamp_1=ns_to_time(amb.stamp_ns), frame_id_1=amb.frame_id,
             width_0=cam.image.shape[1], height_0=cam.image.shape[0],
             width_1=amb.image.shape[1], height_1=amb.image.shape[0],
-            keypoints_0=res.kpts0.reshape(-1).astype(np.float32).tolist(),
-            keypoints_1=kpts1.reshape(-1).astype(np.float32).tolist(),
-            scores=res.scores.astype(np.float32).tolist(), inliers=fit.inliers.astype(bool).tolist(),
+            keypoints_0=out.kpts0.reshape(-1).tolist(), keypoints_1=out.kpts1.reshape(-1).tolist(),
+            scores=out.scores.tolist(), inliers=out.inliers.tolist(),
         )  # fmt: skip
-        H = fit.H
-        if fit.status == FitStatus.OK and col0:
-            H = np.array([[1, 0, col0], [0, 1, 0], [0, 0, 1.0]]) @ H  # crop pixels -> panorama pixels
+        fit = res.homography
+        H = out.H if out.H is not None else np.zeros((3, 3))
         hom = self._hom_type(
-            header=header, stamp_1=ns_to_time(amb.stamp_ns), frame_id_1=amb.frame_id, status=int(fit.status),
+            header=header, stamp_1=ns_to_time(amb.stamp_ns), frame_id_1=amb.frame_id, status=out.status,
             h=[float(v) for v in H.reshape(-1)], num_matches=fit.num_matches, num_inliers=fit.num_inliers,
             inlier_ratio=float(fit.inlier_ratio), reprojection_rmse_px=float(fit.reprojection_rmse_px),
         )  # fmt: skip
         self.publish_counted(self.corr_pub, corr)
         self.publish_counted(self.hom_pub, hom)
-        self.diag.set_value("last_status", fit.status.name.lower())
-        self.diag.set_value("last_match_ms", f"{match.ms:.1f}")  # the tracked polish plus any search
-        self.diag.set_value("last_stage_ms", format_stages(match.stage_ms))  # where that time went
+        self.diag.set_value("last_status", STATUS_NAMES[out.status])
+        self.diag.set_value("last_match_ms", f"{out.ms:.1f}")  # the tracked polish plus any search
+        self.diag.set_value("last_stage_ms", format_stages(out.stage_ms))  # where that time went
         self.diag.set_value("last_verify_score", f"{res.verify_score:.3f}")  # dense CFOG score of the fit, [-1, 1]
         self.diag.set_value("last_rotation_deg", f"{res.rotation_deg:g}")
         self.diag.set_value("last_source", res.source)  # match source of the published fit
         self.diag.set_value("last_model", res.model)  # similarity or homography (8-DOF stage kept)
         for outcome, count in self.pipeline.homography_counts.counts.items():
             self.diag.set_value(f"homography_{outcome}", count)  # 8-DOF stage outcomes; degenerate = fallbacks
-        self._pair_counts["searched" if match.searched else "tracked"] += 1
+        self._pair_counts["searched" if out.searched else "tracked"] += 1
         self.diag.set_value("pairs_tracked", self._pair_counts["tracked"])  # published without a search
         self.diag.set_value("pairs_searched", self._pair_counts["searched"])
-        self.diag.timing("inference", match.ms / 1000.0)
-        if self.overlay_pub is not None:
-            canvas = draw_overlay(cam.image, ambient, res.kpts0, res.kpts1, fit.inliers)
+        self.diag.timing("inference", out.ms / 1000.0)
+        if self.overlay_pub is not None:  # the ambient image as matched (a panorama's view)
+            canvas = draw_overlay(cam.image, out.image1, out.kpts0, out.kpts1_matched, out.inliers)
             self.publish_counted(self.overlay_pub, array_to_image(canvas, encoding="rgb8", header=header))
 
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from seafuse_fusion.matcher.bag_eval import evaluate_bag, load_bag_pairs, match_as_node, score_correspondences
-from seafuse_fusion.matcher.frontend import PanoramaConfig
 from seafuse_fusion.matcher.matching_config import MatchingConfig
+from seafuse_fusion.matcher.panorama import PanoramaConfig, guess_from_sensors
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.matcher.tracking import TrackingConfig
 
@@ -42,18 +42,17 @@ def test_tidal_flat_precision_at_todays_level():
     assert report["pck5"] >= 95.0  # the homography is right: the wrong correspondences are the non-inliers
 
 
-def test_harbor_correspondences_are_scored_against_the_panorama():
-    # Today the node finds no right fit on the harbor's panorama (issue 38): measured precision@3 px 0 on these
-    # pairs; what is asserted is that its published correspondences are scored (in panorama columns).
+def test_harbor_correspondences_are_the_rigs_nominal_projection_at_todays_level():
+    # The panorama is not matched (panorama.py): its correspondences are the rig's nominal camera projection.
+    # Measured on these 2 pairs: precision@1/3/5 px 11.2 / 49.1 / 83.3 %, 129.5 correct a pair; with the node's
+    # panorama defaults instead of the rig's camera (90 instead of 70 deg, level) 7 % within 3 px on the bag.
     rig, pairs = _pairs("harbor", 2)
     assert rig.ambient.panoramic and all(p.sweep is not None and p.homography is None for p in pairs)
-    pipeline = CrossModalPipeline(MatchingConfig())
-    scorable = 0
-    for pair in pairs:
-        out = match_as_node(pipeline, pair, PanoramaConfig())
-        assert len(out.kpts0) == len(out.kpts1) > 0
-        assert np.all((out.kpts1[:, 0] >= 0) & (out.kpts1[:, 0] < pair.image1.shape[1]))
-        score = score_correspondences(rig, pair, out.kpts0, out.kpts1, out.inliers)
-        assert score.scorable + score.no_depth + score.outside == score.matches
-        scorable += score.scorable
-    assert scorable > 0
+    guess = guess_from_sensors(PanoramaConfig(), BAGS / "harbor" / "sensors.yaml")
+    report = evaluate_bag(rig, pairs, panorama=guess)
+    assert report["precision3"] >= 40.0 and report["precision5"] >= 75.0
+    assert report["correct_per_pair"] >= 105.0 and report["min_correct"] >= 100
+    out = match_as_node(CrossModalPipeline(MatchingConfig()), pairs[0], guess)
+    assert out.H is None and np.all((out.kpts1[:, 0] >= -0.5) & (out.kpts1[:, 0] < pairs[0].image1.shape[1]))
+    score = score_correspondences(rig, pairs[0], out.kpts0, out.kpts1, out.inliers)
+    assert score.scorable + score.no_depth + score.outside == score.matches

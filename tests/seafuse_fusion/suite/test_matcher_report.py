@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from seafuse_fusion.matcher.bag_eval import load_bag_pairs, match_as_node, truth_of
-from seafuse_fusion.matcher.frontend import PanoramaConfig
 from seafuse_fusion.matcher.matching_config import MatchingConfig
+from seafuse_fusion.matcher.panorama import PanoramaConfig
 from seafuse_fusion.matcher.pipeline import CrossModalPipeline
 from seafuse_fusion.suite import report
 from seafuse_fusion.suite.outputs import read_topics

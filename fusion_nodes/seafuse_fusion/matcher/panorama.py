@@ -1,0 +1,150 @@
+"""Panoramic ambient images (a spinning LiDAR's rings x columns): the guessed camera's projection into them.
+
+No homography maps a camera image onto a cylinder, and a panorama's rows span several columns in angle (the
+harbor rig: 3 deg a ring, 0.7 deg a column). `PanoramaView` is the pinhole view that a camera with the guessed
+intrinsics and orientation (the camera's image size, `camera_hfov_deg`, the optical axis at
+`camera_azimuth_deg` / `camera_elevation_deg` in the LiDAR frame, level; `guess_from_sensors` reads them from
+the rig's sensors.yaml) has of the panorama, with the exact view -> panorama geometry. The node publishes a
+grid of camera pixels (`grid_step_px`) projected through it: the rig's nominal correspondences, and no
+homography (`PANORAMA` status). It does not match the view: on the harbor's sea, sky and 16 rings the dense
+score does not pin the fit down. Polishing the nominal fit on it moved the share of correspondences within
+3 / 5 px from 50.2 / 85.3 to 54.5 / 85.1 % at 79 ms a pair, left the worst pair 49 correct correspondences
+instead of 123, and corrected neither a 3 deg azimuth nor a 5 deg field-of-view error (docs/matcher.md).
+
+Columns: azimuth 0 (the LiDAR's +x) at column (W - 1) / 2, azimuth rising to the left (REP-103) as the
+column index falls; rows: the first row's beam at `rows_elevation_deg[0]`, the last at `[1]`, evenly spaced.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+from scipy.spatial.transform import Rotation
+
+from seafuse_common.config import ConfigError, require
+from seafuse_common.sensors import sensor_to_sensor
+
+OPTICAL_TO_FORWARD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+"""Optical axes (x right, y down, z forward) -> a body looking along +x (x forward, y left, z up)."""
+
+
+@dataclass
+class PanoramaConfig:
+    """How a panoramic ambient image is handled: the guessed camera it is seen with, and its rows' beams."""
+
+    enabled: bool = True
+    """Publish the guessed camera's projection into a panoramic ambient image (width >= min_aspect * height)."""
+    min_aspect: float = 4.0
+    """Width / height ratio from which an ambient image is treated as panoramic, > 1."""
+    camera_azimuth_deg: float = 0.0
+    """Extrinsic guess: azimuth of the camera's optical axis in the LiDAR frame (0 = +x, left positive), deg."""
+    camera_elevation_deg: float = 0.0
+    """Extrinsic guess: elevation of the camera's optical axis in the LiDAR frame (negative = down), deg."""
+    camera_hfov_deg: float = 90.0
+    """Intrinsic guess: horizontal field of view of the camera, deg, (0, 180)."""
+    rows_elevation_deg: tuple[float, float] = (22.5, -22.5)
+    """Elevation of the first and of the last row's beam (the LiDAR's vertical field of view), deg, first > last."""
+    grid_step_px: float = 4.0
+    """Spacing of the published correspondences (a grid over the camera image), camera px, >= 1."""
+
+    def validate(self) -> None:
+        require(self.min_aspect > 1, "panorama.min_aspect must be > 1")
+        require(0 < self.camera_hfov_deg < 180, "panorama.camera_hfov_deg must be in (0, 180)")
+        require(len(self.rows_elevation_deg) == 2, "panorama.rows_elevation_deg must hold two elevations")
+        top, bottom = self.rows_elevation_deg
+        require(
+            90 >= top > bottom >= -90, "panorama.rows_elevation_deg must be [top, bottom], 90 >= top > bottom >= -90"
+        )
+        require(self.grid_step_px >= 1, "panorama.grid_step_px must be >= 1")
+
+    def is_panoramic(self, shape: tuple[int, ...]) -> bool:
+        """True when an ambient image of this shape is matched as a panorama."""
+        return self.enabled and shape[1] >= self.min_aspect * shape[0]
+
+
+class PanoramaView:
+    """The guessed camera's pinhole view of a panorama [rows x columns]: `render(panorama)` -> view image of
+    the camera's size, `to_panorama(points)` -> panorama pixels of view pixels."""
+
+    def __init__(self, config: PanoramaConfig, *, camera_size: tuple[int, int], panorama_size: tuple[int, int]):
+        """camera_size, panorama_size: (width, height) in px."""
+        self.config = config
+        self.camera_size, self.panorama_size = camera_size, panorama_size
+        width, height = camera_size
+        focal = width / 2 / np.tan(np.radians(config.camera_hfov_deg) / 2)
+        self.k_inv = np.linalg.inv(np.array([[focal, 0, (width - 1) / 2], [0, focal, (height - 1) / 2], [0, 0, 1.0]]))
+        turn = Rotation.from_euler("ZY", [config.camera_azimuth_deg, -config.camera_elevation_deg], degrees=True)
+        self.rotation = turn.as_matrix() @ OPTICAL_TO_FORWARD  # view rays (optical) -> LiDAR frame
+        ys, xs = np.mgrid[:height, :width].astype(np.float64)
+        maps = self.to_panorama(np.stack([xs.ravel(), ys.ravel()], 1)).astype(np.float32)
+        # cv2.remap needs contiguous maps (a strided column view of one [h x w x 2] array is misread)
+        self._map_u, self._map_v = (np.ascontiguousarray(maps[:, i].reshape(height, width)) for i in (0, 1))
+        self._on_rows = self.on_panorama(maps).reshape(height, width)
+
+    def to_panorama(self, points: np.ndarray) -> np.ndarray:
+        """View (= camera) pixels [N x 2] -> panorama pixels [N x 2] (columns in [-0.5, W - 0.5), rows unclipped)."""
+        points = np.asarray(points, np.float64).reshape(-1, 2)
+        rays = np.c_[points, np.ones(len(points))] @ self.k_inv.T @ self.rotation.T  # [N x 3] in the LiDAR frame
+        azimuth = np.arctan2(rays[:, 1], rays[:, 0])
+        elevation = np.arctan2(rays[:, 2], np.hypot(rays[:, 0], rays[:, 1]))
+        columns, rows = self.panorama_size
+        top, bottom = np.radians(self.config.rows_elevation_deg)
+        u = np.mod((columns - 1) / 2 - azimuth * columns / (2 * np.pi) + 0.5, columns) - 0.5
+        v = (top - elevation) / (top - bottom) * (rows - 1)
+        return np.stack([u, v], 1)
+
+    def on_panorama(self, panorama_points: np.ndarray) -> np.ndarray:
+        """[N] bool: panorama pixels [N x 2] that lie between the first and the last row."""
+        v = np.asarray(panorama_points, np.float64).reshape(-1, 2)[:, 1]
+        return (v >= -0.5) & (v <= self.panorama_size[1] - 0.5)
+
+    def render(self, panorama: np.ndarray) -> np.ndarray:
+        """The view [h x w] of a panorama [rows x columns] (bilinear, columns wrapping; 0 above the first and below
+        the last row), in the panorama's dtype."""
+        pad = 2
+        wrapped = np.pad(np.asarray(panorama, np.float32), ((0, 0), (pad, pad)), mode="wrap")
+        view = cv2.remap(wrapped, self._map_u + pad, self._map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        view[~self._on_rows] = 0.0  # no beam there (replicated only to the rows' half-pixel edges)
+        if np.issubdtype(panorama.dtype, np.integer):
+            return np.clip(np.rint(view), 0, np.iinfo(panorama.dtype).max).astype(panorama.dtype)
+        return view.astype(panorama.dtype)
+
+    def grid(self) -> np.ndarray:
+        """[N x 2] camera pixels every `grid_step_px`, centred on the image."""
+        width, height = self.camera_size
+        step = self.config.grid_step_px
+        xs = np.arange((width - 1) / 2 % step, width, step)
+        ys = np.arange((height - 1) / 2 % step, height, step)
+        gx, gy = np.meshgrid(xs, ys)
+        return np.stack([gx.ravel(), gy.ravel()], 1)
+
+
+def guess_from_sensors(config: PanoramaConfig, path: str | Path) -> PanoramaConfig:
+    """`config` with the camera guess of a sensor description (sensors.yaml): the azimuth and elevation of the
+    camera's optical axis in the LiDAR frame (frames.camera and frames.lidar), and its horizontal field of view
+    from frames.camera.intrinsics (k, width) where the file has them.
+
+    Raises:
+        ConfigError: the file lacks the camera or the LiDAR extrinsic, or its intrinsics are malformed.
+    """
+    axis = sensor_to_sensor(path, source="camera", target="lidar")[:3, :3] @ [0.0, 0.0, 1.0]
+    guess = dataclasses.replace(
+        config,
+        camera_azimuth_deg=float(np.degrees(np.arctan2(axis[1], axis[0]))),
+        camera_elevation_deg=float(np.degrees(np.arcsin(np.clip(axis[2], -1.0, 1.0)))),
+    )
+    intrinsics = (yaml.safe_load(Path(path).read_text()).get("frames") or {}).get("camera", {}).get("intrinsics")
+    if intrinsics is None:
+        return guess
+    try:
+        focal, width = float(np.asarray(intrinsics["k"], np.float64).reshape(3, 3)[0, 0]), float(intrinsics["width"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"sensors_file {path}: frames.camera.intrinsics needs k (3 x 3) and width ({exc})") from exc
+    if not (focal > 0 and width > 0):
+        raise ConfigError(f"sensors_file {path}: frames.camera.intrinsics k[0][0] and width must be > 0")
+    return dataclasses.replace(guess, camera_hfov_deg=float(np.degrees(2 * np.arctan(width / 2 / focal))))
