@@ -27,7 +27,7 @@ from .baselines import ClassicalMatcher
 from .data import load_pair, pair_indices
 from .evaluate import evaluate_samples
 from .matching_config import MatchingConfig, load_profile
-from .panorama import PanoramaConfig
+from .panorama import PanoramaConfig, guess_from_sensors
 from .pipeline import CrossModalPipeline
 from .precision import precision_name, resolve_precision
 from .sim_pairs import tidal_flat_pairs, tidal_flat_streams
@@ -209,14 +209,16 @@ BAG_METHODS = {
 
 
 def _bag_rows(net, *, limit: int | None) -> list[dict]:
-    """The node's configuration (`MatchingConfig()`, `PanoramaConfig()`) on the shipped tidal_flat and harbor bags,
-    the first `limit` pairs of each (all when None) in stamp order, scored per correspondence (bag_eval.py)."""
+    """The node's configuration as a bag replay runs it (`MatchingConfig()`, the panorama guess from the bag's
+    sensors.yaml) on the shipped tidal_flat and harbor bags, the first `limit` pairs of each (all when None) in stamp
+    order, scored per correspondence (bag_eval.py)."""
     rows = []
     for scene in ("tidal_flat", "harbor"):
         rig, pairs = load_bag_pairs(BAGS / scene, limit=limit)
+        panorama = guess_from_sensors(PanoramaConfig(), BAGS / scene / "sensors.yaml")
         for method, tracking in BAG_METHODS.items():
             row = {"bag": scene, "method": method, "ambient": "panorama" if rig.ambient.panoramic else "pinhole"}
-            row.update(evaluate_bag(rig, pairs, matching=NODE_MATCHING, tracking=tracking, panorama=PanoramaConfig(),
+            row.update(evaluate_bag(rig, pairs, matching=NODE_MATCHING, tracking=tracking, panorama=panorama,
                                     net=net))  # fmt: skip
             rows.append(row)
             print(f"  bag {scene:10s} {method:42s} P@3px {row['precision3']:5.1f} correct/pair {row['correct_per_pair']:6.1f}",
