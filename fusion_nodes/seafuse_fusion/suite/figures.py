@@ -148,16 +148,17 @@ def _panorama_window(image1: np.ndarray, columns: np.ndarray, margin: int = 8) -
     return image1[:, idx], offset - lo + (centre - np.round(centre))
 
 
-def correspondences(example: dict, path: Path, title: str, *, correct_px: float = 3.0) -> str:
+def correspondences(example: dict, path: Path, title: str, *, correct_px: float = 3.0, max_lines: int = 200) -> str:
     """Published correspondences against ground truth: the camera image above, the ambient image below (a panorama
     cut to the columns its correspondences and their truths fall in, rows drawn `example["aspect"]` tall); a line
     is green where the correspondence lies within correct_px of its truth, red where not (a cross at the truth),
-    grey where it is unscorable; correspondences published off the ambient image are counted, not drawn.
-    example: `evaluate.correspondence_metrics`' "example"."""
+    grey where it is unscorable; correspondences published off the ambient image are counted, not drawn; of more
+    than max_lines every k-th is drawn. example: `evaluate.correspondence_metrics`' "example"."""
     pair, kpts0, kpts1, truth, errors = (example[k] for k in ("pair", "kpts0", "kpts1", "truth", "errors"))
     h1, w1 = pair.image1.shape[:2]
     on = (kpts1[:, 0] >= -0.5) & (kpts1[:, 0] <= w1 - 0.5) & (kpts1[:, 1] >= -0.5) & (kpts1[:, 1] <= h1 - 0.5)
-    kpts0, kpts1, truth, errors = kpts0[on], kpts1[on], truth[on], errors[on]
+    every = max(1, int(np.ceil(on.sum() / max_lines)))  # a panorama's grid would cover the figure in lines
+    kpts0, kpts1, truth, errors = (a[on][::every] for a in (kpts0, kpts1, truth, errors))
     image1, x1, xt = pair.image1, kpts1[:, 0].copy(), truth[:, 0].copy()
     finite = np.isfinite(xt)
     if example["panoramic"] and len(kpts1):
@@ -178,7 +179,8 @@ def correspondences(example: dict, path: Path, title: str, *, correct_px: float 
     ax1.scatter(xt[shown], truth[shown, 1], marker="x", s=12, c="tab:red", lw=0.8)
     ax0.set_title(title, fontsize=9)
     where = " (panorama columns around the camera)" if example["panoramic"] else ""
-    ax1.set_xlabel(f"ambient image{where}; x: truth of a wrong one; {int((~on).sum())} published off the image")
+    drawn = f"every {every}th drawn; " if every > 1 else ""
+    ax1.set_xlabel(f"ambient image{where}; {drawn}x: truth of a wrong one; {int((~on).sum())} published off the image")
     for ax in (ax0, ax1):
         ax.set_xticks([])
         ax.set_yticks([])
