@@ -2,8 +2,8 @@
 
 Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp (`StampPairer`), run
 `publish.match_for_publication` (`FitTracker.match`: the previous pair's fits polished, `CrossModalPipeline.match`
-when they fail its score tests or a search is due; a panorama through its pinhole view, panorama.py), publish
-seafuse_msgs/Correspondences, seafuse_msgs/Homography and (when `publish_overlay`) an rgb8 overlay with
+when they fail its score tests or a search is due; a panorama gets the rig's nominal projection, panorama.py),
+publish seafuse_msgs/Correspondences, seafuse_msgs/Homography and (when `publish_overlay`) an rgb8 overlay with
 inliers in green.
 """
 

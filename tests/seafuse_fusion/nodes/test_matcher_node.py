@@ -198,3 +198,13 @@ def test_node_profile_parameter_sets_the_profile_and_a_set_parameter_wins():
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_panorama_status_is_the_messages():
+    from seafuse_fusion.matcher.geometry import FitStatus
+    from seafuse_fusion.matcher.publish import PANORAMA_STATUS
+    from seafuse_msgs.msg import Homography
+
+    assert PANORAMA_STATUS == Homography.STATUS_PANORAMA
+    assert [int(s) for s in FitStatus] == [Homography.STATUS_OK, Homography.STATUS_TOO_FEW_MATCHES,
+                                           Homography.STATUS_DEGENERATE, Homography.STATUS_FAILED]  # fmt: skip
