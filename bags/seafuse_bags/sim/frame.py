@@ -29,6 +29,13 @@ class Box:
     object_id: int
     """Scene object index (matches the object ids of the sensor returns)."""
 
+    def contains(self, points: np.ndarray, *, margin: float = 0.0) -> np.ndarray:
+        """[N] bool: which base_link points [N x 3] lie inside the box (grown by margin)."""
+        d = points - self.center
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]], -1)
+        return np.all(np.abs(local) <= self.size / 2 + margin, axis=1)
+
 
 @dataclass
 class Frame:
