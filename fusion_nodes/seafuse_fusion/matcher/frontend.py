@@ -52,8 +52,9 @@ def check_image(image: np.ndarray, *, saturated_fraction: float = 0.5) -> str | 
     return None
 
 
-def draw_overlay(image0: np.ndarray, image1: np.ndarray, kpts0, kpts1, inliers) -> np.ndarray:
-    """Side-by-side RGB [max(h) x (w0 + w1) x 3] with matches: inliers green, outliers red."""
+def draw_overlay(image0: np.ndarray, image1: np.ndarray, kpts0, kpts1, inliers, *, max_lines: int = 150) -> np.ndarray:
+    """Side-by-side RGB [max(h) x (w0 + w1) x 3] with matches: inliers green, outliers red; of more than
+    max_lines matches every k-th is drawn (a panorama's grid would paint the canvas over)."""
     from .data import to_gray
 
     panels = [(np.repeat(to_gray(im)[..., None], 3, 2) * 255).astype(np.uint8) for im in (image0, image1)]
@@ -62,7 +63,9 @@ def draw_overlay(image0: np.ndarray, image1: np.ndarray, kpts0, kpts1, inliers) 
     canvas[: panels[0].shape[0], : panels[0].shape[1]] = panels[0]
     canvas[: panels[1].shape[0], panels[0].shape[1] :] = panels[1]
     off = panels[0].shape[1]
-    for (u0, v0), (u1, v1), ok in zip(np.asarray(kpts0), np.asarray(kpts1), np.asarray(inliers, bool)):
+    every = max(1, int(np.ceil(len(kpts0) / max_lines)))
+    for (u0, v0), (u1, v1), ok in zip(np.asarray(kpts0)[::every], np.asarray(kpts1)[::every],
+                                      np.asarray(inliers, bool)[::every]):  # fmt: skip
         colour = (0, 220, 0) if ok else (220, 0, 0)
         cv2.line(canvas, (round(u0), round(v0)), (round(u1) + off, round(v1)), colour, 1, cv2.LINE_AA)
     return canvas

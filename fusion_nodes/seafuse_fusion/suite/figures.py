@@ -179,7 +179,7 @@ def correspondences(example: dict, path: Path, title: str, *, correct_px: float 
     ax1.scatter(xt[shown], truth[shown, 1], marker="x", s=12, c="tab:red", lw=0.8)
     ax0.set_title(title, fontsize=9)
     where = " (panorama columns around the camera)" if example["panoramic"] else ""
-    drawn = f"every {every}th drawn; " if every > 1 else ""
+    drawn = f"1 in {every} drawn; " if every > 1 else ""
     ax1.set_xlabel(f"ambient image{where}; {drawn}x: truth of a wrong one; {int((~on).sum())} published off the image")
     for ax in (ax0, ax1):
         ax.set_xticks([])
