@@ -63,7 +63,7 @@ class PanoramaConfig:
         require(self.grid_step_px >= 1, "panorama.grid_step_px must be >= 1")
 
     def is_panoramic(self, shape: tuple[int, ...]) -> bool:
-        """True when an ambient image of this shape is matched as a panorama."""
+        """True when an ambient image of this shape is handled as a panorama."""
         return self.enabled and shape[1] >= self.min_aspect * shape[0]
 
 
