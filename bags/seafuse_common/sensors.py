@@ -86,3 +86,26 @@ def sensor_to_sensor(path: str | Path, *, source: str, target: str) -> np.ndarra
         ConfigError: either entry is missing or not rigid.
     """
     return np.linalg.inv(sensors_extrinsic(path, target)) @ sensors_extrinsic(path, source)
+
+
+def sensor_intrinsics(path: str | Path, sensor: str = "camera") -> tuple[np.ndarray, int, int] | None:
+    """(K [3 x 3], width, height in px) of frames.<sensor>.intrinsics in a sensors.yaml; None when the sensor
+    has no intrinsics entry.
+
+    Raises:
+        ConfigError: the file is unreadable, or the entry lacks k (3 x 3, fx > 0), width or height (> 0).
+    """
+    entry = _frames(path).get(sensor)
+    intrinsics = entry.get("intrinsics") if isinstance(entry, dict) else None
+    if intrinsics is None:
+        return None
+    try:
+        k = np.asarray(intrinsics["k"], dtype=np.float64).reshape(3, 3)
+        width, height = int(intrinsics["width"]), int(intrinsics["height"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"sensors_file {path}: frames.{sensor}.intrinsics needs k (3 x 3), width, height ({exc})"
+        ) from exc
+    if not (k[0, 0] > 0 and width > 0 and height > 0):
+        raise ConfigError(f"sensors_file {path}: frames.{sensor}.intrinsics k[0][0], width and height must be > 0")
+    return k, width, height

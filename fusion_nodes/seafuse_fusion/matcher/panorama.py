@@ -23,11 +23,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 from scipy.spatial.transform import Rotation
 
-from seafuse_common.config import ConfigError, require
-from seafuse_common.sensors import sensor_to_sensor
+from seafuse_common.config import require
+from seafuse_common.sensors import sensor_intrinsics, sensor_to_sensor
 
 OPTICAL_TO_FORWARD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 """Optical axes (x right, y down, z forward) -> a body looking along +x (x forward, y left, z up)."""
@@ -127,7 +126,7 @@ class PanoramaView:
 def guess_from_sensors(config: PanoramaConfig, path: str | Path) -> PanoramaConfig:
     """`config` with the camera guess of a sensor description (sensors.yaml): the azimuth and elevation of the
     camera's optical axis in the LiDAR frame (frames.camera and frames.lidar), and its horizontal field of view
-    from frames.camera.intrinsics (k, width) where the file has them.
+    from frames.camera.intrinsics where the file has them (`sensor_intrinsics`).
 
     Raises:
         ConfigError: the file lacks the camera or the LiDAR extrinsic, or its intrinsics are malformed.
@@ -138,13 +137,8 @@ def guess_from_sensors(config: PanoramaConfig, path: str | Path) -> PanoramaConf
         camera_azimuth_deg=float(np.degrees(np.arctan2(axis[1], axis[0]))),
         camera_elevation_deg=float(np.degrees(np.arcsin(np.clip(axis[2], -1.0, 1.0)))),
     )
-    intrinsics = (yaml.safe_load(Path(path).read_text()).get("frames") or {}).get("camera", {}).get("intrinsics")
+    intrinsics = sensor_intrinsics(path, "camera")
     if intrinsics is None:
         return guess
-    try:
-        focal, width = float(np.asarray(intrinsics["k"], np.float64).reshape(3, 3)[0, 0]), float(intrinsics["width"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ConfigError(f"sensors_file {path}: frames.camera.intrinsics needs k (3 x 3) and width ({exc})") from exc
-    if not (focal > 0 and width > 0):
-        raise ConfigError(f"sensors_file {path}: frames.camera.intrinsics k[0][0] and width must be > 0")
-    return dataclasses.replace(guess, camera_hfov_deg=float(np.degrees(2 * np.arctan(width / 2 / focal))))
+    k, width, _ = intrinsics
+    return dataclasses.replace(guess, camera_hfov_deg=float(np.degrees(2 * np.arctan(width / 2 / k[0, 0]))))

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .bag_eval import latency
 from .data import PairSample
 from .geometry import FitStatus, pck
 from .pipeline import CrossModalPipeline
@@ -77,11 +78,7 @@ def evaluate_streams(
         ms, searched = table[:, 3], table[:, 4] > 0
         reports.append(StreamReport(
             name, *(float(v) for v in table[:, :3].mean(0)), float(ms.mean()), float(np.median(ms)),
-            float(np.percentile(ms, 90)), float(ms.max()), float(searched.mean()), _p90(ms[~searched]),
-            _p90(ms[searched]), len(values), len(streams),
+            float(np.percentile(ms, 90)), float(ms.max()), float(searched.mean()), latency(ms[~searched])["ms_p90"],
+            latency(ms[searched])["ms_p90"], len(values), len(streams),
         ))  # fmt: skip
     return reports
-
-
-def _p90(ms: np.ndarray) -> float:
-    return float(np.percentile(ms, 90)) if len(ms) else float("nan")

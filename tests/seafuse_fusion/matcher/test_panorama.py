@@ -65,6 +65,10 @@ def test_guess_from_sensors_reads_the_camera_axis_and_field_of_view(tmp_path):
     )
     with pytest.raises(ConfigError, match="lidar"):
         guess_from_sensors(PanoramaConfig(), no_lidar)
+    bad_k = tmp_path / "bad_k.yaml"
+    bad_k.write_text(HARBOR.read_text().replace("intrinsics:\n      width: 160", "intrinsics:\n      width: -160", 1))
+    with pytest.raises(ConfigError, match="intrinsics"):
+        guess_from_sensors(PanoramaConfig(), bad_k)
 
 
 @pytest.mark.parametrize(
