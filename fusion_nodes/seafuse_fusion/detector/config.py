@@ -139,6 +139,8 @@ class PostConfig:
     score (weighted NMS); 0 = plain NMS. Val split, stage-1 network: mAP_BEV@0.5 16.7 -> 21.5 with nms_iou 0.2."""
     max_boxes: int = 64
     """Maximum boxes per frame after NMS."""
+    mirror_average: bool = False
+    """Average the raw head over the inputs and their left-right mirror (twice the network time)."""
     radar_refine_classes: tuple[str, ...] = ("buoy",)
     """Classes whose box centres move onto their radar returns after NMS (refine.py); empty = off."""
     radar_refine_radius_m: float = 1.5
@@ -258,6 +260,9 @@ class TrainConfig:
     alone (paper 003 Table 8: empty point clouds); 0 = never."""
     init: str = ""
     """Checkpoint to start from (fine-tuning); empty = random initialisation."""
+    ema_decay: float = 0.0
+    """Per-step decay of an exponential moving average of the weights, validated and saved instead of the
+    last step's weights (0 = off, else in [0.9, 1))."""
 
     def validate(self) -> None:
         require(self.epochs >= 1 and self.batch_size >= 1, "train.epochs and train.batch_size must be >= 1")
@@ -268,3 +273,4 @@ class TrainConfig:
         require(0 <= self.radar_dropout < 1, "train.radar_dropout must be in [0, 1)")
         require(0 <= self.scene_rotation_deg <= 45, "train.scene_rotation_deg must be in [0, 45]")
         require(0 <= self.point_dropout < 1, "train.point_dropout must be in [0, 1)")
+        require(self.ema_decay == 0 or 0.9 <= self.ema_decay < 1, "train.ema_decay must be 0 or in [0.9, 1)")

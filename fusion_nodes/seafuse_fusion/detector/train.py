@@ -54,6 +54,9 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     if tcfg.max_iters:
         steps_total = min(steps_total, tcfg.max_iters)
     opt = torch.optim.AdamW(model.parameters(), lr=tcfg.lr, weight_decay=tcfg.weight_decay)
+    # The average, not the last step, is what validation scores and the checkpoint holds: with a small
+    # training set the last step's weights swing several AP points from one validation to the next.
+    ema = _averaged(model, tcfg.ema_decay)
     hist: dict = {"step": [], "loss": {}, "val_epoch": [], "val_map": [], "val_miou": [], "minutes": 0.0}
     t0, step, progress = time.monotonic(), 0, 0.0
     for epoch in range(tcfg.epochs):
@@ -70,6 +73,8 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
             losses["total"].backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
+            if ema is not None:
+                ema.update_parameters(model)
             step += 1
             # Progress = the larger of step and wall-clock fractions: the cosine decay ends when the budget does.
             progress = max(step / steps_total, (time.monotonic() - t0) / 60 / tcfg.max_minutes)
@@ -86,8 +91,11 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
             if progress >= 1.0:
                 break
         last = progress >= 1.0 or epoch == tcfg.epochs - 1
+        kept = model if ema is None else ema.module
         if val_frames and ((epoch + 1) % tcfg.val_every == 0 or last):
-            res = evaluate_model(model, cfg, val_frames)
+            if ema is not None:
+                hist.setdefault("val_map_last_step", []).append(evaluate_model(model, cfg, val_frames)["map_bev50"])
+            res = evaluate_model(kept, cfg, val_frames)
             hist["val_epoch"].append(epoch)
             hist["val_map"].append(res["map_bev50"])
             hist["val_miou"].append(res["miou_bev"])
@@ -96,13 +104,21 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
             )
         hist["minutes"] = (time.monotonic() - t0) / 60
         if out is not None:
-            save_checkpoint(out, model, cfg, epoch=epoch, steps=step, minutes=hist["minutes"], seed=tcfg.seed)
+            save_checkpoint(out, kept, cfg, epoch=epoch, steps=step, minutes=hist["minutes"], seed=tcfg.seed)
         if last:
             break
     if out is not None:
         save_curves(hist, Path(out).with_suffix(".png"))
         Path(out).with_suffix(".history.json").write_text(json.dumps(hist))
-    return model.eval(), hist
+    return kept.eval(), hist
+
+
+def _averaged(model: torch.nn.Module, decay: float) -> torch.optim.swa_utils.AveragedModel | None:
+    """An EMA shadow of model (BatchNorm statistics averaged too), or None when decay is 0."""
+    if decay == 0:
+        return None
+    multi_avg_fn = torch.optim.swa_utils.get_ema_multi_avg_fn(decay)
+    return torch.optim.swa_utils.AveragedModel(model, multi_avg_fn=multi_avg_fn, use_buffers=True)
 
 
 def load_grown(model: torch.nn.Module, state: dict[str, torch.Tensor]) -> None:
@@ -149,6 +165,8 @@ def save_curves(hist: dict, path: Path) -> None:
     a.set_yscale("log")
     a.legend()
     b.plot(hist["val_epoch"], hist["val_map"], "o-", label="val mAP_BEV@0.5")
+    if "val_map_last_step" in hist:
+        b.plot(hist["val_epoch"], hist["val_map_last_step"], "x:", label="val mAP_BEV@0.5, last step's weights")
     b.plot(hist["val_epoch"], hist["val_miou"], "s-", label="val mIoU_BEV")
     b.set_xlabel("epoch")
     b.set_ylabel("%")

@@ -74,6 +74,25 @@ def test_training_is_deterministic(tmp_path):
         assert torch.equal(va, vb), ka
 
 
+def test_ema_weights_are_the_average_of_the_steps(tmp_path):
+    torch.set_num_threads(1)
+    cfg = variant("full")
+    frames = synthetic_frames(6, cfg)
+    quiet = {"cfg": cfg, "log": lambda _m: None}
+    tcfg = TrainConfig(epochs=1, batch_size=2, max_iters=2, threads=1, seed=3)
+    first, _ = train(frames[:4], [], tcfg=dataclasses.replace(tcfg, max_iters=1), **quiet)
+    last, _ = train(frames[:4], [], tcfg=tcfg, **quiet)
+    averaged, hist = train(frames[:4], frames[4:], tcfg=dataclasses.replace(tcfg, ema_decay=0.9), **quiet)
+    # AveragedModel copies the weights after step 1, then averages: 0.9 * step 1 + 0.1 * step 2.
+    w1, w2 = first.state_dict(), last.state_dict()
+    for name, value in averaged.state_dict().items():
+        if value.dtype.is_floating_point:
+            assert torch.allclose(value, 0.9 * w1[name] + 0.1 * w2[name], atol=1e-6), name
+    assert len(hist["val_map_last_step"]) == len(hist["val_map"]) == 1
+    with pytest.raises(ConfigError):
+        dataclasses.replace(tcfg, ema_decay=0.5).validate()
+
+
 def test_dataset_targets_and_flip():
     cfg = variant("full")
     frame = synthetic_frames(1, cfg)[0]
