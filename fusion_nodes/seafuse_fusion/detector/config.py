@@ -139,8 +139,6 @@ class PostConfig:
     score (weighted NMS); 0 = plain NMS. Val split, stage-1 network: mAP_BEV@0.5 16.7 -> 21.5 with nms_iou 0.2."""
     max_boxes: int = 64
     """Maximum boxes per frame after NMS."""
-    mirror_average: bool = False
-    """Average the raw head over the inputs and their left-right mirror (twice the network time)."""
     radar_refine_classes: tuple[str, ...] = ("buoy",)
     """Classes whose box centres move onto their radar returns after NMS (refine.py); empty = off."""
     radar_refine_radius_m: float = 1.5

@@ -12,7 +12,7 @@ from seafuse_fusion.detector.baselines import ProjectionLateFusion, RadarCluster
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.dataset import gt_boxes
-from seafuse_fusion.detector.infer import postprocess, run_head, to_tensors
+from seafuse_fusion.detector.infer import postprocess, to_tensors
 from seafuse_fusion.detector.metrics import BevEvaluator
 from seafuse_fusion.detector.model import RCFFree
 from seafuse_fusion.detector.types import Boxes
@@ -70,7 +70,7 @@ def predict(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, empty_ra
         else:
             ras = np.stack([encode(f["radar"], cfg.encoder) for f in chunk])
         img, ras_t = to_tensors(np.stack([f["image"] for f in chunk]), ras)
-        head = run_head(model, cfg, img, ras_t if model.radar is not None else None, projections(chunk))
+        head = model(img, ras_t if model.radar is not None else None, projections(chunk))["head"]
         points = None if empty_radar or model.radar is None else [f["radar"] for f in chunk]
         preds += postprocess(head, cfg, score_threshold=score_threshold, radar_points=points)
     return preds
@@ -124,7 +124,7 @@ def time_model(model: RCFFree, cfg: DetectorConfig, frames: list[dict], *, empty
         ras = encode(np.zeros((0, 5)) if empty_radar else f["radar"], cfg.encoder)
         img, ras_t = to_tensors(f["image"][None], ras[None])
         points = None if empty_radar or model.radar is None else [f["radar"]]
-        head = run_head(model, cfg, img, ras_t if model.radar is not None else None, projections([f]))
+        head = model(img, ras_t if model.radar is not None else None, projections([f]))["head"]
         postprocess(head, cfg, radar_points=points)
         times.append(1000 * (time.perf_counter() - t0))
     return float(np.median(times)) if times else 0.0

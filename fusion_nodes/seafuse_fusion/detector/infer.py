@@ -12,7 +12,6 @@ import torch
 
 from seafuse_common.config import flatten as flatten_config
 from seafuse_common.config import from_flat
-from seafuse_fusion.detector.augment import flipped_projection
 from seafuse_fusion.detector.bev_point import encode
 from seafuse_fusion.detector.config import DetectorConfig
 from seafuse_fusion.detector.geometry import fuse_boxes, rotated_nms
@@ -38,34 +37,6 @@ def to_tensors(images: np.ndarray, rasters: np.ndarray | None) -> tuple[torch.Te
     img = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float() / 255.0
     ras = None if rasters is None else torch.from_numpy(np.asarray(rasters, np.float32))
     return img, ras
-
-
-def run_head(model: RCFFree, cfg: DetectorConfig, image: torch.Tensor, raster: torch.Tensor | None,
-             projection: torch.Tensor | None) -> torch.Tensor:  # fmt: skip
-    """Raw head [B x ch x Gx x Gy] of image [B x 3 x H x W], raster [B x C x S x S] (or None) and projection
-    [B x 3 x 4] (or None); with `post.mirror_average`, averaged with the head of the left-right mirrored
-    inputs, mirrored back.
-
-    The mirror is the training flip (dataset.py): image columns, the raster's y axis and world y reversed;
-    the output cells are symmetric in y, so reversing the head's y axis and negating the channels odd in y
-    (the centre's y offset, sin 2 yaw) maps the mirrored prediction back onto the original cells.
-    """
-    head = model(image, raster, projection)["head"]
-    if not cfg.post.mirror_average:
-        return head
-    if projection is not None:
-        width = image.shape[-1]
-        projection = torch.stack([torch.from_numpy(flipped_projection(p.numpy(), width)) for p in projection])
-    mirrored = model(image.flip(-1), None if raster is None else raster.flip(-1), projection)["head"]
-    return 0.5 * (head + mirror_head(mirrored, cfg))
-
-
-def mirror_head(head: torch.Tensor, cfg: DetectorConfig) -> torch.Tensor:
-    """Raw head [B x ch x Gx x Gy] of mirrored inputs -> the head of the original ones (cells and boxes at y -> -y)."""
-    offsets = 1 + len(cfg.classes)  # head channels: objectness, classes, dx, dy, l, w, sin 2yaw, cos 2yaw, z, h
-    odd_in_y = torch.ones(head.shape[1], dtype=head.dtype, device=head.device)
-    odd_in_y[[offsets + 1, offsets + 4]] = -1.0
-    return head.flip(-1) * odd_in_y[None, :, None, None]
 
 
 def postprocess(head: torch.Tensor, cfg: DetectorConfig, *, score_threshold: float | None = None,
@@ -177,7 +148,7 @@ class Detector:
         img, ras = to_tensors(prepare_image(rgb, self.cfg)[None], raster[None])
         proj = None if projection is None else torch.from_numpy(np.asarray(projection, np.float32))[None]
         t1 = time.perf_counter()
-        head = run_head(self.model, self.cfg, img, ras if self.model.radar is not None else None, proj)
+        head = self.model(img, ras if self.model.radar is not None else None, proj)["head"]
         t2 = time.perf_counter()
         boxes = postprocess(head, self.cfg, radar_points=None if camera_only or self.model.radar is None else [pts])[0]
         if timings is not None:
