@@ -135,8 +135,7 @@ class PostConfig:
     nms_iou: float = 0.2
     """Rotated-IoU threshold of the non-maximum suppression."""
     fuse_iou: float = 0.3
-    """Boxes overlapping a kept box by at least this rotated IoU are averaged into it, weighted by
-    score (weighted NMS); 0 = plain NMS. Val split, stage-1 network: mAP_BEV@0.5 16.7 -> 21.5 with nms_iou 0.2."""
+    """Rotated IoU above which boxes are score-averaged into the kept box (weighted NMS), [0, 1]; 0 = plain NMS."""
     max_boxes: int = 64
     """Maximum boxes per frame after NMS."""
     radar_refine_classes: tuple[str, ...] = ("buoy",)
@@ -144,18 +143,11 @@ class PostConfig:
     radar_refine_radius_m: float = 1.5
     """Radar points within this distance of a box centre refine it, metres."""
     radar_refine_offset_m: float = 0.4
-    """The refined centre lies this far beyond the points' centroid along the line of sight, metres
-    (returns come from the near surface; val split: buoy returns lie 0.32 m short of the centre)."""
+    """Distance of the refined centre beyond the returns' centroid along the line of sight, metres, >= 0."""
     radar_refine_min_rcs_dbsm: float = -2.0
-    """Radar points below this RCS (dBsm) do not refine a box: sea clutter (about -15 dBsm in the
-    simulator, buoys 3) drags a buoy centre off. Val split, 4-channel network: buoy AP 20.1 without a
-    gate, 21.5 at -5, 22.1 at -2, 20.3 at 0. A cloud without an rcs column is not gated. RCS scales
-    differ between radars: set it for the sensor."""
+    """Weakest return that refines a box (sea clutter gate; sensor-specific), dBsm; clouds without rcs pass."""
     radar_refine_miss_score_scale: float = 0.5
-    """Score factor of a refined-class box with no return of at least radar_refine_min_rcs_dbsm within
-    radar_refine_radius_m: it keeps the network's centre, which misses a 1 m buoy by about half a metre,
-    so it should rank below the refined ones. Val split, 4-channel network: buoy AP 22.1 at 1 (off),
-    25.1 at 0.7, 25.2 at 0.5, 25.3 at 0.3."""
+    """Score factor of a refined-class box without a gated return in reach, [0, 1]; 1 = off."""
     radar_position_m: tuple[float, float] = (1.0, 0.0)
     """Nominal (x, y) of the radar in base_link, metres: the mounting translation the network was
     trained with (harbor rig), used to place radar points for the refinement; not a calibration."""

@@ -2,12 +2,10 @@
 
 The network sees the radar only through the BEV-Point raster: 1 m cells blurred by the 5 x 5
 Gaussian diffusion (sigma 1.5 cells), so its box centres of a 1 m buoy keep about half a metre of
-error (val split: median 0.54 m) while IoU >= 0.5 on a
-1 x 1 m footprint needs less than 0.33 m. The radar points themselves are better than that: every point within
+error while IoU >= 0.5 on a 1 x 1 m footprint needs less than 0.33 m. The radar points themselves are better than that: every point within
 `radar_refine_radius_m` of a box of a refined class moves the box centre to their centroid, pushed
 `radar_refine_offset_m` away from the radar along the line of sight, because the returns come from
-the near surface of the object (val split: buoy returns lie 0.32 m short of the buoy centre on
-average).
+the near surface of the object.
 
 Points weaker than `radar_refine_min_rcs_dbsm` are left out: sea clutter near a buoy would pull its
 centre off (clutter returns are about 18 dB weaker than a buoy's in the simulator). A box with no

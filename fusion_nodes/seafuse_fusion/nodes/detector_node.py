@@ -79,8 +79,7 @@ class DetectorNodeConfig:
     image_transport: Literal["raw", "compressed"] = "raw"
     """Camera input: raw (sensor_msgs/Image) or compressed (JPEG/PNG, the image_transport convention)."""
     threads: int = 2
-    """torch intra-op threads (the shipped detector.yaml sets 1: beside the matcher and ICP, 2 threads
-    stall at OpenMP barriers; bench-suite p95 174 -> 76 ms)."""
+    """torch intra-op threads, >= 1 (the shipped detector.yaml sets 1 beside the other nodes)."""
 
     def validate(self) -> None:
         require(0.0 <= self.score_threshold <= 1.0, "score_threshold must be in [0, 1]")
