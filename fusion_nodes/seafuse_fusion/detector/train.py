@@ -36,16 +36,7 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
         if dataclasses.replace(start_cfg, post=cfg.post, encoder=encoder) != cfg:
             raise ValueError(f"--init {tcfg.init}: its detector config differs from this run's")
         load_grown(model, start.state_dict())
-    data = DetectionDataset(
-        train_frames,
-        cfg,
-        flip=True,
-        seed=tcfg.seed,
-        mount_noise_deg=tcfg.mount_noise_deg,
-        radar_dropout=tcfg.radar_dropout,
-        scene_rotation_deg=tcfg.scene_rotation_deg,
-        point_dropout=tcfg.point_dropout,
-    )
+    data = training_samples(train_frames, cfg, tcfg, seed=tcfg.seed)
     gen = torch.Generator().manual_seed(tcfg.seed)
     loader = torch.utils.data.DataLoader(
         data, batch_size=tcfg.batch_size, shuffle=True, generator=gen, drop_last=len(data) > tcfg.batch_size
@@ -91,8 +82,11 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
             if progress >= 1.0:
                 break
         last = progress >= 1.0 or epoch == tcfg.epochs - 1
+        validate = bool(val_frames) and ((epoch + 1) % tcfg.val_every == 0 or last)
         kept = model if ema is None else ema.module
-        if val_frames and ((epoch + 1) % tcfg.val_every == 0 or last):
+        if ema is not None and (validate or last):
+            refresh_batchnorm(kept, training_samples(train_frames, cfg, tcfg, seed=tcfg.seed + 1), tcfg)
+        if validate:
             if ema is not None:
                 hist.setdefault("val_map_last_step", []).append(evaluate_model(model, cfg, val_frames)["map_bev50"])
             res = evaluate_model(kept, cfg, val_frames)
@@ -103,7 +97,7 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
                 f"epoch {epoch} val mAP_BEV@0.5={res['map_bev50']:.1f} mIoU_BEV={res['miou_bev']:.1f} {res['ap_per_class']}"
             )
         hist["minutes"] = (time.monotonic() - t0) / 60
-        if out is not None:
+        if out is not None and (ema is None or validate or last):  # an average only with its own statistics
             save_checkpoint(out, kept, cfg, epoch=epoch, steps=step, minutes=hist["minutes"], seed=tcfg.seed)
         if last:
             break
@@ -113,12 +107,48 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
     return kept.eval(), hist
 
 
+def training_samples(frames: list[dict], cfg: DetectorConfig, tcfg: TrainConfig, *, seed: int) -> DetectionDataset:
+    """The training split with the run's augmentations, drawn from seed."""
+    return DetectionDataset(
+        frames,
+        cfg,
+        flip=True,
+        seed=seed,
+        mount_noise_deg=tcfg.mount_noise_deg,
+        radar_dropout=tcfg.radar_dropout,
+        scene_rotation_deg=tcfg.scene_rotation_deg,
+        point_dropout=tcfg.point_dropout,
+    )
+
+
 def _averaged(model: torch.nn.Module, decay: float) -> torch.optim.swa_utils.AveragedModel | None:
-    """An EMA shadow of model (BatchNorm statistics averaged too), or None when decay is 0."""
+    """An EMA shadow of model's parameters, or None when decay is 0."""
     if decay == 0:
         return None
     multi_avg_fn = torch.optim.swa_utils.get_ema_multi_avg_fn(decay)
-    return torch.optim.swa_utils.AveragedModel(model, multi_avg_fn=multi_avg_fn, use_buffers=True)
+    return torch.optim.swa_utils.AveragedModel(model, multi_avg_fn=multi_avg_fn)
+
+
+@torch.no_grad()
+def refresh_batchnorm(model: RCFFree, samples: DetectionDataset, tcfg: TrainConfig) -> None:
+    """Recompute model's BatchNorm statistics as plain means over one pass of samples (train mode).
+
+    The statistics that training kept belong to the last step's weights; averaged weights give smaller
+    activations (their directions differ), so the old statistics would shrink every output (SWA's
+    update_bn, for this network's three inputs). Leaves model in eval mode.
+    """
+    norms = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+    momenta = [m.momentum for m in norms]
+    for m in norms:
+        m.reset_running_stats()
+        m.momentum = None  # cumulative mean over the pass
+    model.train()
+    gen = torch.Generator().manual_seed(tcfg.seed + 1)
+    for batch in torch.utils.data.DataLoader(samples, batch_size=tcfg.batch_size, shuffle=True, generator=gen):
+        model(batch["image"], batch["raster"], batch["projection"])
+    for m, momentum in zip(norms, momenta):
+        m.momentum = momentum
+    model.eval()
 
 
 def load_grown(model: torch.nn.Module, state: dict[str, torch.Tensor]) -> None:

@@ -16,7 +16,7 @@ from seafuse_fusion.detector.dataset import DetectionDataset
 from seafuse_fusion.detector.infer import Detector, load_checkpoint, to_tensors
 from seafuse_fusion.detector.losses import box_loss, box_quality, ciou_loss
 from seafuse_fusion.detector.model import MobileSelfAttention, RCFFree
-from seafuse_fusion.detector.train import load_grown, train
+from seafuse_fusion.detector.train import load_grown, refresh_batchnorm, train, training_samples
 from tests.seafuse_fusion.detector.synthetic import synthetic_frames
 
 VARIANTS = {
@@ -85,9 +85,15 @@ def test_ema_weights_are_the_average_of_the_steps(tmp_path):
     averaged, hist = train(frames[:4], frames[4:], tcfg=dataclasses.replace(tcfg, ema_decay=0.9), **quiet)
     # AveragedModel copies the weights after step 1, then averages: 0.9 * step 1 + 0.1 * step 2.
     w1, w2 = first.state_dict(), last.state_dict()
-    for name, value in averaged.state_dict().items():
-        if value.dtype.is_floating_point:
-            assert torch.allclose(value, 0.9 * w1[name] + 0.1 * w2[name], atol=1e-6), name
+    for name, value in averaged.named_parameters():
+        assert torch.allclose(value, 0.9 * w1[name] + 0.1 * w2[name], atol=1e-6), name
+    # Its BatchNorm statistics are its own (one pass over the training samples), not the last step's.
+    stats = {k: v.clone() for k, v in averaged.state_dict().items() if "running_var" in k}
+    assert any(not torch.allclose(v, w2[k]) for k, v in stats.items())
+    refresh_batchnorm(averaged, training_samples(frames[:4], cfg, tcfg, seed=tcfg.seed + 1), tcfg)
+    for k, v in averaged.state_dict().items():
+        if k in stats:
+            torch.testing.assert_close(v, stats[k])
     assert len(hist["val_map_last_step"]) == len(hist["val_map"]) == 1
     with pytest.raises(ConfigError):
         dataclasses.replace(tcfg, ema_decay=0.5).validate()
