@@ -182,7 +182,7 @@ def test_replay_harbor_bag_against_ground_truth(ros_node):
 
 
 # The Astyx network on frames 240-259 (validation frames) imported into a bag, node at score >= 0.05:
-# car AP_BEV@0.5 42.3 % (`seafuse detect eval ... --format astyx --frames 240-259`); asserted with margin.
+# car AP_BEV@0.5 41.9 % (`seafuse detect eval ... --format astyx --frames 240-259`); asserted with margin.
 # The node's boxes equal the core's.
 ASTYX_AP_MIN = 38.0
 
