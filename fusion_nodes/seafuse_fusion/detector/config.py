@@ -251,8 +251,7 @@ class TrainConfig:
     init: str = ""
     """Checkpoint to start from (fine-tuning); empty = random initialisation."""
     ema_decay: float = 0.0
-    """Per-step decay of an exponential moving average of the weights, validated and saved instead of the
-    last step's weights (0 = off, else in [0.9, 1))."""
+    """Per-step decay of the weight average validated and saved instead of the last step's weights; 0 = off, [0.9, 1)."""
 
     def validate(self) -> None:
         require(self.epochs >= 1 and self.batch_size >= 1, "train.epochs and train.batch_size must be >= 1")
