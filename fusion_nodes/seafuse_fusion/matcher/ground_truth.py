@@ -20,7 +20,7 @@ import yaml
 from seafuse_bags.sim.geometry import interpolate_poses, invert, rotation_exp, transform_points
 from seafuse_bags.sim.sensors import LidarConfig, lidar_directions
 from seafuse_common.config import ConfigError
-from seafuse_common.sensors import sensors_extrinsic
+from seafuse_common.sensors import sensor_intrinsics, sensors_extrinsic
 
 
 @dataclass(frozen=True)
@@ -120,19 +120,17 @@ def load_rig(sensors_file: str | Path) -> Rig:
     Raises:
         ConfigError: the file lacks camera intrinsics, an extrinsic, or the ambient image's model.
     """
-    try:
-        frames = yaml.safe_load(Path(sensors_file).read_text())["frames"]
-        camera_k = np.asarray(frames["camera"]["intrinsics"]["k"], np.float64).reshape(3, 3)
-    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
-        raise ConfigError(f"sensors_file {sensors_file}: no frames.camera.intrinsics.k ({exc})") from exc
+    camera = sensor_intrinsics(sensors_file, "camera")
+    if camera is None:
+        raise ConfigError(f"sensors_file {sensors_file}: no frames.camera.intrinsics")
+    camera_k = camera[0]
     base_to_camera = sensors_extrinsic(sensors_file, "camera")
-    ambient = frames.get("ambient") if isinstance(frames.get("ambient"), dict) else None
-    if ambient is not None and "intrinsics" in ambient:
-        intr = ambient["intrinsics"]
-        model = pinhole_model(k=intr["k"], width=intr["width"], height=intr["height"])
+    ambient = sensor_intrinsics(sensors_file, "ambient")
+    if ambient is not None:
+        model = pinhole_model(k=ambient[0], width=ambient[1], height=ambient[2])
         return Rig(camera_k, base_to_camera, sensors_extrinsic(sensors_file, "ambient"), model)
     try:
-        cfg = frames["lidar"]["config"]
+        cfg = yaml.safe_load(Path(sensors_file).read_text())["frames"]["lidar"]["config"]
         lidar = LidarConfig(rings=int(cfg["rings"]), columns=int(cfg["columns"]),
                             vfov_deg=tuple(float(v) for v in cfg["vfov_deg"]),
                             scan_period_s=float(cfg.get("scan_period_s", 0.1)))  # fmt: skip
