@@ -110,6 +110,21 @@ def input_size_latency(cfg, root: Path, frames: list[dict]) -> dict[str, float]:
     return out
 
 
+class FramesBySize:
+    """The scored frames loaded once per network input size: every network sees the image at its own size."""
+
+    def __init__(self, root: Path, indices: list[int]) -> None:
+        self.root, self.indices, self.skipped = root, indices, []
+        self._by_size: dict[tuple[int, int], list[dict]] = {}
+
+    def of(self, cfg) -> list[dict]:
+        """The frames with the image resized to cfg's model.image_width x image_height."""
+        size = (cfg.model.image_width, cfg.model.image_height)
+        if size not in self._by_size:
+            self._by_size[size], self.skipped = load_records(self.root, self.indices, cfg)
+        return self._by_size[size]
+
+
 def row(name: str, res: dict, clean: dict | None = None) -> str:
     diff = res["ap_bev50_by_difficulty"]["car"]
     delta = f"{res['map_bev50'] - clean['map_bev50']:+7.1f}" if clean else " " * 7
@@ -132,8 +147,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     models = {name: load_checkpoint(path)[:2] for name, path in NETWORKS.items() if path.exists()}
     _, cfg = models["RCF-Free (shipped)"]
-    frames, skipped = load_records(root, parse_frames(args.frames), cfg)
-    results: dict = {"frames": args.frames, "scored_frames": len(frames), "skipped": skipped, "methods": {}}
+    sized_frames = FramesBySize(root, parse_frames(args.frames))
+    frames = sized_frames.of(cfg)
+    results = {"frames": args.frames, "scored_frames": len(frames), "skipped": sized_frames.skipped, "methods": {}}
     # Timed first, as in a node process that holds one network, before the other networks' batch predictions.
     ms = end_to_end_ms(Detector(*models["RCF-Free (shipped)"]), root, frames)
     results["ms_per_frame"], results["ms_per_frame_p95"], results["ms_by_stage"] = ms["median"], ms["p95"], ms
@@ -142,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
               "   (car AP_BEV@0.5 %, difficulty by occlusion; AP_3D@0.5; AP_BEV@0.25)")  # fmt: skip
     lines = [header]
     for name, (model, m_cfg) in models.items():
-        res = score(predict(model, m_cfg, frames), frames, m_cfg)
+        res = score(predict(model, m_cfg, sized_frames.of(m_cfg)), frames, m_cfg)
         results["methods"][name] = res
         lines.append(row(name, res))
     cluster = CarClusterBaseline()
@@ -153,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
     shipped = results["methods"]["RCF-Free (shipped)"]["map_bev50"]
     lines.append(f"radar + camera over the best radar-only method: {shipped - radar_only:+.1f} points")
     lines += ["", "calibration study: loss against each method's own clean AP_BEV@0.5"]
-    results["calibration"] = calibration_study({k: models[k] for k in STUDIED if k in models}, frames, results, lines)
+    studied = {k: models[k] for k in STUDIED if k in models}
+    results["calibration"] = calibration_study(studied, sized_frames, results, lines)
     lines += ["", f"RCF-Free end to end (JPEG decode, radar encoding, network, NMS): {ms['median']:.1f} ms median, "
               f"{ms['p95']:.1f} ms p95 per frame, batch 1, {args.threads} threads; {len(frames)} frames {args.frames}",
               "  stage medians: " + ", ".join(f"{k} {ms[k]:.1f}" for k in ("decode", "inputs", "network", "boxes"))
@@ -169,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def calibration_study(models: dict, frames: list[dict], results: dict, lines: list[str]) -> dict:
+def calibration_study(models: dict, sized_frames: FramesBySize, results: dict, lines: list[str]) -> dict:
     """AP_BEV@0.5 of each model under every perturbation (module docstring); appends table lines."""
     names = list(models)
     lines.append(f"{'protocol':<10} {'error':>10} " + " ".join(f"{n[:30]:>30} {'delta':>6}" for n in names))
@@ -178,9 +195,10 @@ def calibration_study(models: dict, frames: list[dict], results: dict, lines: li
     cases += [("mount", f"{d} deg", dict(rot_deg=d)) for d in ROTATION_DEG]
     table: dict = {}
     for protocol, label, kwargs in cases:
-        noisy = (extrinsic_error if protocol == "extrinsic" else mount_error)(frames, seed=123, **kwargs)
         cells = []
         for name, (model, cfg) in models.items():
+            perturb = extrinsic_error if protocol == "extrinsic" else mount_error
+            noisy = perturb(sized_frames.of(cfg), seed=123, **kwargs)
             ap = score(predict(model, cfg, noisy), noisy, cfg)["map_bev50"]
             clean = results["methods"][name]["map_bev50"]
             table.setdefault(protocol, {}).setdefault(label, {})[name] = {"map_bev50": ap, "delta": ap - clean}
