@@ -29,7 +29,7 @@ from scipy.spatial.transform import Rotation
 from seafuse_bags.astyx import parse_frames
 from seafuse_common.images import decode_image
 from seafuse_common.paths import real_data_dir
-from seafuse_fusion.detector.astyx_data import load_records
+from seafuse_fusion.detector.astyx_data import DEFAULT_CACHE, load_records
 from seafuse_fusion.detector.augment import rotate_camera
 from seafuse_fusion.detector.baselines import CarClusterBaseline
 from seafuse_fusion.detector.evaluate import predict, score
@@ -113,15 +113,15 @@ def input_size_latency(cfg, root: Path, frames: list[dict]) -> dict[str, float]:
 class FramesBySize:
     """The scored frames loaded once per network input size: every network sees the image at its own size."""
 
-    def __init__(self, root: Path, indices: list[int]) -> None:
-        self.root, self.indices, self.skipped = root, indices, []
+    def __init__(self, root: Path, indices: list[int], *, cache: Path | None = DEFAULT_CACHE) -> None:
+        self.root, self.indices, self.cache, self.skipped = root, indices, cache, []
         self._by_size: dict[tuple[int, int], list[dict]] = {}
 
     def of(self, cfg) -> list[dict]:
         """The frames with the image resized to cfg's model.image_width x image_height."""
         size = (cfg.model.image_width, cfg.model.image_height)
         if size not in self._by_size:
-            self._by_size[size], self.skipped = load_records(self.root, self.indices, cfg)
+            self._by_size[size], self.skipped = load_records(self.root, self.indices, cfg, cache=self.cache)
         return self._by_size[size]
 
 
