@@ -195,10 +195,14 @@ def calibration_study(models: dict, sized_frames: FramesBySize, results: dict, l
     cases += [("mount", f"{d} deg", dict(rot_deg=d)) for d in ROTATION_DEG]
     table: dict = {}
     for protocol, label, kwargs in cases:
+        perturb = extrinsic_error if protocol == "extrinsic" else mount_error
+        noisy_by_size: dict[tuple[int, int], list[dict]] = {}  # the image warp once per input size, not per model
         cells = []
         for name, (model, cfg) in models.items():
-            perturb = extrinsic_error if protocol == "extrinsic" else mount_error
-            noisy = perturb(sized_frames.of(cfg), seed=123, **kwargs)
+            size = (cfg.model.image_width, cfg.model.image_height)
+            if size not in noisy_by_size:
+                noisy_by_size[size] = perturb(sized_frames.of(cfg), seed=123, **kwargs)
+            noisy = noisy_by_size[size]
             ap = score(predict(model, cfg, noisy), noisy, cfg)["map_bev50"]
             clean = results["methods"][name]["map_bev50"]
             table.setdefault(protocol, {}).setdefault(label, {})[name] = {"map_bev50": ap, "delta": ap - clean}
