@@ -80,8 +80,7 @@ class NodeCommonConfig:
     max_future_s: float = 120.0
     """Stamps more than this (s) ahead of the node clock are rejected."""
     expected_frames: list[str] = field(default_factory=list)
-    """'topic=frame_id' pairs; a message on such a topic with another frame_id is rejected. A topic
-    not listed locks onto the first non-empty frame_id it receives."""
+    """'topic=frame_id' pairs: another frame_id on that topic is rejected; unlisted topics lock onto their first."""
     stale_warn_s: float = 2.0
     """An input silent this long (s, node clock or header stamps) raises /diagnostics to WARN; > 0."""
     stale_error_s: float = 10.0

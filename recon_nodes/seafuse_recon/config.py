@@ -43,6 +43,8 @@ class FieldConfig:
     """Water medium: per-channel attenuation and backscatter (underwater scenes)."""
     init_sharpness: float = 20.0
     """Initial NeuS sharpness s of Phi_s(z) = sigmoid(s z) (learnable)."""
+    mixed_precision: bool = True
+    """MLPs (SDF: colour heads only) in bfloat16 where the device has it natively (CUDA, AVX512-BF16, AMX)."""
 
     def validate(self) -> None:
         require(self.num_levels >= 1, "field.num_levels must be >= 1")
@@ -90,28 +92,19 @@ class LossConfig:
     eikonal_weight: float = 0.05
     """Weight of the Eikonal loss (|grad phi| - 1)^2 in SDF mode."""
     sdf_depth_weight: float = 3.0
-    """SDF mode with depth: weight of the direct SDF prior at measured points (phi = 0 at the hit,
-    0 < phi <= distance in front of it; relative to scene scale). 0 disables. tidal_flat, 456 steps:
-    mesh Chamfer 0.94 -> 0.73 % of the extent going from 1 to 3 (with free_space_weight 3)."""
+    """Weight of the SDF prior at measured points (0 at the hit, > 0 before it), relative to scene scale; 0 = off."""
     free_space_weight: float = 3.0
-    """Relative weight of a second free-space sample per measured ray, uniform between the sensor and
-    the hit (0 < phi <= distance to the hit): removes floaters near the sensor. 0 disables.
-    tidal_flat, 456 steps: without it 17 % of the visible mesh area floated > 3 m above the ground;
-    weight 1 took the mesh Chamfer from 2.29 to 1.18 % of the extent."""
+    """Weight of a free-space SDF sample per measured ray, uniform between sensor and hit, >= 0; 0 = off."""
     ambient_weight: float = 0.5
     """Weight of the LiDAR ambient image loss."""
     chamfer_weight: float = 5.0
-    """Weight of the point-to-plane Chamfer loss between consecutive frames' measured (LiDAR / depth
-    map) clouds moved by their current poses (paper 004 eq. 11; relative to scene scale; 0 disables;
-    only with pose.refine). tidal_flat, 1 deg / 2 % pose noise, 400 steps: RPE 0.119 / 0.120 / 0.103
-    deg at 0.5 / 5 / 20, 1.01 deg without it."""
+    """Weight of the Chamfer loss of consecutive measured clouds (paper 004 eq. 11), >= 0; 0 = off."""
     chamfer_points: int = 1024
     """Measured points per frame used by the Chamfer loss (a fixed random subset when it has more)."""
     chamfer_pairs: int = 2
     """Consecutive frame pairs (in stamp order) drawn per step for the Chamfer loss."""
     chamfer_point_to_plane: bool = True
-    """Residual of the Chamfer loss: distance to the neighbour's tangent plane (True) or to the
-    neighbour itself (False, paper 004's form, which also pulls different LiDAR samples together)."""
+    """Chamfer residual: distance to the neighbour's tangent plane (True) or to the neighbour (False, paper 004)."""
 
     def validate(self) -> None:
         for name in ("depth_weight", "eikonal_weight", "sdf_depth_weight", "free_space_weight", "ambient_weight",
@@ -132,12 +125,9 @@ class PoseConfig:
     coarse_to_fine_steps: int = 300
     """Steps over which the hash levels are enabled coarse to fine (BARF-style); 0 disables."""
     warmup_steps: int = 0
-    """Steps during which the poses stay as given while the field starts to fit them: on a field that
-    has learned nothing the pose gradient is noise, which Adam turns into lr-sized steps."""
+    """Steps before the poses start to move (the field first fits them), >= 0."""
     decay_steps: int = 1000
-    """Steps (after the warm-up) over which the pose learning rate decays exponentially from `lr` to
-    `lr_final`, then stays there (BARF's schedule); 0 keeps `lr` constant. At a constant 1e-3 Adam's
-    noise kept tidal_flat's RPE at 0.3-0.4 deg; decaying over 1000 steps: 0.12 deg at 400 steps."""
+    """Steps after the warm-up over which the pose rate decays from lr to lr_final, >= 0; 0 = constant."""
     lr_final: float = 1e-5
     """Pose learning rate at the end of the decay."""
 
@@ -178,8 +168,7 @@ class FrameSelectConfig:
     box_margin: float = 0.5
     """Measured scene box: margin on each side as a fraction of the measured extent, >= 0."""
     box_regrow_outside: float = 0.2
-    """Measured scene box: a keyframe with more than this fraction of its points outside rebuilds the model in a
-    box around all keyframes, 0-1 (1: never)."""
+    """Fraction of a keyframe's points outside the scene box that makes the model regrow its box, [0, 1]; 1 = never."""
 
     def validate(self) -> None:
         require(0 <= self.min_sharpness_ratio < 1, "frames.min_sharpness_ratio must be in [0, 1)")

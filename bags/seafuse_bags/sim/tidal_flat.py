@@ -40,8 +40,7 @@ class AmbientViewConfig:
     hfov_deg: float = 60.0
     """Horizontal field of view, degrees."""
     mount: Mount = field(default_factory=lambda: Mount(*_LIDAR_MOUNT))
-    """Pose on base_link (optical axes appended); offset and slightly rotated from the camera. The
-    default equals the LiDAR mount, so the ambient view is the lidar frame with optical axes."""
+    """Pose of the ambient view on base_link, optical axes appended (default: the LiDAR mount)."""
     noise_std: float = 150.0
     """Gaussian noise, counts."""
 

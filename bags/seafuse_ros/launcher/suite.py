@@ -76,8 +76,7 @@ class NodeSpec:
     executable: str = ""
     """Program on PATH (or a path) started in process mode, e.g. icp_node."""
     node_class: str = ""
-    """`module:Class` of the node (YAML key `class`), used by --single-process (and by process mode
-    when no executable is given)."""
+    """`module:Class` of the node (YAML key `class`), for --single-process and process mode without an executable."""
     node_name: str = ""
     """Rename the node (`-r __node:=NAME`); empty keeps the class's own name."""
     namespace: str = ""
@@ -95,8 +94,7 @@ class NodeSpec:
     env: dict[str, str] = field(default_factory=dict)
     """Extra environment variables for this node's process."""
     nice: int = 0
-    """CPU niceness of the node's process, 0..19 (Linux `nice -n`; threads inherit it). A trainer at
-    10 gets the cores only when the real-time nodes leave them idle (docs/launch.md)."""
+    """CPU niceness of the node's process, 0..19 (Linux `nice -n`; its threads inherit it)."""
     policy: RespawnPolicy = field(default_factory=RespawnPolicy)
     """Respawn policy (YAML keys respawn, respawn_delay, max_respawns)."""
     required: bool = False
@@ -133,9 +131,7 @@ class Suite:
     env: dict[str, str] = field(default_factory=dict)
     """Extra environment variables for every node."""
     dds_profile: str = "auto"
-    """Fast DDS transports of the nodes: "auto" (UDP only, no shared memory, unless you set a
-    profile yourself; see seafuse_ros.launcher.dds), "none" (leave the middleware alone) or the
-    path of a Fast DDS XML profile (relative to the suite file)."""
+    """Fast DDS transports: 'auto' (UDP only unless you set a profile), 'none', or an XML profile path."""
     nodes: list[NodeSpec] = field(default_factory=list)
     """The nodes, in start order."""
     source: str = ""

@@ -31,8 +31,7 @@ class BevPointConfig:
     clip_high_pct: float = 98.0
     """Upper percentile of the per-channel clip normalisation."""
     value_channel: Literal["doppler", "rcs", "both"] = "doppler"
-    """Value channel(s) after height and density: radial velocity (doppler, abs), reflectivity (rcs, dBsm)
-    or both (a fourth channel, rcs after |doppler|: static buoys and sea clutter share a Doppler, not an RCS)."""
+    """Value channel(s) after height and density: |radial velocity| (doppler), reflectivity (rcs, dBsm) or both."""
     mean_values: bool = False
     """Height and value channels as diffusion-weighted means of the points' values (False = sums, which grow with the count)."""
     intensity_field: str = "rcs"
@@ -108,9 +107,7 @@ class ModelConfig:
     use_camera: bool = True
     """False = radar-only network (image branch removed; the radar BEV goes to the head)."""
     lift: Literal["nominal", "calibrated"] = "nominal"
-    """Image -> BEV lift. 'nominal' = RCF-Free (view-decoupling MLPs, nominal FOV only, no calibration);
-    'calibrated' = the calibration-dependent baseline of the bench: every BEV cell is projected into the
-    image with the camera intrinsics and extrinsic (ImVoxelNet / BEVFusion style), so it needs them."""
+    """Image -> BEV lift: 'nominal' (RCF-Free, nominal FOV only) or 'calibrated' (projected with the extrinsic)."""
     lift_heights_m: tuple[float, ...] = (-0.3, 0.5, 1.5)
     """Heights above base_link of the cell points the calibrated lift projects, metres (water at -0.3)."""
 
@@ -149,8 +146,7 @@ class PostConfig:
     radar_refine_miss_score_scale: float = 0.5
     """Score factor of a refined-class box without a gated return in reach, [0, 1]; 1 = off."""
     radar_position_m: tuple[float, float] = (1.0, 0.0)
-    """Nominal (x, y) of the radar in base_link, metres: the mounting translation the network was
-    trained with (harbor rig), used to place radar points for the refinement; not a calibration."""
+    """Nominal (x, y) of the radar in base_link for the refinement, metres (the trained mounting, not a calibration)."""
 
     def validate(self) -> None:
         require(0.0 <= self.score_threshold <= 1.0, "post.score_threshold must be in [0, 1]")
@@ -220,7 +216,7 @@ class TrainConfig:
     batch_size: int = 16
     """Frames per optimisation step."""
     lr: float = 2e-3
-    """AdamW learning rate (cosine decay to 5 %)."""
+    """AdamW learning rate, cosine-decayed to 0.05 of it, > 0."""
     weight_decay: float = 1e-4
     """AdamW weight decay."""
     seed: int = 0
@@ -238,16 +234,13 @@ class TrainConfig:
     mask_weight: float = 1.0
     """Weight of the FV/BEV mask supervision of the view-decoupling MLPs."""
     mount_noise_deg: float = 0.0
-    """Std of a random roll/pitch/yaw of the camera mount applied to each training image, degrees
-    (0 = off): the network must not learn the one exact extrinsic of the simulated rig."""
+    """Std of a random roll/pitch/yaw of the camera mount per training image, degrees, >= 0 (0 = off)."""
     scene_rotation_deg: float = 0.0
-    """Largest turn of the whole scene (radar, boxes, image) about base_link z per training sample, degrees
-    (uniform; 0 = off). The image warp assumes the camera at the radar origin: real rigs like Astyx only."""
+    """Largest uniform turn of a training sample (radar, boxes, image) about base_link z, degrees, >= 0 (0 = off)."""
     point_dropout: float = 0.0
     """Largest fraction of a training sample's radar points dropped at random (uniform per sample; 0 = off)."""
     radar_dropout: float = 0.0
-    """Probability that a training sample's radar is emptied, so the image branch also learns to detect
-    alone (paper 003 Table 8: empty point clouds); 0 = never."""
+    """Probability that a training sample's radar is emptied (camera-only frames), [0, 1]."""
     init: str = ""
     """Checkpoint to start from (fine-tuning); empty = random initialisation."""
     ema_decay: float = 0.0

@@ -49,7 +49,7 @@ class DistillConfig:
     side: int = 256
     """Longer side of the images before they are turned (the pipeline's `max_side`)."""
     lr: float = 3e-3
-    """AdamW learning rate (cosine decay to 5 %)."""
+    """AdamW learning rate, cosine-decayed to 0.05 of it, > 0."""
     seed: int = 0
     """Seed of numpy and torch."""
     threads: int = 2

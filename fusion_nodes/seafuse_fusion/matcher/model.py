@@ -37,9 +37,7 @@ class ModelConfig:
     temperature: float = 0.1
     """Dual-softmax temperature."""
     positions: str = "absolute"
-    """"absolute": an MLP embedding of the coordinates added to queries and keys of self- and
-    cross-attention (paper 000 eqs. 9-11); "rotary": rotary encoding of the coordinates in
-    self-attention only (LightGlue), so that no "same place in both images" prior can form."""
+    """Positional encoding: 'absolute' (MLP, self- and cross-attention, paper 000) or 'rotary' (self only)."""
 
     def validate(self) -> None:
         from seafuse_common.config import require

@@ -42,14 +42,13 @@ class TrainConfig:
     crop: int = 160
     """Crop side, pixels."""
     lr: float = 2e-3
-    """AdamW learning rate (cosine decay to 5 %)."""
+    """AdamW learning rate, cosine-decayed to 0.05 of it, > 0."""
     seed: int = 0
     """Seed of numpy and torch."""
     max_rot_deg: float = 45.0
     """Max relative in-plane rotation of a crop pair (larger ones are handled by test-time rotations)."""
     max_shift: float = 0.15
-    """Max relative shift of a crop pair per axis, fraction of the crop side: larger shifts leave the
-    matcher's positional embeddings less of a "same place" prior to learn (docs/history/matcher.md)."""
+    """Largest relative shift of a crop pair per axis, fraction of the crop side, [0, 1)."""
     threads: int = 2
     """torch threads."""
     pairs: tuple[int, ...] = tuple(range(1, 31))

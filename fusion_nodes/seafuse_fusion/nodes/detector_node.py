@@ -62,8 +62,7 @@ class DetectorNodeConfig:
     score_threshold: float = 0.3
     """Minimum published box score."""
     radar_refine: bool = True
-    """Move buoy box centres onto their radar returns after NMS (the checkpoint's
-    post.radar_refine_* settings, detector/refine.py); false = the network's own centres."""
+    """Move buoy box centres onto their radar returns after NMS (the checkpoint's post.radar_refine_*); false = off."""
     pair_max_dt_s: float = 0.05
     """Largest camera-radar stamp difference of a pair, seconds."""
     radar_wait_s: float = 0.3

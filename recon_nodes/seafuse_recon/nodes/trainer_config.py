@@ -44,8 +44,7 @@ class TrainerNodeConfig:
     stamp_tolerance_s: float = 0.05
     """Maximum stamp difference when associating image, CameraInfo, pose and LiDAR, seconds."""
     steps_per_keyframe: int = 0
-    """> 0: train this many steps in the image callback per new keyframe (deterministic lockstep
-    replay, no worker thread); 0: train continuously in a worker thread."""
+    """Steps trained in the image callback per new keyframe (lockstep replay), >= 0; 0 = a worker thread trains."""
     worker_pause_s: float = 0.02
     """Pause of the worker thread between steps so the executor and other nodes are not starved."""
     pending_timeout_s: float = 1.0
@@ -67,11 +66,9 @@ class TrainerNodeConfig:
     output_dir: str = "/tmp/seafuse_recon"
     """Directory of checkpoint.pt (periodic and service) and of the PLY exports."""
     checkpoint_period_s: float = 30.0
-    """Period of the automatic checkpoint (atomic write of output_dir/checkpoint.pt, skipped when
-    nothing was trained since the last one; also written on shutdown), seconds; 0 disables both."""
+    """Period of the automatic checkpoint output_dir/checkpoint.pt (also on shutdown), seconds, >= 0; 0 = off."""
     resume: bool = True
-    """On start, continue from output_dir/checkpoint.pt when it exists and fits this configuration
-    (architecture, frame capacity, aabb); a refused one is renamed checkpoint.pt.refused."""
+    """Continue from output_dir/checkpoint.pt when it fits this config (else renamed checkpoint.pt.refused)."""
     frame_id: str = "map"
     """Frame of the reconstruction outputs."""
 
