@@ -5,7 +5,8 @@
 #  3. installs Debian libusb-1.0-0 for Open3D when missing,
 #  4. rewrites the manylinux include paths in the ROS cmake exports (idempotent),
 #  5. builds the colcon workspace ros_ws/ (skipped when no package file changed), with the vendored
-#     interface packages of ros_ws/vendor/ (tf2_msgs, vision_msgs) only where ROS lacks them.
+#     interface packages of ros_ws/vendor/ (tf2_msgs, vision_msgs) only where ROS lacks them,
+#  6. compiles the fused CPU hash encoding of the trainer (cached by torch; a no-op when built).
 # Every step writes its stamp only after success, so a failed run is simply re-run.
 set -euo pipefail
 
@@ -108,9 +109,16 @@ build_workspace() {
   echo "$want" > "$WS/install/.seafuse-stamp"
 }
 
+build_kernels() {
+  # Without a compiler the trainer warns and runs the PyTorch encoding; setup still succeeds.
+  bash -c "source '$WS/env.sh' && python -c 'import sys; from seafuse_recon.fields.hash_native import kernel; sys.exit(kernel() is None)'" \
+    || say "fused hash encoding not built (the trainer falls back to PyTorch)"
+}
+
 check_python
 install_venv
 install_libusb
 fix_cmake_paths
 build_workspace
+build_kernels
 say "ready. Run: source ros_ws/env.sh"

@@ -1,9 +1,12 @@
 """`make bench-recon`: held-out PSNR/SSIM vs training time, rays/s, depth error, mesh Chamfer-L1,
 ablation (density / +SDF / +LiDAR / full), pose recovery from injected noise, peak RSS; baseline:
-vanilla PE NeRF (8 x 256, coarse + fine) in the same harness and budget.
+vanilla PE NeRF (8 x 256, coarse + fine) in the same harness and budget. Scenes: the tidal_flat and
+underwater bags, a synthetic transforms.json folder, and the real fox photos (at 120 and 600 s);
+on tidal_flat and the fox the rays/s of the step's implementations side by side (ENCODINGS).
 
     python -m seafuse_recon.bench [--budgets 30,120,600] [--ablation-budget 30] [--pose-budgets 120,300]
-                                  [--mesh-budgets 120,300] [--eval-frames 2] [--quick] [--out F]
+                                  [--mesh-budgets 120,300] [--eval-frames 2] [--scenes S,..]
+                                  [--throughput-seconds 30] [--quick] [--out F]
 
 The hash model is also evaluated at the finer `EARLY` times, which resolve when it first reaches the
 issue's 25 dB; the vanilla baseline (whose held-out renders take minutes each) only at the budgets.
@@ -41,6 +44,12 @@ def config(values: dict, threads: int) -> ReconConfig:
 
 
 def load_scene(name: str, tmp: Path):
+    if name == "fox":  # real photos (instant-ngp's fox), every 8th view held out, at the issue's downscale 8
+        from seafuse_common.paths import real_data_dir
+        from seafuse_recon.data import load_transforms
+
+        train, test = load_transforms(real_data_dir() / "instant_ngp_fox", downscale=8, min_frames=3)
+        return train, test, None
     if name == "synthetic":
         from seafuse_recon.data import load_transforms
         from seafuse_recon.synthetic import write_dataset
@@ -73,6 +82,31 @@ def run(
 
     trainer.fit(seconds=max(budgets), checkpoints=budgets, on_checkpoint=evaluate)
     return trainer, rows
+
+
+ENCODINGS = {
+    "pytorch fp32": {"fused": False, "field.mixed_precision": False},
+    "fused fp32": {"fused": True, "field.mixed_precision": False},
+    "fused + bf16 MLPs (default)": {"fused": True},
+}
+"""Implementations of the same step timed by `throughput`: the hash encoding in PyTorch or fused (hash_kernel.cpp),
+the MLPs in float32 or bfloat16 (field.mixed_precision, where the CPU has native bf16)."""
+
+
+def throughput(train, values: dict, *, seconds: float, threads: int) -> dict:
+    """Rays/s of each ENCODINGS variant trained `seconds` on the same frames, one after the other."""
+    rows = {}
+    for name, variant in ENCODINGS.items():
+        opts = {k: v for k, v in variant.items() if k != "fused"}
+        trainer = Trainer.from_frames(config({**values, **opts}, threads), train)
+        trainer.model.field.encoding.use_fused = variant["fused"]
+        trainer.fit(seconds=seconds)
+        rows[name] = {"rays_per_second": trainer.rays_per_second, "steps": trainer.step_count}
+        print(f"    {name:28s} {trainer.rays_per_second:7.0f} rays/s ({trainer.step_count} steps)", flush=True)
+    base = rows["pytorch fp32"]["rays_per_second"]
+    for row in rows.values():
+        row["ratio"] = row["rays_per_second"] / base
+    return rows
 
 
 def time_to_psnr(rows: list[dict], target: float) -> float | None:
@@ -178,7 +212,9 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--eval-frames", type=int, default=2, help="held-out views rendered per evaluation")
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--scenes", default="tidal_flat,underwater,synthetic")
+    parser.add_argument("--scenes", default="tidal_flat,underwater,synthetic,fox")
+    parser.add_argument("--throughput-seconds", type=float, default=30.0,
+                        help="training time of each encoding variant in the rays/s comparison (0 = skip)")  # fmt: skip
     parser.add_argument("--quick", action="store_true", help="tiny budgets (smoke run of the harness)")
     parser.add_argument("--out", default=str(ROOT / "out" / "bench_recon.json"))
     args = parser.parse_args(argv)
@@ -198,10 +234,17 @@ def main(argv=None) -> int:
             entry: dict = {"resolution": f"{w}x{h}", "train_views": len(train), "test_views": len(test)}
             main_values = {**MAIN, "field.water": scene == "underwater"}
             scene_budgets = budgets if scene == "tidal_flat" else [min(budgets)]
+            if scene == "fox":  # the issue's protocol: 120 and 600 s
+                scene_budgets = [b for b in budgets if b >= 120] or budgets
             hash_budgets = sorted({*scene_budgets, *(t for t in EARLY if t < max(scene_budgets))})
             if scene != "tidal_flat" or args.quick:
                 hash_budgets = scene_budgets
-            common = {"threads": args.threads, "eval_frames": args.eval_frames}
+            # The fox protocol scores every held-out view; the bags' views take longer to render.
+            common = {"threads": args.threads, "eval_frames": len(test) if scene == "fox" else args.eval_frames}
+            if scene in ("tidal_flat", "fox") and args.throughput_seconds > 0:
+                print(f"  rays/s: {args.throughput_seconds:.0f} s per encoding", flush=True)
+                secs = 5.0 if args.quick else args.throughput_seconds
+                entry["throughput"] = throughput(train, main_values, seconds=secs, threads=args.threads)
             _, entry["hash"] = run(train, test, main_values, budgets=hash_budgets, **common)
             if scene == "tidal_flat":
                 _, entry["vanilla"] = run(train, test, {}, budgets=scene_budgets, model="vanilla", **common)
@@ -250,6 +293,8 @@ def print_table(report: dict) -> None:
             print(
                 f"{scene:12s} abl:{name:9s} {r['budget_s']:3.0f} {r['psnr']:6.2f} {r['ssim']:6.3f} {r['depth_error_m']:9.2f}"
             )
+        for name, r in e.get("throughput", {}).items():
+            print(f"{scene:12s} rays/s {name:28s} {r['rays_per_second']:7.0f}   {r['ratio']:.2f}x")
         for db, t in e.get("time_to_psnr_s", {}).items():
             van_max = max((r["budget_s"] for r in e.get("vanilla", [])), default=float("nan"))
             hash_t = "never" if t["hash"] is None else f"<= {t['hash']:.0f} s"

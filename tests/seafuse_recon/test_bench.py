@@ -69,3 +69,20 @@ def test_quick_run_reports_what_it_measured(tmp_path, capsys):
     assert report["scenes"]["synthetic"]["test_views"] == 4 and report["peak_rss_bytes"] > 0
     table = capsys.readouterr().out
     assert f"{row['psnr']:6.2f}" in table and f"{row['rays_per_second']:8.0f}" in table, table
+
+
+def test_throughput_times_every_implementation_of_the_step_against_the_pytorch_one(tmp_path, capsys):
+    """Each ENCODINGS variant trains on the same frames; ratios are against the PyTorch float32 row, and
+    the table prints them. (Which one is faster is the bench's measurement, not asserted here.)"""
+    from seafuse_recon.bench import ENCODINGS, MAIN, load_scene, throughput
+
+    train, _, _ = load_scene("synthetic", tmp_path)
+    rows = throughput(train, MAIN, seconds=1.0, threads=1)
+    assert list(rows) == list(ENCODINGS) and rows["pytorch fp32"]["ratio"] == 1.0
+    assert all(r["steps"] >= 1 and r["rays_per_second"] > 0 for r in rows.values()), rows
+    print_table({"scenes": {"fox": {"throughput": rows}}, "peak_rss_bytes": 1})
+    out = capsys.readouterr().out
+    assert (
+        f"fox          rays/s fused + bf16 MLPs (default)  {rows['fused + bf16 MLPs (default)']['rays_per_second']:7.0f}"
+        in out
+    )

@@ -3,7 +3,7 @@
 import torch
 
 from seafuse_recon.config import FieldConfig
-from seafuse_recon.fields import HashEncoding, ReconField, WaterMedium
+from seafuse_recon.fields import HashEncoding, ReconField, WaterMedium, hash_native
 from seafuse_recon.fields.vanilla import positional_encoding
 
 
@@ -18,6 +18,24 @@ def test_hash_encoding_gradcheck_wrt_points_and_table():
         return torch.func.functional_call(enc, {"table": t}, (x.detach(),))
 
     assert torch.autograd.gradcheck(f, (table,), eps=1e-6, atol=1e-5)
+
+
+def test_fused_hash_encoding_matches_pytorch_values_and_table_gradient():
+    enc = HashEncoding(num_levels=4, log2_hashmap_size=10, base_resolution=4, max_resolution=64)
+    assert 0 < enc.num_dense < 4, "test must cover both dense and hashed levels"
+    assert hash_native.kernel() is not None, "the fused kernel must build here (g++ and ninja are installed)"
+    enc.level_weights.copy_(torch.tensor([1.0, 0.5, 1.0, 0.25]))
+    x = torch.rand(500, 3, generator=torch.Generator().manual_seed(0)) * 1.2 - 0.1  # some outside [0, 1]^3
+    results = []
+    for fused in (False, True):
+        enc.use_fused, enc.table.grad = fused, None
+        out = enc(x)
+        (out * torch.linspace(-1, 1, out.numel()).reshape(out.shape)).sum().backward()
+        results.append((out.detach(), enc.table.grad.clone()))
+    assert hash_native.applies(x, enc.table) and not hash_native.applies(x.requires_grad_(True), enc.table)
+    (ref_out, ref_grad), (out, grad) = results
+    assert torch.allclose(out, ref_out, atol=1e-6) and torch.allclose(grad, ref_grad, atol=1e-6)
+    assert ref_grad.abs().sum() > 0
 
 
 def test_hash_encoding_interpolates_vertex_values():

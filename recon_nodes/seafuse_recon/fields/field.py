@@ -4,6 +4,8 @@ with per-image appearance embedding and a LiDAR ambient head sharing the geometr
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
 
 import torch
 from torch import nn
@@ -41,6 +43,18 @@ def sh_encoding(d: torch.Tensor) -> torch.Tensor:
         ],
         dim=-1,
     )
+
+
+@cache
+def native_bf16(device_type: str) -> bool:
+    """Whether bfloat16 matrix products run natively on this device type (else they are emulated, slower)."""
+    if device_type == "cuda":
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    try:
+        flags = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+    return device_type == "cpu" and ("avx512_bf16" in flags or "amx_bf16" in flags)
 
 
 def mlp(in_dim: int, hidden: int, out_dim: int, layers: int = 2) -> nn.Sequential:
@@ -82,6 +96,12 @@ class ReconField(nn.Module):
         """Largest side of the box, metres (the SDF is stored in units of this length)."""
         return float((self.aabb[1] - self.aabb[0]).max())
 
+    def _run(self, net: nn.Module, x: torch.Tensor, *, mixed: bool = True) -> torch.Tensor:
+        """net(x) [N x out], in bfloat16 with config.mixed_precision on a device that has it, returned as x's dtype."""
+        mixed = mixed and self.config.mixed_precision and x.dtype == torch.float32 and native_bf16(x.device.type)
+        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=mixed):
+            return net(x).to(x.dtype)
+
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         """World points [N x 3] -> unit cube [N x 3]."""
         return (x - self.aabb[0]) / (self.aabb[1] - self.aabb[0])
@@ -99,7 +119,8 @@ class ReconField(nn.Module):
 
     def geometry(self, x: torch.Tensor, radii: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """World points [N x 3] -> (geometry [N], geo features [N x G])."""
-        h = self.geo_mlp(self._encode(x, radii))
+        # A signed distance needs more than bfloat16's 8 bits near its zero level (the mesh and the Eikonal term).
+        h = self._run(self.geo_mlp, self._encode(x, radii), mixed=self.config.mode == "density")
         raw, feat = h[:, 0], h[:, 1:]
         if self.config.mode == "density":
             # Density per unit of the box size (as Instant-NGP's unit cube): a large scene starts
@@ -135,8 +156,8 @@ class ReconField(nn.Module):
             if self.appearance is not None:
                 idx = image_idx.clamp(0, self.appearance.num_embeddings - 1)
                 app_in = torch.cat([head_in, self.appearance(idx)], dim=-1)
-            rgb = torch.sigmoid(self.rgb_mlp(app_in))
+            rgb = torch.sigmoid(self._run(self.rgb_mlp, app_in))
         ambient = None
         if want_ambient and self.ambient_mlp is not None:
-            ambient = torch.sigmoid(self.ambient_mlp(head_in))[:, 0]
+            ambient = torch.sigmoid(self._run(self.ambient_mlp, head_in))[:, 0]
         return FieldOutputs(geometry=geo, rgb=rgb, ambient=ambient)

@@ -12,6 +12,8 @@ import math
 import torch
 from torch import nn
 
+from seafuse_recon.fields import hash_native
+
 # Instant-NGP's hash primes (the first is 1 so that x varies fastest in memory).
 _PRIMES = (1, 2654435761, 805459861)
 
@@ -46,6 +48,8 @@ class HashEncoding(nn.Module):
             self.table.mul_(init_scale)
         # Coarse-to-fine weights per level (BARF-style), set by the trainer; 1 = enabled.
         self.register_buffer("level_weights", torch.ones(num_levels), persistent=False)
+        # The fused CPU kernel where it applies (hash_native.applies); False = always this module's PyTorch code.
+        self.use_fused = True
 
     @property
     def output_dim(self) -> int:
@@ -56,8 +60,13 @@ class HashEncoding(nn.Module):
 
         Per-axis hash terms and weights are computed for the two neighbours on each axis and
         combined by broadcasting ([N x L x 2 x 2 x 2]), which is much cheaper than expanding the
-        8 corners first.
+        8 corners first. On the CPU, for points that need no gradient, the fused kernel computes the
+        same sums in one pass (hash_kernel.cpp).
         """
+        if self.use_fused and hash_native.applies(x, self.table):
+            return hash_native.FusedHashEncoding.apply(
+                x.contiguous(), self.table, self.resolutions, self.level_weights, self.num_dense, self.table_size
+            )
         n = x.shape[0]
         res = self.resolutions[None, :, None]
         scaled = x.clamp(0.0, 1.0)[:, None, :] * res  # [N x L x 3]

@@ -1,0 +1,131 @@
+// Fused multiresolution hash encoding on the CPU (forward, and the table gradient).
+//
+// The same arithmetic as HashEncoding.forward in PyTorch, one pass per point instead of a dozen
+// [N x L x 8] temporaries: the 8 corner indices and trilinear weights are computed in registers,
+// the table rows gathered and summed. The table gradient is accumulated per level, one thread
+// per level, because each level owns a disjoint slice of the table: no atomics are needed.
+#include <torch/extension.h>
+
+#include <ATen/Parallel.h>
+
+#include <cmath>
+#include <cstdint>
+
+namespace {
+
+constexpr uint32_t kPrimeY = 2654435761u;
+constexpr uint32_t kPrimeZ = 805459861u;
+
+struct Corners {
+  int64_t index[8];
+  float weight[8];
+};
+
+// Corner c takes the upper neighbour on x, y, z where bit 0, 1, 2 of c is set.
+inline void corners(const float* p, float res, bool dense, uint32_t table_mask, Corners* out) {
+  int64_t base[3];
+  float frac[3];
+  for (int a = 0; a < 3; ++a) {
+    const float s = std::fmin(std::fmax(p[a], 0.0f), 1.0f) * res;
+    const float b = std::fmin(std::floor(s), res - 1.0f);
+    base[a] = static_cast<int64_t>(b);
+    frac[a] = s - b;
+  }
+  const int64_t side = static_cast<int64_t>(res) + 1;
+  for (int c = 0; c < 8; ++c) {
+    const int64_t x = base[0] + (c & 1), y = base[1] + ((c >> 1) & 1), z = base[2] + ((c >> 2) & 1);
+    if (dense) {
+      out->index[c] = x + y * side + z * side * side;
+    } else {
+      // Only the low bits survive the mask, so 32-bit wrap-around equals the 64-bit product.
+      const uint32_t h = static_cast<uint32_t>(x) ^ (static_cast<uint32_t>(y) * kPrimeY) ^
+                         (static_cast<uint32_t>(z) * kPrimeZ);
+      out->index[c] = static_cast<int64_t>(h & table_mask);
+    }
+    out->weight[c] = ((c & 1) ? frac[0] : 1.0f - frac[0]) * (((c >> 1) & 1) ? frac[1] : 1.0f - frac[1]) *
+                     (((c >> 2) & 1) ? frac[2] : 1.0f - frac[2]);
+  }
+}
+
+void check(const torch::Tensor& points, const torch::Tensor& table, const torch::Tensor& resolutions,
+           const torch::Tensor& level_weights) {
+  TORCH_CHECK(points.device().is_cpu() && table.device().is_cpu(), "hash_kernel: CPU tensors only");
+  TORCH_CHECK(points.scalar_type() == torch::kFloat32 && table.scalar_type() == torch::kFloat32,
+              "hash_kernel: float32 only");
+  TORCH_CHECK(points.dim() == 2 && points.size(1) == 3 && points.is_contiguous(), "points: contiguous [N x 3]");
+  TORCH_CHECK(table.dim() == 2 && table.is_contiguous(), "table: contiguous [L*T x F]");
+  TORCH_CHECK(resolutions.numel() == level_weights.numel(), "one resolution and one weight per level");
+}
+
+}  // namespace
+
+// points [N x 3] in [0, 1]^3, table [L*T x F] -> features [N x L*F].
+torch::Tensor hash_forward(torch::Tensor points, torch::Tensor table, torch::Tensor resolutions,
+                           torch::Tensor level_weights, int64_t num_dense, int64_t table_size) {
+  check(points, table, resolutions, level_weights);
+  const int64_t n = points.size(0), levels = resolutions.numel(), feats = table.size(1);
+  auto res = resolutions.to(torch::kFloat32).contiguous();
+  auto lw = level_weights.to(torch::kFloat32).contiguous();
+  auto out = torch::zeros({n, levels * feats}, points.options());
+  const float* p = points.data_ptr<float>();
+  const float* t = table.data_ptr<float>();
+  const float* r = res.data_ptr<float>();
+  const float* w = lw.data_ptr<float>();
+  float* o = out.data_ptr<float>();
+  const uint32_t mask = static_cast<uint32_t>(table_size - 1);
+  at::parallel_for(0, n, 1024, [&](int64_t begin, int64_t end) {
+    Corners cs;
+    for (int64_t i = begin; i < end; ++i) {
+      for (int64_t l = 0; l < levels; ++l) {
+        corners(p + 3 * i, r[l], l < num_dense, mask, &cs);
+        const float* level_table = t + l * table_size * feats;
+        float* dst = o + i * levels * feats + l * feats;
+        for (int c = 0; c < 8; ++c) {
+          const float cw = cs.weight[c] * w[l];
+          const float* row = level_table + cs.index[c] * feats;
+          for (int64_t f = 0; f < feats; ++f) dst[f] += cw * row[f];
+        }
+      }
+    }
+  });
+  return out;
+}
+
+// d loss / d table from d loss / d features [N x L*F] (the points get no gradient).
+torch::Tensor hash_backward(torch::Tensor grad_out, torch::Tensor points, torch::Tensor table,
+                            torch::Tensor resolutions, torch::Tensor level_weights, int64_t num_dense,
+                            int64_t table_size) {
+  check(points, table, resolutions, level_weights);
+  const int64_t n = points.size(0), levels = resolutions.numel(), feats = table.size(1);
+  auto g = grad_out.to(torch::kFloat32).contiguous();
+  auto res = resolutions.to(torch::kFloat32).contiguous();
+  auto lw = level_weights.to(torch::kFloat32).contiguous();
+  auto grad_table = torch::zeros_like(table);
+  const float* p = points.data_ptr<float>();
+  const float* go = g.data_ptr<float>();
+  const float* r = res.data_ptr<float>();
+  const float* w = lw.data_ptr<float>();
+  float* gt = grad_table.data_ptr<float>();
+  const uint32_t mask = static_cast<uint32_t>(table_size - 1);
+  at::parallel_for(0, levels, 1, [&](int64_t begin, int64_t end) {
+    Corners cs;
+    for (int64_t l = begin; l < end; ++l) {
+      float* level_grad = gt + l * table_size * feats;
+      for (int64_t i = 0; i < n; ++i) {
+        corners(p + 3 * i, r[l], l < num_dense, mask, &cs);
+        const float* src = go + i * levels * feats + l * feats;
+        for (int c = 0; c < 8; ++c) {
+          const float cw = cs.weight[c] * w[l];
+          float* row = level_grad + cs.index[c] * feats;
+          for (int64_t f = 0; f < feats; ++f) row[f] += cw * src[f];
+        }
+      }
+    }
+  });
+  return grad_table;
+}
+
+PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
+  m.def("forward", &hash_forward, "hash encoding forward (CPU, float32)");
+  m.def("backward", &hash_backward, "hash encoding table gradient (CPU, float32)");
+}
