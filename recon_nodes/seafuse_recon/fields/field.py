@@ -99,8 +99,14 @@ class ReconField(nn.Module):
     def _run(self, net: nn.Module, x: torch.Tensor, *, mixed: bool = True) -> torch.Tensor:
         """net(x) [N x out], in bfloat16 with config.mixed_precision on a device that has it, returned as x's dtype."""
         mixed = mixed and self.config.mixed_precision and x.dtype == torch.float32 and native_bf16(x.device.type)
-        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=mixed):
-            return net(x).to(x.dtype)
+        if not mixed:
+            return net(x)
+        # Rows padded to a multiple of 4096: oneDNN builds a bfloat16 kernel per matrix shape, and the sample count
+        # changes every step.
+        n = x.shape[0]
+        padded = torch.nn.functional.pad(x, (0, 0, 0, -n % 4096))
+        with torch.autocast(x.device.type, dtype=torch.bfloat16):
+            return net(padded)[:n].to(x.dtype)
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         """World points [N x 3] -> unit cube [N x 3]."""
