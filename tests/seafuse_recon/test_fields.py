@@ -38,6 +38,32 @@ def test_fused_hash_encoding_matches_pytorch_values_and_table_gradient():
     assert ref_grad.abs().sum() > 0
 
 
+def test_mixed_precision_runs_the_mlps_in_bf16_but_keeps_the_sdf_float32():
+    """Density: bf16 MLPs close to float32 (and different from it where the CPU has bf16); SDF: the same geometry."""
+    from seafuse_recon.fields.field import native_bf16
+
+    aabb = torch.tensor([[-1.0, -1, -1], [1, 1, 1]])
+    gen = torch.Generator().manual_seed(0)
+    x = torch.rand(5000, 3, generator=gen) * 2 - 1
+    d = torch.nn.functional.normalize(torch.randn(5000, 3, generator=gen), dim=-1)
+    idx = torch.zeros(5000, dtype=torch.long)
+    for mode in ("density", "sdf"):
+        torch.manual_seed(0)
+        f = ReconField(FieldConfig(mode=mode, num_levels=4, log2_hashmap_size=12), aabb=aabb, num_images=1)
+        outs = []
+        for mixed in (False, True):
+            f.config.mixed_precision = mixed
+            with torch.no_grad():
+                outs.append(f(x, d, idx))
+        full, half = outs
+        assert torch.allclose(half.rgb, full.rgb, atol=2e-2)
+        if mode == "sdf":
+            assert torch.equal(half.geometry, full.geometry)
+        else:
+            assert torch.allclose(half.geometry, full.geometry, rtol=5e-2)
+            assert torch.equal(half.geometry, full.geometry) != native_bf16("cpu")
+
+
 def test_hash_encoding_interpolates_vertex_values():
     enc = HashEncoding(num_levels=1, features_per_level=1, log2_hashmap_size=10, base_resolution=4, max_resolution=4)
     with torch.no_grad():
