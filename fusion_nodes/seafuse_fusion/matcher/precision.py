@@ -12,28 +12,22 @@ rarely move a peak: the H of all 56 validation pairs were identical (docs/histor
 from __future__ import annotations
 
 import copy
-import functools
 from pathlib import Path
 
 import torch
 from torch import nn
 
+from seafuse_common.cpu import cpu_has_native_bf16
+
 from .model import LocalFeatureNet
 
 PRECISIONS: tuple[str, ...] = ("auto", "float32", "bfloat16")
 """The names of `DenseSearchConfig.precision`."""
-NATIVE_BF16_FLAGS = ("avx512_bf16", "amx_bf16")
-"""/proc/cpuinfo flags of x86 CPUs whose bfloat16 dot products run in hardware."""
 
 
-@functools.cache
 def native_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
     """True when oneDNN can run bfloat16 convolutions and the CPU has a hardware bfloat16 dot product."""
-    try:
-        flags = set(cpuinfo.read_text().split())
-    except OSError:  # not Linux, or no procfs: no way to tell, so no bfloat16
-        return False
-    return bool(flags & set(NATIVE_BF16_FLAGS)) and torch.backends.mkldnn.is_available()
+    return cpu_has_native_bf16(cpuinfo) and torch.backends.mkldnn.is_available()
 
 
 def resolve_precision(precision: str) -> torch.dtype:

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
-from pathlib import Path
 
 import torch
 from torch import nn
 
+from seafuse_common.cpu import cpu_has_native_bf16
 from seafuse_recon.config import FieldConfig
 from seafuse_recon.fields.hash_encoding import HashEncoding
 
@@ -50,11 +50,7 @@ def native_bf16(device_type: str) -> bool:
     """Whether bfloat16 matrix products run natively on this device type (else they are emulated, slower)."""
     if device_type == "cuda":
         return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
-    try:
-        flags = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return False
-    return device_type == "cpu" and ("avx512_bf16" in flags or "amx_bf16" in flags)
+    return device_type == "cpu" and cpu_has_native_bf16() and torch.backends.mkldnn.is_available()
 
 
 def mlp(in_dim: int, hidden: int, out_dim: int, layers: int = 2) -> nn.Sequential:

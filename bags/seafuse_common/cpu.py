@@ -1,0 +1,19 @@
+"""What the CPU can do natively, read from /proc/cpuinfo (no torch, no ROS)."""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+NATIVE_BF16_FLAGS = ("avx512_bf16", "amx_bf16")
+"""/proc/cpuinfo flags of x86 CPUs whose bfloat16 dot products run in hardware."""
+
+
+@functools.cache
+def cpu_has_native_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
+    """True when the CPU lists a hardware bfloat16 dot product (else bfloat16 is emulated, slower)."""
+    try:
+        flags = set(cpuinfo.read_text().split())
+    except OSError:  # not Linux, or no procfs: no way to tell, so no bfloat16
+        return False
+    return bool(flags & set(NATIVE_BF16_FLAGS))
