@@ -57,22 +57,33 @@ void check(const torch::Tensor& points, const torch::Tensor& table, const torch:
   TORCH_CHECK(resolutions.numel() == level_weights.numel(), "one resolution and one weight per level");
 }
 
+// What both passes read per level: resolutions and coarse-to-fine weights as float32, and the hash mask.
+struct Levels {
+  torch::Tensor res, weights;
+  uint32_t mask;
+};
+
+Levels levels_of(const torch::Tensor& points, const torch::Tensor& table, const torch::Tensor& resolutions,
+                 const torch::Tensor& level_weights, int64_t table_size) {
+  check(points, table, resolutions, level_weights);
+  return {resolutions.to(torch::kFloat32).contiguous(), level_weights.to(torch::kFloat32).contiguous(),
+          static_cast<uint32_t>(table_size - 1)};
+}
+
 }  // namespace
 
 // points [N x 3] in [0, 1]^3, table [L*T x F] -> features [N x L*F].
 torch::Tensor hash_forward(torch::Tensor points, torch::Tensor table, torch::Tensor resolutions,
                            torch::Tensor level_weights, int64_t num_dense, int64_t table_size) {
-  check(points, table, resolutions, level_weights);
+  const Levels lv = levels_of(points, table, resolutions, level_weights, table_size);
   const int64_t n = points.size(0), levels = resolutions.numel(), feats = table.size(1);
-  auto res = resolutions.to(torch::kFloat32).contiguous();
-  auto lw = level_weights.to(torch::kFloat32).contiguous();
   auto out = torch::zeros({n, levels * feats}, points.options());
   const float* p = points.data_ptr<float>();
   const float* t = table.data_ptr<float>();
-  const float* r = res.data_ptr<float>();
-  const float* w = lw.data_ptr<float>();
+  const float* r = lv.res.data_ptr<float>();
+  const float* w = lv.weights.data_ptr<float>();
   float* o = out.data_ptr<float>();
-  const uint32_t mask = static_cast<uint32_t>(table_size - 1);
+  const uint32_t mask = lv.mask;
   at::parallel_for(0, n, 1024, [&](int64_t begin, int64_t end) {
     Corners cs;
     for (int64_t i = begin; i < end; ++i) {
@@ -95,18 +106,16 @@ torch::Tensor hash_forward(torch::Tensor points, torch::Tensor table, torch::Ten
 torch::Tensor hash_backward(torch::Tensor grad_out, torch::Tensor points, torch::Tensor table,
                             torch::Tensor resolutions, torch::Tensor level_weights, int64_t num_dense,
                             int64_t table_size) {
-  check(points, table, resolutions, level_weights);
+  const Levels lv = levels_of(points, table, resolutions, level_weights, table_size);
   const int64_t n = points.size(0), levels = resolutions.numel(), feats = table.size(1);
   auto g = grad_out.to(torch::kFloat32).contiguous();
-  auto res = resolutions.to(torch::kFloat32).contiguous();
-  auto lw = level_weights.to(torch::kFloat32).contiguous();
   auto grad_table = torch::zeros_like(table);
   const float* p = points.data_ptr<float>();
   const float* go = g.data_ptr<float>();
-  const float* r = res.data_ptr<float>();
-  const float* w = lw.data_ptr<float>();
+  const float* r = lv.res.data_ptr<float>();
+  const float* w = lv.weights.data_ptr<float>();
   float* gt = grad_table.data_ptr<float>();
-  const uint32_t mask = static_cast<uint32_t>(table_size - 1);
+  const uint32_t mask = lv.mask;
   at::parallel_for(0, levels, 1, [&](int64_t begin, int64_t end) {
     Corners cs;
     for (int64_t l = begin; l < end; ++l) {
