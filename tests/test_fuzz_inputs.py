@@ -51,7 +51,7 @@ CASES = [
         "matcher_node",
         "cross_modal_matcher",
         "tidal_flat",
-        {"/camera/image_raw": "image", "/lidar/ambient": "image16"},
+        {"/camera/image_raw": "image", "/lidar/ambient": "image16", "/lidar/points": "cloud"},
         {"/matcher/homography": "seafuse_msgs/msg/Homography"},
     ),
     NodeCase(

@@ -7,6 +7,7 @@ cross_modal_matcher:
     profile: ""                     # budget, paper000 (matcher/profiles) or a YAML path; "" = the defaults
     camera_topic: /camera/image_raw
     ambient_topic: /lidar/ambient
+    lidar_topic: /lidar/points      # the scan of a panoramic ambient image: its range removes the parallax; "" = none
     publish_overlay: false          # /matcher/overlay: side-by-side matches, inliers green
     matching.checkpoint: ""         # empty = shipped seafuse_fusion/matcher/checkpoints/matcher.pt
     matching.threads: 2             # torch threads and worker threads of the dense scores / polishes (2 cores)

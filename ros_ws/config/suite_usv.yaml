@@ -31,7 +31,7 @@ nodes:
     params_files: [{path: matcher.yaml, optional: true}]
     parameters:
       matching.threads: 1           # beside the detector / ICP on 2 cores: 2 threads stall each other (docs/launch.md)
-      sensors_file: sensors_usv.yaml  # the panorama's camera guess: the rig's nominal camera (axis, field of view)
+      sensors_file: sensors_usv.yaml  # the panorama's camera guess: the rig's nominal camera (axis, centre, field of view)
   recon:                            # camera + LiDAR depth + poses -> /recon/status, preview, cloud, mesh
     executable: recon_trainer
     class: seafuse_recon.nodes.trainer_node:ReconTrainerNode

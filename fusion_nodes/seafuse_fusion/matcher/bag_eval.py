@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from seafuse_bags.bagio import BagReader, typestore
-from seafuse_bags.decoded import image_array, stamp_ns
+from seafuse_bags.decoded import cloud_fields, image_array, stamp_ns
 
 from .correspondence_metrics import PairScore, score_pair, summarize
 from .geometry import pck
@@ -23,9 +23,9 @@ from .pipeline import CrossModalPipeline
 from .publish import Published, match_for_publication
 from .tracking import FitTracker, TrackingConfig
 
-PAIR_TOPICS = ("/camera/image_raw", "/lidar/ambient", "/gt/depth", "/gt/odom", "/gt/homography")
-"""What a bag pair needs: the two images, the camera depth, the true twist (the sweep) and, where the bag has one,
-the plane-induced homography (tidal_flat)."""
+PAIR_TOPICS = ("/camera/image_raw", "/lidar/ambient", "/gt/depth", "/gt/odom", "/gt/homography", "/lidar/points")
+"""What a bag pair needs: the two images, the camera depth, the true twist (the sweep), where the bag has one the
+plane-induced homography (tidal_flat), and the LiDAR scan (a panorama's range)."""
 
 
 @dataclass
@@ -43,6 +43,8 @@ class BagPair:
     """[4 x 4] ambient sensor pose at the panorama sweep's end in its frame at the stamp (`sweep_motion`)."""
     homography: np.ndarray | None
     """[3 x 3] true camera -> ambient homography (/gt/homography), None where the bag has none."""
+    lidar_points: np.ndarray | None
+    """[M x 3] the LiDAR scan of the stamp (/lidar/points, LiDAR frame, m), None where the bag has none."""
 
 
 def _twist(odom) -> tuple[np.ndarray, np.ndarray]:
@@ -67,13 +69,15 @@ def pairs_from_messages(rig: Rig, msgs: dict[str, dict[int, object]], *, limit: 
     pairs = []
     for stamp in stamps[:limit]:
         odom, hom = msgs.get("/gt/odom", {}).get(stamp), msgs.get("/gt/homography", {}).get(stamp)
+        cloud = msgs.get("/lidar/points", {}).get(stamp)
         sweep = None
         if rig.ambient.panoramic and odom is not None:
             velocity, angular = _twist(odom)
             sweep = sweep_motion(rig=rig, velocity=velocity, angular_velocity=angular)
         pairs.append(BagPair(stamp, image_array(msgs["/camera/image_raw"][stamp]), image_array(msgs["/lidar/ambient"][stamp]),
                              image_array(msgs["/gt/depth"][stamp]), sweep,
-                             None if hom is None else np.asarray(hom.h, np.float64).reshape(3, 3)))  # fmt: skip
+                             None if hom is None else np.asarray(hom.h, np.float64).reshape(3, 3),
+                             None if cloud is None else cloud_fields(cloud, ("x", "y", "z")).astype(np.float64)))  # fmt: skip
     return pairs
 
 
@@ -101,9 +105,9 @@ def score_correspondences(rig: Rig, pair: BagPair, kpts0: np.ndarray, kpts1: np.
 
 
 def match_as_node(matcher, pair: BagPair, panorama: PanoramaConfig) -> Published:
-    """Match one pair as the node does (`publish.match_for_publication`): `matcher` a FitTracker (tracking) or a
-    CrossModalPipeline (every pair on its own)."""
-    return match_for_publication(matcher, pair.image0, pair.image1, panorama)
+    """Match one pair as the node does (`publish.match_for_publication`, with the pair's LiDAR scan): `matcher` a
+    FitTracker (tracking) or a CrossModalPipeline (every pair on its own)."""
+    return match_for_publication(matcher, pair.image0, pair.image1, panorama, lidar_points=pair.lidar_points)
 
 
 def latency(ms: list[float]) -> dict:

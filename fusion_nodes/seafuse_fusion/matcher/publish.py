@@ -49,13 +49,19 @@ class Published:
 
 
 def match_for_publication(
-    matcher: FitTracker | CrossModalPipeline, camera: np.ndarray, ambient: np.ndarray, panorama: PanoramaConfig
+    matcher: FitTracker | CrossModalPipeline,
+    camera: np.ndarray,
+    ambient: np.ndarray,
+    panorama: PanoramaConfig,
+    *,
+    lidar_points: np.ndarray | None = None,
 ) -> Published:
     """Match a pair as the node does: `matcher` a FitTracker (tracking) or a CrossModalPipeline (every pair on its
     own). A pinhole ambient image is matched; a panorama is not: its correspondences are the guessed camera's
-    projection (panorama.py says why)."""
+    projection (panorama.py says why), at the range of the panorama's LiDAR scan `lidar_points` [M x 3] (LiDAR
+    frame, m) where it is given, else at infinite range."""
     if panorama.is_panoramic(ambient.shape):
-        return _panorama_publication(camera, ambient, panorama)
+        return _panorama_publication(camera, ambient, panorama, lidar_points)
     if isinstance(matcher, FitTracker):
         match = matcher.match(camera, ambient)
         res, ms, searched, stages = match.result, match.ms, match.searched, match.stage_ms
@@ -69,19 +75,23 @@ def match_for_publication(
                      np.asarray(fit.inliers, bool), int(fit.status), H, res, ambient, kpts1, ms, searched, stages)  # fmt: skip
 
 
-def _panorama_publication(camera: np.ndarray, ambient: np.ndarray, panorama: PanoramaConfig) -> Published:
-    """The guessed camera's projection of a grid of camera pixels into the panorama (those that land on its rows),
-    with the view it was projected through as the matched image."""
+def _panorama_publication(
+    camera: np.ndarray, ambient: np.ndarray, panorama: PanoramaConfig, lidar_points: np.ndarray | None
+) -> Published:
+    """The guessed camera's projection of a grid of camera pixels into the panorama (`PanoramaView`: at the
+    LiDAR's range with a scan, source "lidar_range", else at infinite range, source "nominal"), with the view it
+    was projected through as the matched image."""
     start = time.perf_counter()
     view = PanoramaView(panorama, camera_size=camera.shape[1::-1], panorama_size=ambient.shape[1::-1])
     image1 = view.render(ambient)
-    grid = view.grid()
-    on_panorama = view.to_panorama(grid)
-    keep = view.on_panorama(on_panorama)
-    kpts0, kpts1 = grid[keep].astype(np.float32), on_panorama[keep].astype(np.float32)
+    if lidar_points is None:
+        source, (grid, on_panorama) = "nominal", view.nominal_correspondences()
+    else:
+        source, (grid, on_panorama) = "lidar_range", view.ranged_correspondences(lidar_points)
+    kpts0, kpts1 = grid.astype(np.float32), on_panorama.astype(np.float32)
     count = len(kpts0)
     fit = HomographyResult(np.eye(3), FitStatus.OK, np.ones(count, bool), reprojection_rmse_px=float("nan"))
-    result = MatchResult(kpts0, kpts0.copy(), np.ones(count, np.float32), fit, source="nominal", model="nominal")
+    result = MatchResult(kpts0, kpts0.copy(), np.ones(count, np.float32), fit, source=source, model="nominal")
     result.ms = (time.perf_counter() - start) * 1e3
     return Published(kpts0, kpts1, result.scores, fit.inliers, PANORAMA_STATUS, None, result, image1, kpts0.copy(),
                      result.ms, False, {})  # fmt: skip

@@ -2,7 +2,8 @@
 
 Thin ROS layer over seafuse_fusion.matcher: convert Image -> numpy, pair by stamp (`StampPairer`), run
 `publish.match_for_publication` (`FitTracker.match`: the previous pair's fits polished, `CrossModalPipeline.match`
-when they fail its score tests or a search is due; a panorama gets the rig's nominal projection, panorama.py),
+when they fail its score tests or a search is due; a panorama gets the rig's projection at the range of the LiDAR
+scan with the ambient image's stamp, panorama.py),
 publish seafuse_msgs/Correspondences, seafuse_msgs/Homography and (when `publish_overlay`) an rgb8 overlay with
 inliers in green.
 """
@@ -11,12 +12,13 @@ from __future__ import annotations
 
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 from rclpy.qos import qos_profile_sensor_data
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import Image, PointCloud2
 
 from seafuse_common.config import require
 from seafuse_common.paths import config_file
@@ -31,7 +33,17 @@ from seafuse_fusion.matcher.precision import precision_name
 from seafuse_fusion.matcher.publish import PANORAMA_STATUS, match_for_publication
 from seafuse_fusion.matcher.stages import format_stages
 from seafuse_fusion.matcher.tracking import FitTracker, TrackingConfig
-from seafuse_ros.convert import ConversionError, array_to_image, image_to_array, make_header, ns_to_time, to_rgb
+from seafuse_ros.convert import (
+    ConversionError,
+    array_to_image,
+    image_to_array,
+    make_header,
+    ns_to_time,
+    pointcloud2_to_array,
+    time_to_ns,
+    to_rgb,
+    xyz_array,
+)
 from seafuse_ros.node import SeaFuseNode, run_node
 
 CAMERA_ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
@@ -46,7 +58,7 @@ class MatcherNodeConfig:
 
     USER_PARAMETERS: ClassVar[UserParameters] = UserParameters(
         names=(
-            "camera_topic", "ambient_topic", "publish_overlay", "matching.checkpoint", "matching.threads",
+            "camera_topic", "ambient_topic", "lidar_topic", "publish_overlay", "matching.checkpoint", "matching.threads",
             "tracking.enabled", "pairing.tolerance_s", "panorama.enabled", "panorama.camera_azimuth_deg",
             "panorama.camera_elevation_deg", "panorama.camera_hfov_deg", "panorama.rows_elevation_deg", "sensors_file",
         ),
@@ -58,6 +70,8 @@ class MatcherNodeConfig:
     """Camera image input (image 0)."""
     ambient_topic: str = "/lidar/ambient"
     """LiDAR ambient image input (image 1)."""
+    lidar_topic: str = "/lidar/points"
+    """LiDAR scan input (PointCloud2, the ambient image's frame): a panorama's range; empty = projected at infinity."""
     publish_overlay: bool = False
     """Publish /matcher/overlay (side-by-side matches, inliers green)."""
     saturated_fraction: float = 0.5
@@ -108,6 +122,32 @@ class MatcherNode(SeaFuseNode):
         self.overlay_pub = self.create_publisher(Image, "/matcher/overlay", 2) if cfg.publish_overlay else None
         self.create_subscription(Image, cfg.camera_topic, lambda m: self._on_image(0, m), qos_profile_sensor_data)
         self.create_subscription(Image, cfg.ambient_topic, lambda m: self._on_image(1, m), qos_profile_sensor_data)
+        self._scans: deque[tuple[int, str, np.ndarray]] = deque(maxlen=8)  # (stamp ns, frame, xyz [M x 3])
+        self._unranged = 0
+        if cfg.lidar_topic and self.panorama.enabled:
+            self.create_subscription(PointCloud2, cfg.lidar_topic, self._on_scan, qos_profile_sensor_data)
+
+    def _on_scan(self, msg: PointCloud2) -> None:
+        topic, stamp_ns = self.config.lidar_topic, time_to_ns(msg.header.stamp)
+        self.diag.received(topic)
+        try:
+            xyz = xyz_array(pointcloud2_to_array(msg), drop_invalid=False)
+        except ConversionError as exc:
+            self.reject(topic, "bad_cloud", str(exc), stamp_ns=stamp_ns)
+            return
+        if not len(xyz) or not np.isfinite(xyz).all():
+            self.reject(topic, "bad_points", f"{len(xyz)} points, not all finite", stamp_ns=stamp_ns)
+            return
+        self._scans.append((stamp_ns, msg.header.frame_id, xyz))
+        self.diag.accepted(topic, 0.0)
+        self.ack(topic, stamp_ns)
+
+    def _scan_of(self, amb: StampedImage) -> np.ndarray | None:
+        """The LiDAR scan of a panorama: the one in its frame nearest its stamp, within the pairing tolerance."""
+        tolerance_ns = self.config.pairing.tolerance_s * 1e9
+        near = [(abs(s - amb.stamp_ns), xyz) for s, frame, xyz in self._scans if frame == amb.frame_id]
+        best = min(near, key=lambda item: item[0], default=None)
+        return best[1] if best is not None and best[0] <= tolerance_ns else None
 
     def on_time_jump(self, topic: str, stamp_ns: int) -> None:
         self.pairs.reset()
@@ -149,7 +189,12 @@ class MatcherNode(SeaFuseNode):
         self.ack(topic, stamp_ns)
 
     def _process(self, cam: StampedImage, amb: StampedImage) -> None:
-        out = match_for_publication(self.tracker, cam.image, amb.image, self.panorama)
+        scan = None
+        if self.panorama.is_panoramic(amb.image.shape):
+            scan = self._scan_of(amb)
+            self._unranged += scan is None
+            self.diag.set_value("panorama_unranged", self._unranged)  # panoramas projected at infinity: no scan
+        out = match_for_publication(self.tracker, cam.image, amb.image, self.panorama, lidar_points=scan)
         res = out.result
         header = make_header(cam.stamp_ns, cam.frame_id)
         corr = self._corr_type(

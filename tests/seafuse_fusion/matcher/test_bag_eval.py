@@ -2,6 +2,7 @@
 node's configuration, every pair searched, on the first pairs of each bag, scored against the depth-based ground
 truth. A drop below these thresholds is a regression (docs/matcher.md has the full-bag figures)."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -42,16 +43,20 @@ def test_tidal_flat_precision_at_todays_level():
     assert report["pck5"] >= 95.0  # the homography is right: the wrong correspondences are the non-inliers
 
 
-def test_harbor_correspondences_are_the_rigs_nominal_projection_at_todays_level():
-    # The panorama is not matched (panorama.py): its correspondences are the rig's nominal camera projection.
-    # Measured on these 2 pairs: precision@1/3/5 px 11.2 / 49.1 / 83.3 %, 129.5 correct a pair; with the node's
-    # panorama defaults instead of the rig's camera (90 instead of 70 deg, level) 7 % within 3 px on the bag.
+def test_harbor_correspondences_at_the_lidars_range_at_todays_level():
+    # The panorama is not matched (panorama.py): its correspondences are the rig's camera projection at the range
+    # of the LiDAR scan. Measured on these 2 pairs: precision@1/3/5 px 100 / 100 / 100 %, 191.5 correct a pair
+    # (worst 162); projected at infinite range instead (no scan) 11.2 / 49.1 / 83.3 %, 129.5 correct a pair.
     rig, pairs = _pairs("harbor", 2)
     assert rig.ambient.panoramic and all(p.sweep is not None and p.homography is None for p in pairs)
+    assert all(p.lidar_points is not None and len(p.lidar_points) > 500 for p in pairs)
     guess = guess_from_sensors(PanoramaConfig(), BAGS / "harbor" / "sensors.yaml")
     report = evaluate_bag(rig, pairs, panorama=guess)
-    assert report["precision3"] >= 40.0 and report["precision5"] >= 75.0
-    assert report["correct_per_pair"] >= 105.0 and report["min_correct"] >= 100
+    assert report["precision1"] >= 90.0 and report["precision3"] >= 98.0
+    assert report["correct_per_pair"] >= 150.0 and report["min_correct"] >= 130
+    unranged = evaluate_bag(rig, [dataclasses.replace(p, lidar_points=None) for p in pairs], panorama=guess)
+    assert 40.0 <= unranged["precision3"] <= 60.0 and unranged["precision5"] >= 75.0
+    assert unranged["correct_per_pair"] >= 105.0
     out = match_as_node(CrossModalPipeline(MatchingConfig()), pairs[0], guess)
     assert out.H is None and np.all((out.kpts1[:, 0] >= -0.5) & (out.kpts1[:, 0] < pairs[0].image1.shape[1]))
     score = score_correspondences(rig, pairs[0], out.kpts0, out.kpts1, out.inliers)

@@ -1,6 +1,7 @@
 """panorama.py: the guessed camera's view of a panorama against the simulator's own panorama model, its
 rendering, the guess from a sensors.yaml, and what the node publishes for a panorama."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -93,3 +94,53 @@ def test_a_panorama_is_published_as_the_guessed_projection_without_a_homography(
     np.testing.assert_allclose(out.kpts1, view.to_panorama(out.kpts0), atol=1e-4)
     assert np.all(out.kpts1[:, 1] >= -0.5) and np.all(out.kpts1[:, 1] <= rig.ambient.height - 0.5)
     np.testing.assert_allclose(out.kpts0[:, 0] % 4, (CAMERA[0] - 1) / 2 % 4)  # the grid, centred, 4 px apart
+
+
+def _sea_returns(rig, height_m: float) -> np.ndarray:
+    """[M x 3] the LiDAR's beams (rings x columns of its panorama) where they hit a flat sea height_m below it."""
+    elevation = np.radians(np.linspace(22.5, -22.5, rig.ambient.height))
+    azimuth = np.pi - 2 * np.pi * (np.arange(rig.ambient.width) + 0.5) / rig.ambient.width
+    e, a = np.meshgrid(elevation, azimuth, indexing="ij")
+    beams = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
+    down = beams[:, 2] < -0.02
+    return beams[down] * (height_m / -beams[down, 2:])
+
+
+def test_ranged_correspondences_are_exact_on_a_flat_sea_and_skip_the_sky():
+    rig = _harbor_rig()
+    config = guess_from_sensors(PanoramaConfig(), HARBOR)
+    view = PanoramaView(config, camera_size=CAMERA, panorama_size=PANORAMA)
+    returns = _sea_returns(rig, 2.6)
+    camera_px, panorama_px = view.ranged_correspondences(returns)
+    assert len(camera_px) > 300
+    # the camera's ray through each published pixel meets the sea at the point the panorama pixel must see
+    centre = np.asarray(config.camera_position_m)
+    rays = np.c_[camera_px, np.ones(len(camera_px))] @ view.k_inv.T @ view.rotation.T
+    sea = centre + rays * ((-2.6 - centre[2]) / rays[:, 2:])
+    expected, inside = rig.ambient.project(sea)
+    assert inside.all()
+    np.testing.assert_allclose(panorama_px, expected, atol=1e-6)
+    # at infinite range the same pixels land up to rows away: the parallax the range removes
+    assert np.abs(view.to_panorama(camera_px) - expected).max() > 1.0
+    horizon_row = np.min(camera_px[:, 1])
+    assert horizon_row > CAMERA[1] / 2 - 8  # nothing above the horizon (no returns in the sky)
+    behind = returns * np.array([-1.0, 1.0, 1.0])  # the sea behind the LiDAR, so behind the camera
+    for few in (returns[:2], returns[:0], behind[behind[:, 0] < 0.5]):  # too few, none, none in front
+        assert [len(a) for a in view.ranged_correspondences(few)] == [0, 0]
+    sparse = dataclasses.replace(config, range_max_gap_px=2.0)  # the rings lie further apart than 2 px
+    assert len(PanoramaView(sparse, camera_size=CAMERA, panorama_size=PANORAMA).ranged_correspondences(returns)[0]) == 0
+
+
+def test_a_panorama_with_its_scan_is_published_at_the_scans_range():
+    rig = _harbor_rig()
+    config = guess_from_sensors(PanoramaConfig(), HARBOR)
+    camera = np.random.default_rng(1).integers(0, 255, (*CAMERA[::-1], 3), dtype=np.uint8)
+    ambient = np.random.default_rng(2).integers(0, 2**16, PANORAMA[::-1], dtype=np.uint16)
+    returns = _sea_returns(rig, 2.6)
+    out = match_for_publication(CrossModalPipeline(), camera, ambient, config, lidar_points=returns)
+    assert out.status == PANORAMA_STATUS and out.H is None and out.result.source == "lidar_range"
+    view = PanoramaView(config, camera_size=CAMERA, panorama_size=PANORAMA)
+    camera_px, panorama_px = view.ranged_correspondences(returns)
+    np.testing.assert_allclose(out.kpts0, camera_px, atol=1e-4)
+    np.testing.assert_allclose(out.kpts1, panorama_px, atol=1e-4)
+    assert out.inliers.all() and len(out.scores) == len(out.kpts0)

@@ -192,7 +192,7 @@ def test_node_profile_parameter_sets_the_profile_and_a_set_parameter_wins():
         assert node.get_parameter("profile").value == "budget"
         rclpy_own = {"use_sim_time", "start_type_description_service"}
         own = {n for n in node._parameters if not n.startswith("node.")} - rclpy_own
-        assert own == set(MatcherNodeConfig.USER_PARAMETERS.declared()) and len(own) == 14
+        assert own == set(MatcherNodeConfig.USER_PARAMETERS.declared()) and len(own) == 15
         assert len([n for n in node._parameters if n.startswith("node.")]) == len(vars(NodeCommonConfig()))
         assert node.pipeline.net is None and node.pipeline.nets == []
     finally:
