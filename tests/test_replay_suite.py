@@ -144,11 +144,15 @@ def _differences(a: dict[str, list[str]], b: dict[str, list[str]]) -> dict[str, 
 def test_harbor_outputs_meet_thresholds(harbor_runs):
     tmp, (first, _) = harbor_runs
     results = evaluate_scene("harbor", BAGS / "harbor", first.output_bag, tmp / "figs")
-    det, icp = results["detector"]["metrics"], results["icp"]["metrics"]
+    det, icp, match = (results[k]["metrics"] for k in ("detector", "icp", "matcher"))
     assert det["frames"] >= 30
     # Measured on this replay (lockstep: the same every run): detector mAP_BEV@0.5 32.6 % from the node's
-    # published boxes, ICP ATE 1.14 m and drift 4.1 % of the 19.6 m path; asserted ~20 % off.
+    # published boxes, ICP ATE 1.14 m and drift 4.1 % of the 19.6 m path; asserted ~20 % off. The matcher's
+    # correspondences (the camera projected at the LiDAR scan's range): 100 % of the 8184 scorable ones within 1 px,
+    # 204.6 correct a pair (worst 155) over the 40 pairs.
     assert det["map_bev50"] >= 27.0, det
+    assert match["scored_pairs"] >= 30 and match["precision3"] >= 98.0, match
+    assert match["correct_per_pair"] >= 160.0, match
     assert icp["frames"] >= 30
     assert icp["ate_rmse_m"] < 1.4 and icp["drift_pct"] < 5.0, icp
 
