@@ -23,5 +23,6 @@ float32[] keypoints_1
 float32[] scores
 # Per-match inlier flag of the published fit, length N. A panoramic image 1 (Homography STATUS_PANORAMA) is
 # not matched: its correspondences are a grid of image-0 pixels projected into the panorama through the rig's
-# nominal camera (the matcher's panorama.* guess or sensors_file), all flagged inliers.
+# camera (the matcher's panorama.* guess or sensors_file) at the range of the LiDAR scan (pixels without returns
+# around them are left out; at infinite range without a scan), all flagged inliers.
 bool[] inliers
