@@ -21,7 +21,8 @@ struct Corners {
   float weight[8];
 };
 
-// Corner c takes the upper neighbour on x, y, z where bit 0, 1, 2 of c is set.
+// Corner c takes the upper neighbour on x, y, z where bit 0, 1, 2 of c is set. The per-axis terms of the
+// index (hash products) and of the weight are computed once for both neighbours, not once per corner.
 inline void corners(const float* p, float res, bool dense, uint32_t table_mask, Corners* out) {
   int64_t base[3];
   float frac[3];
@@ -31,19 +32,24 @@ inline void corners(const float* p, float res, bool dense, uint32_t table_mask, 
     base[a] = static_cast<int64_t>(b);
     frac[a] = s - b;
   }
-  const int64_t side = static_cast<int64_t>(res) + 1;
-  for (int c = 0; c < 8; ++c) {
-    const int64_t x = base[0] + (c & 1), y = base[1] + ((c >> 1) & 1), z = base[2] + ((c >> 2) & 1);
-    if (dense) {
-      out->index[c] = x + y * side + z * side * side;
-    } else {
-      // Only the low bits survive the mask, so 32-bit wrap-around equals the 64-bit product.
-      const uint32_t h = static_cast<uint32_t>(x) ^ (static_cast<uint32_t>(y) * kPrimeY) ^
-                         (static_cast<uint32_t>(z) * kPrimeZ);
-      out->index[c] = static_cast<int64_t>(h & table_mask);
+  const float wx[2] = {1.0f - frac[0], frac[0]}, wy[2] = {1.0f - frac[1], frac[1]}, wz[2] = {1.0f - frac[2], frac[2]};
+  if (dense) {
+    const int64_t side = static_cast<int64_t>(res) + 1;
+    const int64_t ix[2] = {base[0], base[0] + 1};
+    const int64_t iy[2] = {base[1] * side, (base[1] + 1) * side};
+    const int64_t iz[2] = {base[2] * side * side, (base[2] + 1) * side * side};
+    for (int c = 0; c < 8; ++c) {
+      out->index[c] = ix[c & 1] + iy[(c >> 1) & 1] + iz[(c >> 2) & 1];
+      out->weight[c] = wx[c & 1] * wy[(c >> 1) & 1] * wz[(c >> 2) & 1];
     }
-    out->weight[c] = ((c & 1) ? frac[0] : 1.0f - frac[0]) * (((c >> 1) & 1) ? frac[1] : 1.0f - frac[1]) *
-                     (((c >> 2) & 1) ? frac[2] : 1.0f - frac[2]);
+  } else {
+    const uint32_t hx[2] = {static_cast<uint32_t>(base[0]), static_cast<uint32_t>(base[0] + 1)};
+    const uint32_t hy[2] = {static_cast<uint32_t>(base[1]) * kPrimeY, static_cast<uint32_t>(base[1] + 1) * kPrimeY};
+    const uint32_t hz[2] = {static_cast<uint32_t>(base[2]) * kPrimeZ, static_cast<uint32_t>(base[2] + 1) * kPrimeZ};
+    for (int c = 0; c < 8; ++c) {
+      out->index[c] = static_cast<int64_t>((hx[c & 1] ^ hy[(c >> 1) & 1] ^ hz[(c >> 2) & 1]) & table_mask);
+      out->weight[c] = wx[c & 1] * wy[(c >> 1) & 1] * wz[(c >> 2) & 1];
+    }
   }
 }
 
@@ -91,6 +97,17 @@ torch::Tensor hash_forward(torch::Tensor points, torch::Tensor table, torch::Ten
         corners(p + 3 * i, r[l], l < num_dense, mask, &cs);
         const float* level_table = t + l * table_size * feats;
         float* dst = o + i * levels * feats + l * feats;
+        if (feats == 2) {  // the shipped layout: both sums stay in registers, the level weight applied once
+          float a0 = 0.0f, a1 = 0.0f;
+          for (int c = 0; c < 8; ++c) {
+            const float* row = level_table + cs.index[c] * 2;
+            a0 += cs.weight[c] * row[0];
+            a1 += cs.weight[c] * row[1];
+          }
+          dst[0] = a0 * w[l];
+          dst[1] = a1 * w[l];
+          continue;
+        }
         for (int c = 0; c < 8; ++c) {
           const float cw = cs.weight[c] * w[l];
           const float* row = level_table + cs.index[c] * feats;
@@ -123,6 +140,15 @@ torch::Tensor hash_backward(torch::Tensor grad_out, torch::Tensor points, torch:
       for (int64_t i = 0; i < n; ++i) {
         corners(p + 3 * i, r[l], l < num_dense, mask, &cs);
         const float* src = go + i * levels * feats + l * feats;
+        if (feats == 2) {  // as in the forward pass
+          const float g0 = src[0] * w[l], g1 = src[1] * w[l];
+          for (int c = 0; c < 8; ++c) {
+            float* row = level_grad + cs.index[c] * 2;
+            row[0] += cs.weight[c] * g0;
+            row[1] += cs.weight[c] * g1;
+          }
+          continue;
+        }
         for (int c = 0; c < 8; ++c) {
           const float cw = cs.weight[c] * w[l];
           float* row = level_grad + cs.index[c] * feats;
