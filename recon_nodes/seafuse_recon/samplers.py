@@ -18,6 +18,17 @@ def stratified_samples(rays: RayBundle, num: int, *, jitter: bool) -> torch.Tens
     return rays.near[:, None] + (rays.far - rays.near)[:, None] * u
 
 
+def dilate_one_cell(mask: torch.Tensor) -> torch.Tensor:
+    """bool [X x Y x Z] -> the mask dilated by its 3 x 3 x 3 neighbourhood, one axis at a time (a 3-D max pool
+    in float costs 20-30x more on a 64^3 grid)."""
+    for axis in range(mask.dim()):
+        out, n = mask.clone(), mask.shape[axis]
+        out.narrow(axis, 1, n - 1).logical_or_(mask.narrow(axis, 0, n - 1))
+        out.narrow(axis, 0, n - 1).logical_or_(mask.narrow(axis, 1, n - 1))
+        mask = out
+    return mask
+
+
 class OccupancyGrid:
     """A coarse grid over the box marking cells that may hold geometry (bool [res^3])."""
 
@@ -32,15 +43,15 @@ class OccupancyGrid:
 
     def cell_index(self, x: torch.Tensor) -> torch.Tensor:
         """World points [N x 3] -> integer cells [N x 3] (clamped)."""
-        u = (x - self.aabb[0]) / (self.aabb[1] - self.aabb[0])
-        return (u * self.resolution).long().clamp(0, self.resolution - 1)
+        low, high = self.aabb
+        return ((x - low) * (self.resolution / (high - low))).long().clamp_(0, self.resolution - 1)
 
     def occupied(self, x: torch.Tensor) -> torch.Tensor:
         """World points [N x 3] -> bool [N]; everything is occupied before the first update."""
         if not self.active:
             return torch.ones(x.shape[0], dtype=torch.bool, device=x.device)
-        c = self.cell_index(x)
-        return self.mask[c[:, 0], c[:, 1], c[:, 2]]
+        c, r = self.cell_index(x), self.resolution
+        return self.mask.view(-1)[(c[:, 0] * r + c[:, 1]) * r + c[:, 2]]  # one flat gather, not three indices
 
     @torch.no_grad()
     def update(
@@ -71,8 +82,7 @@ class OccupancyGrid:
         flat = self.values.reshape(-1)
         flat[cells] = torch.maximum(flat[cells] * decay, values)
         # Dilate by one cell so that surfaces between two cell samples are not lost.
-        occ = (self.values > self.threshold).float()[None, None]
-        mask = torch.nn.functional.max_pool3d(occ, 3, stride=1, padding=1)[0, 0] > 0
+        mask = dilate_one_cell(self.values > self.threshold)
         # An (almost) empty grid means the field has not found the scene yet: keep sampling everywhere.
         if float(mask.float().mean()) < 0.002:
             self.active = False
