@@ -93,14 +93,19 @@ ENCODINGS = {
 the MLPs in float32 or bfloat16 (field.mixed_precision, where the CPU has native bf16)."""
 
 
-def throughput(train, values: dict, *, seconds: float, threads: int) -> dict:
-    """Rays/s of each ENCODINGS variant trained `seconds` on the same frames, one after the other."""
-    rows = {}
+def throughput(train, values: dict, *, seconds: float, threads: int, slices: int = 6) -> dict:
+    """Rays/s of each ENCODINGS variant trained `seconds` on the same frames, in `slices` round-robin turns (a
+    slower stretch of a shared machine then slows every variant alike)."""
+    trainers = {}
     for name, variant in ENCODINGS.items():
         opts = {k: v for k, v in variant.items() if k != "fused"}
-        trainer = Trainer.from_frames(config({**values, **opts}, threads), train)
-        trainer.model.field.encoding.use_fused = variant["fused"]
-        trainer.fit(seconds=seconds)
+        trainers[name] = Trainer.from_frames(config({**values, **opts}, threads), train)
+        trainers[name].model.field.encoding.use_fused = variant["fused"]
+    for turn in range(1, slices + 1):
+        for trainer in trainers.values():
+            trainer.fit(seconds=seconds * turn / slices)
+    rows = {}
+    for name, trainer in trainers.items():
         rows[name] = {"rays_per_second": trainer.rays_per_second, "steps": trainer.step_count}
         print(f"    {name:28s} {trainer.rays_per_second:7.0f} rays/s ({trainer.step_count} steps)", flush=True)
     base = rows["pytorch fp32"]["rays_per_second"]
