@@ -115,6 +115,21 @@ class PanoramaView:
         v = (top - elevation) / (top - bottom) * (rows - 1)
         return np.stack([u, v], 1)
 
+    def from_panorama(self, panorama_points: np.ndarray) -> np.ndarray:
+        """Panorama pixels [N x 2] -> the view pixels [N x 2] that see them (the inverse of `to_panorama`; NaN for
+        directions behind the view)."""
+        panorama_points = np.asarray(panorama_points, np.float64).reshape(-1, 2)
+        columns, rows = self.panorama_size
+        top, bottom = np.radians(self.config.rows_elevation_deg)
+        azimuth = ((columns - 1) / 2 - panorama_points[:, 0]) * 2 * np.pi / columns
+        elevation = top - panorama_points[:, 1] / (rows - 1) * (top - bottom)
+        directions = np.stack([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
+                               np.sin(elevation)], 1)  # fmt: skip
+        in_view = directions @ self.rotation  # R^T d
+        in_front = in_view[:, 2:] > 1e-6
+        pixels = (in_view @ self.k.T)[:, :2] / np.where(in_front, in_view[:, 2:], 1.0)
+        return np.where(in_front, pixels, np.nan)
+
     def nominal_correspondences(self) -> tuple[np.ndarray, np.ndarray]:
         """(camera px [N x 2], panorama px [N x 2]): the grid projected at infinite range, where it lands on the
         panorama's rows."""

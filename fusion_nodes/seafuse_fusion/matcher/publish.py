@@ -91,7 +91,8 @@ def _panorama_publication(
     kpts0, kpts1 = grid.astype(np.float32), on_panorama.astype(np.float32)
     count = len(kpts0)
     fit = HomographyResult(np.eye(3), FitStatus.OK, np.ones(count, bool), reprojection_rmse_px=float("nan"))
-    result = MatchResult(kpts0, kpts0.copy(), np.ones(count, np.float32), fit, source=source, model="nominal")
+    in_view = view.from_panorama(kpts1).astype(np.float32)  # where the rendered view shows them (the overlay)
+    result = MatchResult(kpts0, in_view, np.ones(count, np.float32), fit, source=source, model="nominal")
     result.ms = (time.perf_counter() - start) * 1e3
-    return Published(kpts0, kpts1, result.scores, fit.inliers, PANORAMA_STATUS, None, result, image1, kpts0.copy(),
+    return Published(kpts0, kpts1, result.scores, fit.inliers, PANORAMA_STATUS, None, result, image1, in_view,
                      result.ms, False, {})  # fmt: skip

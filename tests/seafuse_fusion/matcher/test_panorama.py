@@ -144,3 +144,16 @@ def test_a_panorama_with_its_scan_is_published_at_the_scans_range():
     np.testing.assert_allclose(out.kpts0, camera_px, atol=1e-4)
     np.testing.assert_allclose(out.kpts1, panorama_px, atol=1e-4)
     assert out.inliers.all() and len(out.scores) == len(out.kpts0)
+    # the overlay draws them where the rendered view shows those panorama pixels: below the camera pixels, since
+    # the LiDAR sits above the camera and looks down on the near sea more steeply
+    np.testing.assert_allclose(view.to_panorama(out.kpts1_matched), out.kpts1, atol=1e-3)
+    assert np.median(out.kpts1_matched[:, 1] - out.kpts0[:, 1]) > 0.5
+
+
+def test_from_panorama_inverts_to_panorama():
+    config = PanoramaConfig(camera_azimuth_deg=170.0, camera_elevation_deg=-6.0, camera_hfov_deg=70.0)
+    view = PanoramaView(config, camera_size=CAMERA, panorama_size=PANORAMA)
+    pixels = np.random.default_rng(3).uniform([0, 0], CAMERA, (300, 2))
+    np.testing.assert_allclose(view.from_panorama(view.to_panorama(pixels)), pixels, atol=1e-6)  # across the seam
+    behind = view.to_panorama(pixels) + np.array([PANORAMA[0] / 2, 0.0])  # the opposite azimuth
+    assert np.isnan(view.from_panorama(behind)).all()
