@@ -19,8 +19,8 @@ def stratified_samples(rays: RayBundle, num: int, *, jitter: bool) -> torch.Tens
 
 
 def dilate_one_cell(mask: torch.Tensor) -> torch.Tensor:
-    """bool [X x Y x Z] -> the mask dilated by its 3 x 3 x 3 neighbourhood, one axis at a time (a 3-D max pool
-    in float costs 20-30x more on a 64^3 grid)."""
+    """bool [X x Y x Z] -> the mask dilated by its 3 x 3 x 3 neighbourhood, one axis at a time (boolean ORs of
+    shifted slices: far cheaper than a 3-D max pool in float)."""
     for axis in range(mask.dim()):
         out, n = mask.clone(), mask.shape[axis]
         out.narrow(axis, 1, n - 1).logical_or_(mask.narrow(axis, 0, n - 1))
@@ -51,7 +51,7 @@ class OccupancyGrid:
         if not self.active:
             return torch.ones(x.shape[0], dtype=torch.bool, device=x.device)
         c, r = self.cell_index(x), self.resolution
-        return self.mask.view(-1)[(c[:, 0] * r + c[:, 1]) * r + c[:, 2]]  # one flat gather, not three indices
+        return self.mask.reshape(-1)[(c[:, 0] * r + c[:, 1]) * r + c[:, 2]]  # one flat gather, not three indices
 
     @torch.no_grad()
     def update(

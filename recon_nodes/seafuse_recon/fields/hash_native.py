@@ -22,8 +22,8 @@ SOURCE = Path(__file__).with_name("hash_kernel.cpp")
 @cache
 def kernel():
     """The compiled extension module (forward, backward), or None where it cannot be built: compiled for this CPU
-    (-march=native: its table gradient ran 15-20 % faster than a generic build here), under a name that carries
-    the CPU's signature, else generic where the compiler refuses that flag."""
+    (-march=native, under a name that carries the CPU's signature, so a cache shared with another CPU never
+    loads it), else generic where the compiler refuses that flag."""
     from torch.utils import cpp_extension
 
     failure = None
