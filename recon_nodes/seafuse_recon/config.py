@@ -35,7 +35,7 @@ class FieldConfig:
     """Width of the geometry and colour MLPs."""
     geo_feat_dim: int = 15
     """Geometry feature size passed to the appearance heads."""
-    appearance_dim: int = 8
+    appearance_dim: int = 0
     """Per-image appearance embedding size (0 disables it)."""
     ambient_head: bool = True
     """Second appearance head for the LiDAR ambient (near-IR) image on the shared geometry."""

@@ -115,3 +115,12 @@ def test_water_medium_attenuates_with_range():
     b_inf = torch.sigmoid(water.b_inf_logit)
     assert (out[0] > out[1]).all()
     assert torch.allclose(out[1], b_inf + (1 - b_inf) * torch.exp(-water.log_beta_d.exp() * 50), atol=0.05)
+
+
+def test_a_novel_view_gets_the_mean_appearance_of_the_trained_images():
+    aabb = torch.tensor([[-1.0, -1, -1], [1, 1, 1]])
+    f = ReconField(FieldConfig(num_levels=4, log2_hashmap_size=12, appearance_dim=2), aabb=aabb, num_images=3)
+    with torch.no_grad():
+        f.appearance.weight[:2] = torch.tensor([[1.0, 3.0], [3.0, 5.0]])  # slot 2 never trained: still zero
+    codes = f._appearance_codes(torch.tensor([0, 1, 3]))
+    assert torch.equal(codes, torch.tensor([[1.0, 3.0], [3.0, 5.0], [2.0, 4.0]]))

@@ -139,6 +139,19 @@ class ReconField(nn.Module):
             (grad,) = torch.autograd.grad(sdf.sum(), x, create_graph=True)
         return sdf, grad
 
+    def _appearance_codes(self, image_idx: torch.Tensor) -> torch.Tensor:
+        """Image index [N] (long) -> appearance codes [N x A]. An index past the table (a view no training image
+        gave: held-out or novel) gets the mean code of the trained images, as nerfacto renders such views; the
+        code of one particular image would paint its exposure and colour cast onto every novel view."""
+        table = self.appearance.weight
+        codes = self.appearance(image_idx.clamp(0, table.shape[0] - 1))
+        unseen = image_idx >= table.shape[0]
+        if bool(unseen.any()):
+            trained = table.detach().abs().sum(dim=1) > 0  # rows start at zero: untouched slots are not averaged
+            mean = table[trained].mean(dim=0) if bool(trained.any()) else torch.zeros_like(table[0])
+            codes = torch.where(unseen[:, None], mean[None], codes)
+        return codes
+
     def forward(
         self,
         x: torch.Tensor,
@@ -156,8 +169,7 @@ class ReconField(nn.Module):
         if want_rgb:
             app_in = head_in
             if self.appearance is not None:
-                idx = image_idx.clamp(0, self.appearance.num_embeddings - 1)
-                app_in = torch.cat([head_in, self.appearance(idx)], dim=-1)
+                app_in = torch.cat([head_in, self._appearance_codes(image_idx)], dim=-1)
             rgb = torch.sigmoid(self._run(self.rgb_mlp, app_in))
         ambient = None
         if want_ambient and self.ambient_mlp is not None:
