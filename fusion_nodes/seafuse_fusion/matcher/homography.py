@@ -121,6 +121,24 @@ def _gradient_assembly() -> np.ndarray:
     return out.reshape(8, -1)
 
 
+@functools.lru_cache(maxsize=8)
+def _monomial_images(shape: tuple[int, int]) -> np.ndarray:
+    """[15 x P] the `MONOMIALS` of the normalised pixel coordinates (u, v) of a [h x w] image, read-only (cached
+    per size: a stream's images share it). Powers by products: float32 `**` is a libm pow per element."""
+    h, w = shape
+    n = max(h, w) / 2.0
+    ys, xs = np.mgrid[:h, :w].astype(np.float32)
+    u = (xs.reshape(-1) - (w - 1) / 2) / n
+    v = (ys.reshape(-1) - (h - 1) / 2) / n
+    powers_u, powers_v = [np.ones_like(u)], [np.ones_like(v)]
+    for _ in range(4):
+        powers_u.append(powers_u[-1] * u)
+        powers_v.append(powers_v[-1] * v)
+    out = np.stack([powers_u[a] * powers_v[b] for a, b in MONOMIALS])
+    out.flags.writeable = False
+    return out
+
+
 class CfogLevel:
     """One Gauss-Newton level: image 0's CFOG channels at `side`, their steepest-descent images and the
     per-pixel Gauss-Newton products (precomputed, inverse compositional); `step(H)` -> the updated H."""
@@ -138,10 +156,7 @@ class CfogLevel:
         template = self._t.reshape(-1, *self.shape)
         gx = np.stack([cv2.Sobel(c, cv2.CV_32F, 1, 0, ksize=3) / 8 for c in template]).reshape(len(template), -1) * n
         gy = np.stack([cv2.Sobel(c, cv2.CV_32F, 0, 1, ksize=3) / 8 for c in template]).reshape(len(template), -1) * n
-        ys, xs = np.mgrid[: self.shape[0], : self.shape[1]].astype(np.float32)
-        u = (xs.reshape(-1) - (self.shape[1] - 1) / 2) / n
-        v = (ys.reshape(-1) - (self.shape[0] - 1) / 2) / n
-        self._monomials = np.stack([u**a * v**b for a, b in MONOMIALS])  # [15 x P]
+        self._monomials = _monomial_images(self.shape)  # [15 x P]
         self._gx, self._gy = gx, gy
         self._gxy = np.concatenate([gx, gy])  # [2K x P]
         self._gt = [(np.einsum("kp,kp->p", g, self._t), g) for g in (gx, gy)]  # sum_k g_k t_k [P], and g
