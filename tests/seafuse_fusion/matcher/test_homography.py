@@ -201,3 +201,13 @@ def test_tracked_pairs_run_the_stage_only_when_configured(tracked):
     assert ("homography" in result.stage_ms) == tracked
     assert (result.homography_outcome != "off") == tracked
     assert pipeline.homography_counts.counts["off"] == (0 if tracked else 1)
+
+
+def test_the_monomial_images_are_the_pixel_coordinate_powers_and_read_only():
+    h, w = 6, 10
+    images = homography._monomial_images((h, w))
+    ys, xs = np.mgrid[:h, :w].astype(np.float64)
+    u, v = ((xs - (w - 1) / 2) / (w / 2)).reshape(-1), ((ys - (h - 1) / 2) / (w / 2)).reshape(-1)
+    expected = np.stack([u**a * v**b for a, b in homography.MONOMIALS])
+    assert images.shape == (15, h * w) and np.allclose(images, expected, atol=1e-6)
+    assert not images.flags.writeable and homography._monomial_images((h, w)) is images
