@@ -251,6 +251,11 @@ def main(argv=None) -> int:
                 secs = 5.0 if args.quick else args.throughput_seconds
                 entry["throughput"] = throughput(train, main_values, seconds=secs, threads=args.threads)
             _, entry["hash"] = run(train, test, main_values, budgets=hash_budgets, **common)
+            if scene == "fox":  # the real capture's content lies inside the box: the bounded profile too
+                print("  bounded profile", flush=True)
+                _, entry["hash bounded"] = run(
+                    train, test, {**main_values, **PRESETS["bounded"]}, budgets=hash_budgets, **common
+                )
             if scene == "tidal_flat":
                 _, entry["vanilla"] = run(train, test, {}, budgets=scene_budgets, model="vanilla", **common)
                 entry["time_to_psnr_s"] = {
@@ -289,10 +294,10 @@ def print_table(report: dict) -> None:
     print("\nscene        model    budget  PSNR   SSIM   depth_err  rays/s   (ratio PSNR vs vanilla)")
     for scene, e in report["scenes"].items():
         van = {r["budget_s"]: r for r in e.get("vanilla", [])}
-        for model in ("hash", "vanilla"):
+        for model in ("hash", "hash bounded", "vanilla"):
             for r in e.get(model, []):
                 ratio = r["psnr"] / van[r["budget_s"]]["psnr"] if r["budget_s"] in van else float("nan")
-                print(f"{scene:12s} {model:8s} {r['budget_s']:6.0f} {r['psnr']:6.2f} {r['ssim']:6.3f} "
+                print(f"{scene:12s} {model:12s} {r['budget_s']:6.0f} {r['psnr']:6.2f} {r['ssim']:6.3f} "
                       f"{r['depth_error_m']:9.2f} {r['rays_per_second']:8.0f}   {ratio:.2f}")  # fmt: skip
         for name, r in e.get("ablation", {}).items():
             print(

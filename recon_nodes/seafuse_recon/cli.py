@@ -142,7 +142,7 @@ def add_parser(parser) -> None:
     p.add_argument("--report", type=cli_output_path, help="write the JSON report here")
     p.add_argument("--export", help="write mesh.ply and cloud.ply into this folder")
     p.add_argument("--checkpoint", help="save a checkpoint here")
-    p.add_argument("--preset", choices=["density", "sdf", "sdf_lidar", "full"], default=None)
+    p.add_argument("--preset", choices=["bounded", "density", "full", "sdf", "sdf_lidar"], default=None)
     p.add_argument("--model", choices=["hash", "vanilla"], default="hash", help="vanilla = PE NeRF baseline")
     p.add_argument("--set", action="append", default=[], help="config override name=value (dotted)")
     p.add_argument("--downscale", type=int, default=1, help="integer image downscale (dataset folders)")

@@ -229,5 +229,7 @@ def profile_values(name: str) -> dict[str, Any]:
     return read_profile(name, PROFILES, "recon profile")
 
 
-PRESETS: dict[str, dict[str, Any]] = {name: profile_values(name) for name in ("density", "sdf", "sdf_lidar", "full")}
-"""Ablation profiles (paper 000 Table 3): density / +SDF / +LiDAR / full."""
+PRESETS: dict[str, dict[str, Any]] = {
+    name: profile_values(name) for name in ("density", "sdf", "sdf_lidar", "full", "bounded")
+}
+"""Ablation profiles (paper 000 Table 3): density / +SDF / +LiDAR / full; and `bounded` (content inside the box)."""

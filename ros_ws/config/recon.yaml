@@ -4,7 +4,7 @@
 recon_trainer:
   ros__parameters:
     node.diagnostics_period_s: 1.0
-    profile: ""                     # budget, density, sdf, sdf_lidar, full (seafuse_recon/profiles) or a YAML path
+    profile: ""                     # budget, bounded, density, sdf, sdf_lidar, full (seafuse_recon/profiles) or a YAML path
     image_topic: /camera/image_raw
     camera_info_topic: /camera/camera_info
     pose_topic: /camera/pose        # PoseStamped of camera_optical in map (pose_is_odometry: true for Odometry)

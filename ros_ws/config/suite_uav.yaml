@@ -41,4 +41,5 @@ nodes:
     max_respawns: 3
     parameters:
       sensors_file: sensors_uav.yaml  # LiDAR depth: lidar -> camera_optical from the rig's sensors
+      profile: bounded              # the survey's ground lies inside the box (docs/recon.md, occupancy threshold)
       recon.threads: 1              # beside the other nodes a 2-thread step waits on its preempted thread (docs/launch.md)

@@ -28,7 +28,7 @@ class TrainerNodeConfig:
 
     recon: ReconConfig = dc_field(default_factory=ReconConfig)
     profile: str = ""
-    """Profile of the other fields: budget, density, sdf, sdf_lidar, full (seafuse_recon/profiles) or a YAML path."""
+    """Profile of the other fields: budget, bounded, density, sdf, sdf_lidar, full (seafuse_recon/profiles) or a YAML path."""
     image_topic: str = "/camera/image_raw"
     """Camera image (rgb8 / bgr8 / mono8)."""
     camera_info_topic: str = "/camera/camera_info"
