@@ -291,7 +291,7 @@ def main(argv=None) -> int:
 
 
 def print_table(report: dict) -> None:
-    print("\nscene        model    budget  PSNR   SSIM   depth_err  rays/s   (ratio PSNR vs vanilla)")
+    print("\nscene        model        budget  PSNR   SSIM   depth_err  rays/s   (ratio PSNR vs vanilla)")
     for scene, e in report["scenes"].items():
         van = {r["budget_s"]: r for r in e.get("vanilla", [])}
         for model in ("hash", "hash bounded", "vanilla"):
