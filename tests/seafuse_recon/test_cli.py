@@ -49,3 +49,18 @@ def test_under_three_usable_views_is_exit_2(tiny_dataset, tmp_path):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "2 usable frames of 3, need 3" in proc.stderr and "missing.png" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_the_preset_choices_are_the_shipped_presets():
+    """The parser lists the presets by name (importing the profiles would slow every `seafuse` start): it must
+    offer exactly `PRESETS`, so that a new profile cannot be left out of the CLI."""
+    import argparse
+
+    from seafuse_recon.cli import add_parser
+    from seafuse_recon.config import PRESETS
+
+    parser = argparse.ArgumentParser()
+    add_parser(parser)
+    fit = parser._subparsers._group_actions[0].choices["fit"]
+    preset = next(a for a in fit._actions if a.dest == "preset")
+    assert sorted(preset.choices) == sorted(PRESETS)
