@@ -25,9 +25,10 @@ import numpy as np
 import torch
 
 from seafuse_common.config import from_flat
+from seafuse_common.paths import real_data_dir
 from seafuse_recon.cameras import relative_pose_error, se3_exp
 from seafuse_recon.config import PRESETS, ReconConfig
-from seafuse_recon.data import Frame
+from seafuse_recon.data import Frame, declared_box
 from seafuse_recon.metrics import chamfer_l1, sample_mesh
 from seafuse_recon.trainer import Trainer
 
@@ -45,7 +46,6 @@ def config(values: dict, threads: int) -> ReconConfig:
 
 def load_scene(name: str, tmp: Path):
     if name == "fox":  # real photos (instant-ngp's fox), every 8th view held out, at the issue's downscale 8
-        from seafuse_common.paths import real_data_dir
         from seafuse_recon.data import load_transforms
 
         train, test = load_transforms(real_data_dir() / "instant_ngp_fox", downscale=8, min_frames=3)
@@ -64,11 +64,11 @@ def load_scene(name: str, tmp: Path):
 
 
 def run(
-    train, test, values, *, budgets, threads, model="hash", eval_frames=2, mesh_path=None
+    train, test, values, *, budgets, threads, model="hash", eval_frames=2, mesh_path=None, aabb=None
 ) -> tuple[Trainer, list[dict]]:
-    """Train for max(budgets) seconds, evaluating held-out views (and with mesh_path the mesh
-    Chamfer, `mesh_chamfer`) as each budget passes."""
-    trainer = Trainer.from_frames(config(values, threads), train, model=model)
+    """Train for max(budgets) seconds (in `aabb`, default the measured box), evaluating held-out views (and with
+    mesh_path the mesh Chamfer, `mesh_chamfer`) as each budget passes."""
+    trainer = Trainer.from_frames(config(values, threads), train, model=model, aabb=aabb)
     rows = []
 
     def evaluate(t):
@@ -251,10 +251,11 @@ def main(argv=None) -> int:
                 secs = 5.0 if args.quick else args.throughput_seconds
                 entry["throughput"] = throughput(train, main_values, seconds=secs, threads=args.threads)
             _, entry["hash"] = run(train, test, main_values, budgets=hash_budgets, **common)
-            if scene == "fox":  # the real capture's content lies inside the box: the bounded profile too
-                print("  bounded profile", flush=True)
+            if scene == "fox":  # what `seafuse recon fit` runs: the bounded profile in the box the capture declares
+                print("  bounded profile in the declared box", flush=True)
+                box = declared_box(real_data_dir() / "instant_ngp_fox", train)
                 _, entry["hash bounded"] = run(
-                    train, test, {**main_values, **PRESETS["bounded"]}, budgets=hash_budgets, **common
+                    train, test, {**main_values, **PRESETS["bounded"]}, budgets=hash_budgets, aabb=box, **common
                 )
             if scene == "tidal_flat":
                 _, entry["vanilla"] = run(train, test, {}, budgets=scene_budgets, model="vanilla", **common)

@@ -65,24 +65,32 @@ def build_config(preset: str | None, sets: list[str]):
 def fit(args) -> int:
     import torch
 
-    from seafuse_recon.data import DatasetError
+    from seafuse_recon.data import DatasetError, declared_box
     from seafuse_recon.trainer import Trainer
 
     try:
-        config = build_config(args.preset, args.set)
+        build_config(args.preset, args.set)  # a bad --set fails before the images load
         train, test = load_any(Path(args.data), downscale=args.downscale, pose_topic=args.pose_topic,
                                sfm_dir=args.sfm_dir)  # fmt: skip
+        box = declared_box(args.data, train)
+        # A capture that declares where its content lies is bounded: the grid keeps only the opaque cells.
+        preset = args.preset or ("bounded" if box is not None else None)
+        config = build_config(preset, args.set)
     except (ConfigError, DatasetError, OSError) as exc:
         print(f"seafuse recon fit: {exc}", file=sys.stderr)
         return 2
+    if box is not None:
+        print(f"seafuse recon fit: {args.data} declares its scene box (aabb_scale): training in it, "
+              f"profile {preset}", file=sys.stderr)  # fmt: skip
     torch.set_num_threads(config.threads)
-    trainer = Trainer.from_frames(config, train, model=args.model)
+    trainer = Trainer.from_frames(config, train, model=args.model, aabb=box)
     trainer.fit(seconds=args.seconds, max_steps=args.max_steps)
     result = trainer.evaluate(test) if test else None
     report = {
         "data": str(args.data),
         "model": args.model,
-        "preset": args.preset,
+        "preset": preset,
+        "scene_box": "declared (aabb_scale)" if box is not None else "measured",
         "psnr": result.psnr if result else float("nan"),
         "ssim": result.ssim if result else float("nan"),
         "depth_error_m": result.depth_error_m if result else float("nan"),

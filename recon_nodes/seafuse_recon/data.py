@@ -285,6 +285,30 @@ def measured_points(frame: Frame, *, max_points: int = 200000) -> np.ndarray:
     return np.concatenate(pts)
 
 
+def declared_box(folder: str | Path, frames: list[Frame]) -> np.ndarray | None:
+    """The scene box [2 x 3] that a transforms.json declares with Instant-NGP's `aabb_scale`, in its world frame,
+    grown to hold the cameras of `frames`; None when the folder declares none.
+
+    Instant-NGP maps a position p to (p_y, p_z, p_x) * scale + offset (defaults 0.33 and 0.5) and renders the cube
+    of side aabb_scale centred at 0.5: the capture states that its content lies inside that cube.
+    """
+    path = Path(folder) / "transforms.json"
+    try:
+        meta = json.loads(path.read_text()) if path.is_file() else {}
+    except (OSError, json.JSONDecodeError):
+        return None
+    aabb_scale = meta.get("aabb_scale")
+    if not isinstance(aabb_scale, (int, float)) or aabb_scale <= 0:
+        return None
+    scale = float(meta.get("scale", 0.33))
+    offset = np.broadcast_to(np.asarray(meta.get("offset", 0.5), dtype=np.float64), (3,))[[2, 0, 1]]
+    half = 0.5 * float(aabb_scale)
+    box = np.stack([(0.5 - half - offset) / scale, (0.5 + half - offset) / scale])
+    cameras = np.array([f.c2w[:3, 3] for f in frames]).reshape(-1, 3)
+    return np.stack([np.minimum(box[0], cameras.min(axis=0, initial=np.inf)),
+                     np.maximum(box[1], cameras.max(axis=0, initial=-np.inf))])  # fmt: skip
+
+
 def scene_box(frames: list[Frame], *, margin: float = 0.1, max_points: int = 200000) -> np.ndarray:
     """Axis-aligned box [2 x 3] around the cameras and the points their depth maps see."""
     allp = np.concatenate([measured_points(f, max_points=max(1, max_points // len(frames))) for f in frames])

@@ -88,8 +88,12 @@ class Trainer:
 
     # -- frames ------------------------------------------------------------------------------
     @classmethod
-    def from_frames(cls, config: ReconConfig, frames: list[Frame], **kwargs) -> Trainer:
-        trainer = cls(config, aabb=scene_box(frames), capacity=max(len(frames), 1), **kwargs)
+    def from_frames(
+        cls, config: ReconConfig, frames: list[Frame], *, aabb: np.ndarray | None = None, **kwargs
+    ) -> Trainer:
+        """A trainer holding `frames`, over `aabb` [2 x 3] (default: the box their cameras and depth see)."""
+        box = scene_box(frames) if aabb is None else aabb
+        trainer = cls(config, aabb=box, capacity=max(len(frames), 1), **kwargs)
         for f in frames:
             trainer.add_frame(f)
         return trainer

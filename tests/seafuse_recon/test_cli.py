@@ -27,6 +27,23 @@ def test_fit_dataset_folder_reports_and_exports(tiny_dataset, tmp_path):
     assert (tmp_path / "c.pt").is_file()
 
 
+def test_a_capture_that_declares_its_box_trains_bounded_in_it(tiny_dataset, tmp_path):
+    meta = json.loads((tiny_dataset / "transforms.json").read_text())
+    for fr in meta["frames"]:
+        fr["file_path"] = str(tiny_dataset / fr["file_path"])
+        fr.pop("depth_file_path", None)
+    data = tmp_path / "declared"
+    data.mkdir()
+    (data / "transforms.json").write_text(json.dumps({**meta, "aabb_scale": 4}))
+    rep = run_fit(data, tmp_path)
+    assert rep["preset"] == "bounded" and rep["scene_box"] == "declared (aabb_scale)"
+    assert rep["config"]["sampler.occupancy_threshold"] == 0.3
+    rep = run_fit(data, tmp_path, "--preset", "density")  # a preset given is kept
+    assert rep["preset"] == "density" and rep["config"]["sampler.occupancy_threshold"] == 0.01
+    rep = run_fit(tiny_dataset, tmp_path)
+    assert rep["preset"] is None and rep["scene_box"] == "measured"
+
+
 def test_fit_bag(tmp_path):
     rep = run_fit(ROOT / "bags" / "data" / "tidal_flat", tmp_path, "--preset", "full")
     assert rep["train_frames"] > 10 and rep["test_frames"] >= 2

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from seafuse_recon.cameras import GL_TO_CV
-from seafuse_recon.data import DatasetError, PixelStore, load_transforms, scene_box
+from seafuse_recon.data import DatasetError, PixelStore, declared_box, load_transforms, scene_box
 
 
 def test_loader_reads_intrinsics_poses_depth_and_holdout(tiny_dataset):
@@ -128,3 +128,21 @@ def test_opencv_distortion_is_undone(tiny_dataset, tmp_path):
             assert np.abs(found - [cx + fx * point[0, 0], cy + fy * point[0, 1]]).max() <= 0.7
         else:
             assert np.abs(found - distorted[0, 0]).max() <= 0.7
+
+
+def test_aabb_scale_declares_instant_ngps_box_around_the_cameras(tiny_dataset, tmp_path):
+    assert declared_box(tiny_dataset, []) is None  # the tiny dataset declares none
+    meta = json.loads((tiny_dataset / "transforms.json").read_text())
+    (tmp_path / "transforms.json").write_text(json.dumps({**meta, "aabb_scale": 4}))
+    # Instant-NGP's defaults (scale 0.33, offset 0.5): the cube of side 4 about 0.5 is |p| <= 2 / 0.33.
+    assert np.allclose(declared_box(tmp_path, []), [[-2 / 0.33] * 3, [2 / 0.33] * 3])
+    # Its own scale and a per-axis offset, given in Instant-NGP's axis order (p_y, p_z, p_x).
+    (tmp_path / "transforms.json").write_text(json.dumps({**meta, "aabb_scale": 2, "scale": 0.5,
+                                                          "offset": [0.5, 1.5, 0.0]}))  # fmt: skip
+    assert np.allclose(declared_box(tmp_path, []), [[-1.0, -2.0, -4.0], [3.0, 2.0, 0.0]])
+    train, _ = load_transforms(tiny_dataset)
+    far = max(train, key=lambda f: np.abs(f.c2w[:3, 3]).max())
+    far.c2w = far.c2w.copy()
+    far.c2w[:3, 3] = [50.0, -60.0, 1.0]
+    box = declared_box(tmp_path, [far])
+    assert box[1][0] == 50.0 and box[0][1] == -60.0 and box[0][2] == -4.0, "the cameras are inside the box"
