@@ -34,15 +34,15 @@ def _overrides(pairs: list[str]) -> dict[str, object]:
 
 
 def load_any(path: Path, *, downscale: int = 1, pose_topic: str | None = None, lidar: bool = True, sfm_dir=None):
-    """(train, test) frames of a transforms.json folder, a rosbag2 directory, or a folder of images alone
-    (poses recovered by structure from motion into `sfm_dir`, default out/sfm/<folder name>)."""
-    from seafuse_recon.data import load_transforms
+    """(train, test, the scene box the data declares or None) of a transforms.json folder, a rosbag2 directory, or
+    a folder of images alone (poses recovered by structure from motion into `sfm_dir`, default out/sfm/<name>)."""
+    from seafuse_recon.data import declared_box, load_transforms
     from seafuse_recon.sfm import image_files, recover_poses
 
     if (path / "metadata.yaml").is_file():
         from seafuse_recon.ros.bag_data import load_bag
 
-        return load_bag(path, pose_topic=pose_topic, lidar=lidar)
+        return (*load_bag(path, pose_topic=pose_topic, lidar=lidar), None)
     has_transforms = any((path / name).is_file() for name in ("transforms.json", "transforms_train.json"))
     if not has_transforms and path.is_dir() and image_files(path):
         out = Path(sfm_dir) if sfm_dir else cli_output_path(f"out/sfm/{path.resolve().name}")
@@ -51,7 +51,8 @@ def load_any(path: Path, *, downscale: int = 1, pose_topic: str | None = None, l
         print(f"seafuse recon fit: {len(result.registered)} of {len(result.registered) + len(result.unregistered)} "
               f"images posed in {result.seconds:.0f} s, wrote {result.transforms_path}", file=sys.stderr)  # fmt: skip
         path = out
-    return load_transforms(path, downscale=downscale, min_frames=3)
+    train, test = load_transforms(path, downscale=downscale, min_frames=3)
+    return train, test, declared_box(path, train)
 
 
 def build_config(preset: str | None, sets: list[str]):
@@ -65,14 +66,13 @@ def build_config(preset: str | None, sets: list[str]):
 def fit(args) -> int:
     import torch
 
-    from seafuse_recon.data import DatasetError, declared_box
+    from seafuse_recon.data import DatasetError
     from seafuse_recon.trainer import Trainer
 
     try:
         build_config(args.preset, args.set)  # a bad --set fails before the images load
-        train, test = load_any(Path(args.data), downscale=args.downscale, pose_topic=args.pose_topic,
-                               sfm_dir=args.sfm_dir)  # fmt: skip
-        box = declared_box(args.data, train)
+        train, test, box = load_any(Path(args.data), downscale=args.downscale, pose_topic=args.pose_topic,
+                                    sfm_dir=args.sfm_dir)  # fmt: skip
         # A capture that declares where its content lies is bounded: the grid keeps only the opaque cells.
         preset = args.preset or ("bounded" if box is not None else None)
         config = build_config(preset, args.set)
@@ -80,7 +80,7 @@ def fit(args) -> int:
         print(f"seafuse recon fit: {exc}", file=sys.stderr)
         return 2
     if box is not None:
-        print(f"seafuse recon fit: {args.data} declares its scene box (aabb_scale): training in it, "
+        print(f"seafuse recon fit: the transforms.json declares its scene box (aabb_scale): training in it, "
               f"profile {preset}", file=sys.stderr)  # fmt: skip
     torch.set_num_threads(config.threads)
     trainer = Trainer.from_frames(config, train, model=args.model, aabb=box)

@@ -30,12 +30,12 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 class SfmConfig:
     """Structure from motion of an image folder."""
 
-    max_image_size: int = 1600
+    max_image_size: int = 800
     """Longer image side SIFT runs at, px (images are not changed on disk), >= 256."""
     max_num_features: int = 8192
     """SIFT features per image, >= 512."""
     threads: int = 2
-    """CPU threads of extraction, matching and mapping, >= 1."""
+    """CPU threads of feature extraction and matching (the mapper runs one), >= 1."""
     min_registered: int = 3
     """Fewer registered images than this is a failure, >= 3."""
     seed: int = 0
@@ -116,7 +116,9 @@ def _reconstruct(pycolmap, images_dir: Path, files: list[Path], work: Path, cfg:
     matching = pycolmap.FeatureMatchingOptions(num_threads=cfg.threads)
     pycolmap.match_exhaustive(database, matching_options=matching, device=pycolmap.Device.cpu)
     _progress("mapping", 2, 3)
-    options = pycolmap.IncrementalPipelineOptions(num_threads=cfg.threads, random_seed=cfg.seed, multiple_models=False)
+    # One mapper thread: with more, bundle adjustment's sums differ run to run, and so do the mapper's choices.
+    # Several models: a poor initial pair (the fox's 13-photo subset: a 3-image model) does not end the mapping.
+    options = pycolmap.IncrementalPipelineOptions(num_threads=1, random_seed=cfg.seed, multiple_models=True)
     models = pycolmap.incremental_mapping(database, images_dir, work / "sparse", options=options)
     _progress("done", 3, 3)
     if not models:
@@ -142,9 +144,23 @@ def transforms_of(model, images_dir: Path, out_dir: Path) -> dict:
     c2w_cv[:, :3, 3] = (c2w_cv[:, :3, 3] - centre) * scale
     frames = [{"file_path": os.path.relpath(images_dir / name, out_dir), "transform_matrix": (c2w @ GL_TO_CV).tolist()}
               for name, c2w in zip(names, c2w_cv, strict=True)]  # fmt: skip
+    points = np.array([p.xyz for p in model.points3D.values()]).reshape(-1, 3)
     return {"fl_x": fx, "fl_y": fy, "cx": cx, "cy": cy, "w": int(camera.width), "h": int(camera.height),
             "k1": k1, "k2": k2, "p1": p1, "p2": p2, "camera_model": "OPENCV", "frames": frames,
+            **declared_cube((points - centre) * scale),
             "sfm": {"tool": "pycolmap", "world_scale": scale, "world_centre": centre.tolist()}}  # fmt: skip
+
+
+def declared_cube(points: np.ndarray) -> dict:
+    """Instant-NGP's aabb_scale / scale / offset declaring the cube about the 2-98 % bounds of the sparse points
+    [N x 3] (the scene the photos see, in the transforms' world frame); {} for fewer than 10 points."""
+    if len(points) < 10:
+        return {}
+    low, high = np.percentile(points, 2, axis=0), np.percentile(points, 98, axis=0)
+    side = float(max((high - low).max(), 1e-6))
+    corner = (low + high) / 2 - side / 2
+    # Instant-NGP maps p to (p_y, p_z, p_x) * scale + offset and renders [0.5 - aabb_scale / 2, 0.5 + aabb_scale / 2].
+    return {"aabb_scale": 1, "scale": 1.0 / side, "offset": (-corner[[1, 2, 0]] / side).tolist()}
 
 
 def similarity_align(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from seafuse_recon.data import DatasetError
-from seafuse_recon.sfm import SfmConfig, pose_errors, recover_poses, similarity_align
+from seafuse_recon.data import DatasetError, declared_box
+from seafuse_recon.sfm import SfmConfig, declared_cube, pose_errors, recover_poses, similarity_align
 from tests.helpers import PYTHON, real_data
 
 FOX = "instant_ngp_fox"
 # Measured: every 4th of the 50 fox photos (13 images), the default SfmConfig: all 13 registered, median
-# rotation error 0.65 deg (max 0.81) against the published poses.
+# rotation error 0.66 deg (max 0.80) against the published poses.
 MEDIAN_ROTATION_ERROR_MAX_DEG = 1.0
 
 
@@ -38,6 +38,8 @@ def test_fox_subset_is_posed_like_the_published_poses_and_trains(tmp_path):
     assert len(errors) == 13 and np.median(list(errors.values())) <= MEDIAN_ROTATION_ERROR_MAX_DEG
     rep = json.loads(report.read_text())
     assert rep["train_frames"] + rep["test_frames"] == 13 and rep["test_frames"] == 2  # views 0 and 8 held out
+    # The sparse points declare the scene's cube, so the capture trains bounded in it.
+    assert recovered["aabb_scale"] == 1 and rep["scene_box"] == "declared (aabb_scale)" and rep["preset"] == "bounded"
 
 
 def test_identical_images_are_a_clear_failure(tmp_path):
@@ -59,3 +61,15 @@ def test_similarity_alignment_recovers_a_known_transform():
     rot = Rotation.from_euler("xyz", [10, -35, 120], degrees=True).as_matrix()
     scale, r, t = similarity_align(points, 2.5 * points @ rot.T + [1.0, -2.0, 0.5])
     assert np.isclose(scale, 2.5) and np.allclose(r, rot) and np.allclose(t, [1.0, -2.0, 0.5])
+
+
+def test_the_sparse_points_declare_the_cube_about_their_bounds(tmp_path):
+    rng = np.random.default_rng(0)
+    points = np.concatenate([rng.uniform([-1.0, -2.0, 0.0], [3.0, 1.0, 0.5], (2000, 3)), [[500.0, 0.0, 0.0]]])
+    meta = declared_cube(points)  # the outlier lies past the 98th percentile
+    (tmp_path / "transforms.json").write_text(json.dumps({**meta, "frames": []}))
+    box = declared_box(tmp_path, [])
+    side = box[1] - box[0]
+    assert np.allclose(side, side[0]) and 3.7 < side[0] < 4.0, "a cube as wide as the points' widest axis"
+    assert np.allclose((box[0] + box[1]) / 2, [1.0, -0.5, 0.25], atol=0.1)
+    assert declared_cube(points[:5]) == {}
