@@ -291,6 +291,9 @@ def declared_box(folder: str | Path, frames: list[Frame]) -> np.ndarray | None:
 
     Instant-NGP maps a position p to (p_y, p_z, p_x) * scale + offset (defaults 0.33 and 0.5) and renders the cube
     of side aabb_scale centred at 0.5: the capture states that its content lies inside that cube.
+
+    Raises:
+        DatasetError: aabb_scale is given with a scale or offset that is not a positive number / three numbers.
     """
     path = Path(folder) / "transforms.json"
     try:
@@ -300,8 +303,13 @@ def declared_box(folder: str | Path, frames: list[Frame]) -> np.ndarray | None:
     aabb_scale = meta.get("aabb_scale")
     if not isinstance(aabb_scale, (int, float)) or aabb_scale <= 0:
         return None
-    scale = float(meta.get("scale", 0.33))
-    offset = np.broadcast_to(np.asarray(meta.get("offset", 0.5), dtype=np.float64), (3,))[[2, 0, 1]]
+    try:
+        scale = float(meta.get("scale", 0.33))
+        offset = np.broadcast_to(np.asarray(meta.get("offset", 0.5), dtype=np.float64), (3,))[[2, 0, 1]]
+    except (TypeError, ValueError) as exc:
+        raise DatasetError(f"{path}: unreadable scale / offset of its aabb_scale ({exc})") from exc
+    if not (np.isfinite(scale) and scale > 0 and np.isfinite(offset).all()):
+        raise DatasetError(f"{path}: the scale of its aabb_scale must be > 0 and its offset finite")
     half = 0.5 * float(aabb_scale)
     box = np.stack([(0.5 - half - offset) / scale, (0.5 + half - offset) / scale])
     cameras = np.array([f.c2w[:3, 3] for f in frames]).reshape(-1, 3)

@@ -146,3 +146,7 @@ def test_aabb_scale_declares_instant_ngps_box_around_the_cameras(tiny_dataset, t
     far.c2w[:3, 3] = [50.0, -60.0, 1.0]
     box = declared_box(tmp_path, [far])
     assert box[1][0] == 50.0 and box[0][1] == -60.0 and box[0][2] == -4.0, "the cameras are inside the box"
+    for bad in ({"scale": "big"}, {"offset": [1, 2]}, {"scale": 0}):
+        (tmp_path / "transforms.json").write_text(json.dumps({**meta, "aabb_scale": 4, **bad}))
+        with pytest.raises(DatasetError, match="aabb_scale"):
+            declared_box(tmp_path, [])
