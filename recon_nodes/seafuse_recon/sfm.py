@@ -116,8 +116,8 @@ def _reconstruct(pycolmap, images_dir: Path, files: list[Path], work: Path, cfg:
     matching = pycolmap.FeatureMatchingOptions(num_threads=cfg.threads)
     pycolmap.match_exhaustive(database, matching_options=matching, device=pycolmap.Device.cpu)
     _progress("mapping", 2, 3)
-    # One mapper thread: with more, bundle adjustment's sums differ run to run, and so do the mapper's choices.
-    # Several models: a poor initial pair (the fox's 13-photo subset: a 3-image model) does not end the mapping.
+    # Several models: a poor initial pair that grows into a small model no longer ends the mapping (the largest
+    # model is kept). One mapper thread: with more, which initial pair won changed from run to run.
     options = pycolmap.IncrementalPipelineOptions(num_threads=1, random_seed=cfg.seed, multiple_models=True)
     models = pycolmap.incremental_mapping(database, images_dir, work / "sparse", options=options)
     _progress("done", 3, 3)
