@@ -122,7 +122,9 @@ def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node, tmp_path):
     stats = result["stats"]
     assert stats.acks_missing == 0 and stats.sent > 0
     heldout = [s.heldout_psnr for s in status if np.isfinite(s.heldout_psnr)]
-    assert heldout and heldout[-1] > 17.0 and heldout[-1] > heldout[0] + 0.5, heldout
+    # When the first evaluation runs depends on the wall clock; the last follows the replay's fixed number of
+    # lockstep steps (21.1 dB measured; the untrained field scores 16.2 dB).
+    assert heldout and heldout[-1] > 20.5 and heldout[-1] >= heldout[0], heldout
     last = status[-1]
     assert last.iteration > 0 and last.num_keyframes >= 10 and last.rss_bytes > 0 and last.buffer_bytes > 0
     assert clouds[-1].width > 100
