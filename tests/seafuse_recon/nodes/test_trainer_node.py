@@ -1,5 +1,5 @@
 """The trainer node over real DDS: bad input is skipped and counted; a lockstep replay of the
-shipped tidal_flat bag trains it (held-out PSNR rises) and it publishes a cloud and a mesh."""
+shipped tidal_flat bag trains it (held-out PSNR well above the untrained field) and it publishes a cloud and a mesh."""
 
 from __future__ import annotations
 
@@ -122,9 +122,9 @@ def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node, tmp_path):
     stats = result["stats"]
     assert stats.acks_missing == 0 and stats.sent > 0
     heldout = [s.heldout_psnr for s in status if np.isfinite(s.heldout_psnr)]
-    # When the first evaluation runs depends on the wall clock; the last follows the replay's fixed number of
-    # lockstep steps (21.1 dB measured; the untrained field scores 16.2 dB).
-    assert heldout and heldout[-1] > 20.5 and heldout[-1] >= heldout[0], heldout
+    # Earlier evaluations run when the wall clock says, on whichever view was held out last; the final one
+    # follows the replay's fixed number of lockstep steps (21.1 dB measured; the untrained field scores 16.2).
+    assert heldout and heldout[-1] > 20.5, heldout
     last = status[-1]
     assert last.iteration > 0 and last.num_keyframes >= 10 and last.rss_bytes > 0 and last.buffer_bytes > 0
     assert clouds[-1].width > 100
