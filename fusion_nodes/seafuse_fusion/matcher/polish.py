@@ -4,13 +4,11 @@ Why: the dense search (dense_search.py) lands on a grid of 10 deg, 5 scales and 
 attention refinement of such a seed often returns a worse fit on the simulated pairs (its matches pull
 the scale to 0.7-0.8, docs/history/matcher.md). The dense score itself is smooth near a right fit, so a
 derivative-free coordinate search over (rotation, log scale, shift) about the fit's image-0 centre,
-step sizes halved each round, climbs to its maximum in a few dozen evaluations at 128 px. Validation
-(SRIF 1-20, sim seeds 200), dense search + polish (the node default) against dense search + attention
-refinement: PCK@1 12.4 -> 60.2 (infrared), 41.0 -> 48.6 (depth), 9.4 -> 28.5 (sim); PCK@5 66.8 -> 77.4,
-73.0 -> 74.4, 50.2 -> 51.1. A wrong seed stays wrong: the search is local.
+step sizes halved each round, climbs to its maximum in a few dozen evaluations at 128 px
+(docs/history/matcher.md, "Polish"). A wrong seed stays wrong: the search is local.
 The quadratic method (`method: quadratic`, the node default) sweeps all four +-steps about one point,
 then also tries the vertex of the parabola through each parameter's three values: the vertex gives the
-sub-step precision that more halving rounds otherwise buy (~27 scores a seed on validation, against ~31).
+sub-step precision that more halving rounds otherwise buy, in fewer scores a seed.
 """
 
 from __future__ import annotations

@@ -2,13 +2,12 @@
 
 Why: the attention matcher carries an absolute-position prior (positional embeddings in the
 queries and keys of both images), so under a wrong rotation it still returns a consistent set of
-"same place" matches, and counting inliers picks that wrong fit (on SRIF depth 41-60 the 0 deg
-fit had 54-125 MAGSAC inliers on every pair, right or wrong). A dense score that does not come from
+"same place" matches, and counting inliers picks that wrong fit. A dense score that does not come from
 the matches ranks the hypotheses instead: image 1 is warped into image 0 by each hypothesis and
 compared on oriented-gradient channels (Ye et al., CFOG, 2019). Orientation is taken modulo
 180 deg and the magnitude is per-pixel normalised, so the score survives contrast inversion and
 the intensity remapping between modalities that defeats raw-intensity correlation (ECC on gradient
-magnitude halved PCK on the real pairs, docs/history/matcher.md).
+magnitude lost on the real pairs, docs/history/matcher.md).
 """
 
 from __future__ import annotations
