@@ -36,10 +36,6 @@ class RenderOutputs:
     """Field evaluations spent on these rays (after empty-space skipping)."""
 
 
-SKY_INIT_SCALE = 0.1
-"""Scale of the direction background's output layer at initialisation (of PyTorch's default)."""
-
-
 class HashModel(nn.Module):
     """Hash-grid field + occupancy grid + optional water medium + a learned background colour per ray direction."""
 
@@ -52,12 +48,6 @@ class HashModel(nn.Module):
         # What a ray sees past the box depends on its direction (a sky's gradient, a horizon): with one colour
         # the field grew fog inside the box to paint it (a sky over water: the held-out depth error doubles).
         self.sky = nn.Sequential(nn.Linear(3, 32), nn.ReLU(), nn.Linear(32, 3))
-        # Its output layer starts at a tenth of the default scale: near one colour, so the field does not first
-        # unlearn a random colour per direction (which an orbit's views each see alone), while gradients still
-        # reach the hidden layer from the first step (a zero start learns a room around the box too slowly).
-        with torch.no_grad():
-            self.sky[2].weight.mul_(SKY_INIT_SCALE)
-            self.sky[2].bias.mul_(SKY_INIT_SCALE)
         self.occupancy = OccupancyGrid(
             self.field.aabb, resolution=sampler_cfg.occupancy_resolution, threshold=sampler_cfg.occupancy_threshold
         )

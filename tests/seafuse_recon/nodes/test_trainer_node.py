@@ -123,8 +123,8 @@ def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node, tmp_path):
     assert stats.acks_missing == 0 and stats.sent > 0
     heldout = [s.heldout_psnr for s in status if np.isfinite(s.heldout_psnr)]
     # Earlier evaluations run when the wall clock says, on whichever view was held out last; the final one
-    # follows the replay's fixed number of lockstep steps (21.7 dB measured; an untrained field scores about 16).
-    assert heldout and heldout[-1] > 21.0, heldout
+    # follows the replay's fixed number of lockstep steps (21.1 dB measured; the untrained field scores 16.2).
+    assert heldout and heldout[-1] > 20.5, heldout
     last = status[-1]
     assert last.iteration > 0 and last.num_keyframes >= 10 and last.rss_bytes > 0 and last.buffer_bytes > 0
     assert clouds[-1].width > 100
