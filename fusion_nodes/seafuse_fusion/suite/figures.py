@@ -42,6 +42,34 @@ def side_by_side(images: list[np.ndarray], titles: list[str], path: Path) -> str
     return _save(fig, path)
 
 
+def render_view(images: list[np.ndarray], titles: list[str], depths: list[np.ndarray], depth_titles: list[str],
+                path: Path) -> str:  # fmt: skip
+    """Colour panels, then z-depth panels [H x W] (m, <= 0 = none: grey) on one logarithmic scale and colourbar."""
+    valid = [d[np.isfinite(d) & (d > 0)] for d in depths]
+    values = np.concatenate(valid) if any(v.size for v in valid) else np.ones(1)
+    lo, hi = np.percentile(values, [1, 99]).clip(0.1)
+    wide = hi > 4 * lo  # a sea to its horizon spans 4-100 m: a linear scale would hide the near range
+    norm = matplotlib.colors.LogNorm(lo, hi) if wide else matplotlib.colors.Normalize(lo, hi)
+    cmap = plt.get_cmap("magma").with_extremes(bad="0.8")
+    count = len(images) + len(depths)
+    fig, axes = plt.subplots(1, count + 1, figsize=(3.6 * count + 0.8, 3.2),
+                             gridspec_kw={"width_ratios": [1.0] * count + [0.05]})  # fmt: skip
+    for ax, img, title in zip(axes, images, titles):
+        ax.imshow(img)
+        ax.set_title(title)
+        ax.axis("off")
+    for ax, depth, title in zip(axes[len(images) : count], depths, depth_titles):
+        shown = ax.imshow(np.ma.masked_less_equal(np.nan_to_num(depth), 0.0), cmap=cmap, norm=norm)
+        ax.set_title(title)
+        ax.axis("off")
+    bar = fig.colorbar(shown, cax=axes[count], label="z-depth (m); grey: none")
+    if wide:
+        bar.minorticks_off()
+        ticks = [t for t in (1, 2, 5, 10, 20, 50, 100, 200, 500) if lo <= t <= hi]
+        bar.set_ticks(ticks, labels=[str(t) for t in ticks])
+    return _save(fig, path)
+
+
 def mesh_view(vertices: np.ndarray, path: Path, title: str, max_triangles: int = 20000) -> str:
     """vertices: [3T x 3] triangle list (as in a Marker TRIANGLE_LIST)."""
     tris = vertices[: (len(vertices) // 3) * 3].reshape(-1, 3, 3)

@@ -42,11 +42,18 @@ def _recon_section(out: dict, inp: dict, fig_dir: Path, scene: str, *, bag_dir: 
         if gt is not None:
             images.insert(0, image_array(gt))
             titles.insert(0, "camera (ground truth)")
+        depths, depth_titles = [], []
         depth = _last(out, "/recon/preview/depth")
         if depth is not None:
-            images.append(image_array(depth))
-            titles.append("rendered depth")
-        figs.append(figures.side_by_side(images, titles, fig_dir / f"{scene}_recon_render.png"))
+            depths.append(image_array(depth))
+            depth_titles.append("rendered depth")
+            truth = by_stamp(inp.get("/gt/depth", [])).get(stamp_ns(depth))
+            if truth is not None:  # the simulator's depth: the rendered geometry, not only its colour, checked
+                depths.append(image_array(truth))
+                depth_titles.append("true depth")
+        path = fig_dir / f"{scene}_recon_render.png"
+        figs.append(figures.render_view(images, titles, depths, depth_titles, path) if depths
+                    else figures.side_by_side(images, titles, path))  # fmt: skip
     mesh = _last(out, "/recon/mesh")
     if mesh is not None and len(mesh.points):
         verts = np.array([[p.x, p.y, p.z] for p in mesh.points])

@@ -30,3 +30,17 @@ def test_flat_mesh_is_drawn_in_colour(tmp_path):
 def test_empty_mesh_still_writes_a_figure(tmp_path):
     assert figures.mesh_view(np.zeros((0, 3)), tmp_path / "empty.png", "nothing") == "empty.png"
     assert (tmp_path / "empty.png").stat().st_size > 0
+
+
+def test_render_view_greys_pixels_without_depth(tmp_path):
+    """The rendered and the true depth share one colour scale, and a pixel without depth (a sky without a
+    LiDAR return) is grey, not the colour of the nearest range."""
+    rgb = np.zeros((30, 40, 3), np.uint8)
+    truth = np.full((30, 40), 20.0, np.float32)
+    truth[:15] = 0.0  # the upper half: no return
+    rendered = np.full((30, 40), 15.0, np.float32)  # nearer than the truth: darker
+    name = figures.render_view([rgb], ["camera"], [rendered, truth], ["rendered", "true"], tmp_path / "view.png")
+    assert name == "view.png"
+    image = mpimg.imread(tmp_path / "view.png")[..., :3]
+    grey = (np.abs(image - 0.8).max(axis=-1) < 0.02).mean()
+    assert 0.02 < grey < 0.3  # the no-return half of one panel of three
