@@ -94,10 +94,11 @@ def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node, tmp_path):
     from seafuse_bags.ros.player import BagPlayer
 
     node, executor = ros_node
-    status, clouds, meshes = [], [], []
+    status, clouds, meshes, previews = [], [], [], []
     node.create_subscription(ReconStatus, "/recon/status", status.append, 50)
     node.create_subscription(PointCloud2, "/recon/cloud", clouds.append, 5)
     node.create_subscription(Marker, "/recon/mesh", meshes.append, 5)
+    node.create_subscription(Image, "/recon/preview/image", previews.append, 5)
     profile = tmp_path / "profile.yaml"
     profile.write_text(SMALL_PROFILE.read_text() + "frames.holdout_every: 6\n")
     params = {**SMALL, "profile": str(profile), "steps_per_keyframe": 5, "pose_topic": "/gt/camera/pose",
@@ -115,8 +116,12 @@ def test_lockstep_replay_of_tidal_flat_trains_and_publishes(ros_node, tmp_path):
         assert spin_until(executor, lambda: not thread.is_alive(), 180.0), "replay did not finish"
         ok = spin_until(executor, lambda: bool(clouds) and bool(meshes), 30.0)
         assert ok, (status[-1] if status else None, result, stop(proc)[-3000:])
-        heldout = [s.heldout_psnr for s in status if np.isfinite(s.heldout_psnr)]
-        assert spin_until(executor, lambda: len([s for s in status if np.isfinite(s.heldout_psnr)]) > len(heldout), 10)
+        # The held-out PSNR is measured by the preview render (every 4 s) and repeated by each status until the
+        # next one: wait for a preview after the replay's last step, then for the status that reports it.
+        seen = len(previews)
+        assert spin_until(executor, lambda: len(previews) > seen, 10.0), "no preview after the replay"
+        reported = len(status)
+        assert spin_until(executor, lambda: len(status) > reported, 5.0)
     finally:
         stop(proc)
     stats = result["stats"]
