@@ -44,7 +44,8 @@ def side_by_side(images: list[np.ndarray], titles: list[str], path: Path) -> str
 
 def render_view(images: list[np.ndarray], titles: list[str], depths: list[np.ndarray], depth_titles: list[str],
                 path: Path) -> str:  # fmt: skip
-    """Colour panels, then z-depth panels [H x W] (m, <= 0 = none: grey) on one logarithmic scale and colourbar."""
+    """Colour panels, then z-depth panels [H x W] (m, <= 0 = none: grey) on one colour scale and colourbar
+    (logarithmic when the depths span more than 4x)."""
     valid = [d[np.isfinite(d) & (d > 0)] for d in depths]
     values = np.concatenate(valid) if any(v.size for v in valid) else np.ones(1)
     lo, hi = np.percentile(values, [1, 99]).clip(0.1)
