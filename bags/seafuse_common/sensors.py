@@ -7,6 +7,7 @@ publishes every one on /tf_static.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -86,6 +87,50 @@ def sensor_to_sensor(path: str | Path, *, source: str, target: str) -> np.ndarra
         ConfigError: either entry is missing or not rigid.
     """
     return np.linalg.inv(sensors_extrinsic(path, target)) @ sensors_extrinsic(path, source)
+
+
+@dataclass(frozen=True)
+class LidarBeams:
+    """The rays a spinning LiDAR sweeps: what tells a ray without a return from a ray it never cast."""
+
+    vfov_deg: tuple[float, float]
+    """Lowest and highest beam elevation in the LiDAR frame, deg."""
+    rings: int
+    """Beams, >= 2."""
+    max_range_m: float
+    """Farthest return, metres: a swept ray without a return is empty up to here."""
+
+    @property
+    def gap_deg(self) -> float:
+        """Angle within which a swept ray meets a return where a surface returned one: 1.5 ring spacings, so one
+        dropped return is allowed, deg."""
+        return 1.5 * (self.vfov_deg[1] - self.vfov_deg[0]) / (self.rings - 1)
+
+
+def lidar_beams(path: str | Path) -> LidarBeams | None:
+    """The beams of frames.lidar.config (vfov_deg, rings, max_range) in a sensors.yaml; None when the file
+    describes no beams.
+
+    Raises:
+        ConfigError: the file is unreadable, vfov_deg is not (low, high) with low < high, rings < 2 or
+            max_range <= 0.
+    """
+    entry = _frames(path).get("lidar")
+    config = entry.get("config") if isinstance(entry, dict) else None
+    if not isinstance(config, dict) or not {"vfov_deg", "rings", "max_range"} <= set(config):
+        return None
+    try:
+        low, high = (float(v) for v in config["vfov_deg"])
+        beams = LidarBeams((low, high), int(config["rings"]), float(config["max_range"]))
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"sensors_file {path}: frames.lidar.config needs vfov_deg [low, high], rings and max_range ({exc})"
+        ) from exc
+    if not (low < high and beams.rings >= 2 and beams.max_range_m > 0):
+        raise ConfigError(
+            f"sensors_file {path}: frames.lidar.config needs vfov_deg low < high, rings >= 2, max_range > 0"
+        )
+    return beams
 
 
 def sensor_intrinsics(path: str | Path, sensor: str = "camera") -> tuple[np.ndarray, int, int] | None:

@@ -40,6 +40,8 @@ class Frame:
     """[4 x 4] camera-to-world, optical convention (x right, y down, z forward)."""
     depth: np.ndarray | None = None
     """[H x W] z-depth in metres, 0 where unknown (depth map or projected LiDAR)."""
+    free_range: np.ndarray | None = None
+    """[H x W] metres along the pixel's ray that the LiDAR swept without a return (found empty), 0 = unknown."""
     gt_c2w: np.ndarray | None = None
     """[4 x 4] ground-truth pose when known (pose-refinement metrics)."""
     stamp_ns: int = 0

@@ -17,6 +17,7 @@ from seafuse_recon.export import (
     write_cloud_ply,
     write_mesh_ply,
 )
+from seafuse_recon.geometry import in_free_space
 
 StopCheck = Callable[[], bool] | None
 """Polled between the export's steps (frames, grid chunks); True ends it with ExportCancelledError."""
@@ -32,9 +33,10 @@ def _check(should_stop: StopCheck) -> None:
 
 
 def surface_cloud(
-    trainer, *, stride: int = 2, max_frames: int = 30, should_stop: StopCheck = None
+    trainer, *, stride: int = 2, max_frames: int = 30, should_stop: StopCheck = None, carve: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Back-project rendered depth of the training views (opacity > 0.5), then SOR + voxel grid."""
+    """Back-project rendered depth of the training views (opacity > 0.5), less (with `carve`) what lies in space
+    the LiDAR found empty (`in_free_space`: the field paints its sky on a surface there), then SOR + voxel grid."""
     pts, cols = [], []
     slots = [s for s in sorted(trainer.frames) if trainer.frames[s].modality == "rgb"][:max_frames]
     for slot in slots:
@@ -51,7 +53,9 @@ def surface_cloud(
         cols.append(out["rgb"][v, u])
     if not pts:
         return np.zeros((0, 3)), np.zeros((0, 3))
-    return clean_cloud(np.concatenate(pts), np.concatenate(cols), voxel=trainer.config.export_voxel_m)
+    pts, cols = np.concatenate(pts), np.concatenate(cols)
+    keep = ~in_free_space(pts, free_views(trainer)) if carve else np.ones(len(pts), dtype=bool)
+    return clean_cloud(pts[keep], cols[keep], voxel=trainer.config.export_voxel_m)
 
 
 def extract_mesh(
@@ -61,9 +65,10 @@ def extract_mesh(
     cull: bool | None = None,
     should_stop: StopCheck = None,
     cloud: np.ndarray | None = None,
+    carve: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The model's surface as a mesh in space some training camera sees; with `cull` (default:
-    config.mesh_visibility_cull) only faces some training pixel's ray hits first.
+    """The model's surface as a mesh in space some training camera sees and, with `carve`, the LiDAR did not find
+    empty; with `cull` (default: config.mesh_visibility_cull) only faces some training pixel's ray hits first.
 
     SDF models: marching tetrahedra on the zero level, in cells the occupancy grid marks. Density models,
     whose iso-surfaces break into floaters, as nerfstudio exports them: the Poisson surface of the
@@ -72,11 +77,15 @@ def extract_mesh(
     if trainer.model.is_sdf:
         verts, faces = _sdf_mesh(trainer, resolution or trainer.config.mesh_resolution, should_stop)
     else:
-        points = cloud if cloud is not None else surface_cloud(trainer, stride=4, should_stop=should_stop)[0]
+        points = (
+            cloud if cloud is not None else surface_cloud(trainer, stride=4, should_stop=should_stop, carve=carve)[0]
+        )
         _check(should_stop)
         verts, faces = poisson_mesh(points, np.stack([c2w[:3, 3] for _, c2w, _, _ in cameras]))
     if len(faces):
-        faces = faces[seen_by(verts[faces].mean(axis=1), cameras)]
+        centroids = verts[faces].mean(axis=1)
+        keep = seen_by(centroids, cameras)
+        faces = faces[keep & ~in_free_space(centroids, free_views(trainer)) if carve else keep]
     if len(faces) and (trainer.config.mesh_visibility_cull if cull is None else cull):
         _check(should_stop)
         faces = faces[visible_faces(verts, faces, cameras)]
@@ -105,6 +114,13 @@ def _sdf_mesh(trainer, res: int, should_stop: StopCheck) -> tuple[np.ndarray, np
         centroids = torch.from_numpy(verts[faces].mean(axis=1).astype(np.float32))
         faces = faces[model.occupancy.occupied(centroids).numpy()]
     return verts, faces
+
+
+def free_views(trainer) -> list[tuple]:
+    """(intrinsics, refined camera-to-world, free range [H x W]) of every training frame with a `Frame.free_range`,
+    for `in_free_space`."""
+    return [(f.intrinsics, trainer.frame_pose(s), f.free_range) for s, f in trainer.frames.items()
+            if f.free_range is not None]  # fmt: skip
 
 
 def training_cameras(trainer) -> list[tuple]:

@@ -13,11 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from seafuse_common.sensors import LidarBeams
 from seafuse_common.stamps import StampedBuffer
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import Frame, measured_points, scene_box
 from seafuse_recon.frames import FrameSelector
-from seafuse_recon.geometry import project_depth
+from seafuse_recon.geometry import free_ray_range, project_depth
 from seafuse_recon.trainer import EvalResult, Trainer
 
 
@@ -34,14 +35,15 @@ class ReconSession:
     """Keyframe buffer + trainer; thread-safe through `lock`."""
 
     def __init__(self, config: ReconConfig, *, tolerance_s: float, init_keyframes: int = 3,
-                 t_cam_lidar: np.ndarray | None = None, aabb: np.ndarray | None = None,
-                 pending_timeout_s: float = 1.0) -> None:  # fmt: skip
+                 t_cam_lidar: np.ndarray | None = None, lidar_beams: LidarBeams | None = None,
+                 aabb: np.ndarray | None = None, pending_timeout_s: float = 1.0) -> None:  # fmt: skip
         self.config = config
         self.tolerance_s = tolerance_s
         self.pending_timeout_ns = int(pending_timeout_s * 1e9)
         self.pending_images: list[tuple[int, np.ndarray]] = []
         self.init_keyframes = init_keyframes
         self.t_cam_lidar = t_cam_lidar
+        self.lidar_beams = lidar_beams  # with them, swept rays without a return are free space (the sky)
         self.fixed_aabb = aabb
         self.lock = threading.RLock()
         self.poses = StampedBuffer(256)
@@ -175,17 +177,20 @@ class ReconSession:
         k, (w, h) = info
         if rgb.shape[:2] != (h, w):
             return self._rejected("size_mismatch")
-        depth = None
+        depth, free_range = None, None
         xyz = self.lidar.nearest(stamp_ns, self.tolerance_s) if self.t_cam_lidar is not None else None
         if xyz is not None:
             pts = xyz @ self.t_cam_lidar[:3, :3].T + self.t_cam_lidar[:3, 3]
             depth = project_depth(pts, k, w, h)
+            if self.lidar_beams is not None:
+                free_range = free_ray_range(pts, k, w, h, beams=self.lidar_beams, up_cam=c2w[2, :3],
+                                            lidar_from_cam=self.t_cam_lidar[:3, :3].T)  # fmt: skip
         decision = self.selector.decide(rgb, c2w)
         if not decision.accepted:
             return self._rejected(decision.reason)
         if not decision.keyframe:
             return Outcome(True, decision.reason)
-        frame = Frame(image=rgb, intrinsics=k, c2w=c2w, depth=depth, stamp_ns=stamp_ns)
+        frame = Frame(image=rgb, intrinsics=k, c2w=c2w, depth=depth, free_range=free_range, stamp_ns=stamp_ns)
         self._add_keyframe(frame, decision.drop_index)
         return Outcome(True, "keyframe", keyframe=True)
 

@@ -10,6 +10,7 @@ from seafuse_recon.cli import build_config
 from seafuse_recon.config import PRESETS, ReconConfig
 from seafuse_recon.data import load_transforms
 from seafuse_recon.exporter import ExportCancelledError, export_all, extract_mesh, surface_cloud
+from seafuse_recon.geometry import in_free_space
 from seafuse_recon.trainer import Trainer
 
 SMALL = {"batch_rays": 64, "sampler.num_samples": 16, "field.num_levels": 4, "field.log2_hashmap_size": 12,
@@ -104,6 +105,24 @@ def test_export_writes_cloud_and_mesh(frames, tmp_path):
     mesh = o3d.io.read_triangle_mesh(str(tmp_path / "mesh.ply"))
     assert len(mesh.triangles) == info["mesh_faces"] and len(mesh.vertices) == info["mesh_vertices"]
     assert len(o3d.io.read_point_cloud(str(tmp_path / "cloud.ply")).points) == info["cloud_points"]
+
+
+def test_export_carves_what_the_lidar_found_empty(frames):
+    train, _ = frames
+    trainer = Trainer.from_frames(small_config(**{"field.mode": "sdf", "batch_rays": 128}), train)
+    trainer.fit(seconds=1e9, max_steps=30)
+    kept, _ = surface_cloud(trainer)
+    _, faces = extract_mesh(trainer, cloud=kept)
+    # Every ray of the first view found empty to 100 m: nothing it sees may be exported.
+    first = min(trainer.frames)
+    trainer.frames[first].free_range = np.full(trainer.frames[first].size, 100.0, np.float32)
+    carved, _ = surface_cloud(trainer)
+    carved_verts, carved_faces = extract_mesh(trainer, cloud=carved)
+    assert len(carved) < len(kept) and len(carved_faces) < len(faces), (len(kept), len(carved))
+    view = [(train[0].intrinsics, trainer.frame_pose(first), trainer.frames[first].free_range)]
+    assert not in_free_space(carved, view).any()
+    assert not in_free_space(carved_verts[carved_faces].mean(axis=1), view).any()
+    assert len(surface_cloud(trainer, carve=False)[0]) == len(kept)
 
 
 def test_export_stops_at_its_next_step_when_asked(frames):

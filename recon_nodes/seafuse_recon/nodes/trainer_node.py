@@ -30,7 +30,7 @@ from visualization_msgs.msg import Marker
 
 from seafuse_common.diagnostics import WARN
 from seafuse_common.paths import config_file, confined_path
-from seafuse_common.sensors import sensor_to_sensor
+from seafuse_common.sensors import lidar_beams, sensor_to_sensor
 from seafuse_msgs.msg import ReconStatus
 from seafuse_recon.autosave import SessionCheckpointer
 from seafuse_recon.export import write_cloud_ply, write_mesh_ply
@@ -80,15 +80,18 @@ class ReconTrainerNode(SeaFuseNode):
         import torch
 
         torch.set_num_threads(cfg.recon.threads)
-        t_cl = None
+        t_cl, beams = None, None
         if cfg.sensors_file:
             t_cl = sensor_to_sensor(config_file(cfg.sensors_file), source="lidar", target="camera")
+            beams = lidar_beams(config_file(cfg.sensors_file))
             self.get_logger().info(
-                f"lidar -> camera_optical from {cfg.sensors_file}:\n{np.array2string(t_cl, precision=4)}"
+                f"lidar -> camera_optical from {cfg.sensors_file}:\n{np.array2string(t_cl, precision=4)}\n"
+                f"LiDAR beams: {beams or 'none (a ray without a return is not taken as free space)'}"
             )
         aabb = np.asarray(cfg.aabb, dtype=np.float64).reshape(2, 3) if cfg.aabb else None
         self.session = ReconSession(cfg.recon, tolerance_s=cfg.stamp_tolerance_s, init_keyframes=cfg.init_keyframes,
-                                    t_cam_lidar=t_cl, aabb=aabb, pending_timeout_s=cfg.pending_timeout_s)  # fmt: skip
+                                    t_cam_lidar=t_cl, lidar_beams=beams, aabb=aabb,
+                                    pending_timeout_s=cfg.pending_timeout_s)  # fmt: skip
         qos = qos_profile_sensor_data
         self.create_subscription(Image, cfg.image_topic, self.on_image, qos)
         self.create_subscription(CameraInfo, cfg.camera_info_topic, self.on_camera_info, qos)

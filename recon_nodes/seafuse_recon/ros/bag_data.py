@@ -15,8 +15,9 @@ import yaml
 
 from seafuse_bags.bagio import BagReader
 from seafuse_bags.ros.messages import deserialize
+from seafuse_common.sensors import lidar_beams
 from seafuse_recon.data import DatasetError, Frame
-from seafuse_recon.geometry import project_depth
+from seafuse_recon.geometry import free_ray_range, project_depth
 from seafuse_ros.convert import (
     ConversionError,
     camera_info_to_intrinsics,
@@ -70,6 +71,7 @@ def load_bag(bag_dir: str | Path, *, pose_topic: str | None = None, lidar: bool 
     sensors = read_sensors(bag_dir)
     t_base_cam, t_base_lidar = extrinsic(sensors, "camera"), extrinsic(sensors, "lidar")
     t_base_amb = extrinsic(sensors, "ambient")
+    beams = lidar_beams(bag_dir / "sensors.yaml") if sensors else None
     groups = _group(bag_dir)
     if pose_topic is None:
         pose_topic = "/gt/camera/pose" if any("/gt/camera/pose" in g for g in groups.values()) else "/camera/pose"
@@ -93,14 +95,18 @@ def load_bag(bag_dir: str | Path, *, pose_topic: str | None = None, lidar: bool 
         k = np.array([intr.fx, intr.fy, intr.cx, intr.cy])
         held = holdout_every > 0 and n % holdout_every == holdout_every // 2
         n += 1
-        depth = None
+        depth, free_range = None, None
         if held and "/gt/depth" in g:
             depth = image_to_array(g["/gt/depth"]).astype(np.float32)
         elif lidar and "/lidar/points" in g and t_base_cam is not None and t_base_lidar is not None:
             pts = xyz_array(pointcloud2_to_array(g["/lidar/points"]))
             t_cam_lidar = np.linalg.inv(t_base_cam) @ t_base_lidar
-            depth = project_depth(pts @ t_cam_lidar[:3, :3].T + t_cam_lidar[:3, 3], k, intr.width, intr.height)
-        frame = Frame(image=rgb, intrinsics=k, c2w=c2w, depth=depth, gt_c2w=gt, stamp_ns=stamp)
+            pts_cam = pts @ t_cam_lidar[:3, :3].T + t_cam_lidar[:3, 3]
+            depth = project_depth(pts_cam, k, intr.width, intr.height)
+            if beams is not None:
+                free_range = free_ray_range(pts_cam, k, intr.width, intr.height, beams=beams, up_cam=c2w[2, :3],
+                                            lidar_from_cam=t_cam_lidar[:3, :3].T)  # fmt: skip
+        frame = Frame(image=rgb, intrinsics=k, c2w=c2w, depth=depth, free_range=free_range, gt_c2w=gt, stamp_ns=stamp)
         (test if held else train).append(frame)
         if (
             ambient
