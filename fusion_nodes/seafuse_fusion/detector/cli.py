@@ -73,8 +73,6 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                     help="drop up to this fraction of each training sample's radar points")  # fmt: skip
     tr.add_argument("--objectness", choices=("balanced", "quality_focal"), default="balanced",
                     help="objectness loss: balanced BCE or the quality focal loss")  # fmt: skip
-    tr.add_argument("--centre-weight", type=float, default=0.0,
-                    help="weight of an L1 loss on the box centre error, per m (0 = CIoU alone)")  # fmt: skip
     tr.add_argument("--init", default="", help="start from this checkpoint (fine-tuning)")
     tr.add_argument("--ema-decay", type=float, default=0.0,
                     help="validate and save an exponential moving average of the weights (0 = the last step's)")  # fmt: skip
@@ -186,8 +184,7 @@ def run_train(args) -> int:
                        max_minutes=args.max_minutes, max_iters=args.max_iters, mount_noise_deg=args.mount_noise_deg,
                        radar_dropout=args.radar_dropout, init=args.init, val_every=args.val_every,
                        scene_rotation_deg=args.scene_rotation_deg, point_dropout=args.point_dropout,
-                       objectness=args.objectness, ema_decay=args.ema_decay,
-                       centre_weight=args.centre_weight)  # fmt: skip
+                       objectness=args.objectness, ema_decay=args.ema_decay)  # fmt: skip
     tcfg.validate()
     train_frames, val_frames = (_astyx_splits if args.format == "astyx" else _sim_splits)(args, cfg)
     print(f"training on {len(train_frames)} frames, validating on {len(val_frames)}")

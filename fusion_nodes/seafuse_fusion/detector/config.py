@@ -231,8 +231,6 @@ class TrainConfig:
     """Validate (the curve in the .png) every this many epochs, and after the last one."""
     objectness: Literal["balanced", "quality_focal"] = "balanced"
     """Objectness loss: BCE with positives and negatives averaged apart, or the quality focal loss (GFL)."""
-    centre_weight: float = 0.0
-    """Weight of an L1 loss on the box centre error in the target's frame, per m, >= 0 (0 = CIoU alone)."""
     mask_weight: float = 1.0
     """Weight of the FV/BEV mask supervision of the view-decoupling MLPs."""
     mount_noise_deg: float = 0.0
@@ -253,7 +251,6 @@ class TrainConfig:
         require(self.lr > 0 and self.weight_decay >= 0, "train.lr > 0 and train.weight_decay >= 0")
         require(self.threads >= 1 and self.max_minutes > 0, "train.threads >= 1 and train.max_minutes > 0")
         require(self.mount_noise_deg >= 0, "train.mount_noise_deg must be >= 0")
-        require(self.centre_weight >= 0, "train.centre_weight must be >= 0")
         require(self.val_every >= 1, "train.val_every must be >= 1")
         require(0 <= self.radar_dropout < 1, "train.radar_dropout must be in [0, 1)")
         require(0 <= self.scene_rotation_deg <= 45, "train.scene_rotation_deg must be in [0, 45]")

@@ -99,9 +99,8 @@ def box_quality(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return (inter / union.clamp(min=1e-9)) * orientation
 
 
-def box_loss(pred: torch.Tensor, z: torch.Tensor, h: torch.Tensor, target: torch.Tensor,
-             *, centre_weight: float = 0.0) -> torch.Tensor:  # fmt: skip
-    """pred [N x 5] (x, y, l, w, yaw), z/h [N], target [N x 8] -> mean box loss (CIoU + yaw + z/h + centre L1)."""
+def box_loss(pred: torch.Tensor, z: torch.Tensor, h: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """pred [N x 5] (x, y, l, w, yaw), z/h [N], target [N x 8] -> mean box loss (CIoU + yaw + z/h)."""
     yaw_t = target[:, 6]
     c, s = torch.cos(yaw_t), torch.sin(yaw_t)
     d = pred[:, :2] - target[:, :2]
@@ -111,15 +110,11 @@ def box_loss(pred: torch.Tensor, z: torch.Tensor, h: torch.Tensor, target: torch
     # Box IoU is invariant to yaw + pi (+ pi/2 for squares): compare doubled (quadrupled) angles.
     yaw = 1 - torch.cos(yaw_symmetry(target) * (pred[:, 4] - yaw_t))
     zh = (z - target[:, 2]).abs() + (torch.log(h) - torch.log(target[:, 5].clamp(min=1e-3))).abs()
-    # CIoU's centre term rho^2 / c^2 all but vanishes once boxes overlap (0.3 m off a car: 0.004);
-    # an L1 in metres keeps pulling the centre, the error that limits AP at IoU 0.5 on real radar.
-    centre = centre_weight * local.abs().sum(1)
-    return (ciou + yaw + 0.5 * zh + centre).mean()
+    return (ciou + yaw + 0.5 * zh).mean()
 
 
 def detection_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], cfg: DetectorConfig,
-                   *, mask_weight: float = 1.0, objectness: str = "balanced",
-                   centre_weight: float = 0.0) -> dict[str, torch.Tensor]:  # fmt: skip
+                   *, mask_weight: float = 1.0, objectness: str = "balanced") -> dict[str, torch.Tensor]:  # fmt: skip
     """Loss terms of one batch.
 
     batch: index [B x Gx x Gy] (target box per cell or -1), boxes [B x M x 8] (padded),
@@ -138,7 +133,7 @@ def detection_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
         b_idx, g_idx = torch.nonzero(pos, as_tuple=True)
         tgt = batch["boxes"][b_idx, index[b_idx, g_idx]]  # [P x 8]
         pred = dec["boxes"][b_idx, g_idx]
-        l_box = box_loss(pred, dec["z"][b_idx, g_idx], dec["h"][b_idx, g_idx], tgt, centre_weight=centre_weight)
+        l_box = box_loss(pred, dec["z"][b_idx, g_idx], dec["h"][b_idx, g_idx], tgt)
         raw_cls = out["head"].flatten(2).transpose(1, 2)[b_idx, g_idx, 1 : 1 + k]
         l_cls = F.binary_cross_entropy_with_logits(raw_cls, F.one_hot(tgt[:, 7].long(), k).float())
         obj_t[b_idx, g_idx] = box_quality(pred.detach(), tgt).clamp(0.0, 1.0)

@@ -59,7 +59,6 @@ def train(train_frames: list[dict], val_frames: list[dict], *, cfg: DetectorConf
                 cfg,
                 mask_weight=tcfg.mask_weight,
                 objectness=tcfg.objectness,
-                centre_weight=tcfg.centre_weight,
             )
             opt.zero_grad(set_to_none=True)
             losses["total"].backward()

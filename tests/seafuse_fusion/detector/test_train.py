@@ -161,24 +161,6 @@ def test_box_quality_matches_hand_computed_overlaps():
     assert box_loss(crossed, boat[:, 2], boat[:, 5] * ones, boat).item() > 1.0
 
 
-def test_centre_weight_adds_the_l1_centre_error_in_the_target_frame():
-    # A car 4.5 x 1.8 m heading 90 deg; the prediction 0.3 m off along and 0.2 m off across it.
-    car = torch.tensor([[20.0, 5.0, 0.0, 4.5, 1.8, 1.5, math.pi / 2, 0.0]])
-    pred = torch.tensor([[20.0 - 0.2, 5.0 + 0.3, 4.5, 1.8, math.pi / 2]], requires_grad=True)
-    z, h = car[:, 2], car[:, 5]
-    plain = box_loss(pred, z, h, car)
-    weighted = box_loss(pred, z, h, car, centre_weight=2.0)
-    assert (weighted - plain).item() == pytest.approx(2.0 * (0.3 + 0.2), abs=1e-5)
-    # Where CIoU's pull on the centre is weak, the L1 pulls at the weight per metre and axis.
-    (grad_plain,) = torch.autograd.grad(plain, pred)
-    (grad_weighted,) = torch.autograd.grad(weighted, pred)
-    assert (grad_weighted - grad_plain)[0, :2].abs().tolist() == pytest.approx([2.0, 2.0], abs=1e-5)
-    assert grad_plain[0, :2].abs().max().item() < 1.0
-    same = pred.detach().clone()
-    same[0, :2] = car[0, :2]
-    assert box_loss(same, z, h, car, centre_weight=2.0).item() == pytest.approx(0.0, abs=1e-5)
-
-
 def test_mount_jitter_moves_the_image_not_the_boxes():
     cfg = variant("full")
     frame = synthetic_frames(1, cfg)[0]
