@@ -43,6 +43,8 @@ SUMMARY = [
     ("icp", "drift_pct", "ICP drift % of path"),
     ("icp", "nerf_rmse_m", "NeRF cloud -> map RMSE m"),
     ("icp", "nerf_fitness_pct", "NeRF cloud fitness %"),
+    ("icp", "nerf_correction_m", "NeRF cloud correction m"),
+    ("icp", "nerf_correction_deg", "NeRF cloud correction deg"),
     ("recon", "heldout_psnr", "recon held-out PSNR dB"),
     ("recon", "mesh_chamfer_pct_extent", "mesh Chamfer % extent"),
     ("recon", "mesh_coverage_pct", "mesh coverage %"),
