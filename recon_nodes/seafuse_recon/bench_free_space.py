@@ -16,13 +16,10 @@ import open3d as o3d
 import torch
 from scipy.spatial import cKDTree
 
-from seafuse_common.config import from_flat
-from seafuse_recon.config import ReconConfig, profile_values
-from seafuse_recon.data import scene_box
+from seafuse_recon.bench_modes import suite_trainer
 from seafuse_recon.export import seen_by
 from seafuse_recon.exporter import extract_mesh, surface_cloud, training_cameras
 from seafuse_recon.metrics import sample_mesh
-from seafuse_recon.ros.bag_data import load_bag
 from seafuse_recon.trainer import Trainer
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -51,12 +48,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    train, test = load_bag(BAG, ambient=False, pose_topic="/camera/pose")
-    config = from_flat(ReconConfig, profile_values("budget"))
-    trainer = Trainer(config, aabb=scene_box(train, margin=config.frames.box_margin),
-                      capacity=config.frames.max_keyframes + 1)  # fmt: skip
-    for frame in train:
-        trainer.add_frame(frame)
+    trainer, train, test = suite_trainer("harbor", {})
     trainer.fit(seconds=1e9, max_steps=args.steps)
     held_out = trainer.evaluate(test)
     gt = o3d.io.read_triangle_mesh(str(BAG / "scene_mesh.ply"))

@@ -24,13 +24,20 @@ SUITE_BAGS = {"uav": "tidal_flat", "usv": "harbor"}
 """Suite -> its shipped bag."""
 
 
-def run(bag: str, mode: str, *, seconds: float) -> dict:
+def suite_trainer(bag: str, values: dict) -> tuple[Trainer, list, list]:
+    """(trainer, train frames, held-out frames) of a shipped bag as its suite's trainer holds them: profile `budget`
+    with `values` over it, nav poses, LiDAR depth, the box measured with frames.box_margin; not trained yet."""
     train, test = load_bag(ROOT / "bags" / "data" / bag, ambient=False, pose_topic="/camera/pose")
-    config = from_flat(ReconConfig, {**profile_values("budget"), "field.mode": mode})
+    config = from_flat(ReconConfig, {**profile_values("budget"), **values})
     trainer = Trainer(config, aabb=scene_box(train, margin=config.frames.box_margin),
                       capacity=config.frames.max_keyframes + 1)  # fmt: skip
     for frame in train:
         trainer.add_frame(frame)
+    return trainer, train, test
+
+
+def run(bag: str, mode: str, *, seconds: float) -> dict:
+    trainer, _, test = suite_trainer(bag, {"field.mode": mode})
     trainer.fit(seconds=seconds)
     result = trainer.evaluate(test)
     return {"bag": bag, "mode": mode, "seconds": seconds, "steps": trainer.step_count, "psnr": result.psnr,
