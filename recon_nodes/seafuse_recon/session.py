@@ -177,7 +177,12 @@ class ReconSession:
         k, (w, h) = info
         if rgb.shape[:2] != (h, w):
             return self._rejected("size_mismatch")
-        depth, free_range = None, None
+        decision = self.selector.decide(rgb, c2w)
+        if not decision.accepted:
+            return self._rejected(decision.reason)
+        if not decision.keyframe:
+            return Outcome(True, decision.reason)
+        depth, free_range = None, None  # a keyframe's only: the free rays take a KD-tree query per pixel
         xyz = self.lidar.nearest(stamp_ns, self.tolerance_s) if self.t_cam_lidar is not None else None
         if xyz is not None:
             pts = xyz @ self.t_cam_lidar[:3, :3].T + self.t_cam_lidar[:3, 3]
@@ -185,11 +190,6 @@ class ReconSession:
             if self.lidar_beams is not None:
                 free_range = free_ray_range(pts, k, w, h, beams=self.lidar_beams, up_cam=c2w[2, :3],
                                             lidar_from_cam=self.t_cam_lidar[:3, :3].T)  # fmt: skip
-        decision = self.selector.decide(rgb, c2w)
-        if not decision.accepted:
-            return self._rejected(decision.reason)
-        if not decision.keyframe:
-            return Outcome(True, decision.reason)
         frame = Frame(image=rgb, intrinsics=k, c2w=c2w, depth=depth, free_range=free_range, stamp_ns=stamp_ns)
         self._add_keyframe(frame, decision.drop_index)
         return Outcome(True, "keyframe", keyframe=True)
