@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from seafuse_recon.geometry import project_points
+
 # Cube corner c has offset (c & 1, c >> 1 & 1, c >> 2 & 1); the 6 tetrahedra share the 0-7 diagonal.
 _CORNER_OFFSETS = np.array([[c & 1, c >> 1 & 1, c >> 2 & 1] for c in range(8)])
 _TETS = np.array([[0, 1, 3, 7], [0, 3, 2, 7], [0, 2, 6, 7], [0, 6, 4, 7], [0, 4, 5, 7], [0, 5, 1, 7]])
@@ -101,14 +103,9 @@ def seen_by(points: np.ndarray, cameras: list[tuple[np.ndarray, np.ndarray, int,
     """[N] bool: the point [N x 3] projects inside at least one camera's image, in front of it (and no farther
     than that camera's `max_depths` entry, z-depth in metres, when given). cameras: as for `visible_faces`."""
     seen = np.zeros(len(points), dtype=bool)
-    for i, ((fx, fy, cx, cy), c2w, width, height) in enumerate(cameras):
-        c2w = np.asarray(c2w)
-        cam = (points - c2w[:3, 3]) @ c2w[:3, :3]
-        z = cam[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u, v = cam[:, 0] / z * fx + cx, cam[:, 1] / z * fy + cy
-        inside = (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
-        seen |= inside if max_depths is None else inside & (z <= max_depths[i])
+    for i, (intrinsics, c2w, width, height) in enumerate(cameras):
+        cam, _, _, inside = project_points(points, intrinsics, c2w, width, height)
+        seen |= inside if max_depths is None else inside & (cam[:, 2] <= max_depths[i])
     return seen
 
 

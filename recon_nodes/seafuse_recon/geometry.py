@@ -49,6 +49,20 @@ def free_ray_range(points_cam: np.ndarray, k: np.ndarray, width: int, height: in
     return np.where(free, np.float32(beams.max_range_m), np.float32(0.0)).reshape(height, width)
 
 
+def project_points(points: np.ndarray, intrinsics, c2w: np.ndarray, width: int, height: int):
+    """World points [N x 3] into a camera (intrinsics fx fy cx cy, camera-to-world [4 x 4], OpenCV axes) ->
+    (camera-frame points [N x 3], pixel u [N], v [N] (not finite behind the camera), inside [N] bool: in front
+    of the camera and within its width x height image)."""
+    fx, fy, cx, cy = intrinsics
+    c2w = np.asarray(c2w)
+    cam = (points - c2w[:3, 3]) @ c2w[:3, :3]
+    z = cam[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u, v = cam[:, 0] / z * fx + cx, cam[:, 1] / z * fy + cy
+    inside = (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+    return cam, u, v, inside
+
+
 def in_free_space(points: np.ndarray, views: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> np.ndarray:
     """[N] bool: the world point [N x 3] lies on some view's free ray, nearer than the range found empty there.
 
@@ -56,14 +70,22 @@ def in_free_space(points: np.ndarray, views: list[tuple[np.ndarray, np.ndarray, 
     along the ray, 0 = unknown), e.g. frames with `Frame.free_range`.
     """
     free = np.zeros(len(points), dtype=bool)
-    for (fx, fy, cx, cy), c2w, free_range in views:
-        height, width = free_range.shape
-        cam = (points - c2w[:3, 3]) @ c2w[:3, :3]
-        z = cam[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u, v = np.floor(cam[:, 0] / z * fx + cx), np.floor(cam[:, 1] / z * fy + cy)
-        inside = (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+    for intrinsics, c2w, free_range in views:
+        cam, u, v, inside = project_points(points, intrinsics, c2w, free_range.shape[1], free_range.shape[0])
         idx = np.flatnonzero(inside)
         reach = free_range[v[idx].astype(np.int64), u[idx].astype(np.int64)]
         free[idx[np.linalg.norm(cam[idx], axis=1) < reach]] = True
     return free
+
+
+def lidar_in_camera(xyz: np.ndarray, t_cam_lidar: np.ndarray, k: np.ndarray, width: int, height: int, *,
+                    c2w: np.ndarray, beams: LidarBeams | None) -> tuple[np.ndarray, np.ndarray | None]:  # fmt: skip
+    """A LiDAR scan xyz [N x 3] (LiDAR frame) seen from the camera (t_cam_lidar: LiDAR -> camera, 4 x 4; c2w the
+    camera's pose, for the horizon) -> (sparse z-depth [H x W], `free_ray_range` or None without beams)."""
+    pts = xyz @ t_cam_lidar[:3, :3].T + t_cam_lidar[:3, 3]
+    depth = project_depth(pts, k, width, height)
+    if beams is None:
+        return depth, None
+    free_range = free_ray_range(pts, k, width, height, beams=beams, up_cam=c2w[2, :3],
+                                lidar_from_cam=t_cam_lidar[:3, :3].T)  # fmt: skip
+    return depth, free_range

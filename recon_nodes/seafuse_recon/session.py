@@ -18,7 +18,7 @@ from seafuse_common.stamps import StampedBuffer
 from seafuse_recon.config import ReconConfig
 from seafuse_recon.data import Frame, measured_points, scene_box
 from seafuse_recon.frames import FrameSelector
-from seafuse_recon.geometry import free_ray_range, project_depth
+from seafuse_recon.geometry import lidar_in_camera
 from seafuse_recon.trainer import EvalResult, Trainer
 
 
@@ -185,11 +185,7 @@ class ReconSession:
         depth, free_range = None, None  # a keyframe's only: the free rays take a KD-tree query per pixel
         xyz = self.lidar.nearest(stamp_ns, self.tolerance_s) if self.t_cam_lidar is not None else None
         if xyz is not None:
-            pts = xyz @ self.t_cam_lidar[:3, :3].T + self.t_cam_lidar[:3, 3]
-            depth = project_depth(pts, k, w, h)
-            if self.lidar_beams is not None:
-                free_range = free_ray_range(pts, k, w, h, beams=self.lidar_beams, up_cam=c2w[2, :3],
-                                            lidar_from_cam=self.t_cam_lidar[:3, :3].T)  # fmt: skip
+            depth, free_range = lidar_in_camera(xyz, self.t_cam_lidar, k, w, h, c2w=c2w, beams=self.lidar_beams)
         frame = Frame(image=rgb, intrinsics=k, c2w=c2w, depth=depth, free_range=free_range, stamp_ns=stamp_ns)
         self._add_keyframe(frame, decision.drop_index)
         return Outcome(True, "keyframe", keyframe=True)

@@ -17,7 +17,7 @@ from seafuse_bags.bagio import BagReader
 from seafuse_bags.ros.messages import deserialize
 from seafuse_common.sensors import lidar_beams
 from seafuse_recon.data import DatasetError, Frame
-from seafuse_recon.geometry import free_ray_range, project_depth
+from seafuse_recon.geometry import lidar_in_camera
 from seafuse_ros.convert import (
     ConversionError,
     camera_info_to_intrinsics,
@@ -101,11 +101,7 @@ def load_bag(bag_dir: str | Path, *, pose_topic: str | None = None, lidar: bool 
         elif lidar and "/lidar/points" in g and t_base_cam is not None and t_base_lidar is not None:
             pts = xyz_array(pointcloud2_to_array(g["/lidar/points"]))
             t_cam_lidar = np.linalg.inv(t_base_cam) @ t_base_lidar
-            pts_cam = pts @ t_cam_lidar[:3, :3].T + t_cam_lidar[:3, 3]
-            depth = project_depth(pts_cam, k, intr.width, intr.height)
-            if beams is not None:
-                free_range = free_ray_range(pts_cam, k, intr.width, intr.height, beams=beams, up_cam=c2w[2, :3],
-                                            lidar_from_cam=t_cam_lidar[:3, :3].T)  # fmt: skip
+            depth, free_range = lidar_in_camera(pts, t_cam_lidar, k, intr.width, intr.height, c2w=c2w, beams=beams)
         frame = Frame(image=rgb, intrinsics=k, c2w=c2w, depth=depth, free_range=free_range, gt_c2w=gt, stamp_ns=stamp)
         (test if held else train).append(frame)
         if (
